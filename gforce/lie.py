@@ -1,0 +1,299 @@
+"""Rigid motions: SO(3), SE(3) and their Lie algebras (thesis §2.2).
+
+Conventions (``docs/conventions.md``, DESIGN.md §1):
+
+* ``g_ab = (R_ab, p_ab)`` is *active*: it maps coordinates in frame b to
+  coordinates in frame a, ``q_a = R_ab q_b + p_ab``.
+* Twists are ``xi = (v, w)``, translation first; wrenches ``F = (f, m)``; the
+  pairing ``F . xi`` is power.
+* ``Ad_g = [[R, hat(p) R], [0, R]]`` maps twist coordinates in frame b to
+  frame a; wrenches transform with ``Ad_g^T`` (eq. 2.39):
+  ``F_b = Ad_gab^T F_a``.
+* ``ad_xi = [[hat(w), hat(v)], [0, hat(w)]]``.
+
+All functions are pure and take plain arrays; the exponentials and
+logarithms are closed form and accurate near angle 0 and near pi.
+
+>>> import numpy as np
+>>> xi = np.array([0.1, -0.2, 0.3, 0.0, 0.0, np.pi / 2])
+>>> g = exp_se3(xi)
+>>> bool(np.allclose(log_se3(g), xi))
+True
+>>> bool(np.allclose(adjoint(g @ g), adjoint(g) @ adjoint(g)))
+True
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._validate import as_array
+from .errors import NotARigidTransform
+
+__all__ = [
+    "hat",
+    "vee",
+    "twist_hat",
+    "twist_vee",
+    "exp_so3",
+    "log_so3",
+    "exp_se3",
+    "log_se3",
+    "transform",
+    "inverse",
+    "adjoint",
+    "ad",
+    "is_rotation",
+    "is_transform",
+    "check_rotation",
+    "check_transform",
+    "rot_x",
+    "rot_y",
+    "rot_z",
+    "exp_se2",
+    "adjoint_se2",
+]
+
+_EYE3 = np.eye(3)
+
+
+def hat(w: np.ndarray) -> np.ndarray:
+    """so(3) hat map: ``w`` shape (3,) -> skew matrix (3, 3) with ``hat(w) q = w x q``.
+
+    >>> hat([1.0, 2.0, 3.0])
+    array([[ 0., -3.,  2.],
+           [ 3.,  0., -1.],
+           [-2.,  1.,  0.]])
+    """
+    w0, w1, w2 = (float(c) for c in w)
+    return np.array([[0.0, -w2, w1], [w2, 0.0, -w0], [-w1, w0, 0.0]])
+
+
+def vee(W: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`hat`: skew (3, 3) -> (3,) (the skew part is taken)."""
+    W = np.asarray(W, dtype=float)
+    return 0.5 * np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]])
+
+
+def twist_hat(xi: np.ndarray) -> np.ndarray:
+    """se(3) hat map: ``xi = (v, w)`` shape (6,) -> (4, 4) ``[[hat(w), v], [0, 0]]``."""
+    xi = np.asarray(xi, dtype=float)
+    out = np.zeros((4, 4))
+    out[:3, :3] = hat(xi[3:])
+    out[:3, 3] = xi[:3]
+    return out
+
+
+def twist_vee(X: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`twist_hat`: (4, 4) -> ``(v, w)`` shape (6,)."""
+    X = np.asarray(X, dtype=float)
+    return np.concatenate([X[:3, 3], vee(X[:3, :3])])
+
+
+def _sinc_coeffs(t: float) -> tuple[float, float, float]:
+    """``(sin t / t, (1 - cos t) / t^2, (t - sin t) / t^3)`` with Taylor series near 0."""
+    if t < 1e-4:
+        t2 = t * t
+        return 1.0 - t2 / 6.0, 0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0
+    s, c = math.sin(t), math.cos(t)
+    return s / t, (1.0 - c) / (t * t), (t - s) / (t * t * t)
+
+
+def exp_so3(w: np.ndarray) -> np.ndarray:
+    """Rodrigues' formula: ``exp(hat(w))`` for a rotation vector ``w`` (3,), rad.
+
+    ``w = theta * axis``; returns R (3, 3).
+    """
+    w = np.asarray(w, dtype=float)
+    t = math.sqrt(float(w @ w))
+    a, b, _ = _sinc_coeffs(t)
+    W = hat(w)
+    return _EYE3 + a * W + b * (W @ W)
+
+
+def log_so3(R: np.ndarray) -> np.ndarray:
+    """Rotation vector ``w`` (3,) with ``exp_so3(w) = R`` and ``|w| <= pi``.
+
+    Accurate near the identity (series) and near a half turn (axis from the
+    symmetric part, sign from the skew part).
+    """
+    R = np.asarray(R, dtype=float)
+    s_vec = vee(R)  # = sin(t) * axis
+    s = math.sqrt(float(s_vec @ s_vec))
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    t = math.atan2(s, c)
+    if t < 1e-4:
+        return s_vec * (1.0 + t * t / 6.0)
+    if c > -0.7:
+        return s_vec * (t / s)
+    # Near pi: (R + R^T)/2 - c I = (1 - c) n n^T.
+    B = 0.5 * (R + R.T) - c * _EYE3
+    k = int(np.argmax(np.diag(B)))
+    n = B[:, k] / math.sqrt(max(B[k, k], 1e-300) * (1.0 - c))
+    n /= np.linalg.norm(n)
+    if float(n @ s_vec) < 0.0:
+        n = -n
+    return t * n
+
+
+def exp_se3(xi: np.ndarray) -> np.ndarray:
+    """``exp(twist_hat(xi))`` for a twist ``xi = (v, w)`` (6,), scaled by the motion.
+
+    Returns g (4, 4); the translation is ``V v`` with
+    ``V = I + (1 - cos t)/t^2 W + (t - sin t)/t^3 W^2`` (thesis eq. 2.21 form).
+    """
+    xi = np.asarray(xi, dtype=float)
+    v, w = xi[:3], xi[3:]
+    t = math.sqrt(float(w @ w))
+    a, b, c = _sinc_coeffs(t)
+    W = hat(w)
+    W2 = W @ W
+    g = np.eye(4)
+    g[:3, :3] = _EYE3 + a * W + b * W2
+    g[:3, 3] = v + b * (W @ v) + c * (W2 @ v)
+    return g
+
+
+def log_se3(g: np.ndarray) -> np.ndarray:
+    """Twist ``xi = (v, w)`` (6,) with ``exp_se3(xi) = g`` and ``|w| <= pi``."""
+    g = np.asarray(g, dtype=float)
+    w = log_so3(g[:3, :3])
+    t = math.sqrt(float(w @ w))
+    W = hat(w)
+    if t < 1e-4:
+        k = 1.0 / 12.0 + t * t / 720.0
+    else:
+        k = (1.0 - t * math.sin(t) / (2.0 * (1.0 - math.cos(t)))) / (t * t)
+    Vinv = _EYE3 - 0.5 * W + k * (W @ W)
+    return np.concatenate([Vinv @ g[:3, 3], w])
+
+
+def transform(R: np.ndarray | None = None, p: np.ndarray | None = None) -> np.ndarray:
+    """The homogeneous matrix (4, 4) of rotation ``R`` (3, 3) and translation ``p`` (3,) m."""
+    g = np.eye(4)
+    if R is not None:
+        g[:3, :3] = R
+    if p is not None:
+        g[:3, 3] = p
+    return g
+
+
+def inverse(g: np.ndarray) -> np.ndarray:
+    """SE(3) inverse ``(R^T, -R^T p)`` of g (4, 4)."""
+    g = np.asarray(g, dtype=float)
+    out = np.eye(4)
+    Rt = g[:3, :3].T
+    out[:3, :3] = Rt
+    out[:3, 3] = -Rt @ g[:3, 3]
+    return out
+
+
+def adjoint(g: np.ndarray) -> np.ndarray:
+    """``Ad_g = [[R, hat(p) R], [0, R]]`` (6, 6) for g (4, 4) (thesis eq. 2.13 form)."""
+    g = np.asarray(g, dtype=float)
+    R, p = g[:3, :3], g[:3, 3]
+    out = np.zeros((6, 6))
+    out[:3, :3] = R
+    out[3:, 3:] = R
+    out[:3, 3:] = hat(p) @ R
+    return out
+
+
+def ad(xi: np.ndarray) -> np.ndarray:
+    """``ad_xi = [[hat(w), hat(v)], [0, hat(w)]]`` (6, 6) for ``xi = (v, w)``.
+
+    ``ad_xi eta`` is the Lie bracket ``[xi, eta]``; it is the derivative of
+    ``Ad_exp(t xi)`` at ``t = 0``.
+    """
+    xi = np.asarray(xi, dtype=float)
+    out = np.zeros((6, 6))
+    W = hat(xi[3:])
+    out[:3, :3] = W
+    out[3:, 3:] = W
+    out[:3, 3:] = hat(xi[:3])
+    return out
+
+
+def is_rotation(R: np.ndarray, tol: float = 1e-9) -> bool:
+    """True if R is (3, 3), finite, ``R^T R = I`` within ``tol`` and ``det R > 0``."""
+    R = np.asarray(R, dtype=float)
+    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+        return False
+    return bool(np.max(np.abs(R.T @ R - _EYE3)) <= tol and np.linalg.det(R) > 0.0)
+
+
+def is_transform(g: np.ndarray, tol: float = 1e-9) -> bool:
+    """True if g is (4, 4), finite, with a rotation block and bottom row ``[0 0 0 1]``."""
+    g = np.asarray(g, dtype=float)
+    if g.shape != (4, 4) or not np.all(np.isfinite(g)):
+        return False
+    return bool(
+        is_rotation(g[:3, :3], tol) and np.max(np.abs(g[3] - [0.0, 0.0, 0.0, 1.0])) <= tol
+    )
+
+
+def check_rotation(R: np.ndarray, name: str = "R", tol: float = 1e-9) -> np.ndarray:
+    """R as a (3, 3) array, or :class:`NotARigidTransform` saying what is wrong."""
+    R = as_array(R, name, (3, 3))
+    err = float(np.max(np.abs(R.T @ R - _EYE3)))
+    if err > tol:
+        raise NotARigidTransform(name, f"rotation block is not orthonormal (|R^T R - I| = {err:.2e})")
+    if np.linalg.det(R) <= 0.0:
+        raise NotARigidTransform(name, "rotation block has determinant -1 (a reflection)")
+    return R
+
+
+def check_transform(g: np.ndarray, name: str = "g", tol: float = 1e-9) -> np.ndarray:
+    """g as a (4, 4) array, or :class:`NotARigidTransform` saying what is wrong."""
+    g = as_array(g, name, (4, 4))
+    check_rotation(g[:3, :3], name, tol)
+    if float(np.max(np.abs(g[3] - [0.0, 0.0, 0.0, 1.0]))) > tol:
+        raise NotARigidTransform(name, f"bottom row must be [0 0 0 1], got {g[3].tolist()}")
+    return g
+
+
+def rot_x(t: float) -> np.ndarray:
+    """Rotation (3, 3) by ``t`` rad about x."""
+    c, s = math.cos(t), math.sin(t)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rot_y(t: float) -> np.ndarray:
+    """Rotation (3, 3) by ``t`` rad about y."""
+    c, s = math.cos(t), math.sin(t)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rot_z(t: float) -> np.ndarray:
+    """Rotation (3, 3) by ``t`` rad about z."""
+    c, s = math.cos(t), math.sin(t)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def exp_se2(xi: np.ndarray) -> np.ndarray:
+    """Planar exponential: twist ``(v_x, v_y, w_z)`` (3,) -> (3, 3) homogeneous SE(2)."""
+    v = np.asarray(xi, dtype=float)
+    t = float(v[2])
+    a, b, _ = _sinc_coeffs(abs(t))
+    c, s = math.cos(t), math.sin(t)
+    # V = [[sin t/t, -(1-cos t)/t], [(1-cos t)/t, sin t/t]]
+    bt = b * t
+    return np.array(
+        [
+            [c, -s, a * v[0] - bt * v[1]],
+            [s, c, bt * v[0] + a * v[1]],
+            [0.0, 0.0, 1.0],
+        ]
+    )
+
+
+def adjoint_se2(g: np.ndarray) -> np.ndarray:
+    """Planar ``Ad_g`` (3, 3) on twists ``(v_x, v_y, w_z)``: ``[[R, (p_y, -p_x)], [0, 1]]``."""
+    g = np.asarray(g, dtype=float)
+    out = np.eye(3)
+    out[:2, :2] = g[:2, :2]
+    out[0, 2] = g[1, 2]
+    out[1, 2] = -g[0, 2]
+    return out
