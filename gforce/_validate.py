@@ -19,6 +19,8 @@ __all__ = ["as_array", "as_vector", "as_matrix", "check_finite"]
 def check_finite(a: np.ndarray, name: str) -> np.ndarray:
     """Raise :class:`NonFiniteError` naming ``name`` (and the first bad index)."""
     if not np.all(np.isfinite(a)):
+        if a.ndim == 0:
+            raise NonFiniteError(name, f"must be finite, got {float(a)}", value=float(a))
         bad = np.argwhere(~np.isfinite(a))[0]
         idx = tuple(int(i) for i in bad)
         where = idx[0] if len(idx) == 1 else None
@@ -37,7 +39,7 @@ def as_array(x: Any, name: str, shape: Sequence[int | None] | None = None) -> np
     except (TypeError, ValueError) as exc:
         raise ShapeError(name, f"cannot be read as a numeric array ({exc})") from None
     if shape is not None:
-        if a.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, a.shape)):
+        if a.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, a.shape, strict=True)):
             want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
             raise ShapeError(name, f"expected shape {want}, got {a.shape}")
     return check_finite(a, name)
