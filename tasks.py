@@ -13,7 +13,9 @@ from pathlib import Path
 from invoke import task
 
 ROOT = Path(__file__).parent
-BENCHES = sorted(p.stem for p in (ROOT / "bench").glob("*.py") if p.stem not in {"__init__", "harness"})
+BENCHES = sorted(
+    p.stem for p in (ROOT / "bench").glob("*.py") if p.stem not in {"__init__", "harness"}
+)
 
 
 @task(help={"args": "extra pytest arguments"})
@@ -25,7 +27,8 @@ def test(c, args=""):
 @task(help={"fix": "apply ruff's safe fixes"})
 def lint(c, fix=False):
     """Lint with ruff."""
-    c.run(f"{sys.executable} -m ruff check {'--fix ' if fix else ''}gforce tests bench examples tasks.py")
+    flags = "--fix " if fix else ""
+    c.run(f"{sys.executable} -m ruff check {flags}gforce tests bench examples tasks.py")
 
 
 @task(help={"only": f"one benchmark of {', '.join(BENCHES)}"})

@@ -39,7 +39,9 @@ def as_array(x: Any, name: str, shape: Sequence[int | None] | None = None) -> np
     except (TypeError, ValueError) as exc:
         raise ShapeError(name, f"cannot be read as a numeric array ({exc})") from None
     if shape is not None:
-        if a.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, a.shape, strict=True)):
+        if a.ndim != len(shape) or any(
+            s is not None and s != n for s, n in zip(shape, a.shape, strict=True)
+        ):
             want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
             raise ShapeError(name, f"expected shape {want}, got {a.shape}")
     return check_finite(a, name)

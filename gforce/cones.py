@@ -188,7 +188,8 @@ class ContactCone:
             if isinstance(self.model, str) else self.model
         object.__setattr__(self, "model", model)
         mu = self.mu
-        if not isinstance(mu, (int, float, np.floating, np.integer)) or not math.isfinite(mu):
+        if not isinstance(mu, (int, float, np.floating, np.integer)) or isinstance(mu, bool) \
+                or not math.isfinite(mu):
             raise ContactError("mu", f"friction coefficient must be a finite number, got {mu!r}",
                                index=self.index, value=mu)
         if mu < 0:
@@ -200,9 +201,10 @@ class ContactCone:
             if g is None:
                 raise ContactError("gamma", "a soft-finger contact needs the torsional friction "
                                    "coefficient gamma", index=self.index)
-            if not math.isfinite(g) or g <= 0:
+            if not isinstance(g, (int, float, np.floating, np.integer)) or isinstance(g, bool) \
+                    or not math.isfinite(g) or g <= 0:
                 raise ContactError("gamma", f"torsional friction coefficient must be finite and "
-                                   f"> 0, got {g}", index=self.index, value=g)
+                                   f"> 0, got {g!r}", index=self.index, value=g)
             if self.mu <= 0:
                 raise ContactError("mu", "a soft-finger contact needs mu > 0", index=self.index,
                                    value=mu)
@@ -296,7 +298,9 @@ class ContactCone:
         if m in (ContactModel.FRICTIONLESS, ContactModel.PLANAR_FRICTIONLESS):
             return np.array([[-1.0]])
         if m is ContactModel.PLANAR_POINT_WITH_FRICTION:
-            return np.array([[1.0, -self.mu], [-1.0, -self.mu]])
+            rows = np.array([[1.0, -self.mu], [-1.0, -self.mu]])
+            # with mu = 0 the two rows only say f_t = 0: add -f_n <= 0
+            return np.vstack([rows, [[0.0, -1.0]]]) if self.mu == 0.0 else rows
         if not isinstance(edges, (int, np.integer)) or edges < 3:
             raise ContactError("edges", f"a friction pyramid needs >= 3 edges, got {edges}",
                                index=self.index, value=edges)
@@ -304,7 +308,8 @@ class ContactCone:
         c = math.cos(math.pi / edges)
         poly = np.column_stack([np.cos(th), np.sin(th), -self.mu * c * np.ones(edges)])
         if m is ContactModel.POINT_WITH_FRICTION:
-            return poly
+            # with mu = 0 the polygon rows only say f_t = 0: add -f_n <= 0
+            return np.vstack([poly, [[0.0, 0.0, -1.0]]]) if self.mu == 0.0 else poly
         if not self.elliptic:
             rows = np.column_stack([poly, np.zeros(edges)])
             return np.vstack([rows, [[0, 0, -self.gamma, 1.0], [0, 0, -self.gamma, -1.0]]])
@@ -411,9 +416,16 @@ def _cone_rows(cone: ContactCone) -> list[tuple[str, np.ndarray]]:
     if m in (ContactModel.FRICTIONLESS, ContactModel.PLANAR_FRICTIONLESS):
         return [("nonneg", np.array([[1.0]]))]
     if m is ContactModel.PLANAR_POINT_WITH_FRICTION:
+        if mu == 0.0:
+            # |f_t| <= 0 says nothing about f_n: add f_n >= 0 explicitly.
+            return [("nonneg", np.array([[-1.0, 0.0], [1.0, 0.0], [0.0, 1.0]]))]
         return [("nonneg", np.array([[-1.0, mu], [1.0, mu]]))]
     if m is ContactModel.POINT_WITH_FRICTION:
-        return [("soc", np.array([[0.0, 0.0, mu], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]))]
+        soc = ("soc", np.array([[0.0, 0.0, mu], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]))
+        if mu == 0.0:
+            # ||f_t|| <= 0 forces f_t = 0 but leaves f_n free: add f_n >= 0.
+            return [soc, ("nonneg", np.array([[0.0, 0.0, 1.0]]))]
+        return [soc]
     if cone.elliptic:
         # (f_n, f_t / mu, m_n / gamma) in SOC4
         return [("soc", np.array([[0, 0, 1.0, 0], [1 / mu, 0, 0, 0], [0, 1 / mu, 0, 0],

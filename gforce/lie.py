@@ -239,7 +239,9 @@ def check_rotation(R: np.ndarray, name: str = "R", tol: float = 1e-9) -> np.ndar
     R = as_array(R, name, (3, 3))
     err = float(np.max(np.abs(R.T @ R - _EYE3)))
     if err > tol:
-        raise NotARigidTransform(name, f"rotation block is not orthonormal (|R^T R - I| = {err:.2e})")
+        raise NotARigidTransform(
+            name, f"rotation block is not orthonormal (|R^T R - I| = {err:.2e})"
+        )
     if np.linalg.det(R) <= 0.0:
         raise NotARigidTransform(name, "rotation block has determinant -1 (a reflection)")
     return R
