@@ -65,5 +65,5 @@ def print_table(title: str, rows: list[tuple[Timing, Timing | None]]) -> None:
         line = f"{ours.name:<34}{_us(ours.median)}{_us(ours.p99)}   "
         if peer is not None:
             line += (f"{peer.name:<28}{_us(peer.median)}{_us(peer.p99)}"
-                     f"{ours.ratio_to(peer):9.1f}x")
+                     f"{ours.ratio_to(peer):9.3g}x")
         print(line)
