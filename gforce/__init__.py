@@ -6,17 +6,29 @@ After Z. Li, *Kinematics, Planning and Control of Dextrous Robot Hands*
 
 from __future__ import annotations
 
-from . import errors, lie
+from . import chain, cones, contact, errors, grasp, lie, surfaces
+from .chain import Chain
+from .cones import ContactCone, ContactModel
 from .errors import (
     GforceError,
     InfeasibleWrench,
     SolverError,
     ValidationError,
 )
+from .grasp import Grasp
 
 __all__ = [
+    "chain",
+    "cones",
+    "contact",
     "errors",
+    "grasp",
     "lie",
+    "surfaces",
+    "Chain",
+    "ContactCone",
+    "ContactModel",
+    "Grasp",
     "GforceError",
     "ValidationError",
     "InfeasibleWrench",
