@@ -56,7 +56,13 @@ import numpy as np
 
 from . import lie
 from ._validate import as_array, check_finite
-from .errors import InvalidTwist, NotARigidTransform, ShapeError, ValidationError
+from .errors import (
+    InvalidTwist,
+    NonFiniteError,
+    NotARigidTransform,
+    ShapeError,
+    ValidationError,
+)
 
 __all__ = [
     "Chain",
@@ -233,6 +239,22 @@ def _rigid_body_parts(G: np.ndarray, index: int) -> tuple[float, np.ndarray, np.
     return m, c, 0.5 * (Ic + Ic.T)
 
 
+def _as_stack(x: Any, name: str, shape: tuple[int | None, ...]) -> np.ndarray:
+    """``x`` as a finite float array of ``shape`` whose first axis is the joint
+    index; a non-finite entry raises :class:`NonFiniteError` naming ``name`` and
+    the joint (``twists[1]: ...``)."""
+    try:
+        return as_array(x, name, shape)
+    except NonFiniteError:  # the shape was right: as_array checks it first
+        a = np.asarray(x, dtype=float)
+        bad = np.argwhere(~np.isfinite(a))[0]
+        raise NonFiniteError(
+            name,
+            f"holds a non-finite value at entry {tuple(int(k) for k in bad[1:])}",
+            index=int(bad[0]),
+        ) from None
+
+
 def _check_pose(g: Any, name: str, index: int | None = None) -> np.ndarray:
     """``g`` as a (4, 4) rigid transform; errors name ``name`` and ``index``."""
     where = name if index is None else f"{name}[{index}]"
@@ -336,7 +358,7 @@ class Chain:
         link_frames: Any = None,
         link_inertias: Any = None,
     ) -> None:
-        S = as_array(twists, "twists", (None, 6))
+        S = _as_stack(twists, "twists", (None, 6))
         n = S.shape[0]
         if n < 1:
             raise ShapeError("twists", "a chain needs at least one joint, got shape (0, 6)")
@@ -355,7 +377,7 @@ class Chain:
         self._home.setflags(write=False)
 
         # Joint exponentials: the top 3x4 block of exp(xi q) is
-        # coef @ B with coef = (1, sin q, 1 - cos q, q) (Rodrigues, eq. 2.21 form;
+        # coef @ B with coef = (1, sin q, 1 - cos q, q) (Rodrigues: eq. 2.23 in closed form;
         # the sin/cos rows of B vanish for prismatic joints, the q row for revolute):
         #   R = I + s W + (1 - c) W^2,  p = -(s W + (1 - c) W^2) x0 + v q (prismatic),
         # where x0 = w x v is the foot of the axis' perpendicular from the origin.
@@ -386,7 +408,7 @@ class Chain:
         if link_frames is None:
             L = np.broadcast_to(np.eye(4), (n, 4, 4)).copy()
         else:
-            L = as_array(link_frames, "link_frames", (None, 4, 4))
+            L = _as_stack(link_frames, "link_frames", (None, 4, 4))
             if L.shape[0] != n:
                 raise ShapeError(
                     "link_frames", f"expected {n} link frames (one per joint), got {L.shape[0]}"
@@ -400,7 +422,7 @@ class Chain:
         # Inertias: split into mass, CoM frame and rotational inertia about the CoM.
         self._has_inertia = link_inertias is not None
         if self._has_inertia:
-            G = as_array(link_inertias, "link_inertias", (None, 6, 6))
+            G = _as_stack(link_inertias, "link_inertias", (None, 6, 6))
             if G.shape[0] != n:
                 raise ShapeError(
                     "link_inertias", f"expected {n} inertias (one per link), got {G.shape[0]}"
@@ -445,12 +467,12 @@ class Chain:
         >>> c.joint_types
         ('R', 'P')
         """
-        axes = as_array(axes, "axes", (None, 3))
+        axes = _as_stack(axes, "axes", (None, 3))
         n = axes.shape[0]
         kinds = [str(t).upper()[:1] for t in types]
         if len(kinds) != n:
             raise ShapeError("types", f"expected {n} joint types (one per axis), got {len(kinds)}")
-        pts = np.zeros((n, 3)) if points is None else as_array(points, "points", (n, 3))
+        pts = np.zeros((n, 3)) if points is None else _as_stack(points, "points", (n, 3))
         rows = []
         for i, k in enumerate(kinds):
             nrm = math.sqrt(float(axes[i] @ axes[i]))
@@ -481,7 +503,7 @@ class Chain:
         link_inertias: Any = None,
     ) -> Chain:
         """All-revolute chain: axes (n, 3) and points on them (n, 3) m, base frame at home."""
-        n = as_array(axes, "axes", (None, 3)).shape[0]
+        n = _as_stack(axes, "axes", (None, 3)).shape[0]
         return cls.from_joints(
             "R" * n, axes, points, home, link_frames=link_frames, link_inertias=link_inertias
         )
@@ -508,6 +530,12 @@ class Chain:
         full rotational inertia is set to ``I_zz * I3``.  ``base`` (4, 4) is
         the pose of the chain's base frame in the world (default identity);
         keep it a rotation about z and a shift to stay planar.
+
+        The dynamics methods default to gravity along -z, i.e. *normal* to the
+        plane of motion, where it does no work: a finger moving in a vertical
+        plane needs ``gravity=(0.0, -9.81, 0.0)`` (or whichever in-plane
+        direction is down) passed to ``gravity_torques``, ``bias_forces``,
+        ``inverse_dynamics`` and ``forward_dynamics``.
         """
         lengths = as_array(link_lengths, "link_lengths", (None,))
         n = lengths.shape[0]
@@ -709,7 +737,11 @@ class Chain:
         raise ValidationError("frame", f"must be 'body' or 'space', got {frame!r}")
 
     def planar_fk(self, q: Any) -> np.ndarray:
-        """Planar tool pose (3, 3) in SE(2) of a planar chain (see :attr:`is_planar`)."""
+        """Planar tool pose (3, 3) of a planar chain (see :attr:`is_planar`):
+        ``[[R, p], [0, 1]]`` with the tool's in-plane rotation R (2, 2) and
+        position p (2,) m in base coordinates.  In SE(2) when the tool z axis is
+        the base z axis; if it is flipped (a tool frame turned half a turn about
+        an in-plane axis) R is a reflection."""
         self._need_planar()
         g = self._kin(q).g
         return np.array([[g[0, 0], g[0, 1], g[0, 3]], [g[1, 0], g[1, 1], g[1, 3]],

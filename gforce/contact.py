@@ -434,8 +434,10 @@ def contact_points(
 
     ``g_f``, ``g_o`` (4, 4): poses of the finger and object body frames in a
     common (e.g. spatial) frame; ``g_o = None`` means the identity (``g_f`` is
-    then ``g_of``).  If the poses and ``coords`` agree, ``p_f = p_o``,
-    ``n_f = -n_o`` and ``ContactPoints.psi = coords.psi``.
+    then ``g_of``).  They are checked to be rigid within 1e-6 (not 1e-9), so
+    that poses integrated by an ODE solver are accepted.  If the poses and
+    ``coords`` agree, ``p_f = p_o``, ``n_f = -n_o`` and
+    ``ContactPoints.psi = coords.psi``.
     """
     gf_pose = lie.check_transform(g_f, "g_f", tol=1e-6)
     go_pose = np.eye(4) if g_o is None else lie.check_transform(g_o, "g_o", tol=1e-6)
@@ -464,7 +466,9 @@ def contact_coordinates_from_poses(
     """Contact coordinates of the spatial contact point ``p`` (3,) m between
     bodies at poses ``g_f``, ``g_o`` (4, 4) (``None``: identity).
 
-    Locates ``p`` on each surface (:meth:`Surface.locate`, ``tol`` m), checks
+    Locates ``p`` on each surface (:meth:`Surface.locate`, ``tol`` m; a miss
+    raises :class:`~gforce.errors.SurfaceError` naming ``p``, the body and the
+    distance), checks
     that the normals are opposite (within ``sqrt(tol)``; else
     :class:`~gforce.errors.ContactError`) and reads psi off the frames.
     """
@@ -473,8 +477,8 @@ def contact_coordinates_from_poses(
     gop = np.eye(4) if g_o is None else lie.check_transform(g_o, "g_o", tol=1e-6)
     pf = lie.inverse(gfp) @ np.append(pp, 1.0)
     po = lie.inverse(gop) @ np.append(pp, 1.0)
-    chart_f, u_f = finger.locate(pf[:3], tol)
-    chart_o, u_o = obj.locate(po[:3], tol)
+    chart_f, u_f = _locate(finger, pf[:3], tol, "finger")
+    chart_o, u_o = _locate(obj, po[:3], tol, "object")
     c = ContactCoordinates(u_f, u_o, 0.0, chart_f, chart_o)
     cp = contact_points(finger, obj, c, gfp, gop)
     if cp.normal_error > math.sqrt(tol):
@@ -485,6 +489,15 @@ def contact_coordinates_from_poses(
             value=cp.normal_error,
         )
     return ContactCoordinates(u_f, u_o, cp.psi, chart_f, chart_o)
+
+
+def _locate(s: Surface, p: np.ndarray, tol: float, who: str) -> tuple[str, np.ndarray]:
+    """:meth:`Surface.locate` with errors saying which body's surface ``p`` misses."""
+    try:
+        return s.locate(p, tol)
+    except SurfaceError as e:
+        msg = str(e).split(": ", 1)[-1]
+        raise SurfaceError(e.argument, f"({who}) {msg}", value=e.value) from None
 
 
 def rechart(finger: Surface, obj: Surface, coords: ContactCoordinates) -> ContactCoordinates:

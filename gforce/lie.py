@@ -93,18 +93,37 @@ def twist_vee(X: np.ndarray) -> np.ndarray:
 
 
 def _sinc_coeffs(t: float) -> tuple[float, float, float]:
-    """``(sin t / t, (1 - cos t) / t^2, (t - sin t) / t^3)`` with Taylor series near 0."""
+    """``(sin t / t, (1 - cos t) / t^2, (t - sin t) / t^3)`` for ``t >= 0``, free of
+    cancellation: the second as ``(sin(t/2) / (t/2))^2 / 2``, the third by its
+    Taylor series below ``t = 0.1`` (truncation < 1e-19)."""
     if t < 1e-4:
         t2 = t * t
         return 1.0 - t2 / 6.0, 0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0
-    s, c = math.sin(t), math.cos(t)
-    return s / t, (1.0 - c) / (t * t), (t - s) / (t * t * t)
+    s = math.sin(t)
+    h = math.sin(0.5 * t) / (0.5 * t)
+    if t < 0.1:
+        t2 = t * t
+        c3 = 1.0 / 6.0 + t2 * (-1.0 / 120.0 + t2 * (1.0 / 5040.0 + t2 * (
+            -1.0 / 362880.0 + t2 / 39916800.0)))
+    else:
+        c3 = (t - s) / (t * t * t)
+    return s / t, 0.5 * h * h, c3
+
+
+def _log_se3_coeff(t: float) -> float:
+    """``(1 - (t/2) cot(t/2)) / t^2`` for ``0 <= t <= pi``, by its Taylor series below
+    ``t = 0.3`` (truncation < 1e-17), where the closed form cancels."""
+    if t < 0.3:
+        t2 = t * t
+        return 1.0 / 12.0 + t2 * (1.0 / 720.0 + t2 * (1.0 / 30240.0 + t2 * (
+            1.0 / 1209600.0 + t2 * (1.0 / 47900160.0 + t2 / 1892437580.3))))
+    return (1.0 - t * math.sin(t) / (2.0 * (1.0 - math.cos(t)))) / (t * t)
 
 
 def exp_so3(w: np.ndarray) -> np.ndarray:
     """Rodrigues' formula: ``exp(hat(w))`` for a rotation vector ``w`` (3,), rad.
 
-    ``w = theta * axis``; returns R (3, 3).
+    ``w = theta * axis``; returns R (3, 3) (eq. 2.23 restricted to so(3)).
     """
     w = np.asarray(w, dtype=float)
     t = math.sqrt(float(w @ w))
@@ -141,8 +160,9 @@ def log_so3(R: np.ndarray) -> np.ndarray:
 def exp_se3(xi: np.ndarray) -> np.ndarray:
     """``exp(twist_hat(xi))`` for a twist ``xi = (v, w)`` (6,), scaled by the motion.
 
-    Returns g (4, 4); the translation is ``V v`` with
-    ``V = I + (1 - cos t)/t^2 W + (t - sin t)/t^3 W^2`` (thesis eq. 2.21 form).
+    Returns g (4, 4), the closed form of the series (eq. 2.23); the translation
+    is ``V v`` (m) with ``V = I + (1 - cos t)/t^2 W + (t - sin t)/t^3 W^2``,
+    ``t = |w|`` rad, ``W = hat(w)``.
     """
     xi = np.asarray(xi, dtype=float)
     v, w = xi[:3], xi[3:]
@@ -157,16 +177,17 @@ def exp_se3(xi: np.ndarray) -> np.ndarray:
 
 
 def log_se3(g: np.ndarray) -> np.ndarray:
-    """Twist ``xi = (v, w)`` (6,) with ``exp_se3(xi) = g`` and ``|w| <= pi``."""
+    """Twist ``xi = (v, w)`` (6,) with ``exp_se3(xi) = g`` and ``|w| <= pi``.
+
+    ``v`` in m, ``w`` in rad; ``v = V^-1 p`` with
+    ``V^-1 = I - W/2 + (1 - (t/2) cot(t/2))/t^2 W^2`` (series below t = 0.3).
+    At a half turn ``w`` is one of the two equally valid answers.
+    """
     g = np.asarray(g, dtype=float)
     w = log_so3(g[:3, :3])
     t = math.sqrt(float(w @ w))
     W = hat(w)
-    if t < 1e-4:
-        k = 1.0 / 12.0 + t * t / 720.0
-    else:
-        k = (1.0 - t * math.sin(t) / (2.0 * (1.0 - math.cos(t)))) / (t * t)
-    Vinv = _EYE3 - 0.5 * W + k * (W @ W)
+    Vinv = _EYE3 - 0.5 * W + _log_se3_coeff(t) * (W @ W)
     return np.concatenate([Vinv @ g[:3, 3], w])
 
 
@@ -191,7 +212,10 @@ def inverse(g: np.ndarray) -> np.ndarray:
 
 
 def adjoint(g: np.ndarray) -> np.ndarray:
-    """``Ad_g = [[R, hat(p) R], [0, R]]`` (6, 6) for g (4, 4) (thesis eq. 2.13 form)."""
+    """``Ad_g = [[R, hat(p) R], [0, R]]`` (6, 6) for g (4, 4) (thesis eqs. 2.11-2.12).
+
+    Maps twist coordinates ``(v, w)`` in frame b to frame a for ``g = g_ab``.
+    """
     g = np.asarray(g, dtype=float)
     R, p = g[:3, :3], g[:3, 3]
     out = np.zeros((6, 6))
@@ -204,7 +228,7 @@ def adjoint(g: np.ndarray) -> np.ndarray:
 def ad(xi: np.ndarray) -> np.ndarray:
     """``ad_xi = [[hat(w), hat(v)], [0, hat(w)]]`` (6, 6) for ``xi = (v, w)``.
 
-    ``ad_xi eta`` is the Lie bracket ``[xi, eta]``; it is the derivative of
+    ``ad_xi eta`` is the Lie bracket ``[xi, eta]`` (eqs. 2.13-2.14); it is the derivative of
     ``Ad_exp(t xi)`` at ``t = 0``.
     """
     xi = np.asarray(xi, dtype=float)

@@ -682,3 +682,134 @@ def test_bad_call_arguments(arm3):
                          ("inverse_dynamics", (np.zeros(3),) * 3),
                          ("forward_dynamics", (np.zeros(3),) * 3)]:
         raises(ValidationError, "link_inertias", getattr(kin_only, method), *args)
+
+
+def test_non_finite_stacks_name_the_joint():
+    """Regression: a NaN in a per-joint stack used to be reported without the joint
+    index (``twists: holds a non-finite value at index (1, 4)``)."""
+    bad = GOOD_S.copy()
+    bad[1, 4] = np.nan
+    e = raises(NonFiniteError, r"twists\[1\]: .*entry \(4,\)", Chain, bad, np.eye(4), index=1)
+    assert isinstance(e, ValueError)
+    L = np.array([np.eye(4)] * 2)
+    L[1, 0, 3] = np.inf
+    raises(NonFiniteError, r"link_frames\[1\]", Chain, GOOD_S, np.eye(4), link_frames=L,
+           index=1)
+    G = np.array([spatial_inertia(1.0, 0.1)] * 2)
+    G[0, 5, 5] = np.nan
+    raises(NonFiniteError, r"link_inertias\[0\]", Chain, GOOD_S, np.eye(4),
+           link_frames=np.array([np.eye(4)] * 2), link_inertias=G, index=0)
+    raises(NonFiniteError, r"axes\[1\]", Chain.from_joints, "RR", [[0, 0, 1], [0, np.nan, 1]],
+           index=1)
+    raises(NonFiniteError, r"points\[0\]", Chain.revolute, [[0, 0, 1]], [[np.inf, 0, 0]],
+           index=0)
+
+
+def test_tolerances_of_twist_and_home_checks_are_1e_9():
+    """The issue's tolerances: |w| = 1, w . v = 0, |v| = 1 and R^T R = I to 1e-9."""
+    for k, d in [(5, 1e-8), (2, 1e-8)]:  # |w| - 1, then pitch w . v
+        bad = GOOD_S.copy()
+        bad[1, k] += d
+        raises(InvalidTwist, r"twists\[1\]", Chain, bad, np.eye(4), index=1)
+        ok = GOOD_S.copy()
+        ok[1, k] += 1e-11
+        assert Chain(ok, np.eye(4)).joint_types == ("R", "R")
+    P = np.array([[0, 0, 1.0 + 1e-8, 0, 0, 0]])
+    raises(InvalidTwist, r"twists\[0\].*prismatic", Chain, P, np.eye(4), index=0)
+    assert Chain(P - [[0, 0, 1e-8 - 1e-11, 0, 0, 0]], np.eye(4)).joint_types == ("P",)
+    g = lie.transform(lie.rot_z(0.3))
+    g[:3, :3] *= 1.0 + 1e-8
+    raises(NotARigidTransform, "home.*orthonormal", Chain, GOOD_S, g)
+    g = lie.transform(lie.rot_z(0.3))
+    g[:3, :3] *= 1.0 + 1e-11
+    Chain(GOOD_S, g)
+    g = np.eye(4)
+    g[3, 3] = 1.0 + 1e-8
+    raises(NotARigidTransform, "home.*bottom row", Chain, GOOD_S, g)
+
+
+# --------------------------------------------------------------------------- #
+# Edge cases: prismatic-only, one joint, planar with a base offset             #
+# --------------------------------------------------------------------------- #
+
+
+def test_prismatic_only_chain_is_a_translating_mass():
+    """All-prismatic: FK is a translation, M = m_total-weighted Gram matrix of the axes,
+    no Coriolis terms, gravity torque -sum(m) g . axis_j."""
+    rng = np.random.default_rng(18)
+    for n in (1, 2, 3, 5):
+        axes = rng.normal(size=(n, 3))
+        m = rng.uniform(0.5, 2.0, n)
+        L = np.array([lie.exp_se3(rng.normal(size=6)) for _ in range(n)])
+        G = np.array([spatial_inertia(m[i], np.eye(3) * 0.1, rng.normal(size=3))
+                      for i in range(n)])
+        home = lie.exp_se3(rng.normal(size=6))
+        c = Chain.from_joints("P" * n, axes, None, home, link_frames=L, link_inertias=G)
+        U = axes / np.linalg.norm(axes, axis=1, keepdims=True)
+        q, dq = rng.normal(size=(2, n))
+        g = c.fk(q)
+        assert np.allclose(g[:3, :3], home[:3, :3], atol=1e-15)
+        assert np.allclose(g[:3, 3], home[:3, 3] + U.T @ q, atol=1e-14)
+        assert np.allclose(c.jacobian(q, "space"), np.vstack([U.T, np.zeros((3, n))]))
+        # link i moves with joints 1..i: M_jk = sum_{i >= max(j, k)} m_i u_j . u_k
+        Mw = np.array([[m[max(j, k):].sum() * U[j] @ U[k] for k in range(n)]
+                       for j in range(n)])
+        assert np.allclose(c.mass_matrix(q), Mw, atol=1e-13)
+        grav = np.array([0.0, 0.0, -9.81])
+        assert np.allclose(c.bias_forces(q, dq, (0, 0, 0)), 0.0, atol=1e-13)
+        assert np.allclose(c.gravity_torques(q, grav),
+                           [-m[j:].sum() * grav @ U[j] for j in range(n)], atol=1e-13)
+        assert np.allclose(c.jacobian_dot(q, dq, "space"), 0.0, atol=1e-15)
+
+
+def test_one_joint_pendulum():
+    """A single revolute joint: M = I_zz + m h^2, gravity torque m g h cos q."""
+    m, ln, h, izz = 1.7, 0.8, 0.3, 0.02
+    c = Chain.planar([ln], masses=[m], inertias=[izz], com=[h])
+    assert c.n == 1 and c.is_planar
+    for q in (-2.0, 0.0, 0.7):
+        assert c.mass_matrix([q])[0, 0] == pytest.approx(izz + m * h**2, rel=1e-14)
+        assert c.gravity_torques([q], (0.0, -9.81, 0.0)) == pytest.approx(
+            [m * 9.81 * h * math.cos(q)], rel=1e-13)
+        assert np.allclose(c.planar_fk([q])[:2, 2], [ln * math.cos(q), ln * math.sin(q)])
+        assert np.allclose(c.planar_jacobian([q], "space"), [[0.0], [0.0], [1.0]])
+        assert np.allclose(c.planar_jacobian([q], "body"), [[0.0], [ln], [1.0]])
+    # out-of-plane gravity (the default) does no work on a planar chain
+    assert c.gravity_torques([0.7]) == pytest.approx([0.0], abs=1e-15)
+
+
+@pytest.mark.parametrize(
+    "base",
+    [lie.transform(lie.rot_z(0.7), [0.2, -0.4, 0.3]),
+     lie.transform(p=[0.0, 0.0, 5.0]),
+     lie.transform(lie.rot_x(math.pi), [1.0, 2.0, 3.0])],  # flipped: axes along -z
+    ids=["rotated_shifted", "lifted", "flipped"],
+)
+def test_planar_chain_with_base_offset(base):
+    """Chain.planar(base=...) equals the base-frame chain seen through the base pose,
+    kinematics and dynamics, and agrees with modern_robotics."""
+    lengths, masses = [0.5, 0.4, 0.3], [1.0, 0.7, 0.4]
+    local = Chain.planar(lengths, masses=masses)
+    c = Chain.planar(lengths, masses=masses, base=base)
+    assert c.is_planar
+    rng = np.random.default_rng(19)
+    Ad = lie.adjoint(base)
+    for _ in range(5):
+        q, dq, ddq = rng.normal(size=(3, 3))
+        assert np.allclose(c.fk(q), base @ local.fk(q), atol=1e-14)
+        assert np.allclose(c.link_poses(q), base @ local.link_poses(q), atol=1e-14)
+        assert np.allclose(c.jacobian(q, "body"), local.jacobian(q, "body"), atol=1e-14)
+        assert np.allclose(c.jacobian(q, "space"), Ad @ local.jacobian(q, "space"), atol=1e-14)
+        grav = base[:3, :3] @ np.array([0.0, -9.81, 0.0])  # "down" in the finger's plane
+        assert np.allclose(c.inverse_dynamics(q, dq, ddq, grav),
+                           local.inverse_dynamics(q, dq, ddq, (0.0, -9.81, 0.0)), atol=1e-12)
+        assert np.allclose(c.mass_matrix(q), local.mass_matrix(q), atol=1e-13)
+        Slist, Mlist, Glist = mr_model(c)
+        np.testing.assert_allclose(
+            c.inverse_dynamics(q, dq, ddq, grav),
+            mr.InverseDynamics(q, dq, ddq, grav, np.zeros(6), Mlist, Glist, Slist),
+            rtol=1e-10, atol=1e-10)
+        Jp = c.planar_jacobian(q, "space")
+        assert np.allclose(np.abs(Jp[2]), 1.0)
+        pf = c.planar_fk(q)
+        assert np.allclose(pf[:2, 2], c.fk(q)[:2, 3])

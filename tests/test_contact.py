@@ -444,6 +444,15 @@ def test_bad_inputs_name_the_argument():
             ball, plane, [1.0, 0.0, 0.0], np.eye(4), lie.transform(lie.rot_y(0.3), [1.0, 0.0, 0.0])
         )
     assert ei.value.argument == "p" and "not opposite" in str(ei.value)
+    # a point off one of the surfaces: the error names p, the body and the distance
+    with pytest.raises(SurfaceError) as ei:
+        contact_coordinates_from_poses(ball, plane, [1.0, 0.0, 0.0], np.eye(4),
+                                       lie.transform(p=[0.0, 0.0, 0.25]))
+    assert ei.value.argument == "p" and ei.value.value == pytest.approx(0.25)
+    assert "(object)" in str(ei.value) and "0.25 m from the surface of Plane" in str(ei.value)
+    with pytest.raises(SurfaceError, match=r"\(finger\).*0.1 m from the surface of Sphere"):
+        contact_coordinates_from_poses(ball, plane, [1.1, 0.0, 0.0], np.eye(4),
+                                       lie.transform(p=[0.0, 0.0, 0.0]))
     # zero twist is valid: no motion
     r = contact_rates(ball, plane, good, np.zeros(6))
     assert np.allclose(r.as_vector(), 0.0) and r.v_z == 0.0

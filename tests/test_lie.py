@@ -60,7 +60,46 @@ def test_log_exp_near_zero_and_pi(t):
         assert np.allclose(lie.exp_so3(w), R, atol=1e-12)
         assert abs(np.linalg.norm(w) - t) < 1e-9
         g = lie.transform(R, rng.normal(size=3))
-        assert np.allclose(lie.exp_se3(lie.log_se3(g)), g, atol=1e-9)
+        assert np.max(np.abs(lie.exp_se3(lie.log_se3(g)) - g)) <= 1e-13
+
+
+@pytest.mark.parametrize("t", [1e-6, 9.9e-5, 1e-4, 1.01e-4, 3e-4, 1e-3, 1e-2, 0.0999, 0.1,
+                               0.2999, 0.3, 0.5])
+def test_exp_log_se3_small_angles_to_rounding(t):
+    """Regression: the closed forms of (t - sin t)/t^3, (1 - cos t)/t^2 and
+    (1 - (t/2) cot(t/2))/t^2 cancel for small t; log_se3 was wrong by 1e-8 at
+    t = 1e-4 (and exp_se3 by 6e-13) before they were replaced by series there."""
+    from scipy.linalg import expm
+
+    rng = np.random.default_rng(8)
+    for _ in range(20):
+        axis = rng.normal(size=3)
+        xi = np.concatenate([rng.normal(size=3), t * axis / np.linalg.norm(axis)])
+        g = expm(lie.twist_hat(xi))  # Pade: accurate to rounding for this small norm
+        assert np.max(np.abs(lie.exp_se3(xi) - g)) <= 5e-15
+        assert np.max(np.abs(lie.log_se3(g) - xi)) <= 5e-15
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.floats(0.0, 1e-9),
+    st.tuples(finite, finite, finite).filter(lambda a: np.linalg.norm(a) > 1e-3),
+    vec3,
+)
+def test_log_near_pi_random(d, axis, p):
+    """Angles pi - 1e-9 .. pi: log inverts exp to rounding, |w| = angle, and the
+    axis is right up to the sign that a half turn leaves free."""
+    axis = np.array(axis) / np.linalg.norm(axis)
+    t = np.pi - d
+    R = lie.exp_so3(t * axis)
+    w = lie.log_so3(R)
+    assert abs(np.linalg.norm(w) - t) <= 1e-14
+    assert min(np.linalg.norm(w - t * axis), np.linalg.norm(w + t * axis)) <= 1e-8
+    assert np.max(np.abs(lie.exp_so3(w) - R)) <= 1e-14
+    g = lie.transform(R, p)
+    xi = lie.log_se3(g)
+    assert np.linalg.norm(xi[3:]) <= np.pi + 1e-15  # |w| <= pi up to rounding
+    assert np.max(np.abs(lie.exp_se3(xi) - g)) <= 1e-13
 
 
 def test_adjoint_homomorphism_and_inverse():
