@@ -1,0 +1,786 @@
+"""Tests of gforce.grasp (Hand, Object, Contact, Grasp) and gforce.models.
+
+Independent references: CVXPY models of K cap R(J_h) written from the cone
+definitions (support functions, minimum-norm forces), LPs (scipy linprog) for
+polyhedral force closure, finite differences of the hand's inverse
+kinematics for the fundamental constraint G^T V = J_h qdot, and the printed
+matrices of Example 4.3 / Section 5.3.3.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cvxpy as cp
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from gforce import lie
+from gforce.chain import Chain
+from gforce.cones import ContactModel
+from gforce.errors import (
+    ContactError,
+    InfeasibleWrench,
+    NonFiniteError,
+    ShapeError,
+    SingularContactGeometry,
+    ValidationError,
+)
+from gforce.grasp import (
+    Contact,
+    Finger,
+    Grasp,
+    Hand,
+    Object,
+    contact_frame,
+    contact_frame_planar,
+    null_basis,
+)
+from gforce.models import two_finger_planar
+from gforce.surfaces import Plane, Sphere
+
+CM = ContactModel
+
+
+# ---------------------------------------------------------------------------
+# Independent CVXPY model of the admissible forces K cap R(J_h)
+# ---------------------------------------------------------------------------
+
+
+def cvx_admissible(grasp: Grasp, x: cp.Variable) -> list:
+    cons = []
+    o = grasp.offsets
+    for i, c in enumerate(grasp.cones):
+        z = x[o[i]:o[i + 1]]
+        m = c.model
+        if m in (CM.FRICTIONLESS, CM.PLANAR_FRICTIONLESS):
+            cons.append(z[0] >= 0)
+        elif m is CM.PLANAR_POINT_WITH_FRICTION:
+            cons += [cp.abs(z[0]) <= c.mu * z[1]]
+        elif m is CM.POINT_WITH_FRICTION:
+            cons += [cp.norm(z[:2]) <= c.mu * z[2]]
+        elif c.elliptic:
+            cons += [cp.norm(cp.hstack([z[0] / c.mu, z[1] / c.mu, z[3] / c.gamma])) <= z[2]]
+        else:
+            cons += [cp.norm(z[:2]) <= c.mu * z[2], cp.abs(z[3]) <= c.gamma * z[2]]
+    # x in R(J_h): x = J_h s for some s
+    s = cp.Variable(grasp.J_h.shape[1])
+    cons.append(x == grasp.J_h @ s)
+    return cons
+
+
+def normal_sum(grasp: Grasp, x: cp.Variable):
+    o = grasp.offsets
+    return sum(x[o[i] + c.normal_index] for i, c in enumerate(grasp.cones))
+
+
+def cvx_support(grasp: Grasp, y: np.ndarray) -> float:
+    """max { y . G x : x in K cap R(J_h), sum f_n <= 1 }."""
+    x = cp.Variable(grasp.n)
+    prob = cp.Problem(cp.Maximize(y @ (grasp.G @ x)),
+                      cvx_admissible(grasp, x) + [normal_sum(grasp, x) <= 1])
+    prob.solve(solver=cp.CLARABEL)
+    return float(prob.value)
+
+
+def cvx_min_norm(grasp: Grasp, w: np.ndarray) -> np.ndarray | None:
+    x = cp.Variable(grasp.n)
+    prob = cp.Problem(cp.Minimize(cp.sum_squares(x)),
+                      cvx_admissible(grasp, x) + [grasp.G @ x == w])
+    prob.solve(solver=cp.CLARABEL)
+    if prob.status in ("infeasible", "infeasible_inaccurate"):
+        return None
+    return np.asarray(x.value)
+
+
+def lp_closure(W: np.ndarray) -> bool:
+    """Positive spanning of R^d by the columns of W (frictionless / polyhedral closure)."""
+    d, k = W.shape
+    if k == 0 or np.linalg.matrix_rank(W, tol=1e-9) < d:
+        return False
+    res = linprog(np.zeros(k), A_eq=W, b_eq=np.zeros(d), bounds=[(1.0, None)] * k,
+                  method="highs")
+    return res.status == 0
+
+
+def assert_certificate(grasp: Grasp, fc) -> None:
+    """The certificate is a unit wrench no admissible force can push along."""
+    assert not fc and fc.certificate is not None
+    assert np.linalg.norm(fc.certificate) == pytest.approx(1.0)
+    assert fc.support <= 1e-6
+    assert cvx_support(grasp, fc.certificate) <= 1e-6
+    fc.check(grasp)
+
+
+def sphere_points(angles_deg, radius=1.0):
+    th = np.deg2rad(np.asarray(angles_deg, dtype=float))
+    return radius * np.column_stack([np.cos(th), np.sin(th), np.zeros_like(th)])
+
+
+# ---------------------------------------------------------------------------
+# Frames and G
+# ---------------------------------------------------------------------------
+
+
+def test_contact_frames_are_rotations_with_inward_axis():
+    rng = np.random.default_rng(0)
+    for n in rng.normal(size=(20, 3)):
+        R = contact_frame(n)
+        assert np.allclose(R.T @ R, np.eye(3)) and np.linalg.det(R) == pytest.approx(1.0)
+        assert np.allclose(R[:, 2], -n / np.linalg.norm(n))
+    for n in rng.normal(size=(20, 2)):
+        R = contact_frame_planar(n)
+        assert np.allclose(R.T @ R, np.eye(2)) and np.linalg.det(R) == pytest.approx(1.0)
+        assert np.allclose(R[:, 1], -n / np.linalg.norm(n))
+
+
+def test_G_is_the_wrench_of_the_contact_forces():
+    """G x = sum_i (f_i, p_i x f_i) with f_i the contact force in the object frame."""
+    rng = np.random.default_rng(1)
+    P = rng.normal(size=(3, 3))
+    N = rng.normal(size=(3, 3))
+    g = Grasp.from_contacts(P, N, ["point", "soft", "frictionless"], mu=0.5, gamma=0.1)
+    x = rng.normal(size=g.n)
+    F = g.contact_forces_in_object(x)
+    o = g.offsets
+    m_n = x[o[1] + 3] * g.rotations[1][:, 2]         # the soft finger's moment about its normal
+    w = np.concatenate([F.sum(axis=0), np.cross(P, F).sum(axis=0) + m_n])
+    assert np.allclose(g.G @ x, w)
+    # planar
+    P2, N2 = rng.normal(size=(3, 2)), rng.normal(size=(3, 2))
+    g2 = Grasp.from_contacts(P2, N2, "point", mu=0.3, planar=True)
+    x2 = rng.normal(size=g2.n)
+    F2 = g2.contact_forces_in_object(x2)
+    w2 = np.array([F2[:, 0].sum(), F2[:, 1].sum(),
+                   float(np.sum(P2[:, 0] * F2[:, 1] - P2[:, 1] * F2[:, 0]))])
+    assert np.allclose(g2.G @ x2, w2)
+
+
+# ---------------------------------------------------------------------------
+# Prop. 3.2 and Fig. 3.8
+# ---------------------------------------------------------------------------
+
+
+def fig_3_8a() -> Grasp:
+    """Planar: two one-joint fingers whose tips move along the contact normals."""
+    fingers = [Finger(Chain.planar([1.0], base=lie.transform(lie.rot_z(np.pi / 2), [sx, -1, 0])))
+               for sx in (1.0, -1.0)]
+    contacts = [Contact("point", 0.5, point=[1, 0], normal=[1, 0]),
+                Contact("point", 0.5, point=[-1, 0], normal=[-1, 0])]
+    return Hand(fingers).grasp(Object(planar=True), contacts, [0.0, 0.0])
+
+
+def fig_3_8b() -> Grasp:
+    """Spatial: two three-joint fingers, point contacts at (0, +-1, 0) of a unit ball."""
+    fingers = []
+    for s in (1.0, -1.0):
+        chain = Chain.from_joints("RRR", [[0, 0, 1], [1, 0, 0], [1, 0, 0]],
+                                  [[0, 2 * s, -1], [0, 2 * s, -1], [0, 2 * s, 0]],
+                                  lie.transform(None, [0, s, 0]))
+        fingers.append(Finger(chain))
+    contacts = [Contact("point", 0.5, point=[0, 1, 0]), Contact("point", 0.5, point=[0, -1, 0])]
+    return Hand(fingers).grasp(Object(Sphere(1.0)), contacts, np.zeros(6))
+
+
+def test_fig_3_8a_stable_but_not_manipulable():
+    g = fig_3_8a()
+    assert g.is_stable() and not g.is_manipulable()
+    # a y-velocity of the body cannot be accommodated
+    with pytest.raises(ValidationError, match="cannot be accommodated") as e:
+        g.joint_velocity([0.0, 1.0, 0.0])
+    assert e.value.argument == "V"
+    assert g.joint_velocity([1.0, 0.0, 0.0]).residual < 1e-12
+    # f_y is resisted with no joint torques
+    x = np.linalg.lstsq(g.G, [0.0, 1.0, 0.0], rcond=None)[0]
+    assert np.allclose(g.G @ x, [0, 1, 0]) and np.allclose(g.joint_torques(x), 0.0)
+    # and the fingers can only push along the normals: no force closure
+    fc = g.is_force_closure()
+    assert fc.rank < 3
+    assert_certificate(g, fc)
+
+
+def test_fig_3_8b_manipulable_but_not_stable():
+    g = fig_3_8b()
+    for f, q in zip(g.hand.fingers, g.hand.split(g.q), strict=True):
+        assert np.linalg.matrix_rank(f.jacobian(q)[:3]) == 3
+    assert g.is_manipulable() and not g.is_stable()
+    spin = np.array([0, 0, 0, 0, 1.0, 0])       # about the axis through the contacts
+    jv = g.joint_velocity(spin)
+    assert np.allclose(jv.qdot, 0.0)
+    with pytest.raises(InfeasibleWrench) as e:
+        g.resist(0.3 * spin)
+    y = np.asarray(e.value.certificate)
+    assert abs(y @ spin) == pytest.approx(np.linalg.norm(y))      # the certificate is tau_y
+    assert y @ (0.3 * spin) > e.value.support + 1e-9
+    assert cvx_support(g, y) <= max(e.value.support, 0.0) + 1e-6
+    fc = g.is_force_closure()
+    assert fc.rank == 5 and abs(fc.certificate @ spin) == pytest.approx(1.0)
+    assert_certificate(g, fc)
+
+
+# ---------------------------------------------------------------------------
+# Force closure (Cor. 3.1)
+# ---------------------------------------------------------------------------
+
+
+def test_three_point_contacts_at_120_deg_with_friction_close():
+    P = sphere_points([0, 120, 240])
+    g = Grasp.from_contacts(P, P, "point", mu=0.5)
+    fc = g.is_force_closure()
+    assert fc and fc.margin == pytest.approx(1 / 3, abs=1e-6)   # pure squeeze is best
+    assert fc.faces == ("interior",) * 3 and fc.certificate is None
+    fc.check(g)
+    assert np.allclose(g.G @ fc.internal_force, 0, atol=1e-8)
+    # every wrench can then be resisted (checked through the force allocator)
+    rng = np.random.default_rng(2)
+    for w in rng.normal(size=(5, 6)):
+        assert np.allclose(g.G @ g.resist(w).x, w, atol=1e-6)
+
+
+def test_three_frictionless_contacts_do_not_close():
+    P = sphere_points([0, 120, 240])
+    g = Grasp.from_contacts(P, P, "frictionless")
+    fc = g.is_force_closure()
+    assert fc.rank == 2                 # in-plane forces through the centre only
+    assert_certificate(g, fc)
+
+
+def test_two_antipodal_point_contacts_do_not_close_torque_about_axis():
+    P = np.array([[1.0, 0, 0], [-1.0, 0, 0]])
+    g = Grasp.from_contacts(P, P, "point", mu=0.8)
+    fc = g.is_force_closure()
+    assert_certificate(g, fc)
+    assert np.allclose(np.abs(fc.certificate), [0, 0, 0, 1, 0, 0], atol=1e-9)
+
+
+def test_two_antipodal_soft_fingers_close():
+    P = np.array([[0, 0, 1.0], [0, 0, -1.0]])
+    g = Grasp.from_contacts(P, P, "soft", mu=0.5, gamma=0.05)
+    fc = g.is_force_closure()
+    assert fc and fc.margin == pytest.approx(0.5, abs=1e-6)
+    fc.check(g)
+    g2 = Grasp.from_contacts(P, P, "soft", mu=0.5, gamma=0.05, elliptic=False)
+    assert g2.is_force_closure()
+
+
+def test_planar_four_frictionless_pinwheel_closes():
+    P = [[1, 0.5], [-1, -0.5], [0.5, 1], [-0.5, -1]]
+    N = [[1, 0], [-1, 0], [0, 1], [0, -1]]
+    g = Grasp.from_contacts(P, N, "frictionless", planar=True)
+    fc = g.is_force_closure()
+    assert fc and fc.margin == pytest.approx(0.25, abs=1e-6)
+    assert lp_closure(g.G)
+    # two opposite pairs on parallel lines: rank 2, no closure
+    g2 = Grasp.from_contacts([[1, 0.5], [-1, 0.5], [0.5, 1], [0.5, -1]], N, "frictionless",
+                             planar=True)
+    fc2 = g2.is_force_closure()
+    assert not lp_closure(g2.G)
+    assert_certificate(g2, fc2)
+
+
+CUBE7_P = [[0.1, -1, -0.7], [-0.3, 0.6, -1], [-0.5, -0.5, -1], [1, -0.5, 0.5],
+           [-0.4, 1, -0.7], [-1, 0, -0.5], [-0.2, 0.1, 1]]
+CUBE7_N = [[0, -1, 0], [0, 0, -1], [0, 0, -1], [1, 0, 0], [0, 1, 0], [-1, 0, 0], [0, 0, 1]]
+
+
+def test_seven_frictionless_contacts_on_a_cube_close():
+    g = Grasp.from_contacts(CUBE7_P, CUBE7_N, "frictionless")
+    fc = g.is_force_closure()
+    assert fc and fc.margin > 0.05
+    assert lp_closure(g.G)
+    fc.check(g)
+    # dropping any one contact breaks closure (7 is the minimum in 3-D)
+    for i in range(7):
+        keep = [j for j in range(7) if j != i]
+        gi = Grasp.from_contacts(np.array(CUBE7_P)[keep], np.array(CUBE7_N)[keep], "frictionless")
+        assert_certificate(gi, gi.is_force_closure())
+
+
+def test_no_six_frictionless_contacts_close_in_3d():
+    rng = np.random.default_rng(3)
+    for _ in range(8):
+        P = rng.normal(size=(6, 3))
+        N = P + 0.5 * rng.normal(size=(6, 3))
+        g = Grasp.from_contacts(P, N, "frictionless")
+        fc = g.is_force_closure()
+        assert_certificate(g, fc)
+
+
+def test_closure_matches_lp_on_random_planar_frictionless_grasps():
+    rng = np.random.default_rng(4)
+    seen = set()
+    for _ in range(40):
+        k = int(rng.integers(3, 7))
+        th = rng.uniform(0, 2 * np.pi, k)
+        P = np.column_stack([np.cos(th), 0.6 * np.sin(th)])
+        N = np.column_stack([np.cos(th) / 1.0, np.sin(th) / 0.6]) + 0.8 * rng.normal(size=(k, 2))
+        g = Grasp.from_contacts(P, N, "frictionless", planar=True)
+        fc = g.is_force_closure()
+        assert bool(fc) == lp_closure(g.G)
+        seen.add(bool(fc))
+        if not fc:
+            assert fc.support <= 1e-6
+    assert seen == {True, False}
+
+
+def cvx_closure_margin(grasp: Grasp) -> float:
+    """max t: G x = 0, x_i - t e_n in K_i, sum f_n <= 1 (full-interior case)."""
+    x = cp.Variable(grasp.n)
+    t = cp.Variable()
+    e = np.zeros(grasp.n)
+    o = grasp.offsets
+    for i, c in enumerate(grasp.cones):
+        e[o[i] + c.normal_index] = 1.0
+    cons = cvx_admissible(grasp, x - t * e)[:-1] + [grasp.G @ x == 0,
+                                                    normal_sum(grasp, x) <= 1]
+    prob = cp.Problem(cp.Maximize(t), cons)
+    prob.solve(solver=cp.CLARABEL)
+    return float(t.value)
+
+
+def test_closure_margin_matches_cvxpy_on_random_friction_grasps():
+    rng = np.random.default_rng(5)
+    seen = set()
+    for _ in range(8):
+        k = int(rng.integers(2, 5))
+        P = rng.normal(size=(k, 3))
+        N = P + 0.4 * rng.normal(size=(k, 3))
+        model = rng.choice(["point", "soft"])
+        g = Grasp.from_contacts(P, N, model, mu=float(rng.uniform(0.2, 1.0)), gamma=0.1)
+        fc = g.is_force_closure()
+        full_rank = np.linalg.matrix_rank(g.G, tol=1e-9) == 6
+        if full_rank:
+            assert fc.margin == pytest.approx(max(cvx_closure_margin(g), 0.0), abs=1e-5)
+        seen.add(bool(fc))
+        if fc:
+            fc.check(g)
+        else:
+            assert_certificate(g, fc)
+    assert seen == {True, False}
+
+
+def test_closure_with_a_hand_jacobian_that_restricts_contacts_to_rays():
+    """R(J_h) a proper subspace: each contact can only push along one direction (or
+    not at all, or exactly along its cone's edge); compare with an LP on the rays."""
+    P = [[1, 0.5], [-1, -0.5], [0.5, 1], [-0.5, -1]]
+    N = [[1, 0], [-1, 0], [0, 1], [0, -1]]
+    mu = 0.5
+    base = Grasp.from_contacts(P, N, "point", mu=mu, planar=True)
+    rng = np.random.default_rng(6)
+    cases = [
+        [(0.0, 1.0)] * 4,                           # pure normal pushes: the pinwheel closes
+        [(0.0, 1.0)] * 3 + [(1.0, 0.0)],            # one finger can only slide: zero face
+        [(0.0, 1.0)] * 3 + [(mu, 1.0)],             # one finger exactly on its cone's edge
+        [(-mu, 1.0), (mu, 1.0), (0.0, 1.0), (0.0, 1.0)],
+    ] + [[tuple(rng.normal(size=2)) for _ in range(4)] for _ in range(8)]
+    faces_seen = set()
+    for dirs in cases:
+        J = np.zeros((8, 4))
+        gens = []
+        for i, r in enumerate(dirs):
+            r = np.array(r, dtype=float)
+            J[2 * i:2 * i + 2, i] = r
+            for s in (r, -r):       # the admissible ray of this contact, if any
+                if s[1] > 0 and abs(s[0]) <= mu * s[1] + 1e-12:
+                    gens.append(base.G[:, 2 * i:2 * i + 2] @ s)
+                    break
+        g = base.with_hand_jacobian(J)
+        fc = g.is_force_closure()
+        W = np.array(gens).T if gens else np.zeros((3, 0))
+        assert bool(fc) == lp_closure(W), dirs
+        faces_seen.update(fc.faces)
+        if not fc:
+            assert_certificate(g, fc)
+        else:
+            fc.check(g)
+    assert {"interior", "zero", "boundary"} <= faces_seen
+
+
+def test_mu_zero_point_contacts_behave_as_frictionless():
+    P = [[1, 0.5], [-1, -0.5], [0.5, 1], [-0.5, -1]]
+    N = [[1, 0], [-1, 0], [0, 1], [0, -1]]
+    g = Grasp.from_contacts(P, N, "point", mu=0.0, planar=True)
+    fc = g.is_force_closure()
+    assert fc and fc.margin == pytest.approx(0.25, abs=1e-6)
+    assert fc.faces == ("boundary",) * 4
+    P3 = sphere_points([0, 120, 240])
+    assert not Grasp.from_contacts(P3, P3, "point", mu=0.0).is_force_closure()
+
+
+# ---------------------------------------------------------------------------
+# Problem 3.1(a): resist
+# ---------------------------------------------------------------------------
+
+
+def random_grasp(rng: np.random.Generator, planar: bool) -> Grasp:
+    k = int(rng.integers(3, 5))
+    dim = 2 if planar else 3
+    P = rng.normal(size=(k, dim))
+    N = P + 0.3 * rng.normal(size=(k, dim))
+    models = ["point"] * k if planar else list(rng.choice(["point", "soft", "frictionless"], k))
+    return Grasp.from_contacts(P, N, models, mu=float(rng.uniform(0.4, 1.0)), gamma=0.2,
+                               planar=planar)
+
+
+@pytest.mark.parametrize("planar", [False, True])
+def test_resist_matches_cvxpy_min_norm(planar):
+    rng = np.random.default_rng(7 + planar)
+    checked = 0
+    for _ in range(12):
+        g = random_grasp(rng, planar)
+        if rng.uniform() < 0.3:       # a hand Jacobian with a proper range
+            J = rng.normal(size=(g.n, g.n - 1))
+            g = g.with_hand_jacobian(J)
+        fc = g.is_force_closure()
+        xi = fc.internal_force if fc else np.zeros(g.n)
+        # a wrench that is feasible: produced by an admissible force
+        w = g.G @ (xi * 5.0) + 0.1 * rng.normal(size=g.d) * bool(fc)
+        ref = cvx_min_norm(g, w)
+        if ref is None:
+            with pytest.raises(InfeasibleWrench):
+                g.resist(w)
+            continue
+        sol = g.resist(w)
+        assert np.allclose(sol.x, ref, atol=2e-5 * (1 + np.abs(ref).max()))
+        checked += 1
+    assert checked >= 6
+
+
+def test_resist_infeasible_certificate_separates():
+    P = np.array([[1.0, 0, 0], [-1.0, 0, 0]])
+    g = Grasp.from_contacts(P, P, "point", mu=0.3)
+    w = np.array([0, 0, 0, 0.5, 0, 0])          # a torque about the contacts' axis
+    with pytest.raises(InfeasibleWrench) as e:
+        g.resist(w)
+    y = np.asarray(e.value.certificate)
+    assert y @ w > e.value.support + 1e-9
+    assert cvx_support(g, y) <= max(e.value.support, 0.0) + 1e-6
+    # pulling on a frictionless single contact
+    g1 = Grasp.from_contacts([[0, 0, 1.0]], [[0, 0, 1.0]], "frictionless")
+    with pytest.raises(InfeasibleWrench) as e1:
+        g1.resist([0, 0, 1.0, 0, 0, 0])
+    y1 = np.asarray(e1.value.certificate)
+    assert y1 @ np.array([0, 0, 1.0, 0, 0, 0]) > e1.value.support
+    assert cvx_support(g1, y1) <= max(e1.value.support, 0.0) + 1e-6
+
+
+# ---------------------------------------------------------------------------
+# The planar two-finger hand (Ex. 4.3, §5.3.3)
+# ---------------------------------------------------------------------------
+
+G_PRINTED = np.array([[-1, 0, 1, 0], [0, -1, 0, 1], [0, -1, 0, -1.0]])
+# The printed frames (x = inward normal, y = tangent) are ours (x = tangent,
+# y = inward normal) turned by +90 deg: x_printed = P x_ours with
+# P = blockdiag(S, S), S = [[0, 1], [-1, 0]], i.e. x_printed,i = (f_n, -f_t).
+S_MAP = np.array([[0, 1], [-1, 0.0]])
+P_MAP = np.kron(np.eye(2), S_MAP)
+
+
+def _rot(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s], [s, c]])
+
+
+def _inner1(t1, t2):
+    return np.array([[-math.sin(t1) - math.sin(t1 + t2), -math.sin(t1 + t2)],
+                     [math.cos(t1) + math.cos(t1 + t2), math.cos(t1 + t2)]])
+
+
+def _inner2(t1, t2):
+    # J_2's joint matrix with the slips corrected: (1,1) is -sin t21 - sin(t21 - t22)
+    # (Ex. 4.3 prints +sin t21) and (2,2) is -cos(t21 - t22) (§5.3.3 prints cos(t22 + t22))
+    return np.array([[-math.sin(t1) - math.sin(t1 - t2), math.sin(t1 - t2)],
+                     [math.cos(t1) + math.cos(t1 - t2), -math.cos(t1 - t2)]])
+
+
+def J_printed_5_3_3(q, alpha):
+    J = np.zeros((4, 4))
+    J[:2, :2] = _rot(alpha) @ _inner1(q[0], q[1])
+    J[2:, 2:] = -_rot(alpha) @ _inner2(q[2], q[3])   # [[-c, s], [-s, -c]] = -R(alpha)
+    return J
+
+
+def J_printed_4_3(q, alpha):
+    J = np.zeros((4, 4))
+    J[:2, :2] = _rot(alpha) @ _inner1(q[0], q[1])
+    J[2:, 2:] = _rot(alpha).T @ _inner2(q[2], q[3])  # [[c, s], [-s, c]]
+    return J
+
+
+@pytest.fixture(scope="module")
+def two_finger():
+    return two_finger_planar(mu=0.5)
+
+
+def test_two_finger_G_is_the_printed_G(two_finger):
+    for t in (0.3, 0.475, 1.0):
+        g = two_finger.grasp_at(t)
+        assert np.allclose(g.G, G_PRINTED @ P_MAP)
+
+
+def test_two_finger_configuration_is_ex_4_3_family(two_finger):
+    t = 0.475
+    q, pose = two_finger.configuration(t)
+    assert np.allclose(q, [t, np.pi - 2 * t, np.pi - t, np.pi - 2 * t])
+    # the corrected closure constraint theta_21 - theta_22 = pi - (theta_11 + theta_12)
+    assert q[2] - q[3] == pytest.approx(np.pi - (q[0] + q[1]))
+    assert np.allclose(pose, [0, 2 * math.sin(t), 0])
+    assert np.allclose(two_finger.inverse_kinematics(pose), q)
+
+
+def test_two_finger_J_h_is_ex_4_3s(two_finger):
+    """Ex. 4.3 (alpha = 0): J_h = P^T D J_printed with D = diag(-1, -1, 1, 1) -- the
+    printed J_1 has the opposite sign of what the printed G needs (printed G^T V =
+    J_h qdot fails for finger 1 by a sign), J_2 agrees once its (1,1) slip is fixed."""
+    D = np.diag([-1.0, -1, 1, 1])
+    for t in np.linspace(0.2, 1.3, 7):
+        g = two_finger.grasp_at(t)
+        assert np.allclose(g.J_h, P_MAP.T @ D @ J_printed_4_3(g.q, 0.0))
+
+
+def test_two_finger_J_h_is_5_3_3s_at_any_pose(two_finger):
+    """§5.3.3's J_h is ours up to a global sign with alpha measured clockwise:
+    J_h = -P^T J_printed(q, -alpha)."""
+    rng = np.random.default_rng(8)
+    for _ in range(6):
+        pose = np.array([rng.uniform(-0.3, 0.3), rng.uniform(1.0, 1.7), rng.uniform(-0.3, 0.3)])
+        g = two_finger.grasp_at_pose(pose)
+        assert np.allclose(g.J_h, -P_MAP.T @ J_printed_5_3_3(g.q, -pose[2]))
+
+
+def test_two_finger_fundamental_constraint_by_finite_differences(two_finger):
+    """G^T V = J_h qdot with V the object's body twist (eq. 3.47), qdot from the IK."""
+    rng = np.random.default_rng(9)
+    h = 1e-6
+    for _ in range(4):
+        pose = np.array([rng.uniform(-0.2, 0.2), rng.uniform(1.1, 1.6), rng.uniform(-0.2, 0.2)])
+        V = rng.normal(size=3)
+        g0 = two_finger.obj.with_pose(pose).planar_pose
+        qs = [two_finger.inverse_kinematics(g0 @ lie.exp_se2(s * h * V)) for s in (1, -1)]
+        qdot = (qs[0] - qs[1]) / (2 * h)
+        g = two_finger.grasp_at_pose(pose)
+        assert np.allclose(g.J_h @ qdot, g.G.T @ V, atol=1e-6)
+        jv = g.joint_velocity(V)
+        assert np.allclose(jv.qdot, qdot, atol=1e-6)
+
+
+def test_two_finger_mu_t_peaks_at_the_printed_0_475(two_finger):
+    """mu_t of eq. 4.12 with Delta = diag(0.8, 0.7, 0.02) peaks near 0.475 rad (27 deg)."""
+    Delta = np.diag([0.8, 0.7, 0.02])
+    ts = np.linspace(0.25, 1.0, 301)
+    mu_t = []
+    for t in ts:
+        g = two_finger.grasp_at(t)
+        M = Delta @ g.G @ np.linalg.inv(g.J_h @ g.J_h.T) @ g.G.T @ Delta
+        mu_t.append(np.linalg.eigvalsh(M).max() ** -0.5)
+    assert ts[int(np.argmax(mu_t))] == pytest.approx(0.475, abs=0.01)
+
+
+def test_two_finger_closure_torques_and_update(two_finger):
+    g = two_finger.grasp_at(0.475)
+    fc = g.is_force_closure()
+    assert fc and fc.margin == pytest.approx(0.5, abs=1e-6)    # mu = 0.5 and a pure squeeze
+    # joint torques against an independent static balance: tau = J_s^T (F, p x F)
+    x = np.array([0.2, 3.0, -0.1, 3.0])
+    tau = g.joint_torques(x)
+    F = g.contact_forces_in_object(x)
+    for i, (f, q) in enumerate(zip(g.hand.fingers, g.hand.split(g.q), strict=True)):
+        Fp = np.append(g.obj.pose[:2, :2] @ F[i], 0.0)
+        p = g.obj.pose[:3, :3] @ np.append(g.positions[i], 0.0) + g.obj.pose[:3, 3]
+        W = np.concatenate([Fp, np.cross(p, Fp)])
+        assert np.allclose(tau[2 * i:2 * i + 2], f.jacobian(q).T @ W)
+    # update() = a fresh build at the new configuration
+    q2, pose2 = two_finger.configuration(0.6)
+    g2 = g.update(q2, pose2)
+    ref = two_finger.grasp_at(0.6)
+    assert np.allclose(g2.J_h, ref.J_h) and np.allclose(g2.G, ref.G)
+    assert g2.q.tolist() == ref.q.tolist()
+    with pytest.raises(ContactError, match="finger 0") as e:
+        g.update(q2)            # the object did not follow the fingers
+    assert e.value.index == 0 and e.value.value > 0.01
+    assert g.update(q2, touch_tol=None).J_h.shape == (4, 4)
+
+
+def test_redundant_fingers_have_internal_motions():
+    """Two planar 3R fingers: eta(J_h) is 2-D and eq. 3.64's freedom keeps J_h qdot."""
+    fingers = [Finger(Chain.planar([0.6, 0.6, 0.6], base=lie.transform(None, [sx, 0, 0])))
+               for sx in (1.0, -1.0)]
+    hand = Hand(fingers)
+    q1 = np.array([1.2, 0.9, 0.6])
+    tip = fingers[0].pose(q1)[:3, 3]
+    q2 = np.array([np.pi - 1.2, -0.9, -0.6])
+    tip2 = fingers[1].pose(q2)[:3, 3]
+    obj = Object(planar=True, pose=[(tip[0] + tip2[0]) / 2, tip[1], 0.0])
+    half = (tip[0] - tip2[0]) / 2
+    contacts = [Contact("point", 0.5, point=[half, 0], normal=[1, 0]),
+                Contact("point", 0.5, point=[-half, 0], normal=[-1, 0])]
+    g = hand.grasp(obj, contacts, np.concatenate([q1, q2]))
+    Nb = g.internal_motion_basis()
+    assert Nb.shape == (6, 2) and np.allclose(g.J_h @ Nb, 0)
+    V = np.array([0.1, -0.2, 0.3])
+    jv = g.joint_velocity(V, internal=[1.0, -2.0])
+    assert np.allclose(g.J_h @ jv.qdot, g.G.T @ V)
+    assert np.allclose(Nb.T @ jv.particular, 0)             # the minimum-norm part
+    assert np.allclose(jv.qdot - jv.particular, Nb @ [1.0, -2.0])
+
+
+def test_internal_and_structural_bases():
+    g = two_finger_planar().grasp_at(0.5)
+    E = g.internal_force_basis()
+    assert E.shape == (4, 1) and np.allclose(g.G @ E, 0)
+    assert g.structural_force_basis().shape == (4, 0)    # J_h is invertible here
+    J = np.zeros((4, 2))
+    J[1, 0] = J[3, 1] = 1.0                               # only normal forces felt
+    gs = g.with_hand_jacobian(J)
+    S = gs.structural_force_basis()
+    assert S.shape == (4, 2) and np.allclose(S.T @ J, 0)
+    assert np.allclose(null_basis(np.eye(3)), np.zeros((3, 0)))
+
+
+# ---------------------------------------------------------------------------
+# Spatial hand grasps with surfaces; rolling
+# ---------------------------------------------------------------------------
+
+
+def pusher(tip) -> Hand:
+    """One prismatic finger (along z) above a body at the palm origin.
+
+    A sphere tip of radius r has its centre (the tool frame) at (0, 0, r); a
+    plane tip is the tool's xy-plane turned upside down (outward normal -z).
+    """
+    if isinstance(tip, Sphere):
+        home = lie.transform(None, [0, 0, tip.radius])
+    else:
+        home = lie.transform(lie.rot_x(np.pi), [0, 0, 0])
+    return Hand([Finger(Chain.from_joints("P", [[0, 0, 1]], home=home), tip=tip)])
+
+
+def test_rolling_sphere_on_plane_records_contact_coordinates():
+    hand = pusher(Sphere(0.1))
+    g = hand.grasp(Object(Plane()), [Contact("point", 0.5, point=[0, 0, 0], rolling=True)],
+                   [0.0])
+    cc = g.contact_coordinates[0]
+    assert np.allclose(Sphere(0.1).point(cc.u_f, cc.chart_f), [0, 0, -0.1])
+    assert np.allclose(g.rotations[0][:, 2], [0, 0, -1])       # inward normal of the plane
+    # the pusher moves along the normal only
+    assert np.allclose(g.J_h[:, 0], [0, 0, -1])
+
+
+def test_rolling_plane_on_plane_is_singular():
+    hand = pusher(Plane())
+    with pytest.raises(SingularContactGeometry, match=r"contacts\[0\].*Theorem 3.1"):
+        hand.grasp(Object(Plane()), [Contact("point", 0.5, point=[0, 0, 0], rolling=True)],
+                   [0.0])
+    # the same contact, not rolling, is fine
+    g = hand.grasp(Object(Plane()), [Contact("point", 0.5, point=[0, 0, 0])], [0.0])
+    assert g.J_h.shape == (3, 1)
+    with pytest.raises(ContactError, match="rolling contact needs surfaces"):
+        fig_3_8a().hand.grasp(Object(planar=True),
+                              [Contact("point", 0.5, point=[1, 0], normal=[1, 0], rolling=True),
+                               Contact("point", 0.5, point=[-1, 0], normal=[-1, 0])], [0, 0])
+
+
+def test_contact_by_surface_coordinates():
+    ball = Sphere(1.0)
+    fingers = fig_3_8b().hand.fingers
+    u = [0.0, -np.pi / 2]            # chart "f": (cos u cos v, -cos u sin v, sin u) = (0, 1, 0)
+    assert np.allclose(ball.point(u), [0, 1, 0])
+    g = Hand(fingers).grasp(Object(ball), [Contact("point", 0.5, u=u),
+                                           Contact("point", 0.5, point=[0, -1, 0])], np.zeros(6))
+    R = g.rotations[0]
+    assert np.allclose(g.positions[0], [0, 1, 0]) and np.allclose(R[:, 2], [0, -1, 0])
+    assert np.allclose(R.T @ R, np.eye(3)) and np.linalg.det(R) == pytest.approx(1.0)
+    assert np.allclose(g.G[:, 2], [0, -1, 0, 0, 0, 0])          # the normal force pushes in
+    assert np.linalg.matrix_rank(g.G) == 5
+    with pytest.raises(ContactError, match=r"contacts\[0\].*outside the domain"):
+        Hand(fingers).grasp(Object(ball), [Contact("point", 0.5, u=[3.0, 0.0]),
+                                           Contact("point", 0.5, point=[0, -1, 0])], np.zeros(6))
+
+
+# ---------------------------------------------------------------------------
+# Bad input
+# ---------------------------------------------------------------------------
+
+
+def test_bad_normals():
+    with pytest.raises(ContactError, match=r"normals\[1\]") as e:
+        Grasp.from_contacts([[1, 0, 0], [0, 1, 0]], [[1, 0, 0], [0, 0, 0]], "point", mu=0.5)
+    assert e.value.index == 1 and np.allclose(e.value.value, 0)
+    with pytest.raises(NonFiniteError, match="normals"):
+        Grasp.from_contacts([[1, 0, 0]], [[np.nan, 0, 0]], "point", mu=0.5)
+    hand = fig_3_8a().hand
+    bad = [Contact("point", 0.5, point=[1, 0], normal=[1, 0]),
+           Contact("point", 0.5, point=[-1, 0], normal=[0, 0])]
+    with pytest.raises(ContactError, match=r"contacts\[1\]") as e:
+        hand.grasp(Object(planar=True), bad, [0, 0])
+    assert e.value.index == 1
+
+
+def test_bad_friction_parameters_name_the_contact():
+    P = [[1, 0, 0], [-1, 0, 0]]
+    with pytest.raises(ContactError, match=r"mu\[1\]") as e:
+        Grasp.from_contacts(P, P, "point", mu=[0.5, -0.2])
+    assert e.value.index == 1 and e.value.value == -0.2
+    with pytest.raises(ContactError, match=r"gamma\[0\]") as e:
+        Grasp.from_contacts(P, P, "soft", mu=0.5)
+    assert e.value.index == 0
+    hand = fig_3_8a().hand
+    cs = [Contact("point", -1.0, point=[1, 0], normal=[1, 0]),
+          Contact("point", 0.5, point=[-1, 0], normal=[-1, 0])]
+    with pytest.raises(ContactError, match=r"mu\[0\]"):
+        hand.grasp(Object(planar=True), cs, [0, 0])
+    with pytest.raises(ContactError, match=r"mu"):
+        two_finger_planar(mu=-0.5)
+
+
+def test_contact_point_not_on_the_surface():
+    fingers = fig_3_8b().hand.fingers
+    cs = [Contact("point", 0.5, point=[0, 1.01, 0]), Contact("point", 0.5, point=[0, -1, 0])]
+    with pytest.raises(ContactError, match=r"contacts\[0\].*not on the object") as e:
+        Hand(fingers).grasp(Object(Sphere(1.0)), cs, np.zeros(6))
+    assert e.value.index == 0 and np.allclose(e.value.value, [0, 1.01, 0])
+    cs = [Contact("point", 0.5, point=[0, 1, 0], normal=[0, 1, 0.1]),
+          Contact("point", 0.5, point=[0, -1, 0])]
+    with pytest.raises(ContactError, match="disagrees with the surface"):
+        Hand(fingers).grasp(Object(Sphere(1.0)), cs, np.zeros(6))
+
+
+def test_mismatched_counts_and_shapes():
+    g = fig_3_8a()
+    with pytest.raises(ShapeError, match="one contact per finger") as e:
+        g.hand.grasp(Object(planar=True), g.contacts[:1], [0, 0])
+    assert e.value.argument == "contacts"
+    with pytest.raises(ShapeError, match="q"):
+        g.hand.grasp(Object(planar=True), g.contacts, [0, 0, 0])
+    with pytest.raises(ShapeError, match="normals"):
+        Grasp.from_contacts([[1, 0, 0], [0, 1, 0]], [[1, 0, 0]], "point", mu=0.5)
+    with pytest.raises(ShapeError, match="V"):
+        g.joint_velocity([1.0, 0.0])
+    with pytest.raises(ShapeError, match="x"):
+        g.joint_torques(np.zeros(3))
+    with pytest.raises(ContactError, match="needs a point"):
+        g.hand.grasp(Object(planar=True), [Contact("point", 0.5), g.contacts[1]], [0, 0])
+    spatial = fig_3_8b().hand
+    with pytest.raises(ValidationError, match="planar fingers"):
+        spatial.grasp(Object(planar=True), g.contacts, np.zeros(6))
+    with pytest.raises(ValidationError, match="Hand"):
+        Grasp.from_hand("hand", Object(), [], [0])
+
+
+def test_fingertip_not_at_the_contact():
+    g = fig_3_8a()
+    with pytest.raises(ContactError, match="point fingertip of finger 1") as e:
+        g.hand.grasp(Object(planar=True), g.contacts, [0.0, 0.2])
+    assert e.value.index == 1 and e.value.value == pytest.approx(2 * math.sin(0.1), rel=1e-6)
+
+
+def test_object_validation():
+    with pytest.raises(ValidationError, match="mass"):
+        Object(mass=0.0)
+    with pytest.raises(ValidationError, match="inertia"):
+        Object(inertia=-np.eye(3))
+    with pytest.raises(ValidationError, match="pose"):
+        Object(planar=True, pose=lie.transform(lie.rot_x(0.3)))
+    o = Object(planar=True, pose=[1.0, 2.0, 0.5], inertia=0.2)
+    assert np.allclose(o.planar_pose, lie.exp_se2([0, 0, 0.5]) + [[0, 0, 1], [0, 0, 2], [0, 0, 0]])
