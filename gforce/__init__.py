@@ -6,7 +6,7 @@ After Z. Li, *Kinematics, Planning and Control of Dextrous Robot Hands*
 
 from __future__ import annotations
 
-from . import chain, cones, contact, errors, grasp, lie, surfaces
+from . import chain, cones, contact, errors, grasp, lie, models, surfaces
 from .chain import Chain
 from .cones import ContactCone, ContactModel
 from .errors import (
@@ -15,7 +15,7 @@ from .errors import (
     SolverError,
     ValidationError,
 )
-from .grasp import Grasp
+from .grasp import Contact, Finger, Grasp, Hand, Object
 
 __all__ = [
     "chain",
@@ -24,11 +24,16 @@ __all__ = [
     "errors",
     "grasp",
     "lie",
+    "models",
     "surfaces",
     "Chain",
     "ContactCone",
     "ContactModel",
+    "Contact",
+    "Finger",
     "Grasp",
+    "Hand",
+    "Object",
     "GforceError",
     "ValidationError",
     "InfeasibleWrench",
