@@ -1,0 +1,272 @@
+"""Per-tick force allocation: every backend against the two CVXPY peers, in one run.
+
+Grasps: random spatial grasps with k = 2, 3, 4, 6, 8, 12, 16 point contacts
+with friction (mu = 0.6, contacts on the unit sphere), and the thesis'
+planar two-finger hand (Figs. 4.6, 5.4).  Objective ``track`` (squeeze 2 N
+per contact).  Each tick solves for the next wrench of a smooth trajectory
+``w(t) = G x(t)``, ``x(t)`` a slowly rotating interior force, so every tick is
+feasible and only numbers change.  Timed: the full ``ForceAllocator.solve``
+call (input checks, the backend, the solution's residual and cone checks).
+
+Peers (same grasps, same trajectories, same objective):
+* ``cvxpy rebuilt``: a new ``cp.Problem`` with the numbers as constants every
+  tick, solved by Clarabel (the obvious way);
+* ``cvxpy DPP``: a parametrised problem built once, values assigned and
+  re-solved every tick.
+
+Targets at k = 4, spatial, ``track`` (the design card): default backend
+median >= 6x faster than CVXPY DPP; fastest backend median <= 30 us, p99 <=
+100 us, >= 30x faster than DPP; time growing at most linearly in k from 4 to
+16 (``t(16) / t(4) <= 4``).
+
+    python -m bench.force_allocation [--ticks 2000] [--ks 2,3,4,6,8,12,16]
+
+Writes ``bench/out/force_allocation.png`` (time against k).  The garbage
+collector is collected and disabled while each row is timed (as a real-time
+loop runs), for ours and the peers alike.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import math
+import time
+import warnings
+from pathlib import Path
+
+import cvxpy as cp
+import numpy as np
+
+from bench.harness import Timing, measure_sequence, print_table
+from gforce.errors import GforceError
+from gforce.forces import ForceAllocator, ForceProblem, available_backends
+from gforce.grasp import Grasp
+
+OUT = Path(__file__).parent / "out"
+MU = 0.6
+SQUEEZE = 2.0
+
+
+def random_grasp(k: int, seed: int) -> Grasp:
+    """k point contacts with friction on the unit sphere, outward normals radial."""
+    rng = np.random.default_rng(seed)
+    while True:
+        P = rng.normal(size=(k, 3))
+        P /= np.linalg.norm(P, axis=1)[:, None]
+        g = Grasp.from_contacts(P, P, "point", mu=MU)
+        if k == 2 or np.linalg.matrix_rank(g.G) == 6:
+            return g
+
+
+def planar_hand() -> tuple[Grasp, str]:
+    """The planar two-finger hand: from ``gforce.models`` if present, else built here."""
+    try:
+        from gforce.models import two_finger_planar
+    except ImportError:
+        pass
+    else:
+        return (two_finger_planar(mu=MU).grasp_at(0.475),
+                "gforce.models.two_finger_planar(mu=0.6).grasp_at(0.475) (Ex. 4.3's optimum)")
+    # two 2R fingers, unit links, bases at x = -1, +1 below an object of width 2;
+    # fingertips at (-1, 0) and (1, 0).  theta2 = 120 deg gives reach 1.
+    g = Grasp.from_contacts([[-1, 0], [1, 0]], [[-1, 0], [1, 0]], "point", mu=MU, planar=True)
+    blocks = []
+    for i, (base, side) in enumerate((((-1.0, -1.0), 1.0), ((1.0, -1.0), -1.0))):
+        t2 = side * 2 * math.pi / 3
+        t1 = math.pi / 2 - t2 / 2
+        J = np.array([[-math.sin(t1) - math.sin(t1 + t2), -math.sin(t1 + t2)],
+                      [math.cos(t1) + math.cos(t1 + t2), math.cos(t1 + t2)]])
+        tip = np.array(base) + [math.cos(t1) + math.cos(t1 + t2),
+                                math.sin(t1) + math.sin(t1 + t2)]
+        assert np.allclose(tip, g.positions[i]), tip
+        blocks.append(g.rotations[i].T @ J)       # contact-frame fingertip velocity
+    Jh = np.zeros((4, 4))
+    Jh[:2, :2], Jh[2:, 2:] = blocks
+    return g.with_hand_jacobian(Jh), "built in the benchmark (gforce.models not found)"
+
+
+def trajectory(g: Grasp, T: int, seed: int) -> list[np.ndarray]:
+    """Wrenches ``G x(t)`` for a smooth interior force trajectory ``x(t)``."""
+    rng = np.random.default_rng(seed)
+    off = g.offsets
+    phase = rng.uniform(0, 2 * np.pi, size=g.n_contacts)
+    ws = []
+    for i in range(T):
+        s = 2 * np.pi * i / 1000.0            # one period per 1000 ticks (1 s at 1 kHz)
+        x = np.zeros(g.n)
+        for c, cone in enumerate(g.cones):
+            fn = 1.0 + 0.5 * math.sin(s + phase[c])
+            r = 0.5 * cone.mu * fn
+            xi = x[off[c]:off[c + 1]]
+            xi[cone.normal_index] = fn
+            if cone.dim == 3:
+                xi[0], xi[1] = r * math.cos(s + phase[c]), r * math.sin(2 * s + phase[c])
+            elif cone.dim == 2:
+                xi[0] = r * math.sin(s + phase[c])
+        ws.append(g.G @ x)
+    return ws
+
+
+# ---------------------------------------------------------------------------
+# the peers
+# ---------------------------------------------------------------------------
+def _cvx_cones(g: Grasp, x):
+    cons = []
+    off = g.offsets
+    for i, c in enumerate(g.cones):
+        xi = x[off[i]:off[i + 1]]
+        if c.dim == 3:
+            cons.append(cp.SOC(c.mu * xi[2], xi[:2]))
+        else:
+            cons.append(cp.abs(xi[0]) <= c.mu * xi[1])
+    return cons
+
+
+def _x_ref(g: Grasp, G: np.ndarray, w: np.ndarray) -> np.ndarray:
+    xo = np.zeros(g.n)
+    xo[g.offsets[:-1] + np.array([c.normal_index for c in g.cones])] = SQUEEZE
+    return np.linalg.pinv(G) @ w + xo
+
+
+def peer_rebuilt(g: Grasp):
+    def solve(G, w):
+        x = cp.Variable(g.n)
+        pr = cp.Problem(cp.Minimize(0.5 * cp.sum_squares(x - _x_ref(g, G, w))),
+                        [G @ x == w] + _cvx_cones(g, x))
+        pr.solve(solver="CLARABEL")
+        return x.value
+    return solve
+
+
+def peer_dpp(g: Grasp):
+    x = cp.Variable(g.n)
+    Gp, wp, rp = cp.Parameter((g.d, g.n)), cp.Parameter(g.d), cp.Parameter(g.n)
+    pr = cp.Problem(cp.Minimize(0.5 * cp.sum_squares(x - rp)), [Gp @ x == wp] + _cvx_cones(g, x))
+
+    def solve(G, w):
+        Gp.value, wp.value, rp.value = G, w, _x_ref(g, G, w)
+        pr.solve(solver="CLARABEL")
+        return x.value
+    return solve
+
+
+# ---------------------------------------------------------------------------
+def timed(name: str, fn, T: int) -> Timing:
+    """``measure_sequence`` with the garbage collector collected and paused."""
+    gc.collect()
+    gc.disable()
+    try:
+        return measure_sequence(name, fn, T)
+    finally:
+        gc.enable()
+
+
+def run_case(label: str, g: Grasp, T: int, seed: int, backends: list[str],
+             peers_too: bool = True) -> dict[str, Timing]:
+    problem = ForceProblem.from_grasp(g, "track", squeeze=SQUEEZE)
+    ws = trajectory(g, T + 50, seed)
+    G = g.G
+    out: dict[str, Timing] = {}
+    check = {}
+    for b in backends:
+        try:
+            alloc = ForceAllocator(problem, b)
+        except GforceError as exc:
+            print(f"  {b}: unavailable ({exc})")
+            continue
+        out[b] = timed(f"{label} {b}", lambda i, a=alloc: a.solve(G, ws[i]), T)
+        check[b] = alloc.solve(G, ws[7]).x
+    if peers_too:
+        for name, make in (("cvxpy DPP", peer_dpp), ("cvxpy rebuilt", peer_rebuilt)):
+            fn = make(g)
+            out[name] = timed(f"{label} {name}", lambda i, f=fn: f(G, ws[i]), T)
+            check[name] = fn(G, ws[7])
+    ref = check.get("clarabel")
+    if ref is not None:
+        for name, x in check.items():
+            err = float(np.max(np.abs(x - ref)))
+            tolx = 1e-2 if name == "qp" else 1e-5       # qp: linearised cones
+            if err > tolx:
+                print(f"  note: {name} differs from clarabel by {err:.2e} at tick 7")
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--ticks", type=int, default=2000)
+    ap.add_argument("--ks", default="2,3,4,6,8,12,16")
+    args = ap.parse_args(argv)
+    warnings.simplefilter("ignore")
+    T = args.ticks
+    ks = [int(k) for k in args.ks.split(",")]
+    backends = [b for b in ("clarabel", "cvxpy", "qp", "codegen") if b in available_backends()]
+    print(f"force allocation, track objective, {T} ticks per row; backends: "
+          f"{', '.join(backends)}")
+    t_start = time.perf_counter()
+    results: dict[int, dict[str, Timing]] = {}
+    for k in ks:
+        results[k] = run_case(f"k={k:<2d}", random_grasp(k, seed=k), T, 100 + k, backends)
+    g_planar, source = planar_hand()
+    print(f"planar two-finger hand: {source}")
+    planar = run_case("planar hand", g_planar, T, 7, backends)
+
+    for k, res in list(results.items()) + [("planar", planar)]:
+        peer = res.get("cvxpy DPP")
+        rows = [(t, peer) for name, t in res.items() if name != "cvxpy DPP"]
+        print_table(f"k = {k} (speed-up against CVXPY DPP re-solve)", rows)
+
+    # -- targets at k = 4 -------------------------------------------------------
+    if 4 in results:
+        r4 = results[4]
+        dpp = r4["cvxpy DPP"].median
+        ours = {b: r4[b] for b in backends if b in r4}
+        fastest = min(ours, key=lambda b: ours[b].median)
+        print("\n== targets (k = 4, spatial, track)")
+        d = r4["clarabel"]
+        print(f"default backend (clarabel) {dpp / d.median:6.1f}x faster than CVXPY DPP "
+              f"(target >= 6x): {'MET' if dpp / d.median >= 6 else 'NOT MET'}")
+        f = ours[fastest]
+        ok = f.median <= 30e-6 and f.p99 <= 100e-6 and dpp / f.median >= 30
+        print(f"fastest backend ({fastest}) median {f.median * 1e6:.1f} us, p99 "
+              f"{f.p99 * 1e6:.1f} us, {dpp / f.median:.1f}x faster than DPP (targets <= 30 us, "
+              f"<= 100 us, >= 30x): {'MET' if ok else 'NOT MET'}")
+        if 16 in results:
+            for b in ours:
+                if b in results[16]:
+                    ratio = results[16][b].median / r4[b].median
+                    print(f"{b:>10}: t(16)/t(4) = {ratio:4.2f} (linear bound 4.00): "
+                          f"{'MET' if ratio <= 4 else 'NOT MET'}")
+
+    # -- plot -------------------------------------------------------------------------
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("matplotlib not installed: no plot")
+    else:
+        OUT.mkdir(exist_ok=True)
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+        names = list(next(iter(results.values())).keys())
+        for name in names:
+            kk = [k for k in ks if name in results[k]]
+            ax.plot(kk, [results[k][name].median * 1e6 for k in kk], "o-", label=f"{name} median")
+            ax.plot(kk, [results[k][name].p99 * 1e6 for k in kk], ":", alpha=0.5,
+                    color=ax.lines[-1].get_color())
+        ax.set_xlabel("contacts k (point with friction)")
+        ax.set_ylabel("time per tick [us] (solid median, dotted p99)")
+        ax.set_yscale("log")
+        ax.set_title("per-tick force allocation, track objective")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        path = OUT / "force_allocation.png"
+        fig.savefig(path, dpi=120)
+        print(f"\nplot: {path}")
+    print(f"total benchmark time {time.perf_counter() - t_start:.0f} s")
+
+
+if __name__ == "__main__":
+    main()

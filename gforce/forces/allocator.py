@@ -1,0 +1,182 @@
+"""Build once, solve per tick: :class:`ForceAllocator` and the backend registry.
+
+``BACKENDS`` maps a name to the module that implements it (imported lazily,
+see :mod:`gforce.forces.backend` for the protocol).  Per tick,
+:meth:`ForceAllocator.solve` checks the numbers against the structure
+(:meth:`~gforce.forces.problem.ForceProblem.tick`), calls the backend, and
+either returns a checked :class:`~gforce.forces.solution.ForceSolution` or
+raises: :class:`~gforce.errors.InfeasibleWrench` with a verified certificate
+(:mod:`gforce.forces.certificate`), or :class:`~gforce.errors.SolverError`
+with the solver's own status.  It never returns None or an unchecked ``x``.
+
+>>> import numpy as np
+>>> from gforce.grasp import Grasp
+>>> from gforce.forces.problem import ForceProblem
+>>> g = Grasp.from_contacts([[1, 0, 0], [-1, 0, 0]], [[1, 0, 0], [-1, 0, 0]], "point", mu=0.5)
+>>> alloc = ForceAllocator(ForceProblem.from_grasp(g, "min_norm"))
+>>> sol = alloc.solve(g.G, [0, 0, -1.0, 0, 0, 0])      # hold 1 N along -z: needs friction
+>>> bool(abs(sol.x[[2, 5]].sum()) < 1e-6), bool(sol.min_margin >= -1e-7)
+(False, True)
+>>> try:
+...     ForceAllocator(alloc.problem, backend="nope")
+... except ValueError as e:
+...     print(e)
+unknown force-allocation backend 'nope'; registered: clarabel, cvxpy, qp, codegen
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from typing import Any
+
+from ..errors import BackendUnavailable, SolverError, UnknownBackend
+from .backend import FAILED, INFEASIBLE, Backend
+from .certificate import infeasible_wrench
+from .problem import ForceProblem
+from .solution import ForceSolution
+
+__all__ = ["BACKENDS", "DEFAULT_BACKEND", "ForceAllocator", "available_backends",
+           "backend_class", "allocate"]
+
+#: Registered backends: name -> module (each module's ``BACKEND`` is the class).
+BACKENDS: dict[str, str] = {
+    "clarabel": "gforce.forces.clarabel_backend",
+    "cvxpy": "gforce.forces.cvxpy_backend",
+    "qp": "gforce.forces.qp_backend",
+    "codegen": "gforce.forces.codegen",
+}
+
+#: The backend :class:`ForceAllocator` uses when none is named.
+DEFAULT_BACKEND = "clarabel"
+
+
+def backend_class(name: str) -> type[Backend]:
+    """The backend class registered as ``name``.
+
+    Raises :class:`~gforce.errors.UnknownBackend` (listing the registered
+    names) or :class:`~gforce.errors.BackendUnavailable` (the module or its
+    optional dependency is missing; the message says what to install).
+    """
+    if not isinstance(name, str) or name not in BACKENDS:
+        raise UnknownBackend(f"unknown force-allocation backend {name!r}; registered: "
+                             f"{', '.join(BACKENDS)}")
+    modname = BACKENDS[name]
+    try:
+        mod = importlib.import_module(modname)
+    except ModuleNotFoundError as exc:
+        raise BackendUnavailable(f"the {name!r} backend cannot be imported: {exc} "
+                                 f"(module {modname})") from None
+    cls = getattr(mod, "BACKEND", None)
+    if cls is None:
+        raise BackendUnavailable(f"module {modname} defines no BACKEND class")
+    cls.available()
+    return cls
+
+
+def available_backends() -> list[str]:
+    """Names of the registered backends that can run here (their dependencies import)."""
+    out = []
+    for name in BACKENDS:
+        try:
+            backend_class(name)
+        except BackendUnavailable:
+            continue
+        out.append(name)
+    return out
+
+
+class ForceAllocator:
+    """Per-tick force allocation for one :class:`~gforce.forces.problem.ForceProblem`.
+
+    Parameters
+    ----------
+    problem:
+        The structure and options (:meth:`ForceProblem.from_grasp`).
+    backend:
+        A registered name (``"clarabel"`` default, ``"cvxpy"``, ``"qp"``,
+        ``"codegen"``) -- see :func:`available_backends`.
+    check_tol:
+        Absolute tolerance of the per-tick check, scaled by ``1 + ||w||_inf``:
+        a solution whose wrench, range, cone or limit residual exceeds it
+        raises :class:`~gforce.errors.SolverError`.
+    **options:
+        Passed to the backend (each backend's docstring lists its options).
+    """
+
+    def __init__(self, problem: ForceProblem, backend: str = DEFAULT_BACKEND, *,
+                 check_tol: float = 1e-6, **options: Any) -> None:
+        if not isinstance(problem, ForceProblem):
+            raise TypeError(f"problem: expected a ForceProblem, got {type(problem).__name__}")
+        cls = backend_class(backend)
+        self.problem = problem
+        self.backend_name = backend
+        self.tol = float(check_tol)
+        self.backend: Backend = cls(problem, **options)
+        self._warm = False
+        self.ticks = 0
+
+    @property
+    def edges(self) -> int | None:
+        """The cones the backend solves with: None (exact) or the pyramid edge count."""
+        return getattr(self.backend, "edges", self.problem.edges)
+
+    def solve(self, G: Any, w: Any, J_h: Any = None, x_ref: Any = None, tau0: Any = None
+              ) -> ForceSolution:
+        """Contact forces for one tick.
+
+        ``G`` (d, n), ``w`` (d,) in N / N m, ``J_h`` (n, m) (default: the
+        grasp's), ``x_ref`` (n,) (``track``; default ``G^+ w + x_o^d``),
+        ``tau0`` (m,) N m.  Returns a checked :class:`ForceSolution`; raises
+        :class:`~gforce.errors.InfeasibleWrench` (with a verified certificate),
+        :class:`~gforce.errors.SolverError`, or a
+        :class:`~gforce.errors.ValidationError` for numbers that do not fit the structure.
+        """
+        t_start = time.perf_counter()
+        p = self.problem
+        tick = p.tick(G, w, J_h, x_ref, tau0)
+        t0 = time.perf_counter()
+        raw = self.backend.solve(tick, self._warm)
+        t1 = time.perf_counter()
+        if raw.status == INFEASIBLE:
+            self._warm = False
+            raise infeasible_wrench(p, tick, raw, self.backend_name, self.edges)
+        if raw.status == FAILED or raw.x is None:
+            self._warm = False
+            raise SolverError(
+                f"the {self.backend_name!r} backend failed on this tick (solver status "
+                f"{raw.solver_status!r}, {raw.iterations} iterations)",
+                solver=self.backend_name, status=raw.solver_status)
+        x = raw.x
+        margins = p.cone_margins(x)
+        res = p.violations(x, tick, margins)
+        wl = tick.w.tolist()
+        tol = self.tol * (1.0 + max(max(wl), -min(wl)))
+        sol = ForceSolution(
+            x=x, status="optimal", cone_margins=margins, residuals=res,
+            iterations=raw.iterations, solve_time=t1 - t0,
+            total_time=time.perf_counter() - t_start, backend=self.backend_name,
+            solver_status=raw.solver_status, tolerance=tol, aux=raw.aux, problem=p, tick=tick)
+        if not max(res.values()) <= tol:
+            self._warm = False
+            sol.check()
+        self._warm = True
+        self.ticks += 1
+        return sol
+
+    def __repr__(self) -> str:
+        return f"ForceAllocator({self.backend_name!r}, {self.problem.describe()})"
+
+
+def allocate(grasp: Any, w: Any, objective: str = "track", *, backend: str = DEFAULT_BACKEND,
+             x_ref: Any = None, tau0: Any = None, backend_options: dict | None = None,
+             **problem_options: Any) -> ForceSolution:
+    """One-shot convenience: build the problem and allocator for ``grasp`` and solve once.
+
+    For a control loop build a :class:`ForceAllocator` once and call its
+    ``solve`` every tick instead; this rebuilds everything on each call.
+    ``problem_options`` go to :meth:`ForceProblem.from_grasp`.
+    """
+    problem = ForceProblem.from_grasp(grasp, objective, **problem_options)
+    alloc = ForceAllocator(problem, backend, **(backend_options or {}))
+    return alloc.solve(grasp.G, w, grasp.J_h, x_ref, tau0)

@@ -1,0 +1,153 @@
+"""The backend protocol: what a force-allocation solver module must provide.
+
+A backend is one module under ``gforce/forces/`` registered by name in
+:data:`gforce.forces.allocator.BACKENDS` (``name -> module path``).  The
+module defines a subclass of :class:`Backend` and exposes it as the module
+attribute ``BACKEND``; it is imported only when first asked for, so an
+optional solver that is not installed costs nothing at ``import gforce``.
+
+The contract
+------------
+
+``Backend.available() -> None`` (classmethod)
+    Raise :class:`~gforce.errors.BackendUnavailable` (or
+    :class:`~gforce.errors.CompilerUnavailable`) with an actionable message
+    if the solver cannot run here (package missing, no C compiler).  Import
+    optional dependencies *inside* it (or in ``__init__``), never at module
+    top level.
+
+``Backend(problem, **options)``
+    Build **all structure once** from the
+    :class:`~gforce.forces.problem.ForceProblem`: solver workspaces,
+    sparsity patterns, compiled code.  Raise
+    :class:`~gforce.errors.ValidationError` for an unknown option or an
+    objective the backend cannot solve (the message says which it can).
+    Typical exact-cone backends take ``problem.layout()`` (a
+    :class:`~gforce.forces.layout.ConicLayout`: ``P``, ``A`` patterns,
+    ``cones``) and keep it.
+
+``Backend.solve(tick, warm_start) -> RawResult``
+    Solve for one :class:`~gforce.forces.problem.TickData` (already checked
+    against the structure).  Only numbers change: an exact-cone backend calls
+    ``layout.fill(tick)`` for ``(q, A_data, b)`` -- new arrays in the fixed
+    pattern -- and updates its workspace.  ``warm_start`` is True when the
+    previous call's solution may be used as a starting point.  It must not
+    raise for an infeasible problem or a solver failure: it reports them in
+    :class:`RawResult` (``status``), and the allocator turns them into
+    :class:`~gforce.errors.InfeasibleWrench` / :class:`~gforce.errors.SolverError`.
+    It never checks the solution itself; the allocator does (residuals,
+    cone margins, limits) and raises if a claimed optimum fails.
+
+Class attributes: ``name`` (the registry name), ``exact`` (True if it
+solves the problem's own cones; False for a linearised backend, whose
+infeasibility is with respect to its pyramids), ``objectives`` (the
+objectives it supports).  A linearised backend also sets the instance
+attribute ``edges`` (its pyramid edge count): the allocator builds the
+infeasibility certificate for the cones the backend actually solved.
+
+Statuses (``RawResult.status``): :data:`OPTIMAL`, :data:`INFEASIBLE` (the
+wrench cannot be resisted), :data:`FAILED` (anything else: iteration limit,
+numerical trouble); ``RawResult.solver_status`` carries the solver's own.
+
+>>> RawResult(OPTIMAL, x=np.zeros(3), solver_status="Solved").status
+'optimal'
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ..errors import ValidationError
+
+__all__ = ["Backend", "RawResult", "OPTIMAL", "INFEASIBLE", "FAILED"]
+
+#: The solver found a solution it claims optimal (the allocator checks it).
+OPTIMAL = "optimal"
+#: The solver proved the problem infeasible (the allocator builds the certificate).
+INFEASIBLE = "infeasible"
+#: Anything else; ``solver_status`` says what.
+FAILED = "failed"
+
+
+@dataclass(slots=True)
+class RawResult:
+    """What :meth:`Backend.solve` returns.
+
+    Attributes
+    ----------
+    status:
+        :data:`OPTIMAL`, :data:`INFEASIBLE` or :data:`FAILED`.
+    x:
+        Contact forces (n,) when ``status`` is optimal, else None.
+    aux:
+        The auxiliary variable (``t`` of ``max_margin``, ``s`` of
+        ``min_max_normal``) if the backend has it, else None.
+    solver_status:
+        The solver's own status (string or code).
+    iterations:
+        Solver iterations (0 if unknown).
+    solve_time:
+        The solver's own time for the call in s, if it reports one, else None
+        (the allocator measures wall-clock time around ``solve`` regardless).
+    dual_wrench:
+        When infeasible: the dual of the ``G x = w`` rows, ``u`` (d,), of a
+        Farkas certificate in Clarabel's convention (``A^T z = 0``,
+        ``b^T z < 0``, ``z in C*``); the allocator proposes ``y = -u/|u|``.
+        None if the solver gives none (a fallback certificate is computed).
+    dual_bound:
+        When infeasible: ``z_o . b_o / |u|``, the dual's bound on
+        ``sup y . G x`` (None if unknown).
+    contact_weights:
+        When infeasible: (k,) dual weight of each contact's rows, or None.
+    """
+
+    status: str
+    x: np.ndarray | None = None
+    aux: float | None = None
+    solver_status: Any = None
+    iterations: int = 0
+    solve_time: float | None = None
+    dual_wrench: np.ndarray | None = None
+    dual_bound: float | None = None
+    contact_weights: np.ndarray | None = None
+
+
+class Backend(ABC):
+    """Base class of force-allocation backends (see the module docstring for the contract)."""
+
+    name: ClassVar[str] = ""
+    exact: ClassVar[bool] = True
+    objectives: ClassVar[frozenset[str]] = frozenset(
+        {"min_norm", "track", "max_margin", "min_max_normal"})
+
+    @classmethod
+    def available(cls) -> None:
+        """Raise :class:`~gforce.errors.BackendUnavailable` if the solver cannot run here.
+
+        The base class needs nothing beyond numpy, so it accepts.
+        """
+        return None
+
+    def __init__(self, problem: Any, **options: Any) -> None:
+        if problem.objective not in self.objectives:
+            raise ValidationError(
+                "objective", f"the {self.name!r} backend does not solve {problem.objective!r} "
+                f"(it solves {', '.join(sorted(self.objectives))})", value=problem.objective)
+        self.problem = problem
+
+    @abstractmethod
+    def solve(self, tick: Any, warm_start: bool = True) -> RawResult:
+        """Solve one tick (see the module docstring); never raises for infeasibility."""
+
+    @staticmethod
+    def _reject_options(name: str, options: dict, known: tuple[str, ...]) -> None:
+        """Raise a :class:`~gforce.errors.ValidationError` for unknown backend options."""
+        bad = sorted(set(options) - set(known))
+        if bad:
+            raise ValidationError(
+                "options", f"unknown option(s) {', '.join(bad)} for the {name!r} backend; "
+                f"known: {', '.join(known) or 'none'}", value=bad)

@@ -1,0 +1,613 @@
+"""The force-allocation problem: structure built once, numbers per tick.
+
+A :class:`ForceProblem` is built once from a grasp's *structure* (contact
+models, friction coefficients, planar or spatial, ``n`` force components,
+``m`` joints) and a set of options; every control tick supplies only numbers
+``(G, w, J_h, x_ref, tau0)``, which :meth:`ForceProblem.tick` checks and turns
+into a :class:`TickData` (the per-tick linear algebra -- ``G^+ w``, the basis
+of ``N(J_h^T)`` -- is done there, once, for every backend).
+
+The problem (thesis Problem 3.1(a), eq. 3.59, with the force cone of §3.4):
+
+    find x (n,)  minimising  objective(x)
+    subject to   G x = w                               (d rows, eq. 3.59)
+                 x_i - delta e_n in K_i(s mu)          (friction cones, margin delta >= 0)
+                 x in R(J_h)   i.e.  N^T x = 0, N = basis of N(J_h^T)   (eq. 3.62)
+                 f_min <= f_n,i <= f_max               (optional)
+                 tau_min <= J_h^T x + tau0 <= tau_max  (optional, Remark 3.2)
+
+Objectives (all in the minimisation convention; ``objective_value`` below):
+
+``min_norm``        ``1/2 x^T W x``: eq. 3.63's minimum-norm solution restricted to K;
+``track``           ``1/2 (x - x_ref)^T W (x - x_ref)``, ``x_ref = G^+ w + x_o^d`` by default
+                    (``x_o^d`` the desired squeeze, option ``squeeze``);
+``max_margin``      ``-t``: maximise the smallest cone margin ``t`` (N) under the force
+                    budget ``sum_i f_n,i <= budget`` (and/or ``f_max``);
+``min_max_normal``  ``max_i f_n,i``: the smallest largest normal force.
+
+``W = diag(weights)`` (default the identity) makes the first two strictly
+convex, so their ``x`` is unique; the last two are SOCPs (LPs on pyramids)
+whose ``x`` need not be unique -- an optional ``regularization`` ``eps``
+adds ``eps/2 ||x||^2`` (units 1/N) to make it so (default 0: the exact
+objective).  Units: forces N, moments N m, torques N m.
+
+>>> import numpy as np
+>>> from gforce.grasp import Grasp
+>>> g = Grasp.from_contacts([[1, 0, 0], [-1, 0, 0]], [[1, 0, 0], [-1, 0, 0]], "point", mu=0.5)
+>>> p = ForceProblem.from_grasp(g, objective="track", squeeze=2.0)
+>>> p.n, p.d, p.k, p.objective
+(6, 6, 2, 'track')
+>>> t = p.tick(g.G, np.zeros(6))
+>>> t.x_ref.round(3).tolist()          # the squeeze alone: 2 N along each inward normal
+[0.0, 0.0, 2.0, 0.0, 0.0, 2.0]
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.linalg.lapack import dposv as _dposv
+
+from .._validate import as_vector, check_finite
+from ..cones import ContactCone, ContactModel
+from ..errors import (
+    ContactError,
+    ShapeError,
+    SingularContactGeometry,
+    ValidationError,
+)
+
+__all__ = ["OBJECTIVES", "ForceProblem", "TickData", "pseudo_inverse_solution",
+           "range_basis"]
+
+#: The objectives :meth:`ForceProblem.from_grasp` accepts.
+OBJECTIVES = ("min_norm", "track", "max_margin", "min_max_normal")
+
+_FRICTIONLESS = (ContactModel.FRICTIONLESS, ContactModel.PLANAR_FRICTIONLESS)
+
+
+def pseudo_inverse_solution(G: np.ndarray, w: np.ndarray, full_row_rank: bool = True
+                            ) -> np.ndarray:
+    """``G^+ w`` (n,): the minimum-norm solution of ``G x = w`` (eq. 3.63's first term).
+
+    ``G`` (d, n), ``w`` (d,).  With ``full_row_rank`` it is
+    ``G^T (G G^T)^{-1} w`` by one Cholesky solve (LAPACK ``dposv``, a few us);
+    otherwise, or if ``G G^T`` is not numerically positive definite, the SVD
+    pseudo-inverse.
+    """
+    if full_row_rank:
+        c, u, info = _dposv(G @ G.T, w)
+        if info == 0:
+            return G.T @ u
+    return np.linalg.pinv(G) @ w
+
+
+def range_basis(J_h: np.ndarray, rank: int) -> np.ndarray:
+    """Orthonormal basis ``N`` (n, n - rank) of ``N(J_h^T)``, so ``x in R(J_h) <=> N^T x = 0``.
+
+    ``J_h`` (n, m) is the hand Jacobian (eq. 3.48); ``rank`` the structural
+    rank fixed when the problem was built.  Raises
+    :class:`~gforce.errors.SingularContactGeometry` if ``J_h``'s numerical
+    rank differs from it (the constraint's structure would change).
+    """
+    U, s, _ = np.linalg.svd(J_h, full_matrices=True)
+    tol = max(J_h.shape) * np.finfo(float).eps * (s[0] if s.size else 0.0)
+    r = int(np.sum(s > max(tol, 1e-10 * (s[0] if s.size else 0.0))))
+    if r != rank:
+        raise SingularContactGeometry(
+            f"J_h: numerical rank {r} differs from the structural rank {rank} the force "
+            f"problem was built with (a hand singularity changes the range constraint "
+            f"x in R(J_h)); singular values {np.round(s, 12).tolist()}")
+    return U[:, rank:]
+
+
+@dataclass(slots=True)
+class TickData:
+    """One tick's numbers, checked against the structure (treat as read-only).
+
+    Attributes
+    ----------
+    G:
+        Grip Jacobian (d, n).
+    w:
+        Wrench to produce (d,), N and N m.
+    J_h:
+        Hand Jacobian (n, m).
+    N:
+        Basis of ``N(J_h^T)`` (n, n_r) for the range constraint ``N^T x = 0``,
+        or None when the problem has none.
+    x_ref:
+        Tracking reference (n,) (``track`` only, else None).
+    tau0:
+        Torque offset (m,), N m (zeros by default).
+    Gpw:
+        ``G^+ w`` (n,), the minimum-norm solution (eq. 3.63).
+    """
+
+    G: np.ndarray
+    w: np.ndarray
+    J_h: np.ndarray
+    N: np.ndarray | None
+    x_ref: np.ndarray | None
+    tau0: np.ndarray
+    Gpw: np.ndarray
+
+
+def _absmax(a: np.ndarray) -> float:
+    """``max |a_i|`` (0 for an empty array)."""
+    v = a.tolist()
+    return max(max(v), -min(v)) if v else 0.0
+
+
+def _per_contact_array(value: Any, k: int, name: str) -> np.ndarray | None:
+    if value is None:
+        return None
+    if np.isscalar(value):
+        a = np.full(k, float(value))
+    else:
+        a = as_vector(value, name, k)
+    check_finite(a, name)
+    return a
+
+
+def _fast_matrix(x: Any, name: str, shape: tuple[int, int]) -> np.ndarray:
+    a = x if type(x) is np.ndarray and x.dtype == np.float64 else _as_float(x, name)
+    if a.shape != shape:
+        raise ShapeError(name, f"expected shape ({shape[0]}, {shape[1]}) to match the force "
+                         f"problem's structure, got {a.shape}")
+    if not np.isfinite(a).all():
+        check_finite(a, name)
+    return a
+
+
+def _fast_vector(x: Any, name: str, n: int) -> np.ndarray:
+    a = x if type(x) is np.ndarray and x.dtype == np.float64 else _as_float(x, name)
+    if a.shape != (n,):
+        raise ShapeError(name, f"expected shape ({n},) to match the force problem's "
+                         f"structure, got {a.shape}")
+    if not np.isfinite(a).all():
+        check_finite(a, name)
+    return a
+
+
+def _as_float(x: Any, name: str) -> np.ndarray:
+    try:
+        return np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(name, f"cannot be read as a numeric array ({exc})") from None
+
+
+@dataclass(frozen=True, eq=False)
+class ForceProblem:
+    """A force-allocation problem's structure and options (build with :meth:`from_grasp`).
+
+    Attributes
+    ----------
+    cones:
+        The contacts' cones with the safety factor applied (``mu_eff = s mu``).
+    planar, d, n, m, k:
+        Planar flag, wrench dimension, force components, joints, contacts.
+    offsets, normals:
+        (k + 1,) first index of each contact in ``x``; (k,) index of each ``f_n``.
+    objective:
+        One of :data:`OBJECTIVES`.
+    edges:
+        None for the exact second-order cones; an int for inscribed pyramids
+        with that many edges (every backend then solves the pyramid problem).
+    weights, squeeze:
+        ``W``'s diagonal (n,) and the desired internal force ``x_o^d`` (n,), N.
+    f_min, f_max:
+        (k,) normal-force limits in N, or None.
+    tau_min, tau_max:
+        (m,) joint-torque limits in N m, or None.
+    safety, margin, budget, regularization:
+        Friction safety factor in (0, 1]; required cone margin ``delta`` >= 0 (N);
+        force budget for ``max_margin`` (N) or None; ``eps`` (1/N).
+    range_rank:
+        Structural rank of ``J_h`` if the range constraint ``x in R(J_h)`` is
+        imposed (``J_h`` not of full row rank), else None.
+    J_h:
+        The grasp's hand Jacobian (n, m), the default for :meth:`tick`.
+    G_rank:
+        Row rank of the grasp's ``G`` (``d``: ``G^+ w`` is one solve; less, e.g. two
+        point contacts, which cannot resist a moment about the line through them).
+    """
+
+    cones: tuple[ContactCone, ...]
+    planar: bool
+    d: int
+    n: int
+    m: int
+    objective: str
+    edges: int | None
+    weights: np.ndarray
+    squeeze: np.ndarray
+    f_min: np.ndarray | None
+    f_max: np.ndarray | None
+    tau_min: np.ndarray | None
+    tau_max: np.ndarray | None
+    safety: float
+    margin: float
+    budget: float | None
+    regularization: float
+    range_rank: int | None
+    J_h: np.ndarray
+    G_rank: int
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    # -- construction ------------------------------------------------------
+    @classmethod
+    def from_grasp(
+        cls,
+        grasp: Any,
+        objective: str = "track",
+        *,
+        edges: int | None = None,
+        weights: float | Sequence[float] | None = None,
+        squeeze: float | Sequence[float] | None = None,
+        f_min: float | Sequence[float] | None = None,
+        f_max: float | Sequence[float] | None = None,
+        tau_min: float | Sequence[float] | None = None,
+        tau_max: float | Sequence[float] | None = None,
+        safety: float = 1.0,
+        margin: float = 0.0,
+        budget: float | None = None,
+        regularization: float = 0.0,
+        range_constraint: bool | None = None,
+    ) -> ForceProblem:
+        """Build the structure once from a :class:`~gforce.grasp.Grasp`.
+
+        Parameters
+        ----------
+        grasp:
+            Supplies the cones, ``planar``, ``G`` (for its shape and row rank)
+            and ``J_h`` (n, m).
+        objective:
+            ``"min_norm"``, ``"track"`` (default), ``"max_margin"`` or ``"min_max_normal"``.
+        edges:
+            None (exact cones) or the number of edges (>= 3) of inscribed pyramids.
+        weights:
+            ``W``'s diagonal, a positive scalar or (n,); default 1.
+        squeeze:
+            Desired internal force ``x_o^d``: (n,) in contact coordinates, or a
+            scalar meaning that many N along every contact's inward normal.
+        f_min, f_max:
+            Normal-force limits (N), scalars or (k,); ``0 <= f_min <= f_max``.
+        tau_min, tau_max:
+            Joint-torque limits on ``J_h^T x + tau0`` (N m), scalars or (m,).
+        safety:
+            Friction safety factor ``s`` in (0, 1]: the cones use ``s mu`` (and ``s gamma``).
+        margin:
+            Required cone margin ``delta`` >= 0 (N): ``x_i - delta e_n in K_i``.
+        budget:
+            ``max_margin`` only: ``sum_i f_n,i <= budget`` (N).  ``max_margin``
+            needs a budget or ``f_max`` (else the margin is unbounded).
+        regularization:
+            ``eps >= 0``: adds ``eps/2 ||x||^2`` to ``max_margin``/``min_max_normal``.
+        range_constraint:
+            Impose ``x in R(J_h)``; default: exactly when ``J_h`` is not of full row rank.
+        """
+        cones_in = tuple(grasp.cones)
+        k = len(cones_in)
+        G0 = np.asarray(grasp.G, dtype=float)
+        J0 = np.asarray(grasp.J_h, dtype=float)
+        d, n = G0.shape
+        if J0.ndim != 2 or J0.shape[0] != n:
+            raise ShapeError("grasp.J_h", f"expected shape ({n}, m), got {J0.shape}")
+        m = J0.shape[1]
+        if objective not in OBJECTIVES:
+            raise ValidationError("objective", f"unknown objective {objective!r}; known: "
+                                  f"{', '.join(OBJECTIVES)}", value=objective)
+        if not (isinstance(safety, (int, float)) and math.isfinite(safety) and 0 < safety <= 1):
+            raise ValidationError("safety", f"friction safety factor must lie in (0, 1], "
+                                  f"got {safety!r}", value=safety)
+        for i, c in enumerate(cones_in):
+            if c.model not in _FRICTIONLESS and c.mu <= 0:
+                raise ContactError("mu", "a contact with friction needs mu > 0 (use the "
+                                   "frictionless model for mu = 0)", index=i, value=c.mu)
+            if c.model.planar != bool(grasp.planar):
+                raise ContactError("model", f"{c.model.name} does not match a "
+                                   f"{'planar' if grasp.planar else 'spatial'} grasp", index=i)
+        cones = tuple(c.scaled(safety) if safety != 1.0 else c for c in cones_in)
+        dims = [c.dim for c in cones]
+        if sum(dims) != n:
+            raise ShapeError("grasp.G", f"has {n} columns but the contacts have {sum(dims)} "
+                             f"force components")
+        if edges is not None and (not isinstance(edges, (int, np.integer)) or edges < 3):
+            raise ValidationError("edges", f"a friction pyramid needs an integer >= 3 edges, "
+                                  f"got {edges!r}", value=edges)
+        offsets = np.concatenate([[0], np.cumsum(dims)]).astype(int)
+        normals = np.array([offsets[i] + c.normal_index for i, c in enumerate(cones)])
+
+        W = np.ones(n) if weights is None else (
+            np.full(n, float(weights)) if np.isscalar(weights) else as_vector(weights,
+                                                                               "weights", n))
+        check_finite(W, "weights")
+        if np.any(W <= 0):
+            i = int(np.argmin(W))
+            raise ValidationError("weights", f"must be > 0, got {W[i]}", index=i, value=W[i])
+        if squeeze is None:
+            xo = np.zeros(n)
+        elif np.isscalar(squeeze):
+            s = float(squeeze)
+            if not math.isfinite(s):
+                raise ValidationError("squeeze", f"must be finite, got {s}", value=s)
+            xo = np.zeros(n)
+            xo[normals] = s
+        else:
+            xo = as_vector(squeeze, "squeeze", n)
+
+        fmin = _per_contact_array(f_min, k, "f_min")
+        fmax = _per_contact_array(f_max, k, "f_max")
+        if fmin is not None and np.any(fmin < 0):
+            i = int(np.argmin(fmin))
+            raise ValidationError("f_min", f"normal-force limit must be >= 0, got {fmin[i]}",
+                                  index=i, value=fmin[i])
+        if fmax is not None and np.any(fmax <= 0):
+            i = int(np.argmin(fmax))
+            raise ValidationError("f_max", f"normal-force limit must be > 0, got {fmax[i]}",
+                                  index=i, value=fmax[i])
+        if fmin is not None and fmax is not None and np.any(fmin > fmax):
+            i = int(np.argmax(fmin - fmax))
+            raise ValidationError("f_min", f"exceeds f_max ({fmin[i]} > {fmax[i]})",
+                                  index=i, value=fmin[i])
+        tmin = None if tau_min is None else (np.full(m, float(tau_min)) if np.isscalar(tau_min)
+                                             else as_vector(tau_min, "tau_min", m))
+        tmax = None if tau_max is None else (np.full(m, float(tau_max)) if np.isscalar(tau_max)
+                                             else as_vector(tau_max, "tau_max", m))
+        for name, t in (("tau_min", tmin), ("tau_max", tmax)):
+            if t is not None:
+                check_finite(t, name)
+        if tmin is not None and tmax is not None and np.any(tmin > tmax):
+            i = int(np.argmax(tmin - tmax))
+            raise ValidationError("tau_min", f"exceeds tau_max ({tmin[i]} > {tmax[i]})",
+                                  index=i, value=tmin[i])
+        if not (isinstance(margin, (int, float)) and math.isfinite(margin) and margin >= 0):
+            raise ValidationError("margin", f"cone margin must be finite and >= 0 N, got "
+                                  f"{margin!r}", value=margin)
+        if fmax is not None and margin > 0 and np.any(fmax < margin):
+            i = int(np.argmin(fmax))
+            raise ValidationError("f_max", f"is below the required cone margin {margin} N",
+                                  index=i, value=fmax[i])
+        if budget is not None:
+            if not (isinstance(budget, (int, float)) and math.isfinite(budget) and budget > 0):
+                raise ValidationError("budget", f"force budget must be finite and > 0 N, got "
+                                      f"{budget!r}", value=budget)
+            if objective != "max_margin":
+                raise ValidationError("budget", "a force budget applies to the max_margin "
+                                      f"objective only (objective is {objective!r})")
+        if objective == "max_margin" and budget is None and fmax is None:
+            raise ValidationError("budget", "max_margin needs a force budget (or f_max): "
+                                  "without one the margin grows without bound")
+        if not (isinstance(regularization, (int, float)) and math.isfinite(regularization)
+                and regularization >= 0):
+            raise ValidationError("regularization", f"must be finite and >= 0, got "
+                                  f"{regularization!r}", value=regularization)
+
+        r = int(np.linalg.matrix_rank(J0))
+        if range_constraint is None:
+            range_constraint = r < n
+        range_rank = r if (range_constraint and r < n) else None
+        g_rank = int(np.linalg.matrix_rank(G0)) if np.all(np.isfinite(G0)) else d
+        return cls(cones=cones, planar=bool(grasp.planar), d=d, n=n, m=m, objective=objective,
+                   edges=None if edges is None else int(edges), weights=W, squeeze=xo,
+                   f_min=fmin, f_max=fmax, tau_min=tmin, tau_max=tmax, safety=float(safety),
+                   margin=float(margin), budget=None if budget is None else float(budget),
+                   regularization=float(regularization), range_rank=range_rank,
+                   J_h=J0.copy(), G_rank=g_rank)
+
+    # -- structure ----------------------------------------------------------
+    @property
+    def k(self) -> int:
+        """Number of contacts."""
+        return len(self.cones)
+
+    @property
+    def offsets(self) -> np.ndarray:
+        """(k + 1,) first index of each contact's components in ``x``."""
+        c = self._cache.get("offsets")
+        if c is None:
+            c = np.concatenate([[0], np.cumsum([cn.dim for cn in self.cones])]).astype(int)
+            self._cache["offsets"] = c
+        return c
+
+    @property
+    def normals(self) -> np.ndarray:
+        """(k,) index of each contact's ``f_n`` in ``x``."""
+        c = self._cache.get("normals")
+        if c is None:
+            c = np.array([self.offsets[i] + cn.normal_index for i, cn in enumerate(self.cones)],
+                         dtype=int)
+            self._cache["normals"] = c
+        return c
+
+    @property
+    def G_full_row_rank(self) -> bool:
+        """Whether ``G`` has full row rank ``d``."""
+        return self.G_rank == self.d
+
+    @property
+    def n_range(self) -> int:
+        """Rows of the range constraint ``N^T x = 0`` (0 if none)."""
+        return 0 if self.range_rank is None else self.n - self.range_rank
+
+    @property
+    def has_torque_limits(self) -> bool:
+        """Whether ``tau_min``/``tau_max`` constrain ``J_h^T x + tau0``."""
+        return self.tau_min is not None or self.tau_max is not None
+
+    def layout(self, edges: int | None = ..., *, wrench: bool = True,
+               objective: str | None = None) -> Any:
+        """The canonical conic layout (:class:`~gforce.forces.layout.ConicLayout`), cached.
+
+        ``edges`` defaults to the problem's own (None: exact cones); ``wrench=False``
+        drops the ``G x = w`` rows (used for support functions); ``objective``
+        defaults to the problem's (``"feasibility"`` for none).
+        """
+        from .layout import ConicLayout
+
+        e = self.edges if edges is ... else edges
+        obj = self.objective if objective is None else objective
+        key = ("layout", e, wrench, obj)
+        lay = self._cache.get(key)
+        if lay is None:
+            lay = ConicLayout(self, edges=e, wrench=wrench, objective=obj)
+            self._cache[key] = lay
+        return lay
+
+    # -- per tick -------------------------------------------------------------
+    def tick(self, G: Any, w: Any, J_h: Any = None, x_ref: Any = None, tau0: Any = None
+             ) -> TickData:
+        """Check one tick's numbers against the structure and do the shared linear algebra.
+
+        ``G`` (d, n), ``w`` (d,), ``J_h`` (n, m) (default: the grasp's),
+        ``x_ref`` (n,) (``track`` only; default ``G^+ w + x_o^d``), ``tau0`` (m,).
+        Raises :class:`~gforce.errors.ShapeError` / :class:`~gforce.errors.NonFiniteError`
+        naming the argument.
+        """
+        d, n = self.d, self.n
+        G = _fast_matrix(G, "G", (d, n))
+        w = _fast_vector(w, "w", d)
+        J = self.J_h if J_h is None else _fast_matrix(J_h, "J_h", (n, self.m))
+        N = None if self.range_rank is None else range_basis(J, self.range_rank)
+        Gpw = pseudo_inverse_solution(G, w, self.G_full_row_rank)
+        if self.objective == "track":
+            xr = Gpw + self.squeeze if x_ref is None else _fast_vector(x_ref, "x_ref", n)
+        else:
+            if x_ref is not None:
+                raise ValidationError("x_ref", f"a reference applies to the track objective "
+                                      f"only (objective is {self.objective!r})")
+            xr = None
+        if tau0 is None:
+            t0 = self._cache.get("zeros_m")
+            if t0 is None:
+                t0 = self._cache["zeros_m"] = np.zeros(self.m)
+        else:
+            t0 = _fast_vector(tau0, "tau0", self.m)
+        return TickData(G, w, J, N, xr, t0, Gpw)
+
+    # -- evaluation (backend independent) -------------------------------------
+    def cone_margins(self, x: np.ndarray) -> np.ndarray:
+        """Per-contact cone margins ``f_n - h(x_i)`` (k,), N, in the safety-scaled exact cones.
+
+        Vectorised over contacts of the same model (see :mod:`gforce.cones`).
+        """
+        ev = self._cache.get("margins")
+        if ev is None:
+            ev = self._cache["margins"] = _MarginEvaluator(self.cones, self.offsets)
+        return ev(x)
+
+    def objective_value(self, x: np.ndarray, tick: TickData,
+                        margins: np.ndarray | None = None) -> float:
+        """The objective at ``x`` (n,), minimisation convention, without regularisation.
+
+        ``min_norm``: ``1/2 x^T W x`` (N^2); ``track``: ``1/2 (x - x_ref)^T W (x - x_ref)``;
+        ``max_margin``: ``-min_i margin_i`` (N); ``min_max_normal``: ``max_i f_n,i`` (N).
+        ``margins`` may pass precomputed :meth:`cone_margins`.
+        """
+        o = self.objective
+        if o == "min_norm":
+            return 0.5 * float(x @ (self.weights * x))
+        if o == "track":
+            e = x - tick.x_ref
+            return 0.5 * float(e @ (self.weights * e))
+        if o == "max_margin":
+            return -float(np.min(self.cone_margins(x) if margins is None else margins))
+        return float(np.max(x[self.normals]))
+
+    def violations(self, x: np.ndarray, tick: TickData,
+                   margins: np.ndarray | None = None) -> dict[str, float]:
+        """Largest violation of every constraint at ``x`` (n,): 0 when satisfied.
+
+        Keys: ``wrench`` (``||G x - w||_inf``, N / N m), ``range`` (``||N^T x||_inf``),
+        ``cone`` (``max(delta - margin_i)``, N), ``normal`` (normal-force limits, N),
+        ``torque`` (joint-torque limits, N m), ``budget`` (N).  ``margins`` may pass
+        precomputed :meth:`cone_margins`.
+        """
+        if margins is None:
+            margins = self.cone_margins(x)
+        # small arrays: Python's max over a list beats numpy's reduction machinery
+        r = (tick.G @ x - tick.w).tolist()
+        out = {"wrench": max(max(r), -min(r)),
+               "range": 0.0 if tick.N is None else _absmax(tick.N.T @ x),
+               "cone": max(0.0, self.margin - min(margins.tolist())),
+               "normal": 0.0, "torque": 0.0, "budget": 0.0}
+        if self.f_min is not None or self.f_max is not None or self.budget is not None:
+            fn = x[self.normals]
+            v = 0.0
+            if self.f_min is not None:
+                v = max(v, float((self.f_min - fn).max()))
+            if self.f_max is not None:
+                v = max(v, float((fn - self.f_max).max()))
+            out["normal"] = v
+            if self.budget is not None:
+                out["budget"] = max(0.0, float(fn.sum()) - self.budget)
+        if self.has_torque_limits:
+            tau = tick.J_h.T @ x + tick.tau0
+            v = 0.0
+            if self.tau_min is not None:
+                v = max(v, float((self.tau_min - tau).max()))
+            if self.tau_max is not None:
+                v = max(v, float((tau - self.tau_max).max()))
+            out["torque"] = v
+        return out
+
+    def describe(self) -> str:
+        """A one-paragraph summary of the structure (for logs and ``repr``-style inspection)."""
+        lay = self.layout()
+        kinds = sorted({c.model.value for c in self.cones})
+        cone = "exact cones" if self.edges is None else f"{self.edges}-edge pyramids"
+        lim = [name for name in ("f_min", "f_max", "tau_min", "tau_max", "budget")
+               if getattr(self, name) is not None]
+        return (f"ForceProblem({self.objective}, k={self.k} [{', '.join(kinds)}], "
+                f"{'planar' if self.planar else 'spatial'}, n={self.n}, m={self.m}, {cone}, "
+                f"safety={self.safety}, margin={self.margin}, range rows={self.n_range}, "
+                f"limits={lim or 'none'}; conic form: {lay.n_var} variables, "
+                f"{lay.n_rows} rows, cones {lay.cones})")
+
+
+class _MarginEvaluator:
+    """Vectorised cone margins for a fixed stack of cones."""
+
+    def __init__(self, cones: Sequence[ContactCone], offsets: np.ndarray) -> None:
+        self.k = len(cones)
+        groups: dict[tuple, list[int]] = {}
+        for i, c in enumerate(cones):
+            groups.setdefault((c.model, c.elliptic), []).append(i)
+        self.groups = []
+        for (model, elliptic), idx in groups.items():
+            idx_a = np.array(idx)
+            o = offsets[idx_a]
+            mu = np.array([cones[i].mu for i in idx])
+            gam = np.array([cones[i].gamma or 1.0 for i in idx])
+            self.groups.append((model, elliptic, idx_a, o, mu, gam))
+        self.single = len(self.groups) == 1
+        # all point contacts: x.reshape(k, 3) is a view
+        self.points = self.single and self.groups[0][0] is ContactModel.POINT_WITH_FRICTION
+        if self.points:
+            self.inv_mu = 1.0 / self.groups[0][4]
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        if self.points:
+            X = x.reshape(self.k, 3)
+            return X[:, 2] - np.hypot(X[:, 0], X[:, 1]) * self.inv_mu
+        out = np.empty(self.k)
+        for model, elliptic, idx, o, mu, gam in self.groups:
+            if model is ContactModel.POINT_WITH_FRICTION:
+                val = x[o + 2] - np.hypot(x[o], x[o + 1]) / mu
+            elif model is ContactModel.PLANAR_POINT_WITH_FRICTION:
+                val = x[o + 1] - np.abs(x[o]) / mu
+            elif model in _FRICTIONLESS:
+                val = x[o]
+            else:
+                ht = np.hypot(x[o], x[o + 1]) / mu
+                hm = np.abs(x[o + 3]) / gam
+                val = x[o + 2] - (np.hypot(ht, hm) if elliptic else np.maximum(ht, hm))
+            if self.single:
+                return val
+            out[idx] = val
+        return out

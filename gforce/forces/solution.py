@@ -1,0 +1,124 @@
+"""The result of one force allocation: a frozen record that can check itself.
+
+>>> import numpy as np
+>>> from gforce.grasp import Grasp
+>>> from gforce.forces import ForceProblem, ForceAllocator
+>>> g = Grasp.from_contacts([[1, 0, 0], [-1, 0, 0]], [[1, 0, 0], [-1, 0, 0]], "point", mu=0.5)
+>>> sol = ForceAllocator(ForceProblem.from_grasp(g, "track", squeeze=1.0)).solve(
+...     g.G, [0, 0, -0.5, 0, 0, 0])
+>>> sol.status, bool(sol.cone_margins.min() > 0), sol.check() is sol
+('optimal', True, True)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from ..errors import SolverError
+
+__all__ = ["ForceSolution"]
+
+
+@dataclass(frozen=True, eq=False)
+class ForceSolution:
+    """Contact forces for one tick, with the evidence that they are admissible.
+
+    Attributes
+    ----------
+    x:
+        Contact forces (n,), each contact's components in its contact frame, N (N m).
+    status:
+        ``"optimal"`` (the only status a returned solution has; infeasibility
+        and failures raise).
+    cone_margins:
+        (k,) ``f_n - h(x_i)`` per contact in the safety-scaled cones, N.
+    residuals:
+        Largest violation of every constraint (``wrench``, ``range``, ``cone``,
+        ``normal``, ``torque``, ``budget``), see
+        :meth:`~gforce.forces.problem.ForceProblem.violations`.
+    iterations:
+        Solver iterations.
+    solve_time:
+        Wall-clock time of the backend's solve, s.
+    total_time:
+        Wall-clock time of the whole ``ForceAllocator.solve`` up to the checks, s.
+    backend:
+        The backend's registry name.
+    solver_status:
+        The solver's own status.
+    tolerance:
+        The absolute tolerance the allocator checked the residuals with.
+    aux:
+        The backend's auxiliary variable (margin ``t`` or bound ``s``), if any.
+    problem, tick:
+        The problem and the tick's data (``G``, ``w``, ``J_h``, ...) it solved.
+
+    ``objective``, ``internal`` and ``tau`` are computed on first access
+    (they cost a few us each, which a 1 kHz loop need not pay if unused).
+    """
+
+    x: np.ndarray
+    status: str
+    cone_margins: np.ndarray
+    residuals: dict[str, float]
+    iterations: int
+    solve_time: float
+    total_time: float
+    backend: str
+    solver_status: Any
+    tolerance: float
+    aux: float | None = field(default=None, repr=False)
+    problem: Any = field(default=None, repr=False)
+    tick: Any = field(default=None, repr=False)
+
+    @cached_property
+    def objective(self) -> float:
+        """The objective at ``x``, minimisation convention
+        (:meth:`~gforce.forces.problem.ForceProblem.objective_value`)."""
+        return self.problem.objective_value(self.x, self.tick, self.cone_margins)
+
+    @cached_property
+    def internal(self) -> np.ndarray:
+        """``x - G^+ w`` (n,): the internal (squeezing) part, in ``N(G)`` up to the
+        wrench residual (eq. 3.63)."""
+        return self.x - self.tick.Gpw
+
+    @cached_property
+    def tau(self) -> np.ndarray:
+        """``J_h^T x + tau0`` (m,), the joint torques that hold the forces, N m (Remark 3.2)."""
+        return self.tick.J_h.T @ self.x + self.tick.tau0
+
+    @property
+    def max_residual(self) -> float:
+        """The largest entry of :attr:`residuals`."""
+        return max(self.residuals.values())
+
+    @property
+    def wrench_residual(self) -> float:
+        """``||G x - w||_inf`` (N, N m)."""
+        return self.residuals["wrench"]
+
+    @property
+    def min_margin(self) -> float:
+        """The smallest cone margin (N)."""
+        return float(np.min(self.cone_margins))
+
+    def check(self, tol: float | None = None) -> ForceSolution:
+        """Return ``self`` if every residual is ``<= tol`` (default: :attr:`tolerance`).
+
+        Raises :class:`~gforce.errors.SolverError` naming the violated constraint.
+        """
+        t = self.tolerance if tol is None else tol
+        bad = {k: v for k, v in self.residuals.items() if not v <= t}
+        if bad:
+            worst = max(bad, key=bad.get)
+            raise SolverError(
+                f"the {self.backend!r} backend's solution violates the {worst} constraint by "
+                f"{bad[worst]:.3g} (tolerance {t:.3g}); all violations: "
+                + ", ".join(f"{k}={v:.3g}" for k, v in bad.items()),
+                solver=self.backend, status=self.solver_status)
+        return self
