@@ -1,0 +1,344 @@
+"""Tests of the ``codegen`` force-allocation backend (gforce/forces/codegen.py).
+
+Every compiled structure goes to one module-scoped temporary cache, so each
+structure is compiled once per session (~1 s each).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gforce.errors import (
+    CompilerUnavailable,
+    InfeasibleWrench,
+    NonFiniteError,
+    ShapeError,
+    SolverError,
+    ValidationError,
+)
+from gforce.forces import ForceAllocator, ForceProblem
+from gforce.forces import codegen as cg
+from gforce.forces.certificate import support
+from gforce.grasp import Grasp
+
+pytestmark = pytest.mark.skipif(
+    not any(cg.shutil.which(c) for c in ("cc", "gcc", "clang")) and not os.environ.get("CC"),
+    reason="no C compiler")
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("codegen-cache")
+
+
+def ring_grasp(k: int, model: str = "point", mu: float = 0.6, seed: int = 0) -> Grasp:
+    """k contacts around a 5 cm object, outward normals, slightly out of plane."""
+    rng = np.random.default_rng(seed)
+    th = np.linspace(0, 2 * np.pi, k, endpoint=False) + 0.1 * rng.normal(size=k)
+    pts = np.c_[np.cos(th), np.sin(th), 0.3 * rng.normal(size=k)] * 0.05
+    return Grasp.from_contacts(pts, pts, model, mu, gamma=0.01 if model == "soft" else None)
+
+
+def wrenches(count: int, seed: int, force: float = 2.0, moment: float = 0.02) -> list:
+    rng = np.random.default_rng(seed)
+    return [np.r_[force * rng.normal(size=3), moment * rng.normal(size=3)]
+            for _ in range(count)]
+
+
+def pair(problem: ForceProblem, cache: Path, **codegen_options):
+    """A codegen allocator and a clarabel one with Clarabel's tolerances at 1e-10."""
+    a = ForceAllocator(problem, "codegen", cache_dir=cache, **codegen_options)
+    c = ForceAllocator(problem, "clarabel")
+    st = c.backend.settings
+    st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = 1e-10
+    return a, c
+
+
+# Why x is compared to 1e-5 (relative): Clarabel returns points that leave the cones by up
+# to its feasibility tolerance (1e-10..1e-11 N measured here), while the codegen iterates
+# stay strictly inside.  Where a contact's optimum lies on its cone's boundary the optimal x
+# moves like the square root of such a violation, so the two x can differ by ~1e-6 of |x|
+# although the objectives agree to ~1e-10 (1e-6 asserted: a solve that stalls on
+# numerical trouble is accepted at the reduced tolerance, "almost_solved").
+X_RTOL = 1e-5
+OBJ_RTOL = 1e-6
+
+
+def _both(a: ForceAllocator, c: ForceAllocator, G, w):
+    """Solutions of both, or None for both if clarabel says the wrench is infeasible."""
+    try:
+        sc = c.solve(G, w)
+    except InfeasibleWrench:
+        with pytest.raises(InfeasibleWrench):
+            a.solve(G, w)
+        return None, None
+    return a.solve(G, w), sc
+
+
+# -- agreement with the clarabel backend ---------------------------------------------------
+
+@pytest.mark.parametrize("model,k,objective,opts", [
+    ("point", 4, "track", {"squeeze": 3.0}),
+    ("point", 3, "min_norm", {}),
+    ("soft", 3, "track", {"squeeze": 2.0}),
+    ("point", 4, "track", {"squeeze": 3.0, "f_min": 0.5, "f_max": 15.0}),
+    ("point", 4, "track", {"squeeze": 2.0, "edges": 4, "safety": 0.8}),
+    ("point", 6, "track", {"squeeze": 2.0, "margin": 0.2}),
+])
+def test_strictly_convex_objectives_agree_with_clarabel(cache, model, k, objective, opts):
+    g = ring_grasp(k, model)
+    p = ForceProblem.from_grasp(g, objective, **opts)
+    a, c = pair(p, cache)
+    solved = 0
+    for w in wrenches(30, seed=k):
+        sa, sc = _both(a, c, g.G, w)
+        if sa is None or sc.solver_status != "Solved":     # compare with full accuracy only
+            continue
+        solved += 1
+        scale = max(1.0, float(np.max(np.abs(sc.x))))
+        assert np.max(np.abs(sa.x - sc.x)) <= X_RTOL * scale, (w, sa.x, sc.x)
+        assert abs(sa.objective - sc.objective) <= OBJ_RTOL * max(1.0, abs(sc.objective))
+        assert sa.min_margin >= p.margin - 1e-9          # inside the (margin-shifted) cones
+        assert sa.backend == "codegen" and sa.wrench_residual <= 1e-8 * (1 + np.abs(w).max())
+    assert solved >= 20
+
+
+@pytest.mark.parametrize("model,objective,opts", [
+    ("point", "max_margin", {"budget": 40.0}),
+    ("soft", "max_margin", {"budget": 30.0, "f_max": 12.0}),
+    ("point", "min_max_normal", {}),
+])
+def test_lp_like_objectives_agree_with_clarabel(cache, model, objective, opts):
+    """``x`` need not be unique here: compare the objective (and admissibility)."""
+    g = ring_grasp(4, model)
+    p = ForceProblem.from_grasp(g, objective, **opts)
+    a, c = pair(p, cache)
+    solved = 0
+    for w in wrenches(25, seed=7):
+        sa, sc = _both(a, c, g.G, w)
+        if sa is None:
+            continue
+        solved += 1
+        assert abs(sa.objective - sc.objective) <= OBJ_RTOL * max(1.0, abs(sc.objective))
+        assert sa.max_residual <= sa.tolerance
+    assert solved >= 15
+
+
+def test_hand_jacobian_range_and_torque_limits(cache):
+    """A hand with fewer joints than force components: x in R(J_h) and torque limits."""
+    g0 = ring_grasp(3)
+    rng = np.random.default_rng(4)
+    J = rng.normal(size=(g0.n, 8))
+    g = g0.with_hand_jacobian(J)
+    p = ForceProblem.from_grasp(g, "track", squeeze=2.0, tau_min=-4.0, tau_max=4.0,
+                                f_max=20.0)
+    assert p.n_range == g.n - 8
+    a, c = pair(p, cache)
+    solved = active = 0
+    for i, w in enumerate(wrenches(20, seed=11, force=0.5)):
+        Ji = J + 0.05 * np.random.default_rng(i).normal(size=J.shape)
+        tau0 = 0.3 * np.random.default_rng(100 + i).normal(size=8)
+        try:
+            sc = c.solve(g.G, w, J_h=Ji, tau0=tau0)
+        except InfeasibleWrench:
+            with pytest.raises(InfeasibleWrench):
+                a.solve(g.G, w, J_h=Ji, tau0=tau0)
+            continue
+        sa = a.solve(g.G, w, J_h=Ji, tau0=tau0)
+        solved += 1
+        assert np.max(np.abs(sa.x - sc.x)) <= X_RTOL * max(1.0, float(np.max(np.abs(sc.x))))
+        assert abs(sa.objective - sc.objective) <= OBJ_RTOL * max(1.0, abs(sc.objective))
+        assert sa.residuals["range"] <= 1e-8 and sa.residuals["torque"] <= 1e-8
+        active += bool(np.max(np.abs(sa.tau)) > 4.0 - 1e-6)
+    assert solved >= 5 and active >= 3                  # the torque limits do bind
+
+
+def test_only_numbers_change_per_tick(cache):
+    """The data buffer is the only thing written per tick; the library is shared."""
+    g = ring_grasp(4)
+    p1 = ForceProblem.from_grasp(g, "track", squeeze=3.0)
+    p2 = ForceProblem.from_grasp(ring_grasp(4, mu=0.3, seed=5), "min_norm")
+    a1 = ForceAllocator(p1, "codegen", cache_dir=cache)
+    a2 = ForceAllocator(p2, "codegen", cache_dir=cache)
+    # same dimensions and cones -> the same compiled library, separate workspaces
+    assert a1.backend.build.key == a2.backend.build.key
+    lib, data = a1.backend.solver.lib, a1.backend.solver._data
+    for w in wrenches(5, seed=2, force=0.5):
+        a1.solve(g.G, w)
+        assert a1.backend.solver.lib is lib and a1.backend.solver._data is data
+
+
+# -- infeasibility -------------------------------------------------------------------------
+
+def test_infeasible_wrench_has_a_separating_certificate(cache):
+    g = ring_grasp(4)
+    p = ForceProblem.from_grasp(g, "track", squeeze=1.0, f_max=2.0)
+    a = ForceAllocator(p, "codegen", cache_dir=cache)
+    w = np.array([0.0, 0.0, -30.0, 0.0, 0.0, 0.0])     # far more than 4 x 2 N can hold
+    with pytest.raises(InfeasibleWrench) as info:
+        a.solve(g.G, w)
+    e = info.value
+    y = e.certificate
+    assert abs(np.linalg.norm(y) - 1) < 1e-9
+    sigma, _ = support(p, p.tick(g.G, w), y, None)     # recomputed independently
+    assert float(y @ w) > sigma + 1e-6 and abs(sigma - e.support) < 1e-6
+    assert "codegen" in str(e) and e.contacts
+
+
+def test_unresistible_moment_two_point_contacts(cache):
+    """Two point contacts cannot resist a moment about the line joining them."""
+    g = Grasp.from_contacts([[0.05, 0, 0], [-0.05, 0, 0]], [[1, 0, 0], [-1, 0, 0]],
+                            "point", 0.5)
+    p = ForceProblem.from_grasp(g, "track", squeeze=1.0)
+    a = ForceAllocator(p, "codegen", cache_dir=cache)
+    w = np.array([0.0, 0.0, -0.5, 0.1, 0.0, 0.0])      # m_x about the contact axis
+    with pytest.raises(InfeasibleWrench) as info:
+        a.solve(g.G, w)
+    y = info.value.certificate
+    assert float(y @ w) > info.value.support
+    assert a.solve(g.G, [0, 0, -0.5, 0, 0, 0]).wrench_residual < 1e-9   # still solves
+
+
+# -- failures and fallback -----------------------------------------------------------------
+
+def test_fallback_and_failure(cache):
+    g = ring_grasp(4)
+    p = ForceProblem.from_grasp(g, "track", squeeze=3.0)
+    w = wrenches(1, seed=3)[0]
+    a = ForceAllocator(p, "codegen", cache_dir=cache, max_iter=2)
+    sol = a.solve(g.G, w)
+    assert sol.solver_status.startswith("codegen max_iterations -> clarabel")
+    b = ForceAllocator(p, "codegen", cache_dir=cache, max_iter=2, fallback=False)
+    with pytest.raises(SolverError) as info:
+        b.solve(g.G, w)
+    assert info.value.status == "max_iterations" and info.value.solver == "codegen"
+
+
+# -- cache -----------------------------------------------------------------------------------
+
+def test_cache_reused_across_processes(cache):
+    g = ring_grasp(5)
+    p = ForceProblem.from_grasp(g, "track", squeeze=2.0)
+    a = ForceAllocator(p, "codegen", cache_dir=cache)
+    here = a.backend.build
+    assert here.library.exists() and (here.library.parent / "build.json").exists()
+    code = (
+        "import sys, numpy as np\n"
+        "from gforce.grasp import Grasp\n"
+        "from gforce.forces import ForceProblem, ForceAllocator\n"
+        "k = 5\n"
+        "rng = np.random.default_rng(0)\n"
+        "th = np.linspace(0, 2*np.pi, k, endpoint=False) + 0.1*rng.normal(size=k)\n"
+        "pts = np.c_[np.cos(th), np.sin(th), 0.3*rng.normal(size=k)] * 0.05\n"
+        "g = Grasp.from_contacts(pts, pts, 'point', 0.6)\n"
+        "p = ForceProblem.from_grasp(g, 'track', squeeze=2.0)\n"
+        "a = ForceAllocator(p, 'codegen', cache_dir=sys.argv[1])\n"
+        "s = a.solve(g.G, [0, 0, -1.0, 0, 0, 0])\n"
+        "print(a.backend.build.compiled, a.backend.build.key, s.status)\n")
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    out = subprocess.run([sys.executable, "-c", code, str(cache)], capture_output=True,
+                         text=True, env=env, timeout=120, check=True).stdout.split()
+    assert out == ["False", here.key, "optimal"]
+
+
+def test_corrupt_cache_entry_is_rebuilt(tmp_path):
+    blocks = (("nonneg", 2),)
+    key = cg.structure_key(cg.c_source(2, 1, blocks), cg.find_compiler())
+    bad = tmp_path / key
+    bad.mkdir()
+    (bad / "libgforce_codegen.so").write_bytes(b"not a library")   # e.g. a crashed copy
+    (bad / "build.json").write_text("{}")
+    S = cg.CompiledSolver(2, 1, blocks, cache_dir=tmp_path)
+    assert S.build.compiled and S.build.key == key
+    S.P[:] = np.eye(2)
+    S.A[:] = [[1.0, 1.0]]
+    S.b[:] = [1.0]
+    S.G[:] = -np.eye(2)
+    assert S.solve() == "solved" and np.allclose(S.x, 0.5)
+    assert cg.CompiledSolver(2, 1, blocks, cache_dir=tmp_path).build.compiled is False
+
+
+def test_concurrent_builders_share_one_entry(tmp_path):
+    results, errors = [], []
+
+    def build():
+        try:
+            results.append(cg.CompiledSolver(3, 1, (("soc", 3),), cache_dir=tmp_path).build)
+        except Exception as exc:  # pragma: no cover - reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=build) for _ in range(3)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors and len({b.key for b in results}) == 1
+    entries = [q for q in tmp_path.iterdir() if not q.name.startswith(".")]
+    assert len(entries) == 1 and not [q for q in tmp_path.iterdir() if ".tmp-" in q.name]
+
+
+def test_cache_root_environment(monkeypatch, tmp_path):
+    monkeypatch.setenv("GFORCE_CACHE_DIR", str(tmp_path))
+    assert cg.cache_root() == tmp_path / "codegen"
+    monkeypatch.delenv("GFORCE_CACHE_DIR")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cg.cache_root() == tmp_path / "xdg" / "gforce" / "codegen"
+    assert cg.cache_root(tmp_path / "x") == tmp_path / "x"
+
+
+# -- no compiler -----------------------------------------------------------------------------
+
+def test_no_compiler_on_path(monkeypatch, tmp_path):
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.setenv("PATH", str(tmp_path))          # an empty directory
+    p = ForceProblem.from_grasp(ring_grasp(3), "track")
+    with pytest.raises(CompilerUnavailable, match="apt-get install gcc"):
+        ForceAllocator(p, "codegen", cache_dir=tmp_path)
+
+
+@pytest.mark.parametrize("cc", ["/nonexistent/cc", "false"])
+def test_broken_cc(monkeypatch, tmp_path, cc):
+    monkeypatch.setenv("CC", cc)
+    with pytest.raises(CompilerUnavailable) as info:
+        cg.CodegenBackend.available()
+    assert "C compiler" in str(info.value)
+
+
+# -- bad input -------------------------------------------------------------------------------
+
+def test_bad_options_and_input(cache):
+    g = ring_grasp(4)
+    p = ForceProblem.from_grasp(g, "track", squeeze=3.0)
+    with pytest.raises(ValidationError, match="unknown option"):
+        ForceAllocator(p, "codegen", cache_dir=cache, warm=True)
+    with pytest.raises(ValidationError, match="tol"):
+        ForceAllocator(p, "codegen", cache_dir=cache, solver_tol=-1.0)
+    with pytest.raises(ValidationError, match="max_iter"):
+        ForceAllocator(p, "codegen", cache_dir=cache, max_iter=0)
+    with pytest.raises(ValidationError, match="fallback"):
+        ForceAllocator(p, "codegen", cache_dir=cache, fallback="yes")
+    a = ForceAllocator(p, "codegen", cache_dir=cache)
+    with pytest.raises(ShapeError, match="G"):
+        a.solve(g.G[:, :-1], np.zeros(6))
+    w = np.zeros(6)
+    w[2] = np.nan
+    with pytest.raises(NonFiniteError, match="w"):
+        a.solve(g.G, w)
+    with pytest.raises(ValidationError, match="blocks"):
+        cg.c_source(3, 1, (("psd", 3),))
+
+
+def test_unwritable_cache_dir(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(cg.BackendError, match="cache directory"):
+        cg.CompiledSolver(2, 1, (("nonneg", 2),), cache_dir=blocker / "sub")
