@@ -1,0 +1,175 @@
+"""Benchmark of gforce.quality: certified mu_w, vectorised closed forms, epsilon metric.
+
+Run from the repository root: ``python -m bench.quality`` (or ``invoke bench --only quality``).
+
+* certified ``mu_w`` (eq. 4.11 with the friction cones, rtol = 1e-2) on 4-contact spatial
+  grasps with friction (target: median <= 200 ms); the peer is the brute force a user
+  would write without it -- CVXPY ray-shooting SOCPs over 200 sampled task directions
+  (parametrised, built once), which gives no lower bound at all;
+* the vectorised closed forms ``mu_t`` (eq. 4.12) and ``mu_w`` (eq. 4.13) over 10^5
+  four-contact spatial grasps with a hand Jacobian of four 3-joint fingers (block-diagonal
+  12 x 12, eq. 3.48) (target: >= 10^5 grasps/s), and with a dense 12 x 12 ``J_h``; the
+  peer is the per-grasp NumPy formula;
+* the Ferrari–Canny L1 epsilon metric with exact cones (certified, rtol = 1e-3) against
+  the qhull pyramid version (GraspIt!/Dex-Net style) with 4, 8 and 16 edges, in the same
+  run: time and the pyramid's relative error.
+"""
+
+from __future__ import annotations
+
+import time
+
+import cvxpy as cp
+import numpy as np
+
+from bench.harness import Timing, measure_sequence, print_table
+from gforce.grasp import Grasp
+from gforce.quality import TaskEllipsoid, epsilon, mu_w, performance_measure_batch
+
+__all__ = ["grasps_4_spatial", "main"]
+
+TARGET_MU_W = 0.200          # s, median
+TARGET_RATE = 1e5            # grasps per second
+
+
+def grasps_4_spatial(n: int, seed: int = 0, mu: float = 0.5) -> list[Grasp]:
+    """``n`` force-closure grasps with 4 point contacts with friction on a unit sphere."""
+    rng = np.random.default_rng(seed)
+    out: list[Grasp] = []
+    while len(out) < n:
+        P = rng.normal(size=(4, 3))
+        P /= np.linalg.norm(P, axis=1, keepdims=True)
+        g = Grasp.from_contacts(P, P, "point", mu=mu)
+        if g.is_force_closure():
+            out.append(g)
+    return out
+
+
+def _ray_peer(g: Grasp, task: TaskEllipsoid, n_dirs: int = 200):
+    x = cp.Variable(g.n)
+    t = cp.Variable()
+    u = cp.Parameter(6)
+    cons = [g.G @ x == task.centre + t * (task.A @ u), cp.norm(x) <= 1]
+    for i in range(g.n_contacts):
+        cons.append(cp.norm(x[3 * i:3 * i + 2]) <= g.cones[i].mu * x[3 * i + 2])
+    prob = cp.Problem(cp.Maximize(t), cons)
+    U = np.random.default_rng(1).normal(size=(n_dirs, 6))
+    U /= np.linalg.norm(U, axis=1, keepdims=True)
+
+    def run() -> float:
+        best = np.inf
+        for ui in U:
+            u.value = ui
+            prob.solve(solver=cp.CLARABEL)
+            best = min(best, float(t.value))
+        return best
+    return run
+
+
+def bench_mu_w() -> None:
+    grasps = grasps_4_spatial(40)
+    task = TaskEllipsoid.from_axes(np.eye(6), [1.0, 1.0, 2.0, 0.3, 0.3, 0.2], space="wrench")
+    res = []
+
+    def ours(i: int) -> None:
+        res.append(mu_w(grasps[i % len(grasps)], task, cones=True, rtol=1e-2))
+
+    t_ours = measure_sequence("certified mu_w (rtol 1e-2)", ours, n=len(grasps), warmup=3)
+    peers = [_ray_peer(grasps[i], task) for i in range(3)]
+    t_peer = measure_sequence("CVXPY 200 rays (no bound)", lambda i: peers[i % 3](), n=3,
+                              warmup=0)
+    print_table("certified mu_w, 4 point contacts with friction (spatial)", [(t_ours, t_peer)])
+    gaps = [(r.upper - r.lower) / r.upper for r in res[-len(grasps):]]
+    evals = [r.n_solves for r in res[-len(grasps):]]
+    print(f"   median {t_ours.median * 1e3:.1f} ms (target <= {TARGET_MU_W * 1e3:.0f} ms): "
+          f"{'PASS' if t_ours.median <= TARGET_MU_W else 'FAIL'};  max relative gap "
+          f"{max(gaps):.2e};  support evaluations median {int(np.median(evals))}, "
+          f"max {max(evals)}")
+    brute = peers[0]()
+    r0 = mu_w(grasps[0], task, cones=True, rtol=1e-2)
+    print(f"   grasp 0: bracket [{r0.lower:.5f}, {r0.upper:.5f}], 200-ray brute force "
+          f"{brute:.5f} (an upper estimate only)")
+
+
+def bench_closed_forms(n: int = 100_000) -> None:
+    rng = np.random.default_rng(2)
+    base = grasps_4_spatial(64, seed=3)
+    G = np.stack([base[i % 64].G for i in range(n)])
+    G = G * rng.uniform(0.8, 1.2, size=(n, 1, 1))
+    # a hand Jacobian is block-diagonal by finger (eq. 3.48): four 3-joint fingers
+    J = np.zeros((n, 12, 12))
+    for f in range(4):
+        J[:, 3 * f:3 * f + 3, 3 * f:3 * f + 3] = rng.normal(size=(n, 3, 3)) + 2 * np.eye(3)
+    wt = TaskEllipsoid.from_axes(np.eye(6), [1.0, 1.0, 2.0, 0.3, 0.3, 0.2])
+    tt = TaskEllipsoid.from_axes(np.eye(6), [0.5, 0.5, 0.5, 2.0, 2.0, 2.0])
+
+    def loop_peer(i: int) -> None:
+        Gi, Ji = G[i], J[i]
+        S = tt.A @ Gi @ np.linalg.inv(Ji @ Ji.T) @ Gi.T @ tt.A
+        np.linalg.eigvalsh(S)[-1] ** -0.5
+        M = wt.A @ np.linalg.inv(Gi @ Gi.T) @ wt.A
+        np.linalg.eigvalsh(M)[-1] ** -0.5 / np.linalg.norm(Ji, 2)
+
+    dt = np.inf
+    for _ in range(3):                       # best of three (the machine may be shared)
+        t0 = time.perf_counter()
+        mt, mw, _ = performance_measure_batch(G, J, wt, tt)
+        dt = min(dt, time.perf_counter() - t0)
+    Jd = rng.normal(size=(n // 10, 12, 12)) + 4 * np.eye(12)
+    t0 = time.perf_counter()
+    performance_measure_batch(G[: n // 10], Jd, wt, tt)
+    rate_dense = (n // 10) / (time.perf_counter() - t0)
+    ours = Timing(f"mu_t + mu_w, batch of {n}", dt / n, dt / n, n)
+    peer = measure_sequence("per-grasp numpy", loop_peer, n=2000)
+    print_table("vectorised closed forms (eqs. 4.12, 4.13, 4.15), per grasp", [(ours, peer)])
+    rate = n / dt
+    print(f"   {rate:,.0f} four-contact spatial grasps/s (target >= {TARGET_RATE:,.0f}): "
+          f"{'PASS' if rate >= TARGET_RATE else 'FAIL'};  finite: "
+          f"{bool(np.all(np.isfinite(mt)) and np.all(np.isfinite(mw)))};  with a dense "
+          f"12 x 12 J_h: {rate_dense:,.0f} grasps/s")
+
+
+def bench_epsilon() -> None:
+    grasps = grasps_4_spatial(12, seed=4)
+    rows = []
+    exact = []
+    t_ex = measure_sequence("epsilon L1 exact (rtol 1e-3)",
+                            lambda i: exact.append(epsilon(grasps[i % 12], "L1", "exact",
+                                                           rtol=1e-3)), n=12, warmup=1)
+    ex = {id(grasps[i]): e for i, e in enumerate(exact[-12:])}
+    errs = {}
+    for edges in (4, 8, 16):
+        vals = []
+
+        def run(i: int, e: int = edges, out: list = vals) -> None:
+            out.append(epsilon(grasps[i % 12], "L1", "pyramid", edges=e))
+
+        t = measure_sequence(f"qhull pyramid, {edges} edges", run, n=12, warmup=1)
+        rows.append((t_ex, t))
+        rel = [(ex[id(grasps[i])].upper - v.value) / ex[id(grasps[i])].upper
+               for i, v in enumerate(vals[-12:])]
+        errs[edges] = (float(np.median(rel)), float(np.max(rel)))
+    print_table("Ferrari-Canny L1 epsilon: exact cones vs qhull pyramid (peer)", rows)
+    for edges, (med, mx) in errs.items():
+        print(f"   pyramid {edges:2d} edges: relative error median {med:.2%}, max {mx:.2%} "
+              "(always below the exact value)")
+    gaps = [(e.upper - e.lower) / e.upper for e in exact[-12:]]
+    print(f"   exact: certified relative gap <= {max(gaps):.1e}")
+    li = [epsilon(g, "Linf", "exact", rtol=1e-3) for g in grasps[:3]]
+    t0 = time.perf_counter()
+    lp = [epsilon(g, "Linf", "pyramid", edges=4) for g in grasps[:3]]
+    dt = (time.perf_counter() - t0) / 3
+    rel = [(a.upper - b.value) / a.upper for a, b in zip(li, lp, strict=True)]
+    print(f"   L-inf: exact {np.mean([e.elapsed for e in li]) * 1e3:.1f} ms vs qhull 4-edge "
+          f"Minkowski sum ({lp[0].n_points} points) {dt * 1e3:.1f} ms, its error "
+          f"{np.median(rel):.2%}; 8 edges would take ~{9 ** 4} points, 16 edges {17 ** 4}")
+
+
+def main() -> None:
+    bench_mu_w()
+    bench_closed_forms()
+    bench_epsilon()
+
+
+if __name__ == "__main__":
+    main()
