@@ -259,8 +259,17 @@ class ContactCone:
         return float(x[self.normal_index]) - self._gauge(x)
 
     def contains(self, x: Sequence[float], tol: float = 1e-9) -> bool:
-        """True if ``x`` lies in the cone (margin >= -tol)."""
-        return self.margin(x) >= -tol
+        """True if ``x`` lies within ``tol`` (N) of the cone.
+
+        Tested as ``margin(x) >= -tol`` or, failing that, ``distance(x) <= tol``
+        (the margin bounds the distance: ``distance <= -margin``).  The second
+        test matters where the margin is ``-inf``: a ``mu = 0`` contact with
+        round-off ``f_t = 1e-15`` is in the cone to within ``tol``.
+        """
+        x = self._check(x)
+        if float(x[self.normal_index]) - self._gauge(x) >= -tol:
+            return True
+        return self.distance(x) <= tol
 
     def project(self, x: Sequence[float]) -> np.ndarray:
         """Euclidean projection of ``x`` onto the cone (closed form; soft fingers by bisection)."""
@@ -324,7 +333,7 @@ class ContactCone:
 def _project_soc(t: np.ndarray, n: float, mu: float, planar: bool = False) -> np.ndarray:
     """Project ``(t, n)`` on ``{||t|| <= mu n}``; returns ``(t, n)`` concatenated."""
     r = float(np.linalg.norm(t))
-    if r <= mu * n:
+    if r <= mu * n and n >= 0.0:        # (n >= 0: with mu = 0, r = 0 <= 0 also for n < 0)
         return np.concatenate([t, [n]])
     if mu * r <= -n:
         return np.zeros(t.size + 1)

@@ -57,6 +57,7 @@ from .chain import Chain
 from .cones import ContactCone, ContactModel, conic_form, wrench_basis
 from .errors import (
     ContactError,
+    NonFiniteError,
     ShapeError,
     SingularContactGeometry,
     SolverError,
@@ -213,6 +214,47 @@ def _per_contact(value: Any, k: int, name: str) -> list:
     if len(vals) != k:
         raise ShapeError(name, f"expected one value per contact ({k}), got {len(vals)}")
     return vals
+
+
+def _contact_rows(x: Any, name: str, dim: int) -> np.ndarray:
+    """(k, dim) per-contact rows; a non-finite row raises naming the contact and the row."""
+    try:
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(name, f"cannot be read as a numeric array ({exc})") from None
+    if a.ndim != 2 or a.shape[1] != dim:
+        raise ShapeError(name, f"expected shape (k, {dim}) (one row per contact), got {a.shape}")
+    for i, row in enumerate(a):
+        if not np.all(np.isfinite(row)):
+            raise NonFiniteError(name, f"contact {i} has a non-finite entry: {row.tolist()}",
+                                 index=i, value=row.copy())
+    return a
+
+
+def _contact_vector(x: Any, i: int, what: str, dim: int) -> np.ndarray:
+    """Contact ``i``'s ``what`` (point, normal, tip_point) as a finite (dim,) vector."""
+    try:
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError("contacts", f"{what}: cannot be read as a numeric vector ({exc})",
+                         index=i, value=x) from None
+    if a.shape != (dim,):
+        raise ShapeError("contacts", f"{what}: expected shape ({dim},), got {a.shape}",
+                         index=i, value=a)
+    if not np.all(np.isfinite(a)):
+        raise NonFiniteError("contacts", f"{what} must be finite, got {a.tolist()}", index=i,
+                             value=a)
+    return a
+
+
+def _cone_for(model: ContactModel, mu: Any, gamma: Any, elliptic: bool, i: int) -> ContactCone:
+    """Contact ``i``'s cone; ``mu = None`` is allowed (as 0) only for frictionless contacts."""
+    if mu is None:
+        if model not in (ContactModel.FRICTIONLESS, ContactModel.PLANAR_FRICTIONLESS):
+            raise ContactError("mu", f"a {model.value} contact needs a friction coefficient mu "
+                               f"(got None)", index=i, value=None)
+        mu = 0.0
+    return ContactCone(model, mu, gamma, bool(elliptic), index=i)
 
 
 def _planar_pose(g: np.ndarray, name: str, index: int | None = None) -> np.ndarray:
@@ -467,7 +509,7 @@ class Contact:
     """
 
     model: ContactModel | str = "point"
-    mu: float = 0.0
+    mu: float | None = 0.0
     gamma: float | None = None
     point: Any = None
     normal: Any = None
@@ -556,9 +598,13 @@ class ForceClosure:
             margins = _cone_margins(grasp, x)
             interior = [i for i, f in enumerate(self.faces) if f == "interior"]
             worst = min((margins[i] for i in interior), default=self.margin)
-            if res > tol or worst < self.margin - tol or min(margins) < -tol:
+            o = grasp.offsets
+            outside = [i for i, c in enumerate(grasp.cones)
+                       if not c.contains(x[o[i]:o[i + 1]], tol)]
+            if res > tol or worst < self.margin - tol or outside:
                 raise SolverError(f"force-closure internal force fails its check (residual "
-                                  f"{res:.3g}, margin {worst:.3g} < {self.margin:.3g})",
+                                  f"{res:.3g}, margin {worst:.3g} vs {self.margin:.3g}, "
+                                  f"outside the cones of contacts {outside})",
                                   solver="clarabel")
             return self
         h = _support(grasp, self.certificate)
@@ -856,7 +902,10 @@ def force_closure(grasp: Grasp, tol: float = 1e-7, cert_tol: float = 1e-6) -> Fo
     qv[n] = -1.0
     v, duals = prog.solve(qv)
     t = float(v[n])
-    x = v[:n].copy()
+    # clean x onto span A = L': components the faces fix at zero (f_t of a mu = 0
+    # contact, a contact that can transmit nothing) become exactly 0, not round-off.
+    x = BA @ (BA.T @ v[:n])
+    x[np.all(np.abs(BA) <= 1e-12, axis=1)] = 0.0
     if t > tol:
         return ForceClosure(True, t, None, None, x, rank, d, tuple(faces), tol)
     y = -duals["G"]
@@ -979,10 +1028,16 @@ class Grasp:
             Planar grasp: wrenches ``(f_x, f_y, m_z)`` and planar contacts.
         elliptic:
             Soft fingers: elliptic (default) or product cone.
+
+        Bad input raises a :class:`~gforce.errors.ValidationError` subclass
+        naming the argument, the contact index and the value: a non-finite
+        point or normal (``NonFiniteError``), a zero normal, ``mu < 0`` or
+        non-finite, ``mu`` None for a contact with friction, ``gamma`` missing
+        for a soft finger, an unknown model (``ContactError``).
         """
         dim = 2 if planar else 3
-        P = as_array(points, "points", (None, dim))
-        N = as_array(normals, "normals", (None, dim))
+        P = _contact_rows(points, "points", dim)
+        N = _contact_rows(normals, "normals", dim)
         k = P.shape[0]
         if k == 0:
             raise ShapeError("points", "a grasp needs at least one contact")
@@ -994,8 +1049,7 @@ class Grasp:
         cones = []
         for i in range(k):
             m = ContactModel.parse(models[i], planar=planar, index=i)
-            cones.append(ContactCone(m, mus[i] if mus[i] is not None else 0.0, gammas[i],
-                                     elliptic, index=i))
+            cones.append(_cone_for(m, mus[i], gammas[i], elliptic, i))
         Rs = np.array([(contact_frame_planar if planar else contact_frame)(N[i], i)
                        for i in range(k)])
         G = np.hstack([grip_jacobian_block(Rs[i], P[i], cones[i].model) for i in range(k)])
@@ -1062,8 +1116,7 @@ class Grasp:
         cones, models, Rs, Ps = [], [], [], []
         for i, c in enumerate(cs):
             m = ContactModel.parse(c.model, planar=planar, index=i)
-            cone = ContactCone(m, 0.0 if c.mu is None else c.mu, c.gamma, bool(c.elliptic),
-                               index=i)
+            cone = _cone_for(m, c.mu, c.gamma, c.elliptic, i)
             R, p = _locate_on_object(obj, c, i, dim, surface_tol, normal_tol)
             cones.append(cone)
             models.append(m)
@@ -1080,7 +1133,7 @@ class Grasp:
             g_pf = f.pose(qs[i])
             p_c = _palm_point(g_po, Ps_a[i], planar)
             if c.tip_point is not None:
-                tp = as_vector(c.tip_point, f"contacts[{i}].tip_point", 3)
+                tp = _contact_vector(c.tip_point, i, "tip_point", 3)
                 if f.tip is not None:
                     _on_surface(f.tip, tp, surface_tol, i, "tip_point", "fingertip")
             else:
@@ -1292,7 +1345,7 @@ def _locate_on_object(obj: Object, c: Contact, i: int, dim: int, surface_tol: fl
     if c.point is None:
         raise ContactError("contacts", "needs a point (and normal) or surface coordinates u",
                            index=i)
-    p = as_vector(c.point, f"contacts[{i}].point", dim)
+    p = _contact_vector(c.point, i, "point", dim)
     n_surf = None
     if surf is not None and not obj.planar:
         chart, u = _on_surface(surf, p, surface_tol, i, "contacts", "object")
@@ -1303,10 +1356,7 @@ def _locate_on_object(obj: Object, c: Contact, i: int, dim: int, surface_tol: fl
                                "(the object has no surface to take it from)", index=i)
         normal = n_surf
     else:
-        normal = np.asarray(c.normal, dtype=float)
-        if normal.shape != (dim,):
-            raise ShapeError("contacts", f"normal: expected shape ({dim},), got {normal.shape}",
-                             index=i, value=normal)
+        normal = _contact_vector(c.normal, i, "normal", dim)
         r = float(np.linalg.norm(normal))
         if not math.isfinite(r) or r < 1e-12:
             raise ContactError("contacts", f"normal must be non-zero and finite, got "

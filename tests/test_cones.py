@@ -255,6 +255,36 @@ def test_mu_zero_forms_keep_the_normal_force_unisense():
         assert _in_form(conic_form([cone]), -x)
 
 
+@pytest.mark.parametrize("label,cone", CONES, ids=IDS)
+def test_contains_with_tolerance_is_distance_within_tol(label, cone):
+    """contains(x, tol) iff x is within tol (N) of the cone -- also where the margin
+    is -inf: regression for mu = 0 cones, which rejected round-off f_t = 1e-15."""
+    rng = np.random.default_rng(9)
+    for x in np.vstack([random_points(cone, rng, 100), _near_cone(cone, rng, 100)]):
+        p = cone.project(x)
+        for tol in (1e-9, 1e-3):
+            y = p + (x - p) * min(1.0, 0.5 * tol / max(np.linalg.norm(x - p), 1e-300))
+            assert cone.contains(y, tol)                         # within tol/2 of K
+            z = p + (x - p) * (2.0 * tol / np.linalg.norm(x - p)) if cone.distance(x) else p
+            assert cone.contains(z, tol) == (cone.distance(z) <= tol)
+    e = np.zeros(cone.dim)
+    e[cone.normal_index] = 1.0
+    noise = np.full(cone.dim, 1e-15)
+    assert cone.contains(e + noise) and not cone.contains(-e + noise)
+
+
+@pytest.mark.parametrize("label,cone", CONES, ids=IDS)
+def test_projection_of_a_pull_is_the_apex(label, cone):
+    """Regression: x = -e_n (a pull along the normal, no tangential part) projects to
+    0.  With mu = 0 the test ||f_t|| <= mu f_n read 0 <= 0 and kept x as 'inside'."""
+    e = np.zeros(cone.dim)
+    e[cone.normal_index] = 1.0
+    assert np.array_equal(cone.project(-2.0 * e), np.zeros(cone.dim))
+    assert cone.distance(-2.0 * e) == pytest.approx(2.0)
+    assert not cone.contains(-2.0 * e)
+    assert np.allclose(cone.project(3.0 * e), 3.0 * e)
+
+
 def test_pyramid_form_matches_pyramids():
     cones = [ContactCone(CM.POINT_WITH_FRICTION, 0.7), ContactCone(CM.SOFT_FINGER, 0.5, 0.1),
              ContactCone(CM.FRICTIONLESS)]

@@ -56,10 +56,10 @@ def cvx_admissible(grasp: Grasp, x: cp.Variable) -> list:
         m = c.model
         if m in (CM.FRICTIONLESS, CM.PLANAR_FRICTIONLESS):
             cons.append(z[0] >= 0)
-        elif m is CM.PLANAR_POINT_WITH_FRICTION:
-            cons += [cp.abs(z[0]) <= c.mu * z[1]]
+        elif m is CM.PLANAR_POINT_WITH_FRICTION:     # f_n >= 0 matters when mu = 0
+            cons += [cp.abs(z[0]) <= c.mu * z[1], z[1] >= 0]
         elif m is CM.POINT_WITH_FRICTION:
-            cons += [cp.norm(z[:2]) <= c.mu * z[2]]
+            cons += [cp.norm(z[:2]) <= c.mu * z[2], z[2] >= 0]
         elif c.elliptic:
             cons += [cp.norm(cp.hstack([z[0] / c.mu, z[1] / c.mu, z[3] / c.gamma])) <= z[2]]
         else:
@@ -408,6 +408,125 @@ def test_mu_zero_point_contacts_behave_as_frictionless():
     assert not Grasp.from_contacts(P3, P3, "point", mu=0.0).is_force_closure()
 
 
+def test_mu_zero_contact_in_a_closing_grasp_passes_its_check():
+    """Regression: a mu = 0 point contact beside frictional ones.  The internal
+    force used to carry round-off f_t ~ 1e-19 at the mu = 0 contact, whose margin
+    is then -inf, so ``check()`` rejected a correct closure."""
+    P = [[1, 0.5], [-1, -0.5], [0.5, 1], [-0.5, -1]]
+    N = [[1, 0], [-1, 0], [0, 1], [0, -1]]
+    for mus in ([0.0, 0.5, 0.5, 0.5], [0.0, 0.0, 0.3, 0.3]):
+        g = Grasp.from_contacts(P, N, "point", mu=mus, planar=True)
+        fc = g.is_force_closure()
+        assert fc and fc.faces[0] == "boundary"
+        fc.check(g)
+        x = fc.internal_force
+        o = g.offsets
+        for i, c in enumerate(g.cones):
+            assert c.contains(x[o[i]:o[i + 1]])
+            if c.mu == 0.0:
+                assert x[o[i]] == 0.0 and c.margin(x[o[i]:o[i + 1]]) > 0.2
+
+
+def _pyramid_rows(cone, edges: int, outer: bool) -> np.ndarray:
+    """Half-spaces {x : A x <= 0} of a pyramid inscribed in (outer=False) or
+    circumscribed about (outer=True) a cone, written here from DESIGN.md §1."""
+    m = cone.model
+    if m in (CM.FRICTIONLESS, CM.PLANAR_FRICTIONLESS):
+        return np.array([[-1.0]])
+    if m is CM.PLANAR_POINT_WITH_FRICTION:
+        return np.array([[1.0, -cone.mu], [-1.0, -cone.mu], [0.0, -1.0]])
+    th = 2 * np.pi * np.arange(edges) / edges + 0.1
+    cth, sth, one = np.cos(th), np.sin(th), np.ones(edges)
+    shrink = 1.0 if outer else math.cos(math.pi / edges)   # tangent lines vs chords
+    if m is CM.POINT_WITH_FRICTION:
+        return np.vstack([np.column_stack([cth, sth, -cone.mu * shrink * one]), [[0, 0, -1.0]]])
+    # soft finger: a = |f_t|/mu, b = |m_n|/gamma; elliptic sqrt(a^2 + b^2) <= f_n
+    rows = []
+    if outer:
+        rows.append(np.column_stack([cth, sth, -cone.mu * one, 0 * one]))      # a <= f_n
+        rows.append(np.array([[0, 0, -cone.gamma, 1.0], [0, 0, -cone.gamma, -1.0]]))
+        if cone.elliptic:                                                       # a + b <= sqrt2 f_n
+            for s in (1.0, -1.0):
+                rows.append(np.column_stack([cth / cone.mu, sth / cone.mu, -math.sqrt(2) * one,
+                                             s * one / cone.gamma]))
+    else:                                                                       # a + b <= f_n
+        for s in (1.0, -1.0):
+            rows.append(np.column_stack([cth / (cone.mu * shrink), sth / (cone.mu * shrink),
+                                         -one, s * one / cone.gamma]))
+    return np.vstack(rows)
+
+
+def _blockdiag(blocks) -> np.ndarray:
+    out = np.zeros((sum(b.shape[0] for b in blocks), sum(b.shape[1] for b in blocks)))
+    r = c = 0
+    for b in blocks:
+        out[r:r + b.shape[0], c:c + b.shape[1]] = b
+        r, c = r + b.shape[0], c + b.shape[1]
+    return out
+
+
+def lp_onto(G: np.ndarray, A: np.ndarray, S: np.ndarray) -> bool:
+    """G({x : A x <= 0, S^T x = 0}) = R^d, decided by LPs: every +-e_j is reached."""
+    d, n = G.shape
+    Aeq = np.vstack([G, S.T])
+    for j in range(d):
+        for s in (1.0, -1.0):
+            b = np.zeros(Aeq.shape[0])
+            b[j] = s
+            res = linprog(np.zeros(n), A_ub=A, b_ub=np.zeros(A.shape[0]), A_eq=Aeq, b_eq=b,
+                          bounds=[(None, None)] * n, method="highs")
+            if res.status != 0:
+                return False
+    return True
+
+
+def test_closure_bracketed_by_inscribed_and_circumscribed_pyramids():
+    """Random spatial and planar grasps (point, soft elliptic/product, frictionless,
+    some mu = 0, some hand Jacobians with a proper range): closure under an
+    inscribed pyramid implies closure, no closure under a circumscribed one implies
+    none; every negative's certificate separates an inner-pyramid LP too."""
+    rng = np.random.default_rng(11)
+    outcome = {True: 0, False: 0}       # cases the bracket decided
+    for _ in range(36):
+        planar = rng.uniform() < 0.3
+        dim = 2 if planar else 3
+        k = int(rng.integers(2, 6 if planar else 9))
+        P = rng.normal(size=(k, dim))
+        N = P + rng.uniform(0, 0.4) * rng.normal(size=(k, dim))
+        kinds = ["point", "frictionless"] + ([] if planar else ["soft"])
+        models = list(rng.choice(kinds, k))
+        mu = rng.uniform(0.2, 1.5, k)
+        if rng.uniform() < 0.2:
+            mu[0], models[0] = 0.0, "point"
+        g = Grasp.from_contacts(P, N, models, mu=list(mu), gamma=list(rng.uniform(0.05, 0.5, k)),
+                                planar=planar, elliptic=bool(rng.uniform() < 0.7))
+        if rng.uniform() < 0.25:
+            g = g.with_hand_jacobian(rng.normal(size=(g.n, g.n - int(rng.integers(1, 3)))))
+        S = g.structural_force_basis()
+        fc = g.is_force_closure()
+        inner = _blockdiag([_pyramid_rows(c, 32, False) for c in g.cones])
+        outer = _blockdiag([_pyramid_rows(c, 32, True) for c in g.cones])
+        if lp_onto(g.G, inner, S):
+            assert fc, "closure under the inscribed pyramid but not under the cone"
+            outcome[True] += 1
+        elif not lp_onto(g.G, outer, S):
+            assert not fc, "no closure under the circumscribed pyramid, yet closure"
+            outcome[False] += 1
+        if fc:
+            fc.check(g)
+            continue
+        assert_certificate(g, fc)
+        budget = np.zeros(g.n)
+        budget[[g.offsets[i] + c.normal_index for i, c in enumerate(g.cones)]] = 1.0
+        res = linprog(-(g.G.T @ fc.certificate), A_ub=np.vstack([inner, budget]),
+                      b_ub=np.r_[np.zeros(inner.shape[0]), 1.0],
+                      A_eq=S.T if S.shape[1] else None,
+                      b_eq=np.zeros(S.shape[1]) if S.shape[1] else None,
+                      bounds=[(None, None)] * g.n, method="highs")
+        assert res.status == 0 and -res.fun <= 1e-6
+    assert min(outcome.values()) >= 8, outcome
+
+
 # ---------------------------------------------------------------------------
 # Problem 3.1(a): resist
 # ---------------------------------------------------------------------------
@@ -425,26 +544,43 @@ def random_grasp(rng: np.random.Generator, planar: bool) -> Grasp:
 
 @pytest.mark.parametrize("planar", [False, True])
 def test_resist_matches_cvxpy_min_norm(planar):
+    """Random grasps (closure or not, some with a proper R(J_h)) and wrenches that
+    are produced by an admissible force or perturbed off it: resist's x is CVXPY's
+    minimum-norm force, and where CVXPY finds none, the certificate separates."""
     rng = np.random.default_rng(7 + planar)
-    checked = 0
-    for _ in range(12):
+    checked = {"feasible": 0, "infeasible": 0}
+    for _ in range(16):
         g = random_grasp(rng, planar)
-        if rng.uniform() < 0.3:       # a hand Jacobian with a proper range
-            J = rng.normal(size=(g.n, g.n - 1))
-            g = g.with_hand_jacobian(J)
+        restricted = rng.uniform() < 0.3
+        if restricted:       # a hand Jacobian with a proper range
+            g = g.with_hand_jacobian(rng.normal(size=(g.n, g.n - 1)))
         fc = g.is_force_closure()
-        xi = fc.internal_force if fc else np.zeros(g.n)
-        # a wrench that is feasible: produced by an admissible force
-        w = g.G @ (xi * 5.0) + 0.1 * rng.normal(size=g.d) * bool(fc)
+        o = g.offsets
+        if restricted:       # the internal force, moved within its margin along R(J_h)
+            d = g.J_h @ rng.normal(size=g.m)
+            x0 = (5.0 * fc.internal_force + 2.0 * fc.margin * d / np.linalg.norm(d)) if fc \
+                else np.zeros(g.n)
+        else:                # an admissible force: cone projections of a random x
+            z = rng.normal(size=g.n)
+            x0 = np.concatenate([c.project(z[o[i]:o[i + 1]]) for i, c in enumerate(g.cones)])
+        w = g.G @ x0 + (3.0 * rng.normal(size=g.d) if rng.uniform() < 0.5 else 0.0)
+        if np.abs(w).max() < 1e-9:           # nothing to resist: x = 0
+            assert np.abs(g.resist(w).x).max() <= 1e-6
+            continue
         ref = cvx_min_norm(g, w)
         if ref is None:
-            with pytest.raises(InfeasibleWrench):
+            with pytest.raises(InfeasibleWrench) as e:
                 g.resist(w)
+            y = np.asarray(e.value.certificate)
+            assert y @ w > e.value.support
+            assert cvx_support(g, y) <= max(e.value.support, 0.0) + 1e-6
+            checked["infeasible"] += 1
             continue
         sol = g.resist(w)
         assert np.allclose(sol.x, ref, atol=2e-5 * (1 + np.abs(ref).max()))
-        checked += 1
-    assert checked >= 6
+        assert np.allclose(g.G @ sol.x, w, atol=1e-6)
+        checked["feasible"] += 1
+    assert checked["feasible"] >= 6 and checked["infeasible"] >= 2, checked
 
 
 def test_resist_infeasible_certificate_separates():
@@ -602,6 +738,86 @@ def test_two_finger_closure_torques_and_update(two_finger):
     assert g.update(q2, touch_tol=None).J_h.shape == (4, 4)
 
 
+def _random_spatial_hand_grasp(rng: np.random.Generator):
+    """1-3 random RRR/RPR... fingers touching a posed object at fingertip points
+    ``tip_point`` (tool frames) with random contact models and normals."""
+    pose = lie.exp_se3(0.5 * rng.normal(size=6))
+    fingers, contacts, qs = [], [], []
+    for _ in range(int(rng.integers(1, 4))):
+        n = int(rng.integers(2, 5))
+        chain = Chain.from_joints("".join(rng.choice(["R", "R", "P"], n)),
+                                  rng.normal(size=(n, 3)), rng.normal(size=(n, 3)),
+                                  lie.exp_se3(rng.normal(size=6)))
+        f = Finger(chain, base=lie.exp_se3(rng.normal(size=6)))
+        q = rng.normal(size=n)
+        tp = 0.3 * rng.normal(size=3)
+        p_obj = (lie.inverse(pose) @ f.pose(q) @ np.append(tp, 1.0))[:3]
+        contacts.append(Contact(str(rng.choice(["point", "soft", "frictionless"])), 0.5,
+                                gamma=0.1, point=p_obj, normal=rng.normal(size=3), tip_point=tp))
+        fingers.append(f)
+        qs.append(q)
+    return Hand(fingers), Object(pose=pose), contacts, np.concatenate(qs)
+
+
+def test_spatial_hand_jacobians_torques_and_update_against_finite_differences():
+    """Random spatial hands: J_h qdot is the fingertip material point's velocity
+    (and spin, for soft fingers) in the contact frame (eq. 3.41), G^T V the object
+    point's for the body twist V (eq. 3.47), tau = J_h^T x the static balance
+    J_s^T (F, p x F + M) per finger (eq. 3.54), power x . J_h qdot = tau . qdot,
+    and update(q, pose) equals a fresh build there."""
+    rng = np.random.default_rng(12)
+    h = 1e-6
+    for _ in range(15):
+        hand, obj, cs, q = _random_spatial_hand_grasp(rng)
+        g = Grasp.from_hand(hand, obj, cs, q)
+        dq, V, x = rng.normal(size=hand.m), rng.normal(size=6), rng.normal(size=g.n)
+        Jdq, GtV, tau = g.J_h @ dq, g.G.T @ V, g.joint_torques(x)
+        assert x @ Jdq == pytest.approx(tau @ dq, rel=1e-12, abs=1e-12)
+        o, oj = g.offsets, hand.joint_offsets
+        for i, (f, qi, dqi) in enumerate(zip(hand.fingers, hand.split(q), hand.split(dq),
+                                             strict=True)):
+            B = np.eye(6)[:, {1: [2], 3: [0, 1, 2], 4: [0, 1, 2, 5]}[g.cones[i].dim]]
+            R_pc = obj.pose[:3, :3] @ g.rotations[i]
+            tp = cs[i].tip_point
+            gp, gm = f.pose(qi + h * dqi), f.pose(qi - h * dqi)
+            v = ((gp[:3, :3] - gm[:3, :3]) @ tp + gp[:3, 3] - gm[:3, 3]) / (2 * h)
+            w = lie.vee((gp[:3, :3] - gm[:3, :3]) / (2 * h) @ f.pose(qi)[:3, :3].T)
+            assert np.allclose(Jdq[o[i]:o[i + 1]], B.T @ np.r_[R_pc.T @ v, R_pc.T @ w],
+                               atol=1e-7)
+            op, om = obj.pose @ lie.exp_se3(h * V), obj.pose @ lie.exp_se3(-h * V)
+            p_oc = g.positions[i]
+            vo = ((op[:3, :3] - om[:3, :3]) @ p_oc + op[:3, 3] - om[:3, 3]) / (2 * h)
+            wo = lie.vee((op[:3, :3] - om[:3, :3]) / (2 * h) @ obj.pose[:3, :3].T)
+            assert np.allclose(GtV[o[i]:o[i + 1]], B.T @ np.r_[R_pc.T @ vo, R_pc.T @ wo],
+                               atol=1e-7)
+            Wc = B @ x[o[i]:o[i + 1]]
+            F, M = R_pc @ Wc[:3], R_pc @ Wc[3:]
+            p = obj.pose[:3, :3] @ p_oc + obj.pose[:3, 3]
+            assert np.allclose(tau[oj[i]:oj[i + 1]],
+                               f.chain.jacobian(qi, "space").T @ lie.adjoint(f.base).T
+                               @ np.r_[F, np.cross(p, F) + M])
+        q2 = q + 0.3 * rng.normal(size=q.size)
+        pose2 = obj.pose @ lie.exp_se3(0.3 * rng.normal(size=6))
+        gu = g.update(q2, pose2, touch_tol=None)
+        gf = Grasp.from_hand(hand, obj.with_pose(pose2), cs, q2, touch_tol=None)
+        assert np.allclose(gu.J_h, gf.J_h, atol=1e-12) and np.array_equal(gu.G, gf.G)
+        assert np.array_equal(gu.q, q2) and np.allclose(gu.obj.pose, pose2)
+
+
+def test_two_finger_update_equals_fresh_build_at_random_poses(two_finger):
+    g0 = two_finger.grasp_at(0.47)
+    rng = np.random.default_rng(13)
+    for _ in range(10):
+        pose = np.array([rng.uniform(-0.2, 0.2), rng.uniform(1.0, 1.6), rng.uniform(-0.25, 0.25)])
+        q = two_finger.inverse_kinematics(pose)
+        gu, gf = g0.update(q, pose), two_finger.grasp_at_pose(pose)
+        assert np.allclose(gu.J_h, gf.J_h, atol=1e-12) and np.allclose(gu.G, gf.G)
+        V, x = rng.normal(size=3), rng.normal(size=4)
+        qdot = gu.joint_velocity(V).qdot
+        # power balance: the object's power G x . V equals the joints' tau . qdot
+        assert (gu.G @ x) @ V == pytest.approx(gu.joint_torques(x) @ qdot, abs=1e-10)
+
+
 def test_redundant_fingers_have_internal_motions():
     """Two planar 3R fingers: eta(J_h) is 2-D and eq. 3.64's freedom keeps J_h qdot."""
     fingers = [Finger(Chain.planar([0.6, 0.6, 0.6], base=lie.transform(None, [sx, 0, 0])))
@@ -715,6 +931,32 @@ def test_bad_normals():
     with pytest.raises(ContactError, match=r"contacts\[1\]") as e:
         hand.grasp(Object(planar=True), bad, [0, 0])
     assert e.value.index == 1
+
+
+def test_non_finite_points_and_normals_name_the_contact_and_value():
+    P = [[1, 0, 0], [-1, 0, 0]]
+    with pytest.raises(NonFiniteError, match=r"normals\[1\].*contact 1.*nan") as e:
+        Grasp.from_contacts(P, [[1, 0, 0], [np.nan, 0, 0]], "point", mu=0.5)
+    assert e.value.index == 1 and np.isnan(e.value.value[0])
+    with pytest.raises(NonFiniteError, match=r"points\[0\].*inf") as e:
+        Grasp.from_contacts([[np.inf, 0, 0], [-1, 0, 0]], P, "point", mu=0.5)
+    assert e.value.index == 0
+    hand = fig_3_8a().hand
+    for field, bad in (("point", [np.nan, 0.0]), ("normal", [np.inf, 0.0])):
+        kw = dict(point=[-1, 0], normal=[-1, 0])
+        kw[field] = bad
+        cs = [Contact("point", 0.5, point=[1, 0], normal=[1, 0]), Contact("point", 0.5, **kw)]
+        with pytest.raises(ValidationError, match=rf"contacts\[1\].*{field}") as e:
+            hand.grasp(Object(planar=True), cs, [0, 0])
+        assert e.value.index == 1 and not np.all(np.isfinite(e.value.value))
+
+
+def test_missing_mu_is_an_error_except_for_frictionless_contacts():
+    P = [[1, 0, 0], [-1, 0, 0]]
+    with pytest.raises(ContactError, match=r"mu\[1\].*needs a friction coefficient") as e:
+        Grasp.from_contacts(P, P, "point", mu=[0.5, None])
+    assert e.value.index == 1
+    assert Grasp.from_contacts(P, P, "frictionless", mu=None).cones[0].mu == 0.0
 
 
 def test_bad_friction_parameters_name_the_contact():
