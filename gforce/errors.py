@@ -98,7 +98,14 @@ class SurfaceError(ValidationError):
 
 class SingularContactGeometry(GforceError, ValueError):
     """Contact geometry where the thesis' equations need an invertible matrix
-    (for example a singular relative curvature form in Theorem 3.1)."""
+    (for example a singular relative curvature form in Theorem 3.1).
+
+    ``index`` is the contact index where it is known.
+    """
+
+    def __init__(self, message: str, *, index: int | None = None) -> None:
+        self.index = index
+        super().__init__(message if index is None else f"contact {index}: {message}")
 
 
 class BackendError(GforceError):

@@ -1387,10 +1387,10 @@ def _rolling_coordinates(f: Finger, obj: Object, c: Contact, i: int, g_pf: np.nd
     s = np.linalg.svd(Krel, compute_uv=False)
     if not s[-1] > max(1e-10 * s[0], 1e-9):
         raise SingularContactGeometry(
-            f"contacts[{i}]: the relative curvature form K_f + R_psi K_o R_psi = "
+            f"the relative curvature form K_f + R_psi K_o R_psi = "
             f"{np.round(Krel, 6).tolist()} (singular values {s[0]:.3g}, {s[-1]:.3g} 1/m) "
             f"at u_f = {cc.u_f.tolist()}, u_o = {cc.u_o.tolist()}, psi = {cc.psi:.6g} is "
-            f"singular; Theorem 3.1 needs it invertible for a rolling contact")
+            f"singular; Theorem 3.1 needs it invertible for a rolling contact", index=i)
     return cc
 
 

@@ -885,9 +885,10 @@ def test_rolling_sphere_on_plane_records_contact_coordinates():
 
 def test_rolling_plane_on_plane_is_singular():
     hand = pusher(Plane())
-    with pytest.raises(SingularContactGeometry, match=r"contacts\[0\].*Theorem 3.1"):
+    with pytest.raises(SingularContactGeometry, match=r"contact 0: .*Theorem 3.1") as ei:
         hand.grasp(Object(Plane()), [Contact("point", 0.5, point=[0, 0, 0], rolling=True)],
                    [0.0])
+    assert ei.value.index == 0
     # the same contact, not rolling, is fine
     g = hand.grasp(Object(Plane()), [Contact("point", 0.5, point=[0, 0, 0])], [0.0])
     assert g.J_h.shape == (3, 1)
