@@ -14,6 +14,7 @@ import numpy as np
 from bench.harness import Timing, measure_sequence, print_table
 from gforce import lie
 from gforce.chain import Chain, spatial_inertia
+from gforce.interop import SWAP, to_modern_robotics, to_pinocchio
 
 __all__ = ["build_arm", "main"]
 
@@ -21,10 +22,6 @@ TARGET = 20.0  # required speed-up over modern_robotics, all four together
 N_CALLS = 3000
 GRAVITY = np.array([0.0, 0.0, -9.81])
 
-# (v, w) <-> (w, v): modern_robotics orders twists and inertias angular first.
-SWAP = np.zeros((6, 6))
-SWAP[:3, 3:] = np.eye(3)
-SWAP[3:, :3] = np.eye(3)
 
 
 def build_arm() -> Chain:
@@ -41,42 +38,6 @@ def build_arm() -> Chain:
     return Chain.revolute(axes, points, home, link_frames=L, link_inertias=G)
 
 
-def mr_model(chain: Chain) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
-    """modern_robotics' Slist (6, n), Mlist and Glist of a gforce Chain."""
-    L = chain.link_frames
-    Mlist = [L[0]] + [lie.inverse(L[i - 1]) @ L[i] for i in range(1, chain.n)]
-    Mlist.append(lie.inverse(L[-1]) @ chain.home)
-    Glist = [SWAP @ G @ SWAP for G in chain.link_inertias]
-    return (chain.twists @ SWAP).T, Mlist, Glist
-
-
-def pinocchio_model(chain: Chain):  # noqa: ANN201 - pinocchio types are optional
-    """The same chain in Pinocchio (Model / addJoint / appendBodyToJoint), or None."""
-    try:
-        import pinocchio as pin
-    except ImportError:
-        return None
-    model = pin.Model()
-    parent, o_prev = 0, np.zeros(3)
-    for i in range(chain.n):
-        v, w = chain.twists[i, :3], chain.twists[i, 3:]
-        o = np.cross(w, v)  # a point of the axis; joint frame base-aligned there
-        parent = model.addJoint(parent, pin.JointModelRevoluteUnaligned(w),
-                                pin.SE3(np.eye(3), o - o_prev), f"j{i}")
-        G = chain.link_inertias[i]
-        m = G[0, 0]
-        com = lie.vee(G[3:, :3]) / m
-        Ic = G[3:, 3:] + m * lie.hat(com) @ lie.hat(com)
-        place = lie.transform(p=-o) @ chain.link_frames[i]
-        model.appendBodyToJoint(parent, pin.Inertia(m, com, Ic),
-                                pin.SE3(place[:3, :3], place[:3, 3]))
-        o_prev = o
-    tip = lie.transform(p=-o_prev) @ chain.home
-    fid = model.addFrame(pin.Frame("tool", parent, 0, pin.SE3(tip[:3, :3], tip[:3, 3]),
-                                   pin.FrameType.OP_FRAME))
-    return pin, model, model.createData(), fid
-
-
 def main() -> None:
     import modern_robotics as mr
 
@@ -86,7 +47,7 @@ def main() -> None:
     dqs = rng.normal(size=(N_CALLS + 100, 3))
     zero = np.zeros(3)
     no_tip = np.zeros(6)
-    Slist, Mlist, Glist = mr_model(chain)
+    Slist, Mlist, Glist = to_modern_robotics(chain)
     home = chain.home
 
     # Same answers before timing anything.
@@ -135,9 +96,14 @@ def main() -> None:
     ratio = ours[-1].ratio_to(peers[-1])
 
     pin_rows: list[tuple[Timing, Timing | None]] = []
-    pm = pinocchio_model(chain)
-    if pm is not None:
-        pin, model, data, fid = pm
+    try:
+        import pinocchio as pin
+
+        model, fid = to_pinocchio(chain)
+        data = model.createData()
+    except ImportError:
+        pin = None
+    if pin is not None:
         pin.framesForwardKinematics(model, data, q)
         assert np.allclose(data.oMf[fid].homogeneous, chain.fk(q))
         M = np.triu(pin.crba(model, data, q))

@@ -6,7 +6,7 @@ After Z. Li, *Kinematics, Planning and Control of Dextrous Robot Hands*
 
 from __future__ import annotations
 
-from . import chain, cones, contact, errors, grasp, lie, models, surfaces
+from . import chain, cones, contact, errors, grasp, interop, lie, models, surfaces
 from .chain import Chain
 from .cones import ContactCone, ContactModel
 from .errors import (
@@ -23,6 +23,7 @@ __all__ = [
     "contact",
     "errors",
     "grasp",
+    "interop",
     "lie",
     "models",
     "surfaces",

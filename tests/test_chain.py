@@ -19,13 +19,10 @@ from gforce.errors import (
     ShapeError,
     ValidationError,
 )
+from gforce.interop import SWAP, to_modern_robotics, to_pinocchio
 
 mr = pytest.importorskip("modern_robotics")
 
-# (v, w) <-> (w, v): modern_robotics orders twists and inertias angular first.
-SWAP = np.zeros((6, 6))
-SWAP[:3, 3:] = np.eye(3)
-SWAP[3:, :3] = np.eye(3)
 
 
 # --------------------------------------------------------------------------- #
@@ -56,16 +53,6 @@ def random_chain(rng, n=None, types=None, inertias=True):
 def arm3():
     """A spatial 3-joint arm (RRP) with off-CoM link frames."""
     return random_chain(np.random.default_rng(7), 3, "RRP")
-
-
-def mr_model(chain):
-    """modern_robotics' Slist (6, n), Mlist and Glist for a gforce Chain."""
-    L = chain.link_frames
-    n = chain.n
-    Mlist = [L[0]] + [lie.inverse(L[i - 1]) @ L[i] for i in range(1, n)]
-    Mlist.append(lie.inverse(L[-1]) @ chain.home)
-    Glist = [SWAP @ G @ SWAP for G in chain.link_inertias]
-    return (chain.twists @ SWAP).T, Mlist, Glist
 
 
 def fd(f, x, h=1e-6):
@@ -495,7 +482,7 @@ def test_against_modern_robotics_on_random_chains():
         c = random_chain(rng, n)
         kinds.update(c.joint_types)
         q, dq, ddq = rng.normal(size=(3, n))
-        Slist, Mlist, Glist = mr_model(c)
+        Slist, Mlist, Glist = to_modern_robotics(c)
         Blist = (c.body_twists @ SWAP).T
         tol = {"rtol": 1e-10, "atol": 1e-9}
         np.testing.assert_allclose(c.fk(q), mr.FKinSpace(c.home, Slist, q), **tol)
@@ -513,37 +500,12 @@ def test_against_modern_robotics_on_random_chains():
     assert kinds == {"R", "P"}
 
 
-def pinocchio_model(chain):
-    """The same chain in Pinocchio: joint frames base-aligned at a point of each axis."""
-    pin = pytest.importorskip("pinocchio")
-    model = pin.Model()
-    parent, o_prev = 0, np.zeros(3)
-    for i in range(chain.n):
-        v, w = chain.twists[i, :3], chain.twists[i, 3:]
-        if chain.joint_types[i] == "R":
-            o, jm = np.cross(w, v), pin.JointModelRevoluteUnaligned(w)
-        else:
-            o, jm = np.zeros(3), pin.JointModelPrismaticUnaligned(v)
-        parent = model.addJoint(parent, jm, pin.SE3(np.eye(3), o - o_prev), f"j{i}")
-        G = chain.link_inertias[i]
-        m = G[0, 0]
-        com = lie.vee(G[3:, :3]) / m
-        Ic = G[3:, 3:] + m * lie.hat(com) @ lie.hat(com)
-        place = lie.transform(p=-o) @ chain.link_frames[i]
-        model.appendBodyToJoint(parent, pin.Inertia(m, com, Ic),
-                                pin.SE3(place[:3, :3], place[:3, 3]))
-        o_prev = o
-    tip = lie.transform(p=-o_prev) @ chain.home
-    fid = model.addFrame(pin.Frame("tool", parent, 0, pin.SE3(tip[:3, :3], tip[:3, 3]),
-                                   pin.FrameType.OP_FRAME))
-    return pin, model, fid
-
-
 def test_against_pinocchio_on_random_chains():
+    pin = pytest.importorskip("pinocchio")
     rng = np.random.default_rng(16)
     for k in range(10):
         c = random_chain(rng, 1 + k % 7)
-        pin, model, fid = pinocchio_model(c)
+        model, fid = to_pinocchio(c)
         data = model.createData()
         q, dq, ddq = rng.normal(size=(3, c.n))
         pin.framesForwardKinematics(model, data, q)
@@ -804,7 +766,7 @@ def test_planar_chain_with_base_offset(base):
         assert np.allclose(c.inverse_dynamics(q, dq, ddq, grav),
                            local.inverse_dynamics(q, dq, ddq, (0.0, -9.81, 0.0)), atol=1e-12)
         assert np.allclose(c.mass_matrix(q), local.mass_matrix(q), atol=1e-13)
-        Slist, Mlist, Glist = mr_model(c)
+        Slist, Mlist, Glist = to_modern_robotics(c)
         np.testing.assert_allclose(
             c.inverse_dynamics(q, dq, ddq, grav),
             mr.InverseDynamics(q, dq, ddq, grav, np.zeros(6), Mlist, Glist, Slist),
