@@ -504,6 +504,71 @@ def test_a_wrong_claimed_optimum_is_rejected():
         alloc.solve(g.G, g.G @ x)
 
 
+@pytest.mark.parametrize("bad", ["nan", "inf", "short", "huge", "list"])
+def test_a_non_finite_or_misshapen_claimed_optimum_is_rejected(bad):
+    """The cheap per-tick check still rejects any x that is not a finite (n,) array."""
+    rng = np.random.default_rng(4)
+    problem, g, x = build("point3", "min_norm", rng)
+    good = ForceAllocator(problem, "clarabel").solve(g.G, g.G @ x).x
+
+    class Liar(Backend):
+        name = "liar"
+
+        def solve(self, tick, warm_start=True):
+            z = good.copy()
+            if bad == "nan":
+                z[4] = np.nan
+            elif bad == "inf":
+                z[0] = np.inf
+            elif bad == "short":
+                z = z[:-1]
+            elif bad == "huge":
+                z[2] = 1e300            # finite, but its square overflows
+            else:
+                return RawResult("optimal", x=z.tolist(), solver_status="Solved")
+            return RawResult("optimal", x=z, solver_status="Solved")
+
+    alloc = ForceAllocator(problem, "clarabel")
+    alloc.backend = Liar(problem)
+    if bad == "list":       # a list of the right numbers is converted, checked and accepted
+        s = alloc.solve(g.G, g.G @ x)
+        np.testing.assert_allclose(s.x, good)
+        return
+    with pytest.raises(SolverError):
+        alloc.solve(g.G, g.G @ x)
+
+
+def test_per_tick_caches_follow_changing_numbers():
+    """G^+ and the range basis are reused only while G (J_h) are bit for bit unchanged."""
+    rng = np.random.default_rng(8)
+    problem, g, x = build("hand3", "track", rng)
+    alloc = ForceAllocator(problem, "clarabel")
+    G0 = g.G.copy()
+    for i in range(6):
+        G = G0 if i % 2 == 0 else G0 + 1e-3 * rng.normal(size=G0.shape)
+        w = G @ x
+        s = alloc.solve(G, w)
+        np.testing.assert_allclose(s.tick.x_ref, np.linalg.pinv(G) @ w + problem.squeeze,
+                                   atol=1e-10)
+        np.testing.assert_allclose(s.internal, s.x - np.linalg.pinv(G) @ w, atol=1e-10)
+        assert s.max_residual <= 1e-6
+    Gin = g.G.copy()                          # in-place change of the same array
+    alloc.solve(Gin, g.G @ x)
+    Gin[1, 2] = np.nan
+    with pytest.raises(NonFiniteError, match=r"G: .*\(1, 2\)"):
+        alloc.solve(Gin, g.G @ x)
+    J = g.J_h.copy()
+    s = alloc.solve(g.G, g.G @ x, J)
+    assert s.residuals["range"] <= 1e-6
+    J[:, 1] = J[:, 0]                         # same array, now rank deficient
+    with pytest.raises(SingularContactGeometry):
+        alloc.solve(g.G, g.G @ x, J)
+    # non-track objectives compute G^+ w only when asked (ForceSolution.internal)
+    p2, g2, x2 = build("point3", "min_norm", rng)
+    s2 = ForceAllocator(p2).solve(g2.G, g2.G @ x2)
+    np.testing.assert_allclose(s2.tick.Gpw, np.linalg.pinv(g2.G) @ (g2.G @ x2), atol=1e-12)
+
+
 def test_iteration_limit_is_a_solver_error():
     rng = np.random.default_rng(4)
     problem, g, x = build("point4", "track", rng)

@@ -30,10 +30,12 @@ import importlib
 import time
 from typing import Any
 
+import numpy as np
+
 from ..errors import BackendUnavailable, SolverError, UnknownBackend
 from .backend import FAILED, INFEASIBLE, Backend
 from .certificate import infeasible_wrench
-from .problem import ForceProblem
+from .problem import _F64, ForceProblem
 from .solution import ForceSolution
 
 __all__ = ["BACKENDS", "DEFAULT_BACKEND", "ForceAllocator", "available_backends",
@@ -132,34 +134,44 @@ class ForceAllocator:
         :class:`~gforce.errors.SolverError`, or a
         :class:`~gforce.errors.ValidationError` for numbers that do not fit the structure.
         """
-        t_start = time.perf_counter()
+        clock = time.perf_counter
+        t_start = clock()
         p = self.problem
         tick = p.tick(G, w, J_h, x_ref, tau0)
-        t0 = time.perf_counter()
+        t0 = clock()
         raw = self.backend.solve(tick, self._warm)
-        t1 = time.perf_counter()
-        if raw.status == INFEASIBLE:
+        t1 = clock()
+        status = raw.status
+        x = raw.x
+        if status == INFEASIBLE:
             self._warm = False
             raise infeasible_wrench(p, tick, raw, self.backend_name, self.edges)
-        if raw.status == FAILED or raw.x is None:
+        if status == FAILED or x is None:
             self._warm = False
             raise SolverError(
                 f"the {self.backend_name!r} backend failed on this tick (solver status "
                 f"{raw.solver_status!r}, {raw.iterations} iterations)",
                 solver=self.backend_name, status=raw.solver_status)
-        x = raw.x
-        margins = p.cone_margins(x)
-        res = p.violations(x, tick, margins)
+        if type(x) is not np.ndarray or x.dtype is not _F64:
+            try:
+                x = np.asarray(x, dtype=float)
+            except (TypeError, ValueError):
+                x = np.empty(0)          # not numbers: the check below rejects it
+        # the check: wrench, range, cone and limit residuals at x (inf if x is not a
+        # finite (n,) array), all in one pass over precomputed index arrays
+        margins, res, worst = p.check_point(x, tick)
         wl = tick.w.tolist()
         tol = self.tol * (1.0 + max(max(wl), -min(wl)))
-        sol = ForceSolution(
-            x=x, status="optimal", cone_margins=margins, residuals=res,
-            iterations=raw.iterations, solve_time=t1 - t0,
-            total_time=time.perf_counter() - t_start, backend=self.backend_name,
-            solver_status=raw.solver_status, tolerance=tol, aux=raw.aux, problem=p, tick=tick)
-        if not max(res.values()) <= tol:
+        sol = ForceSolution._make(
+            x, margins, res, raw.iterations, t1 - t0, clock() - t_start, self.backend_name,
+            raw.solver_status, tol, raw.aux, p, tick)
+        if not worst <= tol:
             self._warm = False
             sol.check()
+            raise SolverError(   # unreachable unless check() and check_point disagree
+                f"the {self.backend_name!r} backend's solution failed the check "
+                f"(largest violation {worst!r}, tolerance {tol:.3g})",
+                solver=self.backend_name, status=raw.solver_status)
         self._warm = True
         self.ticks += 1
         return sol

@@ -114,6 +114,7 @@ class ClarabelBackend(Backend):
         lay = self.layout
         self._A = lay.A.copy()
         self._solver = None
+        self._bufs: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._status_ok = {clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved}
         self._status_inf = {clarabel.SolverStatus.PrimalInfeasible,
                             clarabel.SolverStatus.AlmostPrimalInfeasible}
@@ -127,7 +128,10 @@ class ClarabelBackend(Backend):
                                             self.settings)
 
     def solve(self, tick: Any, warm_start: bool = True) -> RawResult:
-        q, A_data, b = self.layout.fill(tick)
+        bufs = self._bufs
+        q, A_data, b = self.layout.fill(tick, bufs)   # in place after the first tick
+        if bufs is None:
+            self._bufs = (q, A_data, b)
         if self._solver is None or self.rebuild:
             self._solver = self._new_solver(q, A_data, b)
         else:
@@ -138,8 +142,9 @@ class ClarabelBackend(Backend):
         st = sol.status
         n = self.layout.n_x
         if st in self._status_ok:
-            z = np.asarray(sol.x)
-            return RawResult(OPTIMAL, x=z[:n].copy(), aux=float(z[n]) if z.size > n else None,
+            z = np.array(sol.x, dtype=float)      # a copy: x must not alias solver memory
+            return RawResult(OPTIMAL, x=z if z.size == n else z[:n].copy(),
+                             aux=float(z[n]) if z.size > n else None,
                              solver_status=str(st), iterations=int(sol.iterations),
                              solve_time=float(sol.solve_time) if sol.solve_time else elapsed)
         if st in self._status_inf:

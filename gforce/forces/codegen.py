@@ -1200,6 +1200,7 @@ class CodegenBackend(Backend):
         self._negw = -problem.weights
         self._aux = lay.n_var > n
         self._b_full = np.concatenate([S.b, S.h])
+        self._it = S.n + S.n_eq + 2 * S.m + 1      # index of info[1] (iterations) in _out
         self._clarabel: Backend | None = None
         self._check_mapping()
 
@@ -1250,12 +1251,10 @@ class CodegenBackend(Backend):
         code = S._fn(*S._args)
         elapsed = time.perf_counter() - t0
         if code == 1:
-            n = self._n
             out = S._out
-            return RawResult(OPTIMAL, x=out[:n].copy(),
-                             aux=float(out[n]) if self._aux else None,
-                             solver_status="solved", iterations=int(S.info[1]),
-                             solve_time=elapsed)
+            n = self._n
+            return RawResult(OPTIMAL, out[:n].copy(), float(out[n]) if self._aux else None,
+                             "solved", int(out[self._it]), elapsed)
         status = _STATUS[code]
         if code != 2 and S.almost_solved():
             n = self._n

@@ -265,13 +265,18 @@ class ConicLayout:
         self._neg_w = -p.weights
 
     # -- per tick ----------------------------------------------------------
-    def fill(self, tick: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def fill(self, tick: Any, out: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(q, A_data, b)`` for one :class:`~gforce.forces.problem.TickData`.
 
-        ``A_data`` (nnz,) is aligned with ``self.A``'s pattern; all three are new arrays.
+        ``A_data`` (nnz,) is aligned with ``self.A``'s pattern; all three are new
+        arrays, unless ``out`` (arrays from a previous call, owned by the caller)
+        is given: then only the per-tick entries are written into them in place.
         """
-        A = self.A.data.copy()
-        b = self.b_base.copy()
+        if out is None:
+            q, A, b = self.q_base.copy(), self.A.data.copy(), self.b_base.copy()
+        else:
+            q, A, b = out
         if self._g_pos is not None:
             A[self._g_pos] = tick.G
             b[self.wrench_rows] = tick.w
@@ -283,9 +288,8 @@ class ConicLayout:
         if self._jm_pos is not None:
             A[self._jm_pos] = -tick.J_h.T
             b[self._tmin_rows] = tick.tau0 - self.problem.tau_min
-        q = self.q_base.copy()
         if self._track:
-            q[:self.n_x] = -self.problem.weights * tick.x_ref
+            np.multiply(self._neg_w, tick.x_ref, out=q[:self.n_x])
         return q, A, b
 
     def fill_dense(self, tick: Any, out: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None

@@ -105,7 +105,6 @@ def range_basis(J_h: np.ndarray, rank: int) -> np.ndarray:
     return U[:, rank:]
 
 
-@dataclass(slots=True)
 class TickData:
     """One tick's numbers, checked against the structure (treat as read-only).
 
@@ -125,16 +124,41 @@ class TickData:
     tau0:
         Torque offset (m,), N m (zeros by default).
     Gpw:
-        ``G^+ w`` (n,), the minimum-norm solution (eq. 3.63).
+        ``G^+ w`` (n,), the minimum-norm solution (eq. 3.63), computed on first
+        access from the referenced ``G`` and ``w`` (or the tick's ``G^+``): the
+        per-tick path needs only ``x_ref`` (``track``), and ``G^+ w`` serves
+        :attr:`ForceSolution.internal`.
     """
 
-    G: np.ndarray
-    w: np.ndarray
-    J_h: np.ndarray
-    N: np.ndarray | None
-    x_ref: np.ndarray | None
-    tau0: np.ndarray
-    Gpw: np.ndarray
+    __slots__ = ("G", "w", "J_h", "N", "x_ref", "tau0", "_Gpw", "_full_row_rank", "_Gp")
+
+    def __init__(self, G: np.ndarray, w: np.ndarray, J_h: np.ndarray, N: np.ndarray | None,
+                 x_ref: np.ndarray | None, tau0: np.ndarray, Gpw: np.ndarray | None = None,
+                 full_row_rank: bool = False, Gp: np.ndarray | None = None) -> None:
+        self.G = G
+        self.w = w
+        self.J_h = J_h
+        self.N = N
+        self.x_ref = x_ref
+        self.tau0 = tau0
+        self._Gpw = Gpw
+        self._full_row_rank = full_row_rank
+        self._Gp = Gp
+
+    @property
+    def Gpw(self) -> np.ndarray:
+        """``G^+ w`` (n,) (:func:`pseudo_inverse_solution`, or ``G^+`` if the tick has it)."""
+        g = self._Gpw
+        if g is None:
+            Gp = self._Gp
+            g = (pseudo_inverse_solution(self.G, self.w, self._full_row_rank) if Gp is None
+                 else Gp @ self.w)
+            self._Gpw = g
+        return g
+
+    def __repr__(self) -> str:
+        return (f"TickData(G={self.G!r}, w={self.w!r}, J_h={self.J_h!r}, N={self.N!r}, "
+                f"x_ref={self.x_ref!r}, tau0={self.tau0!r})")
 
 
 def _absmax(a: np.ndarray) -> float:
@@ -154,24 +178,70 @@ def _per_contact_array(value: Any, k: int, name: str) -> np.ndarray | None:
     return a
 
 
-def _fast_matrix(x: Any, name: str, shape: tuple[int, int]) -> np.ndarray:
-    a = x if type(x) is np.ndarray and x.dtype == np.float64 else _as_float(x, name)
+_F64 = np.dtype(np.float64)
+
+
+def _fast_array(x: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    """``x`` as a float64 array of ``shape``, checked finite -- one cheap test per array.
+
+    Finiteness is tested by one dot product, ``v . v`` (v the flattened array),
+    which is finite exactly when every entry is (barring overflow for entries
+    beyond ~1e154, which then get the exact, slower test).
+    """
+    a = x if type(x) is np.ndarray and x.dtype is _F64 else _as_float(x, name)
     if a.shape != shape:
-        raise ShapeError(name, f"expected shape ({shape[0]}, {shape[1]}) to match the force "
-                         f"problem's structure, got {a.shape}")
-    if not np.isfinite(a).all():
+        exp = f"({shape[0]},)" if len(shape) == 1 else f"({shape[0]}, {shape[1]})"
+        raise ShapeError(name, f"expected shape {exp} to match the force problem's "
+                         f"structure, got {a.shape}")
+    v = a.reshape(-1)
+    if not math.isfinite(v @ v):
         check_finite(a, name)
     return a
+
+
+def _fast_matrix(x: Any, name: str, shape: tuple[int, int]) -> np.ndarray:
+    return _fast_array(x, name, shape)
 
 
 def _fast_vector(x: Any, name: str, n: int) -> np.ndarray:
-    a = x if type(x) is np.ndarray and x.dtype == np.float64 else _as_float(x, name)
-    if a.shape != (n,):
-        raise ShapeError(name, f"expected shape ({n},) to match the force problem's "
-                         f"structure, got {a.shape}")
-    if not np.isfinite(a).all():
-        check_finite(a, name)
-    return a
+    return _fast_array(x, name, (n,))
+
+
+def _pinv_matrix(G: np.ndarray, full_row_rank: bool) -> np.ndarray:
+    """``G^+`` (n, d): ``G^T (G G^T)^{-1}`` by one Cholesky solve, else the SVD pseudo-inverse."""
+    if full_row_rank:
+        c, X, info = _dposv(G @ G.T, G)
+        if info == 0:
+            return X.T
+    return np.linalg.pinv(G)
+
+
+class _TickCache:
+    """Per-problem memory of the last tick's structure-dependent linear algebra.
+
+    ``G^+`` and the range basis ``N`` are recomputed only when ``G`` (``J_h``)
+    differ bit for bit from the previous tick's (compared as bytes, ~0.2 us).
+    """
+
+    __slots__ = ("G_key", "Gp", "J_key", "N", "zeros_m", "d", "n", "m", "shape_G",
+                 "shape_J", "track", "squeeze", "range_rank", "frr", "J_default",
+                 "N_default")
+
+    def __init__(self, p: ForceProblem) -> None:
+        self.G_key = None
+        self.Gp = None
+        self.J_key = None
+        self.N = None
+        self.d, self.n, self.m = p.d, p.n, p.m
+        self.shape_G = (p.d, p.n)
+        self.shape_J = (p.n, p.m)
+        self.zeros_m = np.zeros(p.m)
+        self.track = p.objective == "track"
+        self.squeeze = p.squeeze
+        self.range_rank = p.range_rank
+        self.frr = p.G_full_row_rank
+        self.J_default = p.J_h
+        self.N_default = None
 
 
 def _as_float(x: Any, name: str) -> np.ndarray:
@@ -468,27 +538,58 @@ class ForceProblem:
         ``x_ref`` (n,) (``track`` only; default ``G^+ w + x_o^d``), ``tau0`` (m,).
         Raises :class:`~gforce.errors.ShapeError` / :class:`~gforce.errors.NonFiniteError`
         naming the argument.
+
+        The arrays are referenced, not copied.  ``G^+`` (and the range basis of
+        ``J_h``) are kept from the previous tick when ``G`` (``J_h``) is bit for
+        bit the same, so a constant grasp pays one matrix-vector product for ``G^+ w``.
         """
-        d, n = self.d, self.n
-        G = _fast_matrix(G, "G", (d, n))
-        w = _fast_vector(w, "w", d)
-        J = self.J_h if J_h is None else _fast_matrix(J_h, "J_h", (n, self.m))
-        N = None if self.range_rank is None else range_basis(J, self.range_rank)
-        Gpw = pseudo_inverse_solution(G, w, self.G_full_row_rank)
-        if self.objective == "track":
-            xr = Gpw + self.squeeze if x_ref is None else _fast_vector(x_ref, "x_ref", n)
+        c = self._cache.get("tick")
+        if c is None:
+            c = self._cache["tick"] = _TickCache(self)
+        G = G if type(G) is np.ndarray and G.dtype is _F64 else _as_float(G, "G")
+        if G.shape != c.shape_G:
+            raise ShapeError("G", f"expected shape ({c.d}, {c.n}) to match the force "
+                             f"problem's structure, got {G.shape}")
+        key = G.tobytes()
+        if key != c.G_key:            # a new G: check it (an unchanged G was checked)
+            v = G.reshape(-1)
+            if not math.isfinite(v @ v):
+                check_finite(G, "G")
+            c.G_key = key
+            c.Gp = None
+        w = _fast_array(w, "w", (c.d,))
+        if J_h is None:
+            J = c.J_default
+        else:
+            J = _fast_array(J_h, "J_h", c.shape_J)
+        if c.range_rank is None:
+            N = None
+        elif J is c.J_default:
+            N = c.N_default
+            if N is None:
+                N = c.N_default = range_basis(J, c.range_rank)
+        else:
+            key = J.tobytes()
+            if key != c.J_key:
+                c.N = range_basis(J, c.range_rank)
+                c.J_key = key
+            N = c.N
+        Gp = c.Gp
+        if c.track:
+            if x_ref is None:
+                if Gp is None:
+                    Gp = c.Gp = _pinv_matrix(G, c.frr)
+                xr = Gp @ w
+                xr += c.squeeze
+            else:
+                xr = _fast_array(x_ref, "x_ref", (c.n,))
         else:
             if x_ref is not None:
                 raise ValidationError("x_ref", f"a reference applies to the track objective "
                                       f"only (objective is {self.objective!r})")
             xr = None
-        if tau0 is None:
-            t0 = self._cache.get("zeros_m")
-            if t0 is None:
-                t0 = self._cache["zeros_m"] = np.zeros(self.m)
-        else:
-            t0 = _fast_vector(tau0, "tau0", self.m)
-        return TickData(G, w, J, N, xr, t0, Gpw)
+        t0 = c.zeros_m if tau0 is None else _fast_array(tau0, "tau0", (c.m,))
+        return TickData(G, w, J, N, xr, t0, None, c.frr, Gp)
 
     # -- evaluation (backend independent) -------------------------------------
     def cone_margins(self, x: np.ndarray) -> np.ndarray:
@@ -526,35 +627,24 @@ class ForceProblem:
         Keys: ``wrench`` (``||G x - w||_inf``, N / N m), ``range`` (``||N^T x||_inf``),
         ``cone`` (``max(delta - margin_i)``, N), ``normal`` (normal-force limits, N),
         ``torque`` (joint-torque limits, N m), ``budget`` (N).  ``margins`` may pass
-        precomputed :meth:`cone_margins`.
+        precomputed :meth:`cone_margins`.  A non-finite ``x`` violates everything (inf).
         """
-        if margins is None:
-            margins = self.cone_margins(x)
-        # small arrays: Python's max over a list beats numpy's reduction machinery
-        r = (tick.G @ x - tick.w).tolist()
-        out = {"wrench": max(max(r), -min(r)),
-               "range": 0.0 if tick.N is None else _absmax(tick.N.T @ x),
-               "cone": max(0.0, self.margin - min(margins.tolist())),
-               "normal": 0.0, "torque": 0.0, "budget": 0.0}
-        if self.f_min is not None or self.f_max is not None or self.budget is not None:
-            fn = x[self.normals]
-            v = 0.0
-            if self.f_min is not None:
-                v = max(v, float((self.f_min - fn).max()))
-            if self.f_max is not None:
-                v = max(v, float((fn - self.f_max).max()))
-            out["normal"] = v
-            if self.budget is not None:
-                out["budget"] = max(0.0, float(fn.sum()) - self.budget)
-        if self.has_torque_limits:
-            tau = tick.J_h.T @ x + tick.tau0
-            v = 0.0
-            if self.tau_min is not None:
-                v = max(v, float((self.tau_min - tau).max()))
-            if self.tau_max is not None:
-                v = max(v, float((tau - self.tau_max).max()))
-            out["torque"] = v
-        return out
+        x = np.asarray(x, dtype=float)
+        return self._checker().residuals(x, tick, margins)[1]
+
+    def check_point(self, x: np.ndarray, tick: TickData) -> tuple[np.ndarray, dict[str, float],
+                                                                  float]:
+        """``(cone_margins, violations, worst)`` at ``x`` in one pass (the allocator's check).
+
+        ``worst`` is the largest violation; ``inf`` if ``x`` is not a finite (n,) array.
+        """
+        return self._checker().residuals(x, tick, None)
+
+    def _checker(self) -> _Checker:
+        c = self._cache.get("checker")
+        if c is None:
+            c = self._cache["checker"] = _Checker(self)
+        return c
 
     def describe(self) -> str:
         """A one-paragraph summary of the structure (for logs and ``repr``-style inspection)."""
@@ -586,15 +676,22 @@ class _MarginEvaluator:
             gam = np.array([cones[i].gamma or 1.0 for i in idx])
             self.groups.append((model, elliptic, idx_a, o, mu, gam))
         self.single = len(self.groups) == 1
-        # all point contacts: x.reshape(k, 3) is a view
-        self.points = self.single and self.groups[0][0] is ContactModel.POINT_WITH_FRICTION
-        if self.points:
+        # all point contacts (spatial: stride 3, planar: stride 2): strided views of x
+        model0 = self.groups[0][0] if self.single else None
+        self.points = model0 is ContactModel.POINT_WITH_FRICTION
+        self.planar_points = model0 is ContactModel.PLANAR_POINT_WITH_FRICTION
+        if self.points or self.planar_points:
             self.inv_mu = 1.0 / self.groups[0][4]
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         if self.points:
-            X = x.reshape(self.k, 3)
-            return X[:, 2] - np.hypot(X[:, 0], X[:, 1]) * self.inv_mu
+            h = np.hypot(x[0::3], x[1::3])
+            h *= self.inv_mu
+            return np.subtract(x[2::3], h, out=h)
+        if self.planar_points:
+            h = np.abs(x[0::2])
+            h *= self.inv_mu
+            return np.subtract(x[1::2], h, out=h)
         out = np.empty(self.k)
         for model, elliptic, idx, o, mu, gam in self.groups:
             if model is ContactModel.POINT_WITH_FRICTION:
@@ -611,3 +708,71 @@ class _MarginEvaluator:
                 return val
             out[idx] = val
         return out
+
+
+class _Checker:
+    """The per-tick check of a claimed solution, with everything structural precomputed."""
+
+    def __init__(self, p: ForceProblem) -> None:
+        self.n = p.n
+        self.shape = (p.n,)
+        self.margins = _MarginEvaluator(p.cones, p.offsets)
+        self.delta = p.margin
+        normals = p.normals
+        # evenly spaced normal components (all contacts of one dimension): a strided view
+        step = int(normals[1] - normals[0]) if len(normals) > 1 else 1
+        if len(normals) and step > 0 and np.array_equal(
+                normals, normals[0] + step * np.arange(len(normals))):
+            self.normals = slice(int(normals[0]), int(normals[-1]) + 1, step)
+        else:
+            self.normals = normals
+        self.k = p.k
+        self.f_min, self.f_max, self.budget = p.f_min, p.f_max, p.budget
+        self.normal_limits = p.f_min is not None or p.f_max is not None or p.budget is not None
+        self.tau_min, self.tau_max = p.tau_min, p.tau_max
+        self.torque_limits = p.has_torque_limits
+        self.keys = ("wrench", "range", "cone", "normal", "torque", "budget")
+
+    def residuals(self, x: Any, tick: TickData, margins: np.ndarray | None
+                  ) -> tuple[np.ndarray, dict[str, float], float]:
+        if not (type(x) is np.ndarray and x.shape == self.shape and x.dtype is _F64):
+            return self._reject()
+        if margins is None:
+            margins = self.margins(x)
+        # small arrays: Python's max over a list beats numpy's reduction machinery
+        r = (tick.G @ x - tick.w).tolist()
+        ml = margins.tolist()
+        # every component of x enters some cone margin, so the margins (and G x) are
+        # finite exactly when x is (a sum overflowing gets the exact test)
+        if not math.isfinite(sum(ml) + sum(r)) and not np.isfinite(x).all():
+            return self._reject()
+        wr = max(max(r), -min(r))
+        cone = self.delta - min(ml)
+        if cone < 0.0:
+            cone = 0.0
+        rng = 0.0 if tick.N is None else _absmax(tick.N.T @ x)
+        normal = torque = budget = 0.0
+        if self.normal_limits:
+            fn = x[self.normals]
+            if self.f_min is not None:
+                normal = max(normal, max((self.f_min - fn).tolist()))
+            if self.f_max is not None:
+                normal = max(normal, max((fn - self.f_max).tolist()))
+            if self.budget is not None:
+                budget = max(0.0, sum(fn.tolist()) - self.budget)
+        if self.torque_limits:
+            tau = tick.J_h.T @ x + tick.tau0
+            if self.tau_min is not None:
+                torque = max(torque, max((self.tau_min - tau).tolist(), default=0.0))
+            if self.tau_max is not None:
+                torque = max(torque, max((tau - self.tau_max).tolist(), default=0.0))
+        worst = max(wr, rng, cone, normal, torque, budget)
+        if not math.isfinite(worst):   # an overflow (x finite but absurd): no pass
+            worst = math.inf
+        return margins, {"wrench": wr, "range": rng, "cone": cone, "normal": normal,
+                         "torque": torque, "budget": budget}, worst
+
+    def _reject(self) -> tuple[np.ndarray, dict[str, float], float]:
+        """The result for an ``x`` that is not a finite (n,) float array: everything violated."""
+        inf = math.inf
+        return np.full(self.k, -inf), dict.fromkeys(self.keys, inf), inf

@@ -105,6 +105,10 @@ class QPBackend(Backend):
         self._bufs: Any = None
         self._reduce = not problem.G_full_row_rank
         self._rank_prev = -1
+        # the per-tick part of A is G alone (no range or torque rows, no row reduction)
+        self._A_from_G_only = (problem.n_range == 0 and not problem.has_torque_limits
+                               and not self._reduce)
+        self._A_key: bytes | None = None
         if self.solver == "daqp":
             try:
                 import daqp
@@ -202,15 +206,25 @@ class QPBackend(Backend):
             settings.update(self.solver_options)
             model.settings = settings
             self._model = model
+            self._A_key = None
         else:
             self._lower[:n_eq] = b[:n_eq]
-            model.update(f=q, A=A, bupper=b, blower=self._lower)
+            # A changes only through G (the range and torque rows through J_h): when G
+            # is bit for bit the last tick's, daqp keeps its factorisation of A
+            key = tick.G.tobytes() if self._A_from_G_only else None
+            if key is not None and key == self._A_key:
+                model.update(f=q, bupper=b, blower=self._lower)
+            else:
+                model.update(f=q, A=A, bupper=b, blower=self._lower)
+            self._A_key = key
         x, _, flag, info = model.solve()
         elapsed = time.perf_counter() - t0
         it = int(info.get("iterations", 0)) if isinstance(info, dict) else 0
         n = self.layout.n_x
-        if flag in (1, 2):
-            z = np.asarray(x)
+        if flag == 1 or flag == 2:
+            z = np.asarray(x)    # a fresh array per solve (daqp allocates it)
+            if z.size == n:
+                return RawResult(OPTIMAL, z, None, f"daqp exitflag {flag}", it, elapsed)
             return RawResult(OPTIMAL, x=z[:n].copy(), aux=float(z[n]) if z.size > n else None,
                              solver_status=f"daqp exitflag {flag}", iterations=it,
                              solve_time=elapsed)

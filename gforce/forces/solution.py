@@ -75,6 +75,21 @@ class ForceSolution:
     problem: Any = field(default=None, repr=False)
     tick: Any = field(default=None, repr=False)
 
+    @classmethod
+    def _make(cls, x: np.ndarray, cone_margins: np.ndarray, residuals: dict[str, float],
+              iterations: int, solve_time: float, total_time: float, backend: str,
+              solver_status: Any, tolerance: float, aux: float | None, problem: Any,
+              tick: Any) -> ForceSolution:
+        """An optimal solution without the frozen dataclass' per-field ``__init__``
+        (the per-tick path; the fields are exactly those of the constructor)."""
+        self = object.__new__(cls)
+        self.__dict__.update(
+            x=x, status="optimal", cone_margins=cone_margins, residuals=residuals,
+            iterations=iterations, solve_time=solve_time, total_time=total_time,
+            backend=backend, solver_status=solver_status, tolerance=tolerance, aux=aux,
+            problem=problem, tick=tick)
+        return self
+
     @cached_property
     def objective(self) -> float:
         """The objective at ``x``, minimisation convention
