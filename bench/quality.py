@@ -116,9 +116,12 @@ def bench_closed_forms(n: int = 100_000) -> None:
         mt, mw, _ = performance_measure_batch(G, J, wt, tt)
         dt = min(dt, time.perf_counter() - t0)
     Jd = rng.normal(size=(n // 10, 12, 12)) + 4 * np.eye(12)
-    t0 = time.perf_counter()
-    performance_measure_batch(G[: n // 10], Jd, wt, tt)
-    rate_dense = (n // 10) / (time.perf_counter() - t0)
+    dt_dense = np.inf
+    for _ in range(3):                       # best of three, as above
+        t0 = time.perf_counter()
+        performance_measure_batch(G[: n // 10], Jd, wt, tt)
+        dt_dense = min(dt_dense, time.perf_counter() - t0)
+    rate_dense = (n // 10) / dt_dense
     ours = Timing(f"mu_t + mu_w, batch of {n}", dt / n, dt / n, n)
     peer = measure_sequence("per-grasp numpy", loop_peer, n=2000)
     print_table("vectorised closed forms (eqs. 4.12, 4.13, 4.15), per grasp", [(ours, peer)])

@@ -952,6 +952,76 @@ def _closure(W: _ReachableSet, c: np.ndarray
     return False, None, 0.0, best[0], best[1], 1
 
 
+def _close(hull: Any) -> None:
+    try:
+        hull.close()
+    except (RuntimeError, ValueError, AttributeError):   # pragma: no cover
+        pass
+
+
+def _safe_hull(P: np.ndarray, rng: np.random.Generator, *, incremental: bool = False
+               ) -> Any | None:
+    """``scipy.spatial.ConvexHull(P)`` that never raises: None if qhull gives up.
+
+    Tries qhull's defaults (merged facets, 'Qt'), then the points pulled towards 0 by
+    fresh random factors in ``[1 - 1e-8, 1)`` (which breaks exact coplanarities; a caller
+    whose set is star-shaped about 0 keeps every point inside it), then joggled input
+    ('QJ', non-incremental) on those pulled points.  Results with non-finite facets are
+    rejected.  ``P`` must be finite.
+    """
+    from scipy.spatial import ConvexHull
+
+    P = np.asarray(P, dtype=float)
+    if P.ndim != 2 or P.shape[0] <= P.shape[1] or not np.all(np.isfinite(P)):
+        return None
+    tries = [(P, incremental, None),
+             (P * (1.0 - 1e-8 * rng.random(P.shape[0]))[:, None], incremental, None)]
+    for pts, inc, opts in tries + [(tries[1][0], False, "QJ")]:
+        try:
+            hull = ConvexHull(pts, incremental=inc, qhull_options=opts)
+        except (RuntimeError, ValueError):              # QhullError is a RuntimeError
+            continue
+        if not (np.all(np.isfinite(hull.equations)) and hull.equations.shape[0] > 0):
+            _close(hull)
+            continue
+        if opts == "QJ":
+            planes = _planes_from_vertices(hull, pts)
+            if planes is None:
+                _close(hull)
+                continue
+            hull._gforce_planes = planes
+        return hull
+    return None
+
+
+def _planes_from_vertices(hull: Any, P: np.ndarray) -> np.ndarray | None:
+    """Facet planes ``(n, b)`` (F, d+1) of a joggled ('QJ') hull, recomputed through each
+    facet simplex's *given* (unjoggled) vertices, so the joggle cannot move a facet out.
+
+    The joggled simplices surround 0 (each at distance > 0 with the outward normal); the
+    joggle is tiny against those distances (checked: the recomputed offsets must agree
+    with qhull's to 1e-6 relative), so the unjoggled simplices still wrap once around 0
+    and the ball of radius ``min b`` lies in their hull.  Degenerate (flat) simplices cover
+    nothing and are skipped.  None if any check fails.
+    """
+    S = np.asarray(hull.simplices)
+    d = P.shape[1]
+    V = P[S]                                          # (F, d, d)
+    E = V[:, 1:] - V[:, :1]
+    _, sv, Vt = np.linalg.svd(E)
+    nrm = Vt[:, -1]
+    scale = max(float(np.max(np.abs(P))), np.finfo(float).tiny)
+    ok = sv[:, -1] > 1e-10 * scale if d > 1 else np.ones(S.shape[0], bool)
+    q_n = hull.equations[:, :-1]
+    nrm = nrm * np.sign(np.einsum("ij,ij->i", nrm, q_n))[:, None]
+    b = np.einsum("ij,ij->i", nrm, V[:, 0])
+    qb = -hull.equations[:, -1]
+    if not ok.any() or np.any(b[ok] <= 0) or \
+            np.any(np.abs(b[ok] - qb[ok]) > 1e-6 * np.abs(qb[ok])):
+        return None
+    return np.column_stack([nrm[ok], b[ok]])
+
+
 @dataclass(frozen=True)
 class _Bracket:
     lower: float
@@ -976,11 +1046,9 @@ def _bracket(W: _ReachableSet, A: np.ndarray, c: np.ndarray, rtol: float, max_ev
     bound; each step queries the normal of the hull's nearest facet (an expanding-polytope
     iteration).  See :func:`mu_w` for the argument.
     """
-    from scipy.spatial import ConvexHull, QhullError
-
     t0 = time.perf_counter()
     d = W.d
-    interior, _, _, ycert, gap, ns = _closure(W, c)
+    interior, _, r_c, ycert, gap, ns = _closure(W, c)
     if not interior:
         return _Bracket(0.0, 0.0, ycert.copy(), np.zeros(W.n_full), False, ycert,
                         max(gap, 0.0), ns, 0, time.perf_counter() - t0)
@@ -1008,26 +1076,35 @@ def _bracket(W: _ReachableSet, A: np.ndarray, c: np.ndarray, rtol: float, max_ev
     rng = np.random.default_rng(0)
     pts: list[np.ndarray] = []
     eye = np.eye(d)
+    # qhull-free lower bound: the closure SOCP certified c + r_c B inside W, so W' contains
+    # the ball of radius r_c sigma_min(A^{-1}) = r_c / sigma_max(A) about 0
+    low_ball = r_c / float(np.max(np.abs(np.linalg.eigvalsh(0.5 * (A + A.T)))))
     Q0, _ = evaluate(np.concatenate([eye, -eye]))
     hull = None
     for _ in range(8):
-        try:
-            hull = ConvexHull(Q0, incremental=True)
+        hull = _safe_hull(Q0, rng, incremental=True)
+        if hull is not None:
             break
-        except QhullError:
-            R = rng.normal(size=(4 * d, d))
-            Qn, _ = evaluate(R / np.linalg.norm(R, axis=1, keepdims=True))
-            Q0 = np.vstack([Q0, Qn])
+        R = rng.normal(size=(4 * d, d))
+        Qn, _ = evaluate(R / np.linalg.norm(R, axis=1, keepdims=True))
+        Q0 = np.vstack([Q0, Qn])
+    low = low_ball
     if hull is None:
-        raise SolverError(f"{what}: the support points do not span R^{d} (degenerate reachable "
-                          "set)", solver="qhull", status="degenerate")
-    # qhull's facet offsets carry rounding; allow for it in the lower bound
-    slack = 1e-12 * float(np.max(np.abs(Q0)))
+        raise SolverError(f"{what}: qhull could not build the inner polytope; certified "
+                          f"bracket [{low_ball:.6g}, {best['f']:.6g}] (the lower bound from "
+                          "the force-closure ball)", solver="qhull",
+                          status=(low_ball, best["f"]))
+    n_facets = 0
     try:
         while True:
-            eq = hull.equations
+            # qhull's facet offsets carry rounding; allow for it in the lower bound
+            slack = 1e-12 * float(np.max(np.abs(hull.points)))
+            planes = getattr(hull, "_gforce_planes", None)
+            eq = hull.equations if planes is None else \
+                np.column_stack([planes[:, :-1], -planes[:, -1]])
+            n_facets = int(eq.shape[0])
             j = int(np.argmin(-eq[:, -1]))
-            low = float(-eq[j, -1]) - slack
+            low = max(float(-eq[j, -1]) - slack, low_ball)
             up = best["f"]
             if up - low <= rtol * up:
                 break
@@ -1042,16 +1119,23 @@ def _bracket(W: _ReachableSet, A: np.ndarray, c: np.ndarray, rtol: float, max_ev
                 break
             try:
                 hull.add_points(Qn)
-            except QhullError:
+                if not np.all(np.isfinite(hull.equations)):
+                    raise ValueError("non-finite facet")
+            except (RuntimeError, ValueError):          # QhullError is a RuntimeError
                 # precision trouble in the incremental update: rebuild from all points,
                 # pulled in by fresh tiny factors (they stay in W')
-                hull.close()
+                _close(hull)
                 allp = np.vstack(pts)
-                allp = allp * (1.0 - 1e-8 * rng.random(allp.shape[0]))[:, None]
-                hull = ConvexHull(allp, incremental=True)
-        n_facets = int(eq.shape[0])
+                hull = _safe_hull(allp * (1.0 - 1e-8 * rng.random(allp.shape[0]))[:, None],
+                                  rng, incremental=True)
+                if hull is None:
+                    raise SolverError(
+                        f"{what}: qhull failed on the inner polytope; certified bracket "
+                        f"[{low:.6g}, {best['f']:.6g}]", solver="qhull",
+                        status=(low, best["f"])) from None
     finally:
-        hull.close()
+        if hull is not None:
+            _close(hull)
     y = A_inv @ best["z"]
     return _Bracket(max(low, 0.0), float(best["f"]), best["z"], W.expand(best["x"]), True,
                     y / np.linalg.norm(y), 0.0, n_evals + ns, n_facets,
@@ -1202,7 +1286,13 @@ def mu_w(grasp: Grasp, wrench_task: TaskEllipsoid, cones: bool | str = False, rt
       (qhull, through scipy).  The points are pulled towards 0 by factors ``>= 1 - 3e-8``
       at most, which keeps them in ``W'`` (star-shaped about 0) and keeps qhull's
       incremental mode away from exact coplanarities; ``r(P)`` is further lowered by
-      ``1e-12 max |q_j|`` for qhull's rounding of the facet offsets.
+      ``1e-12 max |q_j|`` for qhull's rounding of the facet offsets.  Every qhull call is
+      guarded (:func:`_safe_hull`): on a qhull error the hull is rebuilt from freshly
+      pulled-in points, then with joggled input ('QJ') -- whose facet planes are then
+      recomputed through the facets' *unjoggled* vertices, so the joggle cannot push a
+      facet outwards -- and the lower bound never drops below the qhull-free one
+      ``r_c / sigma_max(A)`` (the closure SOCP's certified ball ``c + r_c B ⊂ W``).  If
+      qhull gives up altogether a :class:`SolverError` carries that certified bracket.
     * *Refinement* (an expanding-polytope iteration): the support point in the direction
       of the nearest facet's normal ``z`` is added; ``f(z)`` tightens the upper bound, the
       new point pushes that facet out.  It stops when ``upper - lower <= rtol * upper``.
@@ -1349,30 +1439,162 @@ def _gram(M: np.ndarray) -> np.ndarray:
     return np.swapaxes(M, 1, 2) @ M
 
 
-def _eigmax_sym(S: np.ndarray) -> np.ndarray:
-    """Largest eigenvalue of symmetric stacks (N, p, p); closed forms for p <= 3."""
-    p = S.shape[-1]
+_EPS = float(np.finfo(float).eps)
+#: grasps per chunk of the vectorised closed forms: (6, 6, chunk) stacks stay in cache
+_CHUNK = 4096
+
+
+def _tridiag_soa(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Householder tridiagonalisation of symmetric stacks laid out as (p, p, C) (overwritten).
+
+    Returns the diagonal ``d`` (p, C) and the squared off-diagonal ``e2`` (p-1, C).  The
+    batch index is last, so every step is a handful of contiguous elementwise operations
+    over all C matrices (no per-matrix LAPACK call); backward stable like LAPACK's
+    ``dsytrd``: the eigenvalues of the result are those of ``S + E``, ``|E| ~ eps |S|``.
+    """
+    p = S.shape[0]
+    d = np.empty((p,) + S.shape[2:])
+    e2 = np.empty((p - 1,) + S.shape[2:])
+    for k in range(p - 2):
+        d[k] = S[k, k]
+        x = S[k + 1:, k]                                  # (m, C)
+        s2 = np.einsum("ic,ic->c", x, x)
+        e2[k] = s2
+        x0 = x[0]
+        nrm = np.sqrt(s2)
+        alpha = np.copysign(nrm, -x0)                     # the reflection maps x to alpha e1
+        v = x.copy()
+        v[0] -= alpha
+        vv = 2.0 * nrm * (nrm + np.abs(x0))               # |v|^2, without cancellation
+        beta = np.where(vv > 0, 2.0 / np.where(vv > 0, vv, 1.0), 0.0)
+        sub = S[k + 1:, k + 1:]
+        q = np.einsum("ijc,jc->ic", sub, v) * beta
+        w = q - (0.5 * beta * np.einsum("ic,ic->c", v, q)) * v
+        sub -= v[:, None] * w[None] + w[:, None] * v[None]
+    if p >= 2:
+        d[p - 2] = S[p - 2, p - 2]
+        e2[p - 2] = S[p - 1, p - 2] ** 2
+    d[p - 1] = S[p - 1, p - 1]
+    return d, e2
+
+
+def _laguerre_step(G: np.ndarray, H: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Laguerre's step towards the largest root from above, for a degree-n factor with
+    ``G = sum 1/(x - lam_i)``, ``H = sum 1/(x - lam_i)^2``; 0 once x is not above it."""
+    disc = np.sqrt(np.maximum((n - 1.0) * (n * H - G * G), 0.0))
+    s = n / (G + disc)
+    return np.where((G > 0) & np.isfinite(s), s, 0.0)
+
+
+def _laguerre_top(d: np.ndarray, e2: np.ndarray, x: np.ndarray, iters: int
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """``iters`` Laguerre iterations for ``lambda_max`` of tridiag(d, e2), from x above it.
+
+    ``p(x) = det(T - x I)`` is evaluated by the LDL^T (Sturm) recurrence
+    ``q_k = d_k - x - e_{k-1}^2 / q_{k-1}`` with its first two derivatives, which is
+    backward stable (no overflow, unlike the coefficients of ``p``).  For a real-rooted
+    polynomial, Laguerre's iterates from above the largest root decrease monotonically to
+    it, cubically for a simple root.  At ``e2 = 0`` the matrix splits and ``p`` factors;
+    each factor gets its own step and the smallest is taken (still safe, and an exactly
+    repeated eigenvalue across the split no longer slows the convergence down).
+    Returns the iterate and the last step.
+    """
+    p = d.shape[0]
+    tiny = np.finfo(float).tiny
+    step = np.zeros_like(x)
+    with np.errstate(all="ignore"):
+        for _ in range(iters):
+            q = d[0] - x
+            q[q == 0] = -tiny
+            dq = np.full_like(x, -1.0)
+            ddq = np.zeros_like(x)
+            r = dq / q
+            G = r
+            H = r * r
+            nseg = np.ones_like(x)
+            step = np.full_like(x, np.inf)
+            for k in range(1, p):
+                e = e2[k - 1]
+                iq = 1.0 / q
+                r1 = dq * iq
+                split = e == 0
+                if split.any():
+                    step = np.minimum(step, np.where(split, _laguerre_step(G, H, nseg), np.inf))
+                    G = np.where(split, 0.0, G)
+                    H = np.where(split, 0.0, H)
+                    nseg = np.where(split, 0.0, nseg)
+                ndq = e * r1 * iq - 1.0
+                ddq = e * (ddq - 2.0 * dq * r1) * (iq * iq)
+                q = d[k] - x - e * iq
+                q[q == 0] = -tiny
+                dq = ndq
+                r = dq / q
+                G = G + r
+                H = H + (r * r - ddq / q)
+                nseg = nseg + 1.0
+            step = np.minimum(step, _laguerre_step(G, H, nseg))
+            x = x - step
+    return x, step
+
+
+def _eig_extreme_soa(S: np.ndarray, largest: bool, orig: np.ndarray) -> np.ndarray:
+    """Largest (or smallest) eigenvalue of symmetric stacks (p, p, C) (S overwritten).
+
+    ``orig`` (C, p, p) are the same matrices, for LAPACK on any that do not converge.
+    Accuracy: LAPACK's (``eps |S|`` absolute), checked against ``eigvalsh``.
+    """
+    d, e2 = _tridiag_soa(S)
+    if not largest:
+        d = -d                                   # lambda_min(T) = -lambda_max(-T)
+    scale = np.sqrt(np.sum(d * d, axis=0) + 2.0 * np.sum(e2, axis=0))   # |S|_F
+    # an off-diagonal below rounding level splits T (moves eigenvalues by <= eps |S|)
+    e2 = np.where(e2 <= (_EPS * scale) ** 2, 0.0, e2)
+    e = np.sqrt(e2)
+    rad = np.zeros_like(d)
+    rad[:-1] += e
+    rad[1:] += e
+    x0 = np.max(d + rad, axis=0)                 # Gershgorin: above every eigenvalue
+    # a Gram matrix is PSD: |S|_F bounds lambda_max, 0 bounds -lambda_min (rounding aside:
+    # starting at or just below the extreme root only returns that value)
+    x0 = np.minimum(x0, scale) if largest else np.minimum(x0, 0.0)
+    tol = 4.0 * _EPS
+    floor = tol * scale
+    x, step = _laguerre_top(d, e2, x0, 4)
+    act = np.flatnonzero(step > tol * np.abs(x) + floor)
+    it = 4
+    while act.size and it < 40:
+        xa, sa = _laguerre_top(d[:, act], e2[:, act], x[act], 2)
+        x[act] = xa
+        act = act[sa > tol * np.abs(xa) + floor[act]]
+        it += 2
+    if act.size:                                 # pragma: no cover - a safety net
+        w = np.linalg.eigvalsh(orig[act])
+        x[act] = w[:, -1] if largest else -w[:, 0]
+    return x if largest else -x
+
+
+def _eig_extreme(S: np.ndarray, largest: bool = True) -> np.ndarray:
+    """Largest (``largest=True``) or smallest eigenvalue of symmetric stacks (N, p, p): (N,).
+
+    Equivalent to ``np.linalg.eigvalsh(S)[:, -1]`` (resp. ``[:, 0]``) to rounding, but
+    several times faster on stacks of small matrices: batched Householder
+    tridiagonalisation and Laguerre's iteration on the Sturm recurrence, in chunks of
+    ``_CHUNK`` matrices laid out batch-last (:func:`_tridiag_soa`, :func:`_laguerre_top`).
+    """
+    N, p = S.shape[:2]
     if p == 1:
         return S[:, 0, 0].copy()
-    if p == 2:
-        a, b, c = S[:, 0, 0], S[:, 0, 1], S[:, 1, 1]
-        return 0.5 * (a + c) + np.hypot(0.5 * (a - c), b)
-    if p == 3:
-        # trigonometric solution of the characteristic cubic (Smith 1961)
-        q = (S[:, 0, 0] + S[:, 1, 1] + S[:, 2, 2]) / 3.0
-        off = S[:, 0, 1] ** 2 + S[:, 0, 2] ** 2 + S[:, 1, 2] ** 2
-        dia = (S[:, 0, 0] - q) ** 2 + (S[:, 1, 1] - q) ** 2 + (S[:, 2, 2] - q) ** 2
-        p2 = np.sqrt((dia + 2.0 * off) / 6.0)
-        safe = np.where(p2 > 0, p2, 1.0)
-        Bm = (S - q[:, None, None] * np.eye(3)) / safe[:, None, None]
-        r = np.clip(_det3(Bm) / 2.0, -1.0, 1.0)
-        lam = q + 2.0 * p2 * np.cos(np.arccos(r) / 3.0)
-        return np.where(p2 > 0, lam, q)
-    return np.linalg.eigvalsh(S)[:, -1]
+    out = np.empty(N)
+    for i in range(0, N, _CHUNK):
+        blk = S[i:i + _CHUNK]
+        out[i:i + blk.shape[0]] = _eig_extreme_soa(
+            np.ascontiguousarray(np.moveaxis(blk, 0, -1)), largest, blk)
+    return out
 
 
-def _det3(M: np.ndarray) -> np.ndarray:
-    return np.einsum("ni,ni->n", M[:, :, 0], np.cross(M[:, :, 1], M[:, :, 2]))
+def _eigmax_sym(S: np.ndarray) -> np.ndarray:
+    """Largest eigenvalue of symmetric stacks (N, p, p)."""
+    return _eig_extreme(S, True)
 
 
 def _inv_small(J: np.ndarray) -> np.ndarray:
@@ -1448,6 +1670,84 @@ def _stacked_blocks(Js: np.ndarray, blocks: Blocks) -> np.ndarray | None:
     return Js[:, R[:, :, None], C[:, None, :]]
 
 
+def _square_blocks(blocks: Blocks) -> tuple[np.ndarray, np.ndarray] | None:
+    """Row and column indices (k, p) of ``J_h``'s finger blocks if all are square p x p."""
+    if blocks is None or len({(r.size, c.size) for r, c in blocks}) != 1 \
+            or blocks[0][0].size != blocks[0][1].size:
+        return None
+    return np.array([r for r, _ in blocks]), np.array([c for _, c in blocks])
+
+
+def _block_chunk(Js: np.ndarray, R: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """The finger blocks of a chunk of hand Jacobians, (c, k, p, p)."""
+    k, p = R.shape
+    out = np.empty((Js.shape[0], k, p, p))
+    for b in range(k):
+        rows, cols = _idx(R[b]), _idx(C[b])
+        out[:, b] = Js[:, rows][:, :, cols] if isinstance(rows, np.ndarray) or \
+            isinstance(cols, np.ndarray) else Js[:, rows, cols]
+    return out
+
+
+def _fast_closed(Gs: np.ndarray, Js: np.ndarray | None, blocks: Blocks,
+                 wt: TaskEllipsoid | None, tt: TaskEllipsoid | None
+                 ) -> tuple[np.ndarray | None, np.ndarray | None] | None:
+    """``(mu_t, mu_w)`` (each (N,) or None if not asked) for a block-diagonal ``J_h`` of
+    equal square finger blocks (eq. 3.48) and centred tasks; None if that does not apply.
+
+    Per chunk of ``_CHUNK`` grasps, in cache:
+
+    * ``mu_w = sigma_min(A^{-1} G) / sigma_max(J_h)`` (eq. 4.13): ``lambda_min`` of the
+      6 x 6 Gram matrix ``A^{-1} G G^T A^{-1}``, and ``sigma_max(J_h) = max_b
+      sigma_max(J_b)`` from the p x p Gram matrices of the blocks;
+    * ``mu_t = lambda_max(B^T G (J_h J_h^T)^{-1} G^T B)^{-1/2}`` (eq. 4.12), with
+      ``J_h^{-1} G^T B`` formed block by block (3 x 3 adjugates, no 12 x 12 solve):
+      ``lambda_max(sum_b M_b^T M_b)``, ``M_b = J_b^{-1} (G^T B)_b``.
+
+    The extreme eigenvalues come from :func:`_eig_extreme` (LAPACK's accuracy).  A chunk
+    with a singular finger block goes through the general path (pseudo-inverse).
+    """
+    if Js is None or (wt is not None and not wt.centred) or \
+            (tt is not None and not tt.centred):
+        return None
+    sq = _square_blocks(blocks)
+    if sq is None:
+        return None
+    R, C = sq
+    k, p = R.shape
+    N = Gs.shape[0]
+    mt = None if tt is None else np.empty(N)
+    mw = None if wt is None else np.empty(N)
+    Rf = _idx(R.ravel())
+    for i in range(0, N, _CHUNK):
+        sl = slice(i, min(i + _CHUNK, N))
+        Gc = Gs[sl]
+        c = Gc.shape[0]
+        Jb = _block_chunk(Js[sl], R, C)
+        if wt is not None:
+            M = wt.A_inv @ Gc
+            lw = _eig_extreme(M @ np.swapaxes(M, 1, 2), largest=False)
+            s2 = _eig_extreme(_gram(Jb.reshape(c * k, p, p)), largest=True).reshape(c, k)
+            s = np.sqrt(np.maximum(s2.max(axis=1), 0.0))
+            bad = np.flatnonzero(s == 0)
+            if bad.size:
+                raise ValidationError("J_h", "hand Jacobian is zero: mu_w (eq. 4.11) divides "
+                                      "by sigma_max(J_h)", index=int(i + bad[0]))
+            mw[sl] = np.sqrt(np.maximum(lw, 0.0)) / s
+        if tt is not None:
+            T = np.swapaxes(Gc, 1, 2) @ tt.A                  # G^T B, (c, n, d)
+            T4 = T[:, Rf].reshape(c, k, p, T.shape[2])
+            try:
+                Jinv = _inv_small(Jb.reshape(c * k, p, p)).reshape(c, k, p, p)
+                Mt = (Jinv @ T4).reshape(c, k * p, T.shape[2])
+                lam = _eig_extreme(np.swapaxes(Mt, 1, 2) @ Mt, largest=True)
+                ok = bool(np.all(np.isfinite(lam)) and np.all(lam > 0))
+            except np.linalg.LinAlgError:
+                ok = False
+            mt[sl] = 1.0 / np.sqrt(lam) if ok else _mu_t_stack(Gc, Js[sl], tt, blocks, False)
+    return mt, mw
+
+
 def _sigma_max_stack(Js: np.ndarray | None, N: int, blocks: Blocks) -> np.ndarray:
     if Js is None:
         return np.ones(N)
@@ -1476,8 +1776,13 @@ def _sigma_max_stack(Js: np.ndarray | None, N: int, blocks: Blocks) -> np.ndarra
 
 
 def _mu_w_stack(Gs: np.ndarray, Js: np.ndarray | None, task: TaskEllipsoid,
-                blocks: Blocks) -> np.ndarray:
+                blocks: Blocks, fast: bool = True) -> np.ndarray:
     N = Gs.shape[0]
+    if fast:
+        res = _fast_closed(Gs, Js, blocks, task, None)
+        if res is not None:
+            assert res[1] is not None
+            return res[1]
     smax = _sigma_max_stack(Js, N, blocks)
     if not task.centred:
         out = np.empty(N)
@@ -1486,13 +1791,18 @@ def _mu_w_stack(Gs: np.ndarray, Js: np.ndarray | None, task: TaskEllipsoid,
                                        task.weights, "mu_w", 1.0).value
         return out / smax
     M = task.A_inv @ Gs
-    lam = np.linalg.eigvalsh(M @ np.swapaxes(M, 1, 2))[:, 0]
+    lam = _eig_extreme(M @ np.swapaxes(M, 1, 2), largest=False)
     return np.sqrt(np.maximum(lam, 0.0)) / smax
 
 
 def _mu_t_stack(Gs: np.ndarray, Js: np.ndarray | None, task: TaskEllipsoid,
-                blocks: Blocks) -> np.ndarray:
+                blocks: Blocks, fast: bool = True) -> np.ndarray:
     N, d, n = Gs.shape
+    if fast:
+        res = _fast_closed(Gs, Js, blocks, None, task)
+        if res is not None:
+            assert res[0] is not None
+            return res[0]
     T = np.swapaxes(Gs, 1, 2) @ task.A                      # G^T B, (N, n, d)
     if task.centred:
         try:
@@ -1519,7 +1829,7 @@ def _mu_t_stack(Gs: np.ndarray, Js: np.ndarray | None, task: TaskEllipsoid,
                 S = np.swapaxes(M, 1, 2) @ M
             else:
                 S = np.swapaxes(T, 1, 2) @ np.linalg.solve(Js @ np.swapaxes(Js, 1, 2), T)
-            lam = np.linalg.eigvalsh(S)[:, -1]
+            lam = _eig_extreme(S, largest=True)
             if np.all(np.isfinite(lam)) and np.all(lam > 0):
                 return 1.0 / np.sqrt(lam)
         except np.linalg.LinAlgError:
@@ -1537,9 +1847,10 @@ def mu_w_batch(G: Any, J_h: Any, wrench_task: TaskEllipsoid) -> np.ndarray:
 
     ``G`` (N, d, n), ``J_h`` (N, n, m) or None (identity).  ``mu_w = sigma_min(A^{-1} G) /
     sigma_max(J_h)`` (equivalent to eq. 4.13 for an invertible ``A``), by batched
-    symmetric eigenvalues; a block-diagonal ``J_h`` (one block per finger, eq. 3.48) is
-    treated block by block (closed forms for blocks up to 3 x 3).  Tasks with a centre
-    fall back to a per-grasp loop.
+    symmetric extreme eigenvalues (:func:`_eig_extreme`: batched tridiagonalisation and
+    Laguerre's iteration, LAPACK's accuracy); a block-diagonal ``J_h`` (one block per
+    finger, eq. 3.48) is treated block by block, in cache-sized chunks
+    (:func:`_fast_closed`).  Tasks with a centre fall back to a per-grasp loop.
     """
     task = _check_space(wrench_task, "wrench", "wrench_task", wrench_task.dim)
     Gs, Js = _stack(G, J_h, task.dim)
@@ -1576,8 +1887,12 @@ def performance_measure_batch(G: Any, J_h: Any, wrench_task: TaskEllipsoid,
     tt = _check_space(twist_task, "twist", "twist_task", wrench_task.dim)
     Gs, Js = _stack(G, J_h, wt.dim)
     blocks = None if Js is None else _finger_blocks(Js)
-    mt = _mu_t_stack(Gs, Js, tt, blocks)
-    mw = _mu_w_stack(Gs, Js, wt, blocks)
+    res = _fast_closed(Gs, Js, blocks, wt, tt)        # both in one pass over the chunks
+    if res is not None and res[0] is not None and res[1] is not None:
+        mt, mw = res
+    else:
+        mt = _mu_t_stack(Gs, Js, tt, blocks)
+        mw = _mu_w_stack(Gs, Js, wt, blocks)
     return mt, mw, _pm(mt, mw, g)
 
 
@@ -1673,26 +1988,27 @@ def _scaled_grasp(grasp: Grasp, torque_scale: float) -> Grasp:
 
 def _hull_epsilon(P: np.ndarray, d: int) -> tuple[float, bool, bool, np.ndarray]:
     """``(eps, closure, full_dim, direction)`` of the convex hull of points P (N, d)."""
-    from scipy.spatial import ConvexHull, QhullError
-
-    if P.shape[0] <= d:
+    if P.shape[0] <= d or not np.all(np.isfinite(P)):
         return 0.0, False, False, np.eye(d)[0]
     centred = P - P.mean(axis=0)
-    s = np.linalg.svd(centred, compute_uv=False)
+    _, s, Vt = np.linalg.svd(centred, full_matrices=False)
     scale = max(float(np.max(np.abs(P))), 1e-300)
-    if s[-1] <= 1e-10 * max(float(s[0]), 1e-300):
-        _, _, Vt = np.linalg.svd(centred)
-        return 0.0, False, False, Vt[-1]
-    try:
-        hull = ConvexHull(P)
-    except QhullError:
-        _, _, Vt = np.linalg.svd(centred)
-        return 0.0, False, False, Vt[-1]
-    dist = -hull.equations[:, -1]
+    if s[-1] <= 1e-10 * max(float(s[0]), 1e-300):      # not full-dimensional: no qhull call
+        return 0.0, False, False, Vt[-1].copy()
+    hull = _safe_hull(P, np.random.default_rng(0))
+    if hull is None:
+        raise SolverError("epsilon: qhull could not build the pyramid wrench space's hull "
+                          "(even with pulled-in and joggled points); use cones='exact'",
+                          solver="qhull", status="degenerate")
+    planes = getattr(hull, "_gforce_planes", None)
+    eq = hull.equations if planes is None else \
+        np.column_stack([planes[:, :-1], -planes[:, -1]])
+    _close(hull)
+    dist = -eq[:, -1]
     j = int(np.argmin(dist))
     eps = float(dist[j])
     closure = eps > 1e-12 * scale
-    return (eps if closure else 0.0), closure, True, hull.equations[j, :-1].copy()
+    return (eps if closure else 0.0), closure, True, eq[j, :-1].copy()
 
 
 def epsilon(grasp: Grasp, norm: str = "L1", cones: str = "exact", edges: int = 8,

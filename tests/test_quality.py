@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from gforce.cones import ContactModel
-from gforce.errors import GforceError, ShapeError, ValidationError
+from gforce.errors import GforceError, ShapeError, SolverError, ValidationError
 from gforce.grasp import Grasp
 from gforce.quality import (
     MuWBracket,
@@ -209,9 +209,9 @@ def test_batched_closed_forms_equal_single():
         for i, g in enumerate(grasps):
             gi = g if J is None else g.with_hand_jacobian(J[i])
             pm = performance_measure(gi, wt, tt, 0.3)
-            assert mt_b[i] == pytest.approx(pm.mu_t, rel=1e-8)
-            assert mw_b[i] == pytest.approx(pm.mu_w_lower, rel=1e-8)
-            assert pm_b[i] == pytest.approx(pm.value, rel=1e-8)
+            assert mt_b[i] == pytest.approx(pm.mu_t, rel=1e-10)
+            assert mw_b[i] == pytest.approx(pm.mu_w_lower, rel=1e-10)
+            assert pm_b[i] == pytest.approx(pm.value, rel=1e-10)
     # a task with a centre falls back to the exact per-grasp formula
     wc = random_task(rng, 6, centre=True)
     np.testing.assert_allclose(mu_w_batch(Gs, None, wc),
@@ -219,6 +219,51 @@ def test_batched_closed_forms_equal_single():
     tc = random_task(rng, 6, centre=True, space="twist")
     np.testing.assert_allclose(mu_t_batch(Gs, None, tc),
                                [mu_t(g, tc).value for g in grasps], rtol=1e-10)
+
+
+def test_batched_closed_forms_degenerate_finger_blocks():
+    """Repeated singular values (scaled rotations), a singular finger, chunk boundaries."""
+    from gforce import quality as q
+
+    rng = np.random.default_rng(21)
+    grasps = [random_grasp(rng, planar=False, models=["point"] * 4, k=4) for _ in range(12)]
+    N = q._CHUNK + 7                                  # more than one chunk
+    idx = rng.integers(0, 12, size=N)
+    Gs = np.stack([grasps[i].G for i in idx])
+    J = np.zeros((N, 12, 12))
+    for f in range(4):                                # blocks 2 R: sigma = (2, 2, 2)
+        J[:, 3 * f:3 * f + 3, 3 * f:3 * f + 3] = 2.0 * np.linalg.qr(
+            rng.normal(size=(N, 3, 3)))[0]
+    J[5, 0:3, 0:3] = np.diag([1.0, 1.0, 0.0])         # a singular finger: pseudo-inverse path
+    wt, tt = random_task(rng, 6), TaskEllipsoid(np.eye(6), space="twist")
+    mt, mw, _ = performance_measure_batch(Gs, J, wt, tt)
+    for i in list(range(8)) + [N - 3, N - 1]:
+        gi = grasps[idx[i]].with_hand_jacobian(J[i])
+        assert mt[i] == pytest.approx(mu_t(gi, tt).value, rel=1e-10, abs=1e-300)
+        assert mw[i] == pytest.approx(mu_w(gi, wt).value, rel=1e-10)
+    assert mt[5] == pytest.approx(mu_t(grasps[idx[5]].with_hand_jacobian(J[5]), tt).value,
+                                  rel=1e-10, abs=1e-14)
+
+
+def test_extreme_eigenvalue_kernel_matches_lapack():
+    from gforce.quality import _eig_extreme
+
+    rng = np.random.default_rng(22)
+    mats = []
+    for p in (2, 3, 6, 12):
+        X = rng.normal(size=(300, p, p + 3))
+        mats.append(X @ np.swapaxes(X, 1, 2))               # random SPD
+        Q = np.linalg.qr(rng.normal(size=(300, p, p)))[0]
+        lam = np.sort(rng.choice([0.0, 1e-9, 1.0, 1.0, 3.0, 3.0], size=(300, p)), axis=1)
+        mats.append((Q * lam[:, None, :]) @ np.swapaxes(Q, 1, 2))   # repeated, singular
+        mats.append(np.tile(np.diag(np.linspace(1, 2, p)), (5, 1, 1)))  # already diagonal
+        mats.append(np.tile(np.eye(p), (5, 1, 1)))
+    for S in mats:
+        ref = np.linalg.eigvalsh(S)
+        scale = np.linalg.norm(S, axis=(1, 2))
+        for largest, col in ((True, -1), (False, 0)):
+            got = _eig_extreme(S, largest)
+            assert np.all(np.abs(got - ref[:, col]) <= 1e-13 * scale + 1e-300)
 
 
 def test_max_norm_on_ellipsoid_against_sampling():
@@ -460,3 +505,159 @@ def test_epsilon_degenerate_wrench_spaces():
     with pytest.raises(ValidationError, match="max_points"):
         epsilon(Grasp.from_contacts(np.eye(3), np.eye(3), "point", mu=0.5), "Linf", "pyramid",
                 edges=64, max_points=1000)
+
+
+# ---------------------------------------------------------------------------
+# qhull robustness: degenerate wrench spaces never crash
+# ---------------------------------------------------------------------------
+
+
+def degenerate_grasps():
+    """Grasps whose wrench-space point sets are degenerate for qhull."""
+    E = np.eye(3)
+    cube = np.vstack([E, -E])
+    out = {
+        # polyhedral W with exact coplanarities and symmetry (frictionless cube faces)
+        "cube_frictionless": Grasp.from_contacts(
+            np.vstack([cube, cube + 0.3 * np.roll(cube, 1, axis=1),
+                       cube - 0.3 * np.roll(cube, 1, axis=1)]),
+            np.vstack([cube, cube, cube]), "frictionless"),
+        # all contacts in one plane, normals in it: a 3-D wrench space in R^6
+        "coplanar": Grasp.from_contacts(
+            [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0]],
+            [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0]], "frictionless"),
+        # duplicated contacts: repeated columns of G
+        "duplicated": Grasp.from_contacts(
+            [[1, 0, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, -1, 0]],
+            [[1, 0, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, -1, 0]],
+            "point", mu=0.5),
+        # two antipodal contacts: rank 5 (no moment about their line)
+        "antipodal": Grasp.from_contacts([[1, 0, 0], [-1, 0, 0]],
+                                         [[1, 0, 0], [-1, 0, 0]], "point", mu=0.5),
+        # almost no friction: nearly flat cones
+        "tiny_mu": Grasp.from_contacts(cube, cube, "point", mu=1e-7),
+        # planar: frictionless square (polyhedral, symmetric) and nearly collinear contacts
+        "planar_square": Grasp.from_contacts(
+            [[1, 0.3], [-1, -0.3], [0.3, 1], [-0.3, -1], [1, -0.3], [-1, 0.3]],
+            [[1, 0], [-1, 0], [0, 1], [0, -1], [1, 0], [-1, 0]], "frictionless",
+            planar=True),
+        "planar_collinear": Grasp.from_contacts(
+            [[-1, 0], [0, 1e-9], [1, 0]], [[-1, 0], [0, 1], [1, 0]], "point", mu=0.4,
+            planar=True),
+        "planar_duplicated": Grasp.from_contacts(
+            [[1, 0], [1, 0], [-1, 0], [-1, 0]], [[1, 0], [1, 0], [-1, 0], [-1, 0]],
+            "point", mu=0.6, planar=True),
+    }
+    return out
+
+
+def check_degenerate(name, g):
+    d = g.d
+    tasks = [TaskEllipsoid(np.eye(d)), TaskEllipsoid.from_axes(np.eye(d), np.linspace(0.5, 2, d),
+                                                               0.01 * np.ones(d))]
+    for task in tasks:
+        for cones in (True, "free"):
+            try:
+                b = mu_w(g, task, cones=cones, rtol=1e-2, max_evals=100)
+            except SolverError as exc:                # documented: the evaluation budget
+                lo, up = exc.status
+                assert 0 <= lo <= up, name
+                continue
+            assert np.isfinite(b.lower) and np.isfinite(b.upper), name
+            assert 0 <= b.lower <= b.upper, (name, b.lower, b.upper)
+            if not b.force_closure:
+                assert b.lower == b.upper == 0.0, name
+            else:
+                assert b.upper - b.lower <= 1e-2 * b.upper * (1 + 1e-9), name
+    for nm in ("L1", "Linf"):
+        for cones in ("pyramid", "exact"):
+            try:
+                e = epsilon(g, nm, cones, edges=4, rtol=0.05)
+            except GforceError:
+                continue
+            assert np.isfinite(e.value) and 0 <= e.lower <= e.value <= e.upper, (name, e)
+            if not e.full_dimensional or not e.force_closure:
+                assert e.value == 0.0, (name, e)
+            assert e.worst_direction.shape == (d,)
+
+
+#: the most adversarial sets (exact coplanarities of polyhedral pieces, repeated columns)
+#: run in the child interpreter of test_degenerate_hulls_in_a_subprocess
+IN_SUBPROCESS = ("cube_frictionless", "duplicated", "tiny_mu")
+
+
+@pytest.mark.parametrize("name", sorted(degenerate_grasps()))
+def test_degenerate_hulls_never_crash(name):
+    g = degenerate_grasps()[name]
+    if name not in IN_SUBPROCESS:
+        check_degenerate(name, g)
+    if name in ("coplanar", "antipodal"):
+        assert not mu_w(g, TaskEllipsoid(np.eye(6)), cones=True).force_closure
+        e = epsilon(g, "L1", "pyramid")
+        assert (e.value, e.force_closure, e.full_dimensional) == (0.0, False, False)
+    if name in ("cube_frictionless", "duplicated", "planar_square"):      # force closure
+        assert g.is_force_closure().is_closure
+        b = mu_w(g, TaskEllipsoid(np.eye(g.d)), cones=True, rtol=0.2, max_evals=200)
+        assert b.force_closure
+        b.check(g, TaskEllipsoid(np.eye(g.d)))
+
+
+def test_safe_hull_on_degenerate_point_sets():
+    """The guarded qhull call returns a hull or None, never raises, on hostile input."""
+    from gforce.quality import _hull_epsilon, _safe_hull
+
+    rng = np.random.default_rng(23)
+    cube = np.array(np.meshgrid(*[[-1.0, 1.0]] * 3)).reshape(3, -1).T
+    sets = {
+        "coplanar": np.column_stack([rng.normal(size=(40, 2)), np.zeros(40)]),
+        "duplicates": np.repeat(cube, 5, axis=0),
+        "collinear": np.outer(np.linspace(-1, 1, 30), [1.0, 2.0, 3.0]) + 1e-13 * rng.normal(
+            size=(30, 3)),
+        "cube_and_faces": np.vstack([cube, 0.5 * cube, np.eye(3), -np.eye(3)]),
+        "flat6": np.column_stack([rng.normal(size=(50, 5)), np.zeros(50)]),
+        "too_few": rng.normal(size=(3, 3)),
+        "nan": np.full((10, 3), np.nan),
+    }
+    for name, P in sets.items():
+        h = _safe_hull(P, rng)
+        if h is not None:
+            assert np.all(np.isfinite(h.equations)), name
+        eps, closure, full, direction = _hull_epsilon(P, P.shape[1])
+        assert np.isfinite(eps) and eps >= 0 and direction.shape == (P.shape[1],), name
+        if name in ("coplanar", "collinear", "flat6", "too_few", "nan"):
+            assert (eps, closure, full) == (0.0, False, False), name
+    eps, closure, full, _ = _hull_epsilon(np.vstack([cube, 0.5 * cube]), 3)
+    assert closure and full and eps == pytest.approx(1.0)
+
+
+def test_degenerate_hulls_in_a_subprocess():
+    """A hard qhull abort (as seen once, exit code 7) would kill pytest: run the most
+    adversarial cases in a child interpreter and require a clean exit."""
+    import subprocess
+    import sys
+
+    code = (
+        "import numpy as np\n"
+        "import tests.test_quality as t\n"
+        "for name, g in sorted(t.degenerate_grasps().items()):\n"
+        "    if name in t.IN_SUBPROCESS:\n"
+        "        t.check_degenerate(name, g)\n"
+        "rng = np.random.default_rng(5)\n"
+        "from gforce.quality import mu_w, epsilon, TaskEllipsoid\n"
+        "from gforce.grasp import Grasp\n"
+        "for k in range(3):\n"   # frictionless grasps on a cube's faces: exact coplanarities
+        "    P = np.round(rng.uniform(-1, 1, size=(7 + k, 3)), 1)\n"
+        "    i = rng.integers(0, 3, size=P.shape[0])\n"
+        "    s = rng.choice([-1.0, 1.0], size=P.shape[0])\n"
+        "    P[np.arange(P.shape[0]), i] = s\n"
+        "    N = np.zeros_like(P); N[np.arange(P.shape[0]), i] = s\n"
+        "    g = Grasp.from_contacts(P, N, 'frictionless')\n"
+        "    t.check_degenerate('cube%d' % k, g)\n"
+        "print('clean')\n"
+    )
+    import pathlib
+    root = pathlib.Path(__file__).resolve().parents[1]
+    r = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True,
+                       timeout=240)
+    assert r.returncode == 0, (r.returncode, r.stdout[-2000:], r.stderr[-4000:])
+    assert "clean" in r.stdout
