@@ -19,11 +19,29 @@ median >= 6x faster than CVXPY DPP; fastest backend median <= 30 us, p99 <=
 100 us, >= 30x faster than DPP; time growing at most linearly in k from 4 to
 16 (``t(16) / t(4) <= 4``).
 
+Moving grasp (``k = 4 moving G`` rows): the rows above hold ``G`` fixed (a
+fixed grasp, varying wrench), so every per-structure cache hits (``G^+``,
+daqp's factorisation of the constraint matrix).  These rows rotate the whole
+contact set a little every tick (about a slowly turning axis, by up to
+~0.2 rad over the trajectory, ~0.6 mrad per tick), so ``G`` is a new array
+with new numbers on every tick -- for every backend and the CVXPY DPP peer
+(``G`` a ``cp.Parameter``).  The rebuilt peer is not repeated: it rebuilds
+everything every tick anyway.
+
     python -m bench.force_allocation [--ticks 2000] [--ks 2,3,4,6,8,12,16]
+    python -m bench.force_allocation --robustness [--ticks 1000] [--ks 2,3,4,6,8]
 
 Writes ``bench/out/force_allocation.png`` (time against k).  The garbage
 collector is collected and disabled while each row is timed (as a real-time
 loop runs), for ours and the peers alike.
+
+``--robustness`` times nothing: for every backend, objective (``track``,
+``min_norm``, ``max_margin`` with budget ``3 k`` N, ``min_max_normal``) and
+``k`` it runs the wrench trajectory and prints how the ticks ended -- the
+solver's own verdict grouped as ``solved`` / ``almost`` (a reduced-accuracy
+stop that still passed the allocator's check) / ``fallback`` (codegen handed
+the tick to clarabel) / ``failed`` (``SolverError``) / ``infeasible`` -- in
+per cent of the ticks.
 """
 
 from __future__ import annotations
@@ -88,10 +106,15 @@ def planar_hand() -> tuple[Grasp, str]:
 
 def trajectory(g: Grasp, T: int, seed: int) -> list[np.ndarray]:
     """Wrenches ``G x(t)`` for a smooth interior force trajectory ``x(t)``."""
+    return [g.G @ x for x in _interior_forces(g, T, seed)]
+
+
+def _interior_forces(g: Grasp, T: int, seed: int) -> list[np.ndarray]:
+    """A smooth trajectory ``x(t)`` of contact forces strictly inside the cones."""
     rng = np.random.default_rng(seed)
     off = g.offsets
     phase = rng.uniform(0, 2 * np.pi, size=g.n_contacts)
-    ws = []
+    xs = []
     for i in range(T):
         s = 2 * np.pi * i / 1000.0            # one period per 1000 ticks (1 s at 1 kHz)
         x = np.zeros(g.n)
@@ -104,8 +127,41 @@ def trajectory(g: Grasp, T: int, seed: int) -> list[np.ndarray]:
                 xi[0], xi[1] = r * math.cos(s + phase[c]), r * math.sin(2 * s + phase[c])
             elif cone.dim == 2:
                 xi[0] = r * math.sin(s + phase[c])
-        ws.append(g.G @ x)
-    return ws
+        xs.append(x)
+    return xs
+
+
+def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rodrigues' formula: the rotation by ``angle`` about the unit ``axis``."""
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * (K @ K)
+
+
+def moving_grasp(g: Grasp, T: int, seed: int) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """``(Gs, ws)``: a new ``G`` every tick (the contact set rotating slowly) and its wrenches.
+
+    The contact points and normals of the spatial grasp ``g`` are rotated by
+    ``R(t)`` (angle ``0.2 sin(2 pi t / 1000)`` rad about an axis that turns
+    slowly), the grasp rebuilt, and ``w(t) = G(t) x(t)`` with the interior
+    force trajectory of :func:`trajectory`, so every tick stays feasible.
+    """
+    rng = np.random.default_rng(seed)
+    a0 = rng.normal(size=3)
+    a0 /= np.linalg.norm(a0)
+    b0 = np.cross(a0, rng.normal(size=3))
+    b0 /= np.linalg.norm(b0)
+    P0 = g.positions
+    xs = _interior_forces(g, T, seed)
+    Gs, ws = [], []
+    for i in range(T):
+        s = 2 * np.pi * i / 1000.0
+        ax = math.cos(0.3 * s) * a0 + math.sin(0.3 * s) * b0
+        R = _rotation(ax, 0.2 * math.sin(s))
+        P = P0 @ R.T
+        G = Grasp.from_contacts(P, P, "point", mu=MU).G
+        Gs.append(np.ascontiguousarray(G))
+        ws.append(G @ xs[i])
+    return Gs, ws
 
 
 # ---------------------------------------------------------------------------
@@ -163,10 +219,18 @@ def timed(name: str, fn, T: int) -> Timing:
 
 
 def run_case(label: str, g: Grasp, T: int, seed: int, backends: list[str],
-             peers_too: bool = True) -> dict[str, Timing]:
+             peers_too: bool = True, moving: bool = False) -> dict[str, Timing]:
+    """Time every backend and the peers along one trajectory.
+
+    ``moving``: ``G`` changes every tick (:func:`moving_grasp`); only the DPP
+    peer is run then (the rebuilt one does not care whether ``G`` moves).
+    """
     problem = ForceProblem.from_grasp(g, "track", squeeze=SQUEEZE)
-    ws = trajectory(g, T + 50, seed)
-    G = g.G
+    if moving:
+        Gs, ws = moving_grasp(g, T + 50, seed)
+    else:
+        ws = trajectory(g, T + 50, seed)
+        Gs = [g.G] * len(ws)
     out: dict[str, Timing] = {}
     check = {}
     for b in backends:
@@ -175,13 +239,15 @@ def run_case(label: str, g: Grasp, T: int, seed: int, backends: list[str],
         except GforceError as exc:
             print(f"  {b}: unavailable ({exc})")
             continue
-        out[b] = timed(f"{label} {b}", lambda i, a=alloc: a.solve(G, ws[i]), T)
-        check[b] = alloc.solve(G, ws[7]).x
+        out[b] = timed(f"{label} {b}", lambda i, a=alloc: a.solve(Gs[i], ws[i]), T)
+        check[b] = alloc.solve(Gs[7], ws[7]).x
     if peers_too:
-        for name, make in (("cvxpy DPP", peer_dpp), ("cvxpy rebuilt", peer_rebuilt)):
+        peers = (("cvxpy DPP", peer_dpp),) if moving else (
+            ("cvxpy DPP", peer_dpp), ("cvxpy rebuilt", peer_rebuilt))
+        for name, make in peers:
             fn = make(g)
-            out[name] = timed(f"{label} {name}", lambda i, f=fn: f(G, ws[i]), T)
-            check[name] = fn(G, ws[7])
+            out[name] = timed(f"{label} {name}", lambda i, f=fn: f(Gs[i], ws[i]), T)
+            check[name] = fn(Gs[7], ws[7])
     ref = check.get("clarabel")
     if ref is not None:
         for name, x in check.items():
@@ -192,21 +258,118 @@ def run_case(label: str, g: Grasp, T: int, seed: int, backends: list[str],
     return out
 
 
+# ---------------------------------------------------------------------------
+# robustness: how the ticks end, per backend, objective and k
+# ---------------------------------------------------------------------------
+STATUS_CLASSES = ("solved", "almost", "fallback", "failed", "infeasible")
+
+
+def status_class(solver_status: object) -> str:
+    """Group a returned solution's ``solver_status`` (see the module docstring)."""
+    st = str(solver_status)
+    if "-> clarabel" in st:
+        return "fallback"
+    low = st.lower()
+    if "almost" in low or "inaccurate" in low or low.endswith("exitflag 2"):
+        return "almost"
+    return "solved"
+
+
+def robustness_problem(g: Grasp, objective: str) -> ForceProblem:
+    """The problem the robustness mode runs (``max_margin``: budget ``3 k`` N)."""
+    opts: dict = {"track": {"squeeze": SQUEEZE}, "max_margin": {"budget": 3.0 * g.n_contacts}
+                  }.get(objective, {})
+    return ForceProblem.from_grasp(g, objective, **opts)
+
+
+def robustness(T: int, ks: list[int], backends: list[str], objectives: list[str],
+               moving: bool = False) -> dict[tuple[str, str, int], dict[str, float]]:
+    """Per cent of ticks in each :data:`STATUS_CLASSES` entry, keyed ``(backend, objective, k)``."""
+    from gforce.errors import InfeasibleWrench, SolverError
+
+    out: dict[tuple[str, str, int], dict[str, float]] = {}
+    print(f"\n== robustness: how {T} ticks end ({'moving' if moving else 'fixed'} G), "
+          f"per cent; max_margin budget 3k N")
+    print(f"{'backend':<10}{'objective':<16}{'k':>3}" + "".join(f"{c:>11}" for c in
+                                                                   STATUS_CLASSES)
+          + f"{'iters med':>11}")
+    for b in backends:
+        for obj in objectives:
+            for k in ks:
+                g = random_grasp(k, seed=k)
+                if moving:
+                    Gs, ws = moving_grasp(g, T, 100 + k)
+                else:
+                    ws = trajectory(g, T, 100 + k)
+                    Gs = [g.G] * T
+                try:
+                    alloc = ForceAllocator(robustness_problem(g, obj), b)
+                except GforceError as exc:
+                    print(f"{b:<10}{obj:<16}{k:>3}  unavailable ({exc})")
+                    continue
+                counts = dict.fromkeys(STATUS_CLASSES, 0)
+                its = []
+                for G, w in zip(Gs, ws, strict=True):
+                    try:
+                        sol = alloc.solve(G, w)
+                    except InfeasibleWrench:
+                        counts["infeasible"] += 1
+                        continue
+                    except SolverError:
+                        counts["failed"] += 1
+                        continue
+                    counts[status_class(sol.solver_status)] += 1
+                    its.append(sol.iterations)
+                pct = {c: 100.0 * v / T for c, v in counts.items()}
+                out[(b, obj, k)] = pct
+                print(f"{b:<10}{obj:<16}{k:>3}" + "".join(f"{pct[c]:10.1f}%" for c in
+                                                          STATUS_CLASSES)
+                      + f"{float(np.median(its)) if its else float('nan'):11.0f}")
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--ticks", type=int, default=2000)
-    ap.add_argument("--ks", default="2,3,4,6,8,12,16")
+    ap.add_argument("--ticks", type=int, default=None,
+                    help="ticks per row (default 2000; 1000 with --robustness)")
+    ap.add_argument("--ks", default=None,
+                    help="contact counts (default 2,3,4,6,8,12,16; 2,3,4,6,8 with --robustness)")
+    ap.add_argument("--moving-ks", default="4",
+                    help="contact counts of the moving-G rows ('' for none; default 4)")
+    ap.add_argument("--robustness", action="store_true",
+                    help="print how the ticks end (status rates) instead of timing")
+    ap.add_argument("--objectives", default="track,min_norm,max_margin,min_max_normal",
+                    help="--robustness: the objectives to run")
+    ap.add_argument("--backends", default=None,
+                    help="backends to run (default: every available one)")
+    ap.add_argument("--moving", action="store_true",
+                    help="--robustness: a new G every tick (the moving grasp)")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
-    T = args.ticks
-    ks = [int(k) for k in args.ks.split(",")]
-    backends = [b for b in ("clarabel", "cvxpy", "qp", "codegen") if b in available_backends()]
+    avail = available_backends()
+    backends = [b for b in (args.backends.split(",") if args.backends else
+                            ("clarabel", "cvxpy", "qp", "codegen")) if b in avail]
+    if args.robustness:
+        T = args.ticks or 1000
+        ks = [int(k) for k in (args.ks or "2,3,4,6,8").split(",")]
+        t_start = time.perf_counter()
+        robustness(T, ks, backends, args.objectives.split(","), moving=args.moving)
+        print(f"total time {time.perf_counter() - t_start:.0f} s")
+        return
+    T = args.ticks or 2000
+    ks = [int(k) for k in (args.ks or "2,3,4,6,8,12,16").split(",")]
+    moving_ks = [int(k) for k in args.moving_ks.split(",") if k.strip()]
     print(f"force allocation, track objective, {T} ticks per row; backends: "
           f"{', '.join(backends)}")
     t_start = time.perf_counter()
     results: dict[int, dict[str, Timing]] = {}
-    for k in ks:
-        results[k] = run_case(f"k={k:<2d}", random_grasp(k, seed=k), T, 100 + k, backends)
+    moving: dict[int, dict[str, Timing]] = {}
+    for k in sorted(set(ks) | set(moving_ks)):
+        if k in ks:
+            results[k] = run_case(f"k={k:<2d}", random_grasp(k, seed=k), T, 100 + k, backends)
+        if k in moving_ks:        # right after the fixed-G rows, in the same process state
+            moving[k] = run_case(f"k={k:<2d} moving G", random_grasp(k, seed=k), T, 100 + k,
+                                 backends, moving=True)
     g_planar, source = planar_hand()
     print(f"planar two-finger hand: {source}")
     planar = run_case("planar hand", g_planar, T, 7, backends)
@@ -215,6 +378,11 @@ def main(argv: list[str] | None = None) -> None:
         peer = res.get("cvxpy DPP")
         rows = [(t, peer) for name, t in res.items() if name != "cvxpy DPP"]
         print_table(f"k = {k} (speed-up against CVXPY DPP re-solve)", rows)
+    for k, res in moving.items():
+        peer = res.get("cvxpy DPP")
+        rows = [(t, peer) for name, t in res.items() if name != "cvxpy DPP"] + [(peer, None)]
+        print_table(f"k = {k}, G changing every tick (speed-up against CVXPY DPP re-solve, "
+                    f"G a Parameter)", rows)
 
     # -- targets at k = 4 -------------------------------------------------------
     if 4 in results:
@@ -231,6 +399,19 @@ def main(argv: list[str] | None = None) -> None:
         print(f"fastest backend ({fastest}) median {f.median * 1e6:.1f} us, p99 "
               f"{f.p99 * 1e6:.1f} us, {dpp / f.median:.1f}x faster than DPP (targets <= 30 us, "
               f"<= 100 us, >= 30x): {'MET' if ok else 'NOT MET'}")
+        if 4 in moving:
+            m4 = moving[4]
+            mdpp = m4["cvxpy DPP"].median
+            print("-- the same with G changing every tick (no cache hits):")
+            for b in backends:
+                if b in m4:
+                    t, tf = m4[b], r4.get(b)
+                    extra = (f", {t.median / tf.median:4.2f}x its fixed-G median"
+                             if tf is not None else "")
+                    print(f"{b:>10}: median {t.median * 1e6:7.1f} us, p99 {t.p99 * 1e6:7.1f} "
+                          f"us, {mdpp / t.median:6.1f}x faster than DPP{extra}")
+            print(f"{'cvxpy DPP':>10}: median {mdpp * 1e6:7.1f} us, p99 "
+                  f"{m4['cvxpy DPP'].p99 * 1e6:7.1f} us ({mdpp / dpp:4.2f}x its fixed-G median)")
         if 16 in results:
             for b in ours:
                 if b in results[16]:

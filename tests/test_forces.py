@@ -569,6 +569,70 @@ def test_per_tick_caches_follow_changing_numbers():
     np.testing.assert_allclose(s2.tick.Gpw, np.linalg.pinv(g2.G) @ (g2.G @ x2), atol=1e-12)
 
 
+@pytest.mark.parametrize("backend", AVAILABLE)
+@pytest.mark.parametrize("objective, own_ref", [
+    ("min_norm", False), ("track", False), ("track", True), ("max_margin", False),
+    ("min_max_normal", False)])
+def test_solution_is_self_contained_when_the_caller_reuses_its_buffers(backend, objective,
+                                                                      own_ref):
+    """A controller overwrites G, w, J_h, x_ref, tau0 in place every tick: a solution
+    already returned (its lazy internal / objective / tau included) must not change."""
+    from gforce.forces.problem import TickData, range_basis
+
+    rng = np.random.default_rng(zlib.crc32(f"{backend}{objective}{own_ref}".encode()))
+    problem, g, x = build("hand3", objective, rng, tau_min=-50.0, tau_max=50.0)
+    alloc = ForceAllocator(problem, backend)
+    # the caller's buffers, reused every tick
+    G_buf, J_buf = g.G.copy(), g.J_h.copy()
+    w_buf, tau_buf = g.G @ x, 0.1 * rng.normal(size=problem.m)
+    ref_buf = x + 0.2 * rng.normal(size=problem.n) if own_ref else None
+    sol = alloc.solve(G_buf, w_buf, J_buf, ref_buf, tau_buf)
+    # what sol must say, from private copies (none of sol's lazy fields touched yet)
+    G0, w0, J0, t0 = G_buf.copy(), w_buf.copy(), J_buf.copy(), tau_buf.copy()
+    x0, res0 = sol.x.copy(), dict(sol.residuals)
+    xr0 = (ref_buf.copy() if own_ref else np.linalg.pinv(G0) @ w0 + problem.squeeze
+           ) if objective == "track" else None
+    internal0 = x0 - np.linalg.pinv(G0) @ w0
+    tau_0 = J0.T @ x0 + t0
+    ref_tick = TickData(G0, w0, J0, range_basis(J0, problem.range_rank), xr0, t0)
+    margins = problem.cone_margins(x0)
+    objective0 = {"min_norm": 0.5 * float(x0 @ x0),
+                  "track": 0.5 * float((x0 - xr0) @ (x0 - xr0)) if xr0 is not None else None,
+                  "max_margin": -float(margins.min()),
+                  "min_max_normal": float(x0[problem.normals].max())}[objective]
+    # the next tick: new numbers written into the same arrays, solved
+    for _ in range(2):
+        G_buf += 0.05 * rng.normal(size=G_buf.shape)
+        x1 = interior_force(rng, g)
+        J_buf[...] = hand_jacobian_through(rng, x1, problem.m)
+        w_buf[...] = G_buf @ x1
+        tau_buf[...] = 0.1 * rng.normal(size=problem.m)
+        if own_ref:
+            ref_buf[...] = x1
+        sol1 = alloc.solve(G_buf, w_buf, J_buf, ref_buf, tau_buf)
+        # ... which is right for the new numbers (the caches saw the in-place change)
+        np.testing.assert_allclose(sol1.internal, sol1.x - np.linalg.pinv(G_buf) @ w_buf,
+                                   atol=1e-9)
+        np.testing.assert_allclose(sol1.tau, J_buf.T @ sol1.x + tau_buf, atol=1e-12)
+        assert sol1.max_residual <= 1e-6
+    # the first solution is unchanged and still right
+    np.testing.assert_array_equal(sol.x, x0)
+    assert sol.residuals == res0
+    np.testing.assert_allclose(sol.internal, internal0, rtol=0, atol=1e-9)
+    assert sol.objective == pytest.approx(objective0, rel=1e-12, abs=1e-12)
+    np.testing.assert_allclose(sol.tau, tau_0, rtol=0, atol=1e-12)
+    for key, v in problem.violations(x0, ref_tick).items():
+        assert sol.residuals[key] == pytest.approx(v, rel=1e-9, abs=1e-12), key
+    np.testing.assert_array_equal(sol.tick.G, G0)
+    np.testing.assert_array_equal(sol.tick.w, w0)
+    np.testing.assert_array_equal(sol.tick.J_h, J0)
+    # the tick's shared copies are read-only: nobody can change them behind the cache
+    with pytest.raises(ValueError):
+        sol1.tick.G[0, 0] = 1.0
+    with pytest.raises(ValueError):
+        sol1.tick.J_h[0, 0] = 1.0
+
+
 def test_iteration_limit_is_a_solver_error():
     rng = np.random.default_rng(4)
     problem, g, x = build("point4", "track", rng)

@@ -208,6 +208,83 @@ def test_unresistible_moment_two_point_contacts(cache):
     assert a.solve(g.G, [0, 0, -0.5, 0, 0, 0]).wrench_residual < 1e-9   # still solves
 
 
+@pytest.mark.parametrize("objective,opts", [
+    ("track", {"squeeze": 2.0}), ("min_norm", {}), ("max_margin", {"budget": 6.0}),
+    ("min_max_normal", {})])
+def test_two_point_contacts_solve_on_independent_rows(cache, objective, opts):
+    """rank G = 5 < 6: the solver is compiled for 5 independent rows U_r^T G x = U_r^T w,
+    agrees with clarabel along a moving trajectory, and rarely needs the fallback."""
+    rng = np.random.default_rng(11)
+    base = np.array([[0.05, 0.0, 0.0], [-0.05, 0.0, 0.0]])
+    p = ForceProblem.from_grasp(Grasp.from_contacts(base, base, "point", 0.6), objective,
+                                **opts)
+    assert p.G_rank == 5
+    a, c = pair(p, cache)
+    assert a.backend.solver.n_eq == 5
+    fallbacks = 0
+    for i in range(40):
+        P = base + 0.01 * np.array([[np.sin(0.1 * i), np.cos(0.2 * i), 0.3],
+                                    [-0.5, np.sin(0.3 * i), np.cos(0.1 * i)]])
+        g = Grasp.from_contacts(P, P, "point", 0.6)
+        x = np.zeros(6)
+        x[[2, 5]] = 1.0 + 0.5 * rng.uniform(size=2)
+        x[[0, 1, 3, 4]] = 0.2 * rng.uniform(-1, 1, size=4)
+        sa, sc = a.solve(g.G, g.G @ x), c.solve(g.G, g.G @ x)
+        fallbacks += "-> clarabel" in sa.solver_status
+        assert sa.wrench_residual <= 1e-9
+        assert sa.objective == pytest.approx(sc.objective, rel=OBJ_RTOL, abs=1e-8)
+        if objective in ("track", "min_norm"):
+            np.testing.assert_allclose(sa.x, sc.x, rtol=X_RTOL, atol=1e-7)
+    assert fallbacks <= 2
+
+
+def test_two_point_contacts_certificates_map_back_from_the_reduced_rows(cache):
+    """Infeasible within R(G) (the C solver's Farkas certificate, mapped back through U_r)
+    and outside R(G) (the moment about the contact axis): both certificates separate."""
+    g = Grasp.from_contacts([[0.05, 0, 0], [-0.05, 0, 0]], [[1, 0, 0], [-1, 0, 0]],
+                            "point", 0.5)
+    p = ForceProblem.from_grasp(g, "track", squeeze=1.0, f_max=2.0)
+    a = ForceAllocator(p, "codegen", cache_dir=cache, fallback=False)
+    assert a.backend.solver.n_eq == 5
+    w_cone = np.array([0.0, 0.0, -8.0, 0.0, 0.0, 0.0])     # more than 2 x 2 x 0.5 N
+    raw = a.backend.solve(p.tick(g.G, w_cone))
+    assert raw.solver_status == "primal_infeasible" and raw.dual_wrench.shape == (6,)
+    for w, source in ((w_cone, "from the dual"),
+                      (np.array([0.0, 0.0, -0.5, 0.1, 0.0, 0.0]), "")):   # m_x about the axis
+        with pytest.raises(InfeasibleWrench) as info:
+            a.solve(g.G, w)
+        assert source in str(info.value)
+        y = info.value.certificate
+        sigma, _ = support(p, p.tick(g.G, w), y, None)
+        assert float(y @ w) > sigma + 1e-6
+
+
+def test_a_stop_without_verdict_returns_the_best_iterate(cache):
+    """With a tight iteration limit the solver hands back its best iterate: the reported
+    relative residual/gap measure never grows when more iterations are allowed."""
+    g = ring_grasp(4)
+    p = ForceProblem.from_grasp(g, "max_margin", budget=12.0)
+    a = ForceAllocator(p, "codegen", cache_dir=cache, fallback=False)
+    S = a.backend.solver
+    tick = p.tick(g.G, wrenches(1, seed=5, force=0.5, moment=0.005)[0])
+
+    def measure():
+        i = S.info
+        nb = max(np.abs(S.b).max(), np.abs(S.h).max())
+        sc = max(1.0, min(abs(i[2]), abs(i[3])))
+        return max(i[4] / (1 + nb), i[5] / (1 + np.abs(S.q).max()), i[6] / sc,
+                   abs(i[2] - i[3]) / sc)
+
+    prev = np.inf
+    for it in range(1, 16):
+        S.set_tolerances(1e-15, it)
+        a.backend.solve(tick)
+        m = measure()
+        assert m <= prev * (1 + 1e-12)
+        prev = m
+    assert prev <= 1e-8
+
+
 # -- failures and fallback -----------------------------------------------------------------
 
 def test_fallback_and_failure(cache):

@@ -140,7 +140,9 @@ _C_BODY = r"""
  * info: [0] status, [1] iterations, [2] primal objective, [3] dual objective,
  *       [4] primal residual, [5] dual residual, [6] s'z, [7] certificate residual.
  * status: 1 solved; 2 primal infeasible (y, z: A'y + G'z = 0, b'y + h'z = -1, z in K);
- *         3 iteration limit; 4 numerical trouble (step or scaling failed).
+ *         3 iteration limit; 4 numerical trouble (step or scaling failed) -- then x, y, z, s
+ *         and info hold the best iterate seen (by the relative measure of residuals and
+ *         gap), not the last, which may have degraded when the scaling grew ill-conditioned.
  */
 #include <math.h>
 #include <string.h>
@@ -168,6 +170,7 @@ typedef struct {
     double rhs[NKA], sol[NKA];
     double r1[GF_N], r2[PA];
     double e1[GF_N], e2[PA], e3[MA], cx[GF_N], cy[PA], cz[MA];
+    double bx[GF_N], by[PA], bz[MA], bs[MA], binfo[5]; /* the best iterate */
 } gf_work;
 
 int gf_work_size(void) { return (int)sizeof(gf_work); }
@@ -610,6 +613,7 @@ int gf_solve(void *work, const double *data, const double *settings, double *out
     double eps_inf = settings[4], dreg = settings[5];
     double nb = nrminf(b, GF_NP), nh = nrminf(h, GF_M), nq = nrminf(q, GF_N);
     double pres = 0, dres = 0, gap = 0, pobj = 0, dobj = 0, cert = 0;
+    double best = HUGE_VAL;
 
     /* run-time sparsity: column ranges of P's rows and of every cone block of G */
     for (i = 0; i < GF_N; ++i) {
@@ -685,6 +689,28 @@ int gf_solve(void *work, const double *data, const double *settings, double *out
                 break;
             }
         }
+        /* remember the best iterate by the relative measure of the reduced-accuracy
+         * test (almost_solved): a stop without a verdict returns it, not the last */
+        {
+            double sc = fabs(pobj) < fabs(dobj) ? fabs(pobj) : fabs(dobj), m, v;
+            if (sc < 1.0) sc = 1.0;
+            m = pres / (1.0 + (nb > nh ? nb : nh));
+            v = dres / (1.0 + nq);
+            if (v > m) m = v;
+            v = gap / sc;
+            if (v > m) m = v;
+            v = fabs(pobj - dobj) / sc;
+            if (v > m) m = v;
+            if (m < best) {
+                best = m;
+                memcpy(w->bx, x, sizeof(double) * GF_N);
+                if (GF_NP > 0) memcpy(w->by, y, sizeof(double) * GF_NP);
+                memcpy(w->bz, z, sizeof(double) * GF_M);
+                memcpy(w->bs, s, sizeof(double) * GF_M);
+                w->binfo[0] = pobj; w->binfo[1] = dobj; w->binfo[2] = pres;
+                w->binfo[3] = dres; w->binfo[4] = gap;
+            }
+        }
         /* primal infeasibility: A'y + G'z = 0, b'y + h'z < 0 (z in K holds throughout) */
         if (by + hz < 0.0) {
             double nyz = 0.0, ny = nrminf(y, GF_NP), nz = nrminf(z, GF_M);
@@ -757,6 +783,15 @@ int gf_solve(void *work, const double *data, const double *settings, double *out
                 z[r] += alpha * w->dz[r];
             }
         }
+    }
+    if ((status == 3 || status == 4) && best < HUGE_VAL) {
+        /* no verdict: hand back the best iterate seen (the last may have degraded) */
+        memcpy(x, w->bx, sizeof(double) * GF_N);
+        if (GF_NP > 0) memcpy(y, w->by, sizeof(double) * GF_NP);
+        memcpy(z, w->bz, sizeof(double) * GF_M);
+        memcpy(s, w->bs, sizeof(double) * GF_M);
+        pobj = w->binfo[0]; dobj = w->binfo[1]; pres = w->binfo[2];
+        dres = w->binfo[3]; gap = w->binfo[4];
     }
     if (status == 2) {
         double sc = -1.0 / (dot(b, y, GF_NP) + dot(h, z, GF_M));
@@ -1167,7 +1202,16 @@ class CodegenBackend(Backend):
                 n_eq and cones[0] != ("zero", n_eq)):
             raise BackendError(f"codegen: unexpected layout cones {cones} (the equality rows "
                                f"must come first)")
-        self.solver = S = CompiledSolver(lay.n_var, n_eq, blocks,
+        wr, rr, tr = lay.wrench_rows, lay.range_rows, lay.torque_rows
+        d = wr.stop - wr.start
+        # a G without full row rank (two point contacts: rank 5) gives linearly dependent
+        # equality rows, which make the reduced KKT system singular and the LP-like
+        # objectives fragile: the solver is compiled for r = rank G independent rows
+        # U_r^T G x = U_r^T w instead (U_r: G's left singular vectors, per G)
+        self._rank = r = (problem.G_rank if d and problem.G_rank < d and wr.start == 0
+                          else d)
+        self._drop = d - r
+        self.solver = S = CompiledSolver(lay.n_var, n_eq - self._drop, blocks,
                                          cache_dir=options.get("cache_dir"),
                                          tol=options.get("solver_tol", 1e-12),
                                          max_iter=options.get("max_iter", 50))
@@ -1177,17 +1221,22 @@ class CodegenBackend(Backend):
         S.P[:] = P + P.T - np.diag(np.diag(P))
         S.q[:] = lay.q_base
         A = lay.dense_A(lay.A.data)
-        S.A[:] = A[:n_eq]
+        S.A[:r] = A[:r]                 # the wrench rows: zeros, written per tick
+        S.A[r:] = A[d:n_eq]
         S.G[:] = A[n_eq:]
-        S.b[:] = lay.b_base[:n_eq]
+        S.b[:r] = lay.b_base[:r]
+        S.b[r:] = lay.b_base[d:n_eq]
         S.h[:] = lay.b_base[n_eq:]
         # per-tick views into the data buffer
         n, m = lay.n_x, problem.m
         self._n = n
-        wr, rr, tr = lay.wrench_rows, lay.range_rows, lay.torque_rows
-        self._G = S.A[wr, :n] if wr.stop > wr.start else None
-        self._w = S.b[wr] if wr.stop > wr.start else None
-        self._N = S.A[rr, :n] if rr.stop > rr.start else None
+        self._G = S.A[:r, :n] if d else None
+        self._w = S.b[:r] if d else None
+        self._N = (S.A[rr.start - self._drop:rr.stop - self._drop, :n] if rr.stop > rr.start
+                   else None)
+        self._red_key: bytes | None = None     # G's bytes of the cached U_r, U_perp
+        self._Ur = self._Up = None
+        self._red_ok = True
         t0 = tr.start - n_eq
         self._jp = self._jm = None
         if problem.tau_max is not None:
@@ -1199,16 +1248,36 @@ class CodegenBackend(Backend):
         self._q = S.q[:n]
         self._negw = -problem.weights
         self._aux = lay.n_var > n
-        self._b_full = np.concatenate([S.b, S.h])
+        self._b_full = np.zeros(lay.n_rows)
         self._it = S.n + S.n_eq + 2 * S.m + 1      # index of info[1] (iterations) in _out
         self._clarabel: Backend | None = None
         self._check_mapping()
 
+    def _row_basis(self, G: np.ndarray) -> None:
+        """``U_r`` (d, r) and ``U_perp`` (d, d - r) of ``G``'s SVD, cached on ``G``'s bytes.
+
+        ``_red_ok`` is False when ``G``'s numerical rank exceeds ``r`` (the reduced rows
+        would drop part of ``G x = w``: such a tick goes to the fallback).
+        """
+        key = G.tobytes()
+        if key != self._red_key:
+            U, sv, _ = np.linalg.svd(G)
+            rank = int(np.sum(sv > sv[0] * 1e-10)) if sv.size and sv[0] > 0 else 0
+            self._Ur, self._Up = U[:, :self._rank], U[:, self._rank:]
+            self._red_ok = rank <= self._rank
+            self._red_key = key
+
     def _write(self, tick: TickData) -> None:
         """Write one tick's numbers into the solver's data (no allocation of problem data)."""
         if self._G is not None:
-            self._G[...] = tick.G
-            self._w[...] = tick.w
+            if self._drop:
+                self._row_basis(tick.G)
+                Urt = self._Ur.T
+                self._G[...] = Urt @ tick.G
+                self._w[...] = Urt @ tick.w
+            else:
+                self._G[...] = tick.G
+                self._w[...] = tick.w
         if self._N is not None:
             self._N[...] = tick.N.T
         if self._jp is not None:
@@ -1233,12 +1302,19 @@ class CodegenBackend(Backend):
                         x_ref=rng.normal(size=n) if self._track else None,
                         tau0=rng.normal(size=m), Gpw=np.zeros(n))
         saved = S._data.copy()
+        key = self._red_key
         self._write(tick)
         q, A, b = lay.fill_dense(tick)
-        ok = (np.array_equal(S.q, q) and np.array_equal(S.A, A[:lay.n_eq])
-              and np.array_equal(S.G, A[lay.n_eq:]) and np.array_equal(S.b, b[:lay.n_eq])
-              and np.array_equal(S.h, b[lay.n_eq:]))
+        r, d, ne = self._rank, self._rank + self._drop, lay.n_eq
+        if self._drop:            # the reduced wrench rows U_r^T [G, 0] and U_r^T w
+            A = np.vstack([self._Ur.T @ A[:d], A[d:]])
+            b = np.concatenate([self._Ur.T @ b[:d], b[d:]])
+            ne -= self._drop
+        ok = (np.array_equal(S.q, q) and np.array_equal(S.A[:r], A[:r])
+              and np.array_equal(S.A[r:], A[r:ne]) and np.array_equal(S.G, A[ne:])
+              and np.array_equal(S.b, b[:ne]) and np.array_equal(S.h, b[ne:]))
         S._data[:] = saved
+        self._red_key = None if key is None else key
         if not ok:
             raise BackendError("codegen: the per-tick data mapping disagrees with the layout's "
                                "fill_dense (the layout's row order changed); please report")
@@ -1247,6 +1323,14 @@ class CodegenBackend(Backend):
         """Solve one tick (never raises for infeasibility; see the backend protocol)."""
         S = self.solver
         self._write(tick)
+        if self._drop:
+            wp = self._Up.T @ tick.w
+            if float(wp @ wp) > (1e-9 * (1.0 + float(np.linalg.norm(tick.w)))) ** 2:
+                # w has a part outside R(G): y = U_perp wp / |wp| separates (y . G x = 0)
+                return RawResult(INFEASIBLE, solver_status="w has a component outside R(G)",
+                                 dual_wrench=-(self._Up @ wp), dual_bound=0.0)
+            if not self._red_ok:
+                return self._fallback(tick, warm_start, "rank_exceeds_structure", 0, 0.0)
         t0 = time.perf_counter()
         code = S._fn(*S._args)
         elapsed = time.perf_counter() - t0
@@ -1266,16 +1350,28 @@ class CodegenBackend(Backend):
         if code == 2:
             from .clarabel_backend import farkas_parts
 
+            # the certificate in the layout's rows: (y, z) with the wrench part mapped
+            # back from the reduced rows (u = U_r y_r: A^T u-part is unchanged)
             b = self._b_full
-            b[:S.n_eq] = S.b
-            b[S.n_eq:] = S.h
-            zeta = np.concatenate([S.y, S.z])
+            r, drop = self._rank, self._drop
+            d = r + drop
+            ne = S.n_eq + drop
+            b[:d] = tick.w
+            b[d:ne] = S.b[r:]
+            b[ne:] = S.h
+            yw = self._Ur @ S.y[:r] if drop else S.y[:r]
+            zeta = np.concatenate([yw, S.y[r:], S.z])
             return RawResult(INFEASIBLE, solver_status=status, iterations=int(S.info[1]),
                              solve_time=elapsed,
                              **farkas_parts(zeta, b, self.layout.wrench_rows,
                                             self.layout.row_contact, self.problem.k))
+        return self._fallback(tick, warm_start, status, int(S.info[1]), elapsed)
+
+    def _fallback(self, tick: TickData, warm_start: bool, status: str, iterations: int,
+                  elapsed: float) -> RawResult:
+        """The tick re-solved by clarabel (``fallback=True``), else reported failed."""
         if not self.fallback:
-            return RawResult(FAILED, solver_status=status, iterations=int(S.info[1]),
+            return RawResult(FAILED, solver_status=status, iterations=iterations,
                              solve_time=elapsed)
         if self._clarabel is None:
             from .clarabel_backend import ClarabelBackend
@@ -1283,9 +1379,9 @@ class CodegenBackend(Backend):
             self._clarabel = ClarabelBackend(self.problem)
         raw = self._clarabel.solve(tick, warm_start)
         log.info("codegen: %s after %d iterations; clarabel says %s", status,
-                 int(S.info[1]), raw.solver_status)
+                 iterations, raw.solver_status)
         raw.solver_status = f"codegen {status} -> clarabel {raw.solver_status}"
-        raw.iterations += int(S.info[1])
+        raw.iterations += iterations
         raw.solve_time = elapsed + (raw.solve_time or 0.0)
         return raw
 

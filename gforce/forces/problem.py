@@ -108,6 +108,12 @@ def range_basis(J_h: np.ndarray, rank: int) -> np.ndarray:
 class TickData:
     """One tick's numbers, checked against the structure (treat as read-only).
 
+    Built by :meth:`ForceProblem.tick`, it owns its arrays (private copies, never
+    the caller's; ``G`` and ``J_h`` are read-only and may be shared with the
+    next ticks while they do not change), so the lazily computed quantities
+    of a :class:`~gforce.forces.solution.ForceSolution` stay those of the tick
+    it solved whatever the caller does with its buffers afterwards.
+
     Attributes
     ----------
     G:
@@ -125,7 +131,7 @@ class TickData:
         Torque offset (m,), N m (zeros by default).
     Gpw:
         ``G^+ w`` (n,), the minimum-norm solution (eq. 3.63), computed on first
-        access from the referenced ``G`` and ``w`` (or the tick's ``G^+``): the
+        access from the tick's own ``G`` and ``w`` (or the tick's ``G^+``): the
         per-tick path needs only ``x_ref`` (``track``), and ``G^+ w`` serves
         :attr:`ForceSolution.internal`.
     """
@@ -199,6 +205,22 @@ def _fast_array(x: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
     return a
 
 
+def _private_array(x: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    """:func:`_fast_array`, but always an array of its own (never the caller's memory).
+
+    A float64 ndarray is copied (~0.1 us for a few floats); anything else is
+    converted, and copied again only if the conversion shares memory with ``x``
+    (a memoryview, a buffer).
+    """
+    if type(x) is np.ndarray and x.dtype is _F64 and x.shape == shape and x.ndim == 1:
+        a = x.copy()                  # the per-tick path: one copy, one finiteness test
+        if not math.isfinite(a @ a):
+            check_finite(a, name)
+        return a
+    a = _fast_array(x, name, shape)
+    return a if a.flags.owndata else a.copy()
+
+
 def _fast_matrix(x: Any, name: str, shape: tuple[int, int]) -> np.ndarray:
     return _fast_array(x, name, shape)
 
@@ -220,17 +242,23 @@ class _TickCache:
     """Per-problem memory of the last tick's structure-dependent linear algebra.
 
     ``G^+`` and the range basis ``N`` are recomputed only when ``G`` (``J_h``)
-    differ bit for bit from the previous tick's (compared as bytes, ~0.2 us).
+    differ bit for bit from the previous tick's (compared as bytes, ~0.1 us).
+    The comparison is against the cache's own bytes, and the tick is handed the
+    cache's private read-only copy of ``G`` (``J_h``), never the caller's array,
+    so a caller reusing its buffers in place can neither fool the cache nor
+    change a solution already returned.
     """
 
-    __slots__ = ("G_key", "Gp", "J_key", "N", "zeros_m", "d", "n", "m", "shape_G",
+    __slots__ = ("G_key", "G", "Gp", "J_key", "J", "N", "zeros_m", "d", "n", "m", "shape_G",
                  "shape_J", "track", "squeeze", "range_rank", "frr", "J_default",
                  "N_default")
 
     def __init__(self, p: ForceProblem) -> None:
         self.G_key = None
+        self.G = None            # the private, read-only copy of the last G (its bytes: G_key)
         self.Gp = None
         self.J_key = None
+        self.J = None            # the private, read-only copy of the last caller's J_h
         self.N = None
         self.d, self.n, self.m = p.d, p.n, p.m
         self.shape_G = (p.d, p.n)
@@ -539,29 +567,52 @@ class ForceProblem:
         Raises :class:`~gforce.errors.ShapeError` / :class:`~gforce.errors.NonFiniteError`
         naming the argument.
 
-        The arrays are referenced, not copied.  ``G^+`` (and the range basis of
-        ``J_h``) are kept from the previous tick when ``G`` (``J_h``) is bit for
-        bit the same, so a constant grasp pays one matrix-vector product for ``G^+ w``.
+        The tick holds private copies of every array it is given (``w``, ``x_ref``,
+        ``tau0``: ~0.1 us each; ``G`` and ``J_h``: copied only when they differ bit for
+        bit from the previous tick's, else the cached copy is shared), never the
+        caller's, so the :class:`~gforce.forces.solution.ForceSolution` built on it
+        stays right when the caller reuses its buffers in place.  ``G^+`` (and the
+        range basis of ``J_h``) are kept from the previous tick when ``G`` (``J_h``)
+        is unchanged, so a constant grasp pays one matrix-vector product for ``G^+ w``.
         """
         c = self._cache.get("tick")
         if c is None:
             c = self._cache["tick"] = _TickCache(self)
-        G = G if type(G) is np.ndarray and G.dtype is _F64 else _as_float(G, "G")
-        if G.shape != c.shape_G:
+        Gc = G if type(G) is np.ndarray and G.dtype is _F64 else _as_float(G, "G")
+        if Gc.shape != c.shape_G:
             raise ShapeError("G", f"expected shape ({c.d}, {c.n}) to match the force "
-                             f"problem's structure, got {G.shape}")
-        key = G.tobytes()
+                             f"problem's structure, got {Gc.shape}")
+        key = Gc.tobytes()
         if key != c.G_key:            # a new G: check it (an unchanged G was checked)
-            v = G.reshape(-1)
+            v = Gc.reshape(-1)
             if not math.isfinite(v @ v):
-                check_finite(G, "G")
+                check_finite(Gc, "G")
+            Gc = Gc.copy()            # private: the caller may overwrite its array;
+            Gc.setflags(write=False)  # read-only: it is shared by the ticks until G changes
+            c.G = Gc
             c.G_key = key
             c.Gp = None
-        w = _fast_array(w, "w", (c.d,))
+        G = c.G
+        w = _private_array(w, "w", (c.d,))
         if J_h is None:
             J = c.J_default
         else:
-            J = _fast_array(J_h, "J_h", c.shape_J)
+            Jc = J_h if type(J_h) is np.ndarray and J_h.dtype is _F64 else _as_float(J_h, "J_h")
+            if Jc.shape != c.shape_J:
+                raise ShapeError("J_h", f"expected shape ({c.n}, {c.m}) to match the force "
+                                 f"problem's structure, got {Jc.shape}")
+            key = Jc.tobytes()
+            if key != c.J_key:
+                v = Jc.reshape(-1)
+                if not math.isfinite(v @ v):
+                    check_finite(Jc, "J_h")
+                Jc = Jc.copy()
+                Jc.setflags(write=False)
+                if c.range_rank is not None:
+                    c.N = range_basis(Jc, c.range_rank)
+                c.J = Jc
+                c.J_key = key
+            J = c.J
         if c.range_rank is None:
             N = None
         elif J is c.J_default:
@@ -569,10 +620,6 @@ class ForceProblem:
             if N is None:
                 N = c.N_default = range_basis(J, c.range_rank)
         else:
-            key = J.tobytes()
-            if key != c.J_key:
-                c.N = range_basis(J, c.range_rank)
-                c.J_key = key
             N = c.N
         Gp = c.Gp
         if c.track:
@@ -582,13 +629,13 @@ class ForceProblem:
                 xr = Gp @ w
                 xr += c.squeeze
             else:
-                xr = _fast_array(x_ref, "x_ref", (c.n,))
+                xr = _private_array(x_ref, "x_ref", (c.n,))
         else:
             if x_ref is not None:
                 raise ValidationError("x_ref", f"a reference applies to the track objective "
                                       f"only (objective is {self.objective!r})")
             xr = None
-        t0 = c.zeros_m if tau0 is None else _fast_array(tau0, "tau0", (c.m,))
+        t0 = c.zeros_m if tau0 is None else _private_array(tau0, "tau0", (c.m,))
         return TickData(G, w, J, N, xr, t0, None, c.frr, Gp)
 
     # -- evaluation (backend independent) -------------------------------------

@@ -55,10 +55,14 @@ class ForceSolution:
     aux:
         The backend's auxiliary variable (margin ``t`` or bound ``s``), if any.
     problem, tick:
-        The problem and the tick's data (``G``, ``w``, ``J_h``, ...) it solved.
+        The problem and the tick's data (``G``, ``w``, ``J_h``, ...) it solved --
+        private copies, not the caller's arrays (``G``, ``J_h`` read-only).
 
     ``objective``, ``internal`` and ``tau`` are computed on first access
     (they cost a few us each, which a 1 kHz loop need not pay if unused).
+    They use only the solution's own data, so a solution is self-contained:
+    a controller may overwrite its ``G``, ``w``, ``J_h``, ``x_ref`` and
+    ``tau0`` buffers in place after the solve without changing any of them.
     """
 
     x: np.ndarray
