@@ -6,6 +6,9 @@ Run from the repository root: ``python -m bench.quality`` (or ``invoke bench --o
   grasps with friction (target: median <= 200 ms); the peer is the brute force a user
   would write without it -- CVXPY ray-shooting SOCPs over 200 sampled task directions
   (parametrised, built once), which gives no lower bound at all;
+* certified ``mu_w`` on the 18-contact frictionless cube grasp (symmetric, polyhedral
+  cones; before the SDP lower bound: no rtol = 1e-2 bracket after 800 support evaluations
+  and 48 s);
 * the vectorised closed forms ``mu_t`` (eq. 4.12) and ``mu_w`` (eq. 4.13) over 10^5
   four-contact spatial grasps with a hand Jacobian of four 3-joint fingers (block-diagonal
   12 x 12, eq. 3.48) (target: >= 10^5 grasps/s), and with a dense 12 x 12 ``J_h``; the
@@ -91,6 +94,34 @@ def bench_mu_w() -> None:
           f"{brute:.5f} (an upper estimate only)")
 
 
+def cube_frictionless_18() -> Grasp:
+    """18 frictionless contacts, three per face of the cube [-1, 1]^3 (symmetric, polyhedral
+    cones): the inscribed ball touches ``W'`` along the whole 2-sphere of pure moments."""
+    E = np.eye(3)
+    faces = np.vstack([E, -E])
+    P = np.vstack([faces, faces + 0.3 * np.roll(faces, 1, axis=1),
+                   faces - 0.3 * np.roll(faces, 1, axis=1)])
+    return Grasp.from_contacts(P, np.vstack([faces] * 3), "frictionless")
+
+
+def bench_mu_w_cube() -> None:
+    g = cube_frictionless_18()
+    tasks = [TaskEllipsoid(np.eye(6), space="wrench"),
+             TaskEllipsoid.from_axes(np.eye(6), [1.0, 1.0, 2.0, 0.3, 0.3, 0.2], space="wrench")]
+    res = []
+
+    def ours(i: int) -> None:
+        res.append(mu_w(g, tasks[i % 2], cones=True, rtol=1e-2))
+
+    t = measure_sequence("certified mu_w, 18-contact cube", ours, n=20, warmup=2)
+    print_table("certified mu_w, 18 frictionless contacts on a cube (rtol 1e-2)", [(t, None)])
+    last = res[-20:]
+    gaps = [(r.upper - r.lower) / r.upper for r in last]
+    print(f"   median {t.median * 1e3:.1f} ms;  max relative gap {max(gaps):.1e};  support "
+          f"evaluations max {max(r.n_solves for r in last)};  unit task: "
+          f"[{last[0].lower:.7f}, {last[0].upper:.7f}] (0.3 sqrt 2 = {0.3 * 2 ** 0.5:.7f})")
+
+
 def bench_closed_forms(n: int = 100_000) -> None:
     rng = np.random.default_rng(2)
     base = grasps_4_spatial(64, seed=3)
@@ -170,6 +201,7 @@ def bench_epsilon() -> None:
 
 def main() -> None:
     bench_mu_w()
+    bench_mu_w_cube()
     bench_closed_forms()
     bench_epsilon()
 

@@ -661,3 +661,96 @@ def test_degenerate_hulls_in_a_subprocess():
                        timeout=240)
     assert r.returncode == 0, (r.returncode, r.stdout[-2000:], r.stderr[-4000:])
     assert "clean" in r.stdout
+
+
+# ---------------------------------------------------------------------------
+# polyhedral, symmetric wrench spaces: the SDP lower bound and the time budget
+# ---------------------------------------------------------------------------
+
+
+def symmetric_polyhedral_grasps():
+    """Polyhedral-cone grasps whose inscribed ball touches W' on large symmetric sets."""
+    th = 2 * np.pi * np.arange(3) / 3
+    D = np.column_stack([np.cos(th), np.sin(th)])
+    normals7 = [[1.0, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1], [1, 0, 0]]
+    return {
+        # 18 frictionless contacts, 3 per cube face: f is constant on the pure-moment
+        # 2-sphere, where the old inner polytope stalled ([0.414, 0.424] after 800 evals)
+        "cube18": degenerate_grasps()["cube_frictionless"],
+        # 7 frictionless contacts on the cube's faces (the minimum for spatial closure)
+        "cube7": Grasp.from_contacts(
+            [[1.0, 0.5, 0.0], [-1.0, 0.0, 0.0], [0.5, 1.0, 0.0], [-0.5, -1.0, 0.5],
+             [-0.5, -0.5, 1.0], [0.5, 0.0, -1.0], [1.0, -0.5, -0.5]], normals7, "frictionless"),
+        "planar_square": degenerate_grasps()["planar_square"],
+        # three fingers with friction at 120 degrees on a disc (planar: polyhedral cones)
+        "disc3": Grasp.from_contacts(D, D, "point", mu=0.4, planar=True),
+    }
+
+
+@pytest.mark.parametrize("name", sorted(symmetric_polyhedral_grasps()))
+def test_symmetric_polyhedral_grasps_reach_rtol_quickly(name):
+    g = symmetric_polyhedral_grasps()[name]
+    rng = np.random.default_rng(30)
+    for task in (TaskEllipsoid(np.eye(g.d)),
+                 TaskEllipsoid.from_axes(np.eye(g.d), np.linspace(0.5, 2.0, g.d))):
+        b = mu_w(g, task, cones=True, rtol=1e-2, max_evals=200)
+        assert b.force_closure and b.upper - b.lower <= 1e-2 * b.upper
+        assert b.n_solves <= 100, b.n_solves
+        assert b.elapsed < 2.0
+        b.check(g, task)
+        ray = RayShooter(g, task)
+        U = rng.normal(size=(20, g.d))
+        ref = min(min(ray(u) for u in U), ray(b.worst_direction))
+        assert b.lower <= ref * (1 + 1e-6) and ref <= b.upper * (1 + 1e-6), (b, ref)
+
+
+def test_cube18_bracket_is_tight_around_the_known_value():
+    """f = 0.3 sqrt(2) on every pure moment of unit length (by symmetry and by hand)."""
+    g = symmetric_polyhedral_grasps()["cube18"]
+    b = mu_w(g, TaskEllipsoid(np.eye(6)), cones=True, rtol=1e-2)
+    exact = 0.3 * np.sqrt(2.0)
+    assert b.lower <= exact * (1 + 1e-12) and exact <= b.upper * (1 + 1e-12)
+    assert b.upper - b.lower <= 1e-6 * b.upper          # the SDP bound is exact here
+    assert b.n_facets == 0                              # no qhull call at all
+
+
+def test_sdp_lower_bound_below_brute_force_on_random_polyhedral_grasps():
+    from gforce.quality import _dnn_lower, _ReachableSet
+
+    rng = np.random.default_rng(31)
+    done = 0
+    while done < 6:
+        planar = done % 2 == 0
+        k = int(rng.integers(3, 5)) if planar else int(rng.integers(7, 11))
+        g = random_grasp(rng, planar=planar, k=k,
+                         models=None if planar else ["frictionless"] * k)
+        if not g.is_force_closure().is_closure:
+            continue
+        done += 1
+        task = random_task(rng, g.d)
+        res = _dnn_lower(_ReachableSet(g, "l2"), np.linalg.inv(task.A))
+        assert res is not None
+        ray = RayShooter(g, task)
+        U = rng.normal(size=(60, g.d))
+        b = mu_w(g, task, cones=True, rtol=1e-3)
+        ref = min(min(ray(u) for u in U), ray(b.worst_direction))
+        assert res[0] <= ref * (1 + 1e-6), (res[0], ref)
+        assert res[0] >= 0.98 * ref          # and it is tight on these grasps
+
+
+def test_time_budget_raises_with_a_certified_bracket():
+    th = 2 * np.pi * np.arange(3) / 3
+    P = np.column_stack([np.cos(th), np.sin(th), np.zeros(3)])
+    g = Grasp.from_contacts(P, P, "soft", mu=0.5, gamma=0.2)     # second-order cones: no SDP
+    task = TaskEllipsoid(np.eye(6))
+    with pytest.raises(SolverError, match="max_time") as info:
+        mu_w(g, task, cones=True, rtol=1e-3, max_time=0.05)
+    lo, up = info.value.status
+    assert 0 < lo <= up
+    ray = RayShooter(g, task)
+    rng = np.random.default_rng(32)
+    ref = min(ray(u) for u in rng.normal(size=(30, 6)))
+    assert lo <= ref * (1 + 1e-6)
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValidationError, match="max_time"):
+            mu_w(g, task, cones=True, max_time=bad)
