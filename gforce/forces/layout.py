@@ -172,23 +172,23 @@ class ConicLayout:
                 rc.append(i)
                 r += 1
         t_start = r
-        jp_idx = jm_idx = None
-        if p.tau_max is not None:
-            jp_idx = np.empty((m, n), dtype=int)
+        def torque_block(r0: int) -> np.ndarray:
+            """m rows of J_h^T entries (numbers filled per tick) starting at row r0."""
+            idx = np.empty((m, n), dtype=int)
             for i in range(m):
                 for j in range(n):
-                    jp_idx[i, j] = add(r + i, j, 0.0)
-            b += [0.0] * m
-            rc += [-1] * m
+                    idx[i, j] = add(r0 + i, j, 0.0)
+            b.extend([0.0] * m)
+            rc.extend([-1] * m)
+            return idx
+
+        jp_idx = jm_idx = None
+        if p.tau_max is not None:
+            jp_idx = torque_block(r)
             self._tmax_rows = slice(r, r + m)
             r += m
         if p.tau_min is not None:
-            jm_idx = np.empty((m, n), dtype=int)
-            for i in range(m):
-                for j in range(n):
-                    jm_idx[i, j] = add(r + i, j, 0.0)
-            b += [0.0] * m
-            rc += [-1] * m
+            jm_idx = torque_block(r)
             self._tmin_rows = slice(r, r + m)
             r += m
         self.torque_rows = slice(t_start, r)
