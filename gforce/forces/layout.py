@@ -109,27 +109,28 @@ class ConicLayout:
             vals.append(v)
             return len(rows) - 1
 
+        def dense_block(r0: int, rows: int) -> np.ndarray:
+            """``rows`` dense rows over all n columns from row r0 (numbers filled per tick);
+            returns the (rows, n) indices of their entries in the CSC data."""
+            idx = np.empty((rows, n), dtype=int)
+            for i in range(rows):
+                for j in range(n):
+                    idx[i, j] = add(r0 + i, j, 0.0)
+            b.extend([0.0] * rows)
+            rc.extend([-1] * rows)
+            return idx
+
         r = 0
         # --- zero cone: G x = w, N^T x = 0 -------------------------------
         if wrench:
-            g_idx = np.empty((d, n), dtype=int)
-            for i in range(d):
-                for j in range(n):
-                    g_idx[i, j] = add(r + i, j, 0.0)
-            b += [0.0] * d
-            rc += [-1] * d
+            g_idx = dense_block(r, d)
             self.wrench_rows = slice(r, r + d)
             r += d
         else:
             g_idx = None
             self.wrench_rows = slice(r, r)
         nr = p.n_range
-        n_idx = np.empty((nr, n), dtype=int)
-        for i in range(nr):
-            for j in range(n):
-                n_idx[i, j] = add(r + i, j, 0.0)
-        b += [0.0] * nr
-        rc += [-1] * nr
+        n_idx = dense_block(r, nr)
         self.range_rows = slice(r, r + nr)
         r += nr
         self.n_eq = r
@@ -172,23 +173,13 @@ class ConicLayout:
                 rc.append(i)
                 r += 1
         t_start = r
-        def torque_block(r0: int) -> np.ndarray:
-            """m rows of J_h^T entries (numbers filled per tick) starting at row r0."""
-            idx = np.empty((m, n), dtype=int)
-            for i in range(m):
-                for j in range(n):
-                    idx[i, j] = add(r0 + i, j, 0.0)
-            b.extend([0.0] * m)
-            rc.extend([-1] * m)
-            return idx
-
         jp_idx = jm_idx = None
         if p.tau_max is not None:
-            jp_idx = torque_block(r)
+            jp_idx = dense_block(r, m)
             self._tmax_rows = slice(r, r + m)
             r += m
         if p.tau_min is not None:
-            jm_idx = torque_block(r)
+            jm_idx = dense_block(r, m)
             self._tmin_rows = slice(r, r + m)
             r += m
         self.torque_rows = slice(t_start, r)
