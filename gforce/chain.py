@@ -14,7 +14,7 @@ computed by a recursive Newton-Euler pass and the composite-rigid-body
 algorithm, both written in base (spatial) coordinates so that every link is
 handled in one vectorised NumPy operation.
 
-Conventions (DESIGN.md §1): active ``g_ab``; twists ``(v, w)``; wrenches
+Conventions (docs/conventions.md): active ``g_ab``; twists ``(v, w)``; wrenches
 ``(f, m)``; ``Ad_g = [[R, hat(p) R], [0, R]]``; revolute twist ``(-w x q, w)``
 with ``|w| = 1``, prismatic ``(v, 0)`` with ``|v| = 1``.  Joint positions are
 in rad (revolute) or m (prismatic); torques in N m or N.

@@ -1,7 +1,7 @@
 """Contact models and their force cones (thesis §3.4, eqs. 3.49–3.51).
 
 A contact transmits a force ``x_i`` expressed in its **contact frame**, whose
-z axis is the object's *inward* normal (DESIGN.md §1), so a finger that pushes
+z axis is the object's *inward* normal (docs/conventions.md), so a finger that pushes
 has ``f_n >= 0``:
 
 =========================  ======================  =========================================

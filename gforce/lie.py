@@ -1,6 +1,6 @@
 """Rigid motions: SO(3), SE(3) and their Lie algebras (thesis §2.2).
 
-Conventions (``docs/conventions.md``, DESIGN.md §1):
+Conventions (``docs/conventions.md``):
 
 * ``g_ab = (R_ab, p_ab)`` is *active*: it maps coordinates in frame b to
   coordinates in frame a, ``q_a = R_ab q_b + p_ab``.

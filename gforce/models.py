@@ -5,7 +5,7 @@
 unit links, bases ``spacing = 2`` apart, holding a block of width 2 with
 point contacts with friction on its two vertical sides.
 
-Layout (palm frame, metres, radians; DESIGN.md conventions):
+Layout (palm frame, metres, radians; docs/conventions.md):
 
 * finger 1 (the thesis' ``theta_11, theta_12``) is the **right** finger, base
   at ``(+spacing/2, 0)``; link 1 at angle ``theta_11`` from +x, link 2 at
@@ -21,7 +21,7 @@ Layout (palm frame, metres, radians; DESIGN.md conventions):
 Example 4.3's one-degree-of-freedom family (the object at ``alpha = 0``
 moving vertically): ``theta_12 = pi - 2 theta_11``, ``theta_21 = pi -
 theta_11`` and ``theta_21 - theta_22 = pi - (theta_11 + theta_12)`` (the
-constraint as corrected in DESIGN.md §2), i.e. ``theta_22 = theta_12``; the
+constraint as corrected in docs/thesis-errata.md), i.e. ``theta_22 = theta_12``; the
 object's centre is at ``(0, 2 sin theta_11)``.
 
 >>> import numpy as np

@@ -21,10 +21,6 @@ from gforce.errors import (
 )
 from gforce.interop import SWAP, to_modern_robotics, to_pinocchio
 
-mr = pytest.importorskip("modern_robotics")
-
-
-
 # --------------------------------------------------------------------------- #
 # Fixtures and helpers                                                         #
 # --------------------------------------------------------------------------- #
@@ -101,7 +97,7 @@ def test_thesis_example_2_7_planar_3r_jacobian():
     """Example 2.7 with the printed twists ``xi_k = (-e_z x k e_x, e_z)`` (tool frame at
     the origin, joint k at ``(4 - k) e_x``: the arm points along -x).  The Jacobian is
     checked against Algorithm 2.1's ``xi_bar_3 = xi_3`` and finite differences (the
-    test above), not against Example 2.8's printed numbers (slip, DESIGN §2; its
+    test above), not against Example 2.8's printed numbers (slip, docs/thesis-errata.md; its
     ``F_i`` are also printed in the passive convention)."""
     S = np.array([[0, -k, 0, 0, 0, 1.0] for k in (3, 2, 1)])
     c = Chain(S, np.eye(4))
@@ -475,6 +471,7 @@ def test_thesis_533_two_link_finger():
 
 
 def test_against_modern_robotics_on_random_chains():
+    mr = pytest.importorskip("modern_robotics")
     rng = np.random.default_rng(15)
     kinds = set()
     for k in range(60):
@@ -740,16 +737,16 @@ def test_one_joint_pendulum():
     assert c.gravity_torques([0.7]) == pytest.approx([0.0], abs=1e-15)
 
 
-@pytest.mark.parametrize(
-    "base",
-    [lie.transform(lie.rot_z(0.7), [0.2, -0.4, 0.3]),
-     lie.transform(p=[0.0, 0.0, 5.0]),
-     lie.transform(lie.rot_x(math.pi), [1.0, 2.0, 3.0])],  # flipped: axes along -z
-    ids=["rotated_shifted", "lifted", "flipped"],
-)
+PLANAR_BASES = [lie.transform(lie.rot_z(0.7), [0.2, -0.4, 0.3]),
+                lie.transform(p=[0.0, 0.0, 5.0]),
+                lie.transform(lie.rot_x(math.pi), [1.0, 2.0, 3.0])]  # flipped: axes along -z
+PLANAR_BASE_IDS = ["rotated_shifted", "lifted", "flipped"]
+
+
+@pytest.mark.parametrize("base", PLANAR_BASES, ids=PLANAR_BASE_IDS)
 def test_planar_chain_with_base_offset(base):
     """Chain.planar(base=...) equals the base-frame chain seen through the base pose,
-    kinematics and dynamics, and agrees with modern_robotics."""
+    kinematics and dynamics."""
     lengths, masses = [0.5, 0.4, 0.3], [1.0, 0.7, 0.4]
     local = Chain.planar(lengths, masses=masses)
     c = Chain.planar(lengths, masses=masses, base=base)
@@ -766,12 +763,24 @@ def test_planar_chain_with_base_offset(base):
         assert np.allclose(c.inverse_dynamics(q, dq, ddq, grav),
                            local.inverse_dynamics(q, dq, ddq, (0.0, -9.81, 0.0)), atol=1e-12)
         assert np.allclose(c.mass_matrix(q), local.mass_matrix(q), atol=1e-13)
-        Slist, Mlist, Glist = to_modern_robotics(c)
-        np.testing.assert_allclose(
-            c.inverse_dynamics(q, dq, ddq, grav),
-            mr.InverseDynamics(q, dq, ddq, grav, np.zeros(6), Mlist, Glist, Slist),
-            rtol=1e-10, atol=1e-10)
         Jp = c.planar_jacobian(q, "space")
         assert np.allclose(np.abs(Jp[2]), 1.0)
         pf = c.planar_fk(q)
         assert np.allclose(pf[:2, 2], c.fk(q)[:2, 3])
+
+
+@pytest.mark.parametrize("base", PLANAR_BASES, ids=PLANAR_BASE_IDS)
+def test_planar_chain_with_base_offset_against_modern_robotics(base):
+    """The based planar chain's inverse dynamics agree with modern_robotics."""
+    mr = pytest.importorskip("modern_robotics")
+    lengths, masses = [0.5, 0.4, 0.3], [1.0, 0.7, 0.4]
+    c = Chain.planar(lengths, masses=masses, base=base)
+    Slist, Mlist, Glist = to_modern_robotics(c)
+    grav = base[:3, :3] @ np.array([0.0, -9.81, 0.0])
+    rng = np.random.default_rng(19)
+    for _ in range(5):
+        q, dq, ddq = rng.normal(size=(3, 3))
+        np.testing.assert_allclose(
+            c.inverse_dynamics(q, dq, ddq, grav),
+            mr.InverseDynamics(q, dq, ddq, grav, np.zeros(6), Mlist, Glist, Slist),
+            rtol=1e-10, atol=1e-10)

@@ -1,7 +1,7 @@
 """Tests of gforce.cones: membership, margin, projection, pyramids, conic forms, bad input.
 
 Independent references: the cone definitions written out here by hand
-(DESIGN.md §1), and Euclidean projections computed by CVXPY.
+(docs/conventions.md), and Euclidean projections computed by CVXPY.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ IDS = [c[0] for c in CONES]
 
 
 def by_definition(cone: ContactCone, x: np.ndarray, tol: float = 1e-12) -> bool:
-    """Membership written from DESIGN.md §1, independently of the module."""
+    """Membership written from docs/conventions.md, independently of the module."""
     m, mu, g = cone.model, cone.mu, cone.gamma
     if m in (CM.FRICTIONLESS, CM.PLANAR_FRICTIONLESS):
         return x[0] >= -tol

@@ -429,7 +429,7 @@ def test_mu_zero_contact_in_a_closing_grasp_passes_its_check():
 
 def _pyramid_rows(cone, edges: int, outer: bool) -> np.ndarray:
     """Half-spaces {x : A x <= 0} of a pyramid inscribed in (outer=False) or
-    circumscribed about (outer=True) a cone, written here from DESIGN.md §1."""
+    circumscribed about (outer=True) a cone, written here from docs/conventions.md."""
     m = cone.model
     if m in (CM.FRICTIONLESS, CM.PLANAR_FRICTIONLESS):
         return np.array([[-1.0]])
