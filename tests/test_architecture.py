@@ -319,6 +319,30 @@ def test_known_violations_are_documented():
         assert f"`{module}`" in section[1], module
 
 
+def _test_names(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    return {n.name for n in tree.body if isinstance(n, ast.FunctionDef | ast.ClassDef)}
+
+
+def test_docs_name_tests_that_exist():
+    """Every ``test_x.py::name`` in docs/ (a bare ``::name`` continues the last file
+    named) is a test or fixture defined at the top level of ``tests/test_x.py``."""
+    ref = re.compile(r"(test_\w+\.py)?::(\w+)")
+    missing, seen = [], 0
+    for doc in sorted((ROOT / "docs").glob("*.md")):
+        current = None
+        for lineno, line in enumerate(doc.read_text(encoding="utf-8").splitlines(), 1):
+            for m in ref.finditer(line):
+                current = m.group(1) or current
+                assert current, f"{doc.name}:{lineno}: '::{m.group(2)}' names no test file"
+                path = ROOT / "tests" / current
+                seen += 1
+                if not path.is_file() or m.group(2) not in _test_names(path):
+                    missing.append(f"{doc.name}:{lineno}: {current}::{m.group(2)}")
+    assert seen > 20, "the errata's test references were not found"
+    assert not missing, "docs name tests that do not exist:\n" + "\n".join(missing)
+
+
 # --------------------------------------------------------------------------- #
 # The checker itself, on synthetic modules                                    #
 # --------------------------------------------------------------------------- #
