@@ -17,10 +17,11 @@ bombs), more than one document, and an empty file.
 2.0
 >>> doc.value_mark(("object", "pose", "position", 2)), doc.key_mark(("object", "mass"))
 ((3, 27), (2, 3))
->>> parse_yaml("a: [1, 2\\n", "bad.yaml")
-Traceback (most recent call last):
-...
-gforce.spec.issues.SpecErrors: bad.yaml:2:1: yaml: expected ',' or ']', but got '<stream end>' (while parsing a flow sequence)
+>>> try:
+...     parse_yaml("a: [1, 2\\n", "bad.yaml")
+... except SpecErrors as e:
+...     print(e)
+bad.yaml:2:1: yaml: expected ',' or ']', but got '<stream end>' (while parsing a flow sequence)
 """
 
 from __future__ import annotations
@@ -139,7 +140,8 @@ class _Builder:
                 if knode.tag == "tag:yaml.org,2002:merge":
                     self.fail(knode, path, "YAML merge keys ('<<') are not supported")
                     continue
-                if not (isinstance(knode, yaml.ScalarNode) and knode.tag == "tag:yaml.org,2002:str"):
+                if not (isinstance(knode, yaml.ScalarNode)
+                        and knode.tag == "tag:yaml.org,2002:str"):
                     shown = knode.value if isinstance(knode, yaml.ScalarNode) else "a collection"
                     self.fail(knode, path, f"mapping keys must be plain names, got {shown!r}")
                     continue

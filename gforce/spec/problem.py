@@ -22,7 +22,7 @@ from typing import Annotated, Any, Literal
 from pydantic import Field
 from pydantic import ValidationError as PydanticValidationError
 
-from .analyses import Analysis, AllocateAnalysis, PlanGraspAnalysis, QualityAnalysis
+from .analyses import AllocateAnalysis, Analysis, PlanGraspAnalysis, QualityAnalysis
 from .body import Configuration, ContactSpec, ObjectSpec
 from .hand import HandSpec
 from .issues import SpecErrors, SpecIssue, format_path

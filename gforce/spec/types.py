@@ -18,12 +18,12 @@ parent frame; docs/conventions.md: active ``g_ab``):
 >>> g = p.matrix4()
 >>> g.shape, round(float(g[1, 0]), 6), g[:3, 3].tolist()
 ((4, 4), 0.479426, [1.0, 2.0, 0.0])
->>> Pose.model_validate({"rotation": [[1, 0, 0], [0, 1, 0], [0, 0, 2]]})
-Traceback (most recent call last):
-...
-pydantic_core._pydantic_core.ValidationError: 1 validation error for Pose
-rotation
-  Value error, not a rotation matrix: |R^T R - I| = 3, det R = 2 (need R^T R = I, det R = +1) [type=value_error, input_value=[[1, 0, 0], [0, 1, 0], [0, 0, 2]], input_type=list]
+>>> from pydantic import ValidationError
+>>> try:
+...     Pose.model_validate({"rotation": [[1, 0, 0], [0, 1, 0], [0, 0, 2]]})
+... except ValidationError as e:
+...     print(e.errors()[0]["loc"], e.errors()[0]["msg"][:60])
+('rotation',) Value error, not a rotation matrix: |R^T R - I| = 3, det R =
 """
 
 from __future__ import annotations

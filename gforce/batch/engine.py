@@ -1,0 +1,206 @@
+"""The batch engine: jobs on a Dask cluster (or serially), results on disk as they finish.
+
+:func:`run_batch` runs jobs on a local ``dask.distributed`` cluster (one
+single-threaded worker process per core by default), on an existing cluster
+given by its scheduler address (the way past one machine), or serially in this
+process.  Workers compute; this process writes each finished job's folder at
+once and atomically (:func:`~gforce.batch.outputs.write_output`), so a batch
+that is interrupted loses no finished result, and ``resume=True`` skips every
+job whose successful ``result.json`` is already there (job ids are content
+hashes, so a changed job is a new job).  A failed job records its error and the
+batch goes on.  At the end ``summary.csv`` holds one row per job.
+
+The output directory is checked writable before any job runs
+(:func:`~gforce.batch.outputs.prepare_output_dir`), and an unreachable scheduler
+fails within ``connect_timeout`` seconds (:class:`SchedulerUnreachable`).
+"""
+
+from __future__ import annotations
+
+import glob
+import logging
+import os
+import shutil
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..errors import GforceError
+from ..spec import Job
+from .outputs import (
+    JobOutput,
+    is_finished,
+    prepare_output_dir,
+    read_result,
+    versions,
+    write_atomic,
+    write_output,
+)
+from .runner import run_job
+from .summary import summary_csv, summary_row
+
+__all__ = ["BatchReport", "SchedulerUnreachable", "connect", "run_batch", "default_workers"]
+
+#: what each local worker process's environment gets (one BLAS thread: the workers are
+#: the parallelism)
+WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+              "MPLBACKEND": "Agg"}
+
+
+class SchedulerUnreachable(GforceError):
+    """The Dask scheduler given by ``--scheduler`` cannot be reached."""
+
+
+@dataclass
+class BatchReport:
+    """How a batch went: job counts, the summary rows, the wall and compute time (s)."""
+
+    out_dir: str
+    total: int
+    ran: int
+    skipped: int
+    failed: int
+    rows: list[dict[str, Any]]
+    wall_s: float
+    compute_s: float
+    engine: str
+    workers: int
+    startup_s: float = 0.0
+    job_ids: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        """True if no job failed."""
+        return self.failed == 0
+
+
+def default_workers() -> int:
+    """One worker per core this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def connect(scheduler: str | None = None, workers: int | None = None, *,
+            connect_timeout: float = 5.0) -> tuple[Any, Any]:
+    """``(client, cluster)``: a client of the scheduler at ``scheduler`` (cluster None),
+    or of a new local cluster of ``workers`` single-threaded processes."""
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout=f"{connect_timeout}s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise SchedulerUnreachable(
+                f"cannot reach the Dask scheduler at {scheduler!r} within {connect_timeout:g} "
+                f"s ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
+                "check the address (tcp://host:8786) and that the scheduler is running") \
+                from None
+        return client, None
+    n = default_workers() if workers is None else workers
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=logging.ERROR, env=WORKER_ENV)
+    return Client(cluster), cluster
+
+
+def _failed(job: Job, exc: BaseException) -> JobOutput:
+    result = {"status": "failed",
+              "job": {"id": job.id, "name": job.name, "index": job.index, "source": job.source,
+                      "overrides": job.overrides},
+              "error": {"analysis": None, "type": type(exc).__name__,
+                        "message": f"the job did not come back from its worker: {exc}"},
+              "metrics": {}, "analyses": [], "summary": [], "settings": job.data,
+              "versions": versions(), "files": [], "timing": {}}
+    return JobOutput(job.id, "failed", result)
+
+
+def _clean_partial(out_dir: str) -> None:
+    for tmp in glob.glob(os.path.join(out_dir, ".tmp-*")):
+        if os.path.isdir(tmp):
+            shutil.rmtree(tmp, ignore_errors=True)
+        else:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+
+
+def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
+              scheduler: str | None = None, resume: bool = False, serial: bool = False,
+              progress: bool = True, connect_timeout: float = 5.0,
+              on_output: Callable[[JobOutput, str], None] | None = None) -> BatchReport:
+    """Run ``jobs`` (module docstring) and write their results under ``out_dir``.
+
+    ``serial`` runs them in this process (no Dask); otherwise ``scheduler`` (an
+    address) or a local cluster of ``workers`` processes.  ``on_output(output,
+    folder)`` is called after each job's folder is written.
+    """
+    t_start = time.perf_counter()
+    out = prepare_output_dir(out_dir)
+    _clean_partial(out)
+    unique: dict[str, Job] = {}
+    for j in jobs:
+        unique.setdefault(j.id, j)
+    todo = [j for j in unique.values() if not (resume and is_finished(out, j.id))]
+    skipped = len(unique) - len(todo)
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(todo), desc="gforce", unit="job", disable=not progress or not todo,
+               file=sys.stderr, dynamic_ncols=True)
+    compute = 0.0
+    failed = 0
+    startup = 0.0
+
+    def finish(o: JobOutput) -> None:
+        nonlocal compute, failed
+        folder = write_output(out, o)
+        compute += float(o.result.get("timing", {}).get("total_s") or 0.0)
+        failed += o.status != "ok"
+        bar.update(1)
+        if failed:
+            bar.set_postfix(failed=failed)
+        if on_output is not None:
+            on_output(o, folder)
+
+    engine, n_workers = "serial", 1
+    try:
+        if serial or not todo:
+            for j in todo:
+                finish(run_job(j))
+        else:
+            t0 = time.perf_counter()
+            client, cluster = connect(scheduler, workers, connect_timeout=connect_timeout)
+            startup = time.perf_counter() - t0
+            engine = "dask"
+            try:
+                from dask.distributed import as_completed
+
+                n_workers = len(client.scheduler_info().get("workers", {})) or (workers or 0)
+                futures = client.map(run_job, todo, key=[f"gforce-{j.id}" for j in todo],
+                                     pure=False)
+                by_key = {f.key: j for f, j in zip(futures, todo, strict=True)}
+                for fut in as_completed(futures):
+                    try:
+                        o = fut.result()
+                    except Exception as exc:  # noqa: BLE001 - a lost worker fails that job
+                        o = _failed(by_key[fut.key], exc)
+                    finish(o)
+                    fut.release()
+            finally:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+    finally:
+        bar.close()
+    rows = []
+    for jid in unique:
+        r = read_result(out, jid)
+        rows.append(summary_row(r) if r is not None else {"job": jid, "status": "missing"})
+    write_atomic(os.path.join(out, "summary.csv"), summary_csv(rows))
+    failed_total = sum(r.get("status") != "ok" for r in rows)
+    return BatchReport(out, len(unique), len(todo), skipped, failed_total, rows,
+                       time.perf_counter() - t_start, compute, engine, n_workers, startup,
+                       list(unique))
