@@ -64,6 +64,8 @@ from .errors import (
     SurfaceError,
     ValidationError,
 )
+from .subspaces import RANK_RTOL as _RANK_RTOL
+from .subspaces import left_null_basis, null_basis, numerical_rank, range_basis
 from .surfaces import Surface
 
 __all__ = [
@@ -78,12 +80,8 @@ __all__ = [
     "contact_frame_planar",
     "grip_jacobian_block",
     "hand_jacobian_block",
-    "null_basis",
-    "range_basis",
     "force_closure",
 ]
-
-_RANK_RTOL = 1e-9
 
 
 # ---------------------------------------------------------------------------
@@ -176,35 +174,6 @@ def hand_jacobian_block(R: np.ndarray, p: np.ndarray, J: np.ndarray,
     T[3:, 3:] = Rt
     T[:3, 3:] = -Rt @ lie.hat(p)
     return B.T @ (T @ J)
-
-
-def _svd_rank(s: np.ndarray, rtol: float) -> int:
-    if s.size == 0 or s[0] <= 0.0:
-        return 0
-    return int(np.sum(s > rtol * s[0]))
-
-
-def null_basis(A: np.ndarray, rtol: float = _RANK_RTOL) -> np.ndarray:
-    """Orthonormal basis (n, n - rank) of the null space of ``A`` (r, n).
-
-    The rank counts singular values above ``rtol`` times the largest.
-    """
-    A = np.asarray(A, dtype=float)
-    n = A.shape[1]
-    if A.shape[0] == 0:
-        return np.eye(n)
-    _, s, Vt = np.linalg.svd(A, full_matrices=True)
-    r = _svd_rank(s, rtol)
-    return Vt[r:].T.copy()
-
-
-def range_basis(A: np.ndarray, rtol: float = _RANK_RTOL) -> np.ndarray:
-    """Orthonormal basis (r, rank) of the range of ``A`` (r, n)."""
-    A = np.asarray(A, dtype=float)
-    if A.shape[1] == 0:
-        return np.zeros((A.shape[0], 0))
-    U, s, _ = np.linalg.svd(A, full_matrices=False)
-    return U[:, :_svd_rank(s, rtol)].copy()
 
 
 def _per_contact(value: Any, k: int, name: str) -> list:
@@ -860,7 +829,7 @@ def force_closure(grasp: Grasp, tol: float = 1e-7, cert_tol: float = 1e-6) -> Fo
         U = np.eye(d)
     else:
         U, s, _ = np.linalg.svd(GB, full_matrices=True)
-        rank = _svd_rank(s, _RANK_RTOL) if np.abs(GB).max() > 1e-12 else 0
+        rank = numerical_rank(s, _RANK_RTOL, GB.shape) if np.abs(GB).max() > 1e-12 else 0
     if rank < d:
         y = U[:, -1].copy()
         y = y * (1.0 if y[np.argmax(np.abs(y))] > 0 else -1.0)
@@ -1203,7 +1172,7 @@ class Grasp:
     def is_stable(self, rtol: float = _RANK_RTOL) -> bool:
         """Prop. 3.2(1) (``K = R^n``): the grasp is stable iff ``G`` is onto (rank d)."""
         s = np.linalg.svd(self.G, compute_uv=False)
-        return _svd_rank(s, rtol) == self.d
+        return numerical_rank(s, rtol, self.G.shape) == self.d
 
     def is_manipulable(self, rtol: float = 1e-9) -> bool:
         """Prop. 3.2(2): manipulable iff ``R(J_h) contains R(G^T)``.
@@ -1234,7 +1203,7 @@ class Grasp:
         ``x in R(J_h)`` iff ``basis^T x = 0`` (the constraint of Cor. 3.1);
         empty (n, 0) when ``J_h`` has full row rank (e.g. the identity).
         """
-        return null_basis(self.J_h.T, rtol)
+        return left_null_basis(self.J_h, rtol)
 
     def internal_motion_basis(self, rtol: float = _RANK_RTOL) -> np.ndarray:
         """Orthonormal basis (m, m - rank J_h) of the internal motions ``eta(J_h)`` (eq. 3.64)."""

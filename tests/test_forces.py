@@ -577,7 +577,8 @@ def test_solution_is_self_contained_when_the_caller_reuses_its_buffers(backend, 
                                                                       own_ref):
     """A controller overwrites G, w, J_h, x_ref, tau0 in place every tick: a solution
     already returned (its lazy internal / objective / tau included) must not change."""
-    from gforce.forces.problem import TickData, range_basis
+    from gforce.forces.problem import TickData
+    from gforce.subspaces import left_null_basis
 
     rng = np.random.default_rng(zlib.crc32(f"{backend}{objective}{own_ref}".encode()))
     problem, g, x = build("hand3", objective, rng, tau_min=-50.0, tau_max=50.0)
@@ -594,7 +595,7 @@ def test_solution_is_self_contained_when_the_caller_reuses_its_buffers(backend, 
            ) if objective == "track" else None
     internal0 = x0 - np.linalg.pinv(G0) @ w0
     tau_0 = J0.T @ x0 + t0
-    ref_tick = TickData(G0, w0, J0, range_basis(J0, problem.range_rank), xr0, t0)
+    ref_tick = TickData(G0, w0, J0, left_null_basis(J0, 1e-10, problem.range_rank), xr0, t0)
     margins = problem.cone_margins(x0)
     objective0 = {"min_norm": 0.5 * float(x0 @ x0),
                   "track": 0.5 * float((x0 - xr0) @ (x0 - xr0)) if xr0 is not None else None,

@@ -35,9 +35,9 @@ from gforce.grasp import (
     Object,
     contact_frame,
     contact_frame_planar,
-    null_basis,
 )
 from gforce.models import two_finger_planar
+from gforce.subspaces import left_null_basis, null_basis, range_basis
 from gforce.surfaces import Plane, Sphere
 
 CM = ContactModel
@@ -851,7 +851,10 @@ def test_internal_and_structural_bases():
     gs = g.with_hand_jacobian(J)
     S = gs.structural_force_basis()
     assert S.shape == (4, 2) and np.allclose(S.T @ J, 0)
-    assert np.allclose(null_basis(np.eye(3)), np.zeros((3, 0)))
+    # the grasp's bases are the shared gforce.subspaces ones
+    assert np.array_equal(S, left_null_basis(J)) and np.array_equal(E, null_basis(g.G))
+    assert np.array_equal(gs.internal_motion_basis(), null_basis(J))
+    assert range_basis(J).shape == (4, 2) and null_basis(np.eye(3)).shape == (3, 0)
 
 
 # ---------------------------------------------------------------------------

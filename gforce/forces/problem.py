@@ -57,17 +57,18 @@ from ..cones import ContactCone, ContactModel
 from ..errors import (
     ContactError,
     ShapeError,
-    SingularContactGeometry,
     ValidationError,
 )
+from ..subspaces import left_null_basis
 
-__all__ = ["OBJECTIVES", "ForceProblem", "TickData", "pseudo_inverse_solution",
-           "range_basis"]
+__all__ = ["OBJECTIVES", "ForceProblem", "TickData", "pseudo_inverse_solution"]
 
 #: The objectives :meth:`ForceProblem.from_grasp` accepts.
 OBJECTIVES = ("min_norm", "track", "max_margin", "min_max_normal")
 
 _FRICTIONLESS = (ContactModel.FRICTIONLESS, ContactModel.PLANAR_FRICTIONLESS)
+#: Relative rank tolerance of the range constraint's basis N(J_h^T) (see gforce.subspaces).
+_RANGE_RTOL = 1e-10
 
 
 def pseudo_inverse_solution(G: np.ndarray, w: np.ndarray, full_row_rank: bool = True
@@ -84,25 +85,6 @@ def pseudo_inverse_solution(G: np.ndarray, w: np.ndarray, full_row_rank: bool = 
         if info == 0:
             return G.T @ u
     return np.linalg.pinv(G) @ w
-
-
-def range_basis(J_h: np.ndarray, rank: int) -> np.ndarray:
-    """Orthonormal basis ``N`` (n, n - rank) of ``N(J_h^T)``, so ``x in R(J_h) <=> N^T x = 0``.
-
-    ``J_h`` (n, m) is the hand Jacobian (eq. 3.48); ``rank`` the structural
-    rank fixed when the problem was built.  Raises
-    :class:`~gforce.errors.SingularContactGeometry` if ``J_h``'s numerical
-    rank differs from it (the constraint's structure would change).
-    """
-    U, s, _ = np.linalg.svd(J_h, full_matrices=True)
-    tol = max(J_h.shape) * np.finfo(float).eps * (s[0] if s.size else 0.0)
-    r = int(np.sum(s > max(tol, 1e-10 * (s[0] if s.size else 0.0))))
-    if r != rank:
-        raise SingularContactGeometry(
-            f"J_h: numerical rank {r} differs from the structural rank {rank} the force "
-            f"problem was built with (a hand singularity changes the range constraint "
-            f"x in R(J_h)); singular values {np.round(s, 12).tolist()}")
-    return U[:, rank:]
 
 
 class TickData:
@@ -609,7 +591,7 @@ class ForceProblem:
                 Jc = Jc.copy()
                 Jc.setflags(write=False)
                 if c.range_rank is not None:
-                    c.N = range_basis(Jc, c.range_rank)
+                    c.N = left_null_basis(Jc, _RANGE_RTOL, c.range_rank)
                 c.J = Jc
                 c.J_key = key
             J = c.J
@@ -618,7 +600,7 @@ class ForceProblem:
         elif J is c.J_default:
             N = c.N_default
             if N is None:
-                N = c.N_default = range_basis(J, c.range_rank)
+                N = c.N_default = left_null_basis(J, _RANGE_RTOL, c.range_rank)
         else:
             N = c.N
         Gp = c.Gp
