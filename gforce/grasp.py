@@ -49,9 +49,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 
 from . import lie
+from ._conic import Program
 from ._validate import as_array, as_matrix, as_vector
 from .chain import Chain
 from .cones import ContactCone, ContactModel, conic_form, wrench_basis
@@ -604,70 +604,6 @@ def _cone_margins(grasp: Grasp, x: np.ndarray) -> list[float]:
     return [c.margin(x[o[i]:o[i + 1]]) for i, c in enumerate(grasp.cones)]
 
 
-# ---------------------------------------------------------------------------
-# A tiny conic-program builder on Clarabel (s = b - A v in cone)
-# ---------------------------------------------------------------------------
-
-
-class _Program:
-    def __init__(self, nv: int) -> None:
-        self.nv = nv
-        self.parts: dict[str, list[tuple[np.ndarray, np.ndarray, str | None]]] = {
-            "zero": [], "nonneg": [], "soc": []}
-
-    def add(self, kind: str, A: np.ndarray, b: np.ndarray | float = 0.0,
-            tag: str | None = None) -> None:
-        A = np.atleast_2d(np.asarray(A, dtype=float))
-        if A.shape[0] == 0:
-            return
-        bb = np.broadcast_to(np.asarray(b, dtype=float), (A.shape[0],)).copy()
-        self.parts[kind].append((A, bb, tag))
-
-    def solve(self, q: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        import clarabel
-
-        rows, bs, cones, tags = [], [], [], []
-        r0 = 0
-        for kind in ("zero", "nonneg"):
-            size = 0
-            for A, b, tag in self.parts[kind]:
-                rows.append(A)
-                bs.append(b)
-                tags.append((tag, r0, r0 + A.shape[0]))
-                r0 += A.shape[0]
-                size += A.shape[0]
-            if size:
-                cones.append(clarabel.ZeroConeT(size) if kind == "zero"
-                             else clarabel.NonnegativeConeT(size))
-        for A, b, tag in self.parts["soc"]:
-            rows.append(A)
-            bs.append(b)
-            tags.append((tag, r0, r0 + A.shape[0]))
-            r0 += A.shape[0]
-            cones.append(clarabel.SecondOrderConeT(A.shape[0]))
-        A = sp.csc_matrix(np.vstack(rows))
-        b = np.concatenate(bs)
-        P = sp.csc_matrix((self.nv, self.nv))
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        settings.tol_gap_abs = 1e-10
-        settings.tol_gap_rel = 1e-10
-        settings.tol_feas = 1e-10
-        settings.max_iter = 200
-        sol = clarabel.DefaultSolver(P, np.asarray(q, dtype=float), A, b, cones,
-                                     settings).solve()
-        ok = (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved)
-        if sol.status not in ok:
-            raise SolverError(f"Clarabel could not solve a force-closure subproblem "
-                              f"(status {sol.status})", solver="clarabel", status=str(sol.status))
-        z = np.asarray(sol.z)
-        duals: dict[str, np.ndarray] = {}
-        for tag, a, c in tags:
-            if tag is not None:
-                duals[tag] = np.concatenate([duals.get(tag, np.zeros(0)), z[a:c]])
-        return np.asarray(sol.x), duals
-
-
 def _atoms(cones: Sequence[ContactCone]) -> list[tuple[str, np.ndarray, int]]:
     """The conic form's constraints as atoms: one per nonneg row, one per SOC block."""
     cf = conic_form(cones)
@@ -684,7 +620,7 @@ def _atoms(cones: Sequence[ContactCone]) -> list[tuple[str, np.ndarray, int]]:
     return out
 
 
-def _admissible_rows(prog: _Program, atoms: list, n: int, nv: int) -> None:
+def _admissible_rows(prog: Program, atoms: list, n: int, nv: int) -> None:
     """x in K (unshifted), on the first n of nv variables."""
     for kind, R, _ in atoms:
         A = np.zeros((R.shape[0], nv))
@@ -696,7 +632,7 @@ def _support(grasp: Grasp, y: np.ndarray) -> float:
     """``max {y . G x : x in K, x in R(J_h), sum f_n <= 1}``, solved on its own."""
     n = grasp.n
     atoms = _atoms(grasp.cones)
-    prog = _Program(n)
+    prog = Program(n)
     S = grasp.structural_force_basis()
     prog.add("zero", S.T, 0.0)
     budget = np.zeros((1, n))
@@ -769,7 +705,7 @@ def force_closure(grasp: Grasp, tol: float = 1e-7, cert_tol: float = 1e-6) -> Fo
     soc_ids = [a for a, (kind, _, _) in enumerate(atoms) if kind == "soc"]
     ns = len(soc_ids)
     nv = n + na + ns
-    prog = _Program(nv)
+    prog = Program(nv)
     if S.shape[1]:
         A = np.zeros((S.shape[1], nv))
         A[:, :n] = S.T
@@ -841,7 +777,7 @@ def force_closure(grasp: Grasp, tol: float = 1e-7, cert_tol: float = 1e-6) -> Fo
 
     # -- 3. margin ------------------------------------------------------------
     nv = n + 1
-    prog = _Program(nv)
+    prog = Program(nv)
     Ag = np.zeros((d, nv))
     Ag[:, :n] = G
     prog.add("zero", Ag, 0.0, tag="G")

@@ -52,19 +52,10 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from .. import _conic
 from ..errors import InfeasibleWrench, SolverError
 
 __all__ = ["support", "projection_direction", "verify", "infeasible_wrench"]
-
-
-def _solve_clarabel(P: Any, q: np.ndarray, A: Any, b: np.ndarray, cones: Any) -> Any:
-    import clarabel
-
-    from .clarabel_backend import clarabel_cones, clarabel_settings
-
-    solver = clarabel.DefaultSolver(P, q, A, b, clarabel_cones(cones),
-                                    clarabel_settings(tol=1e-10, max_iter=200))
-    return solver.solve()
 
 
 def support(problem: Any, tick: Any, y: np.ndarray, edges: int | None
@@ -83,12 +74,10 @@ def support(problem: Any, tick: Any, y: np.ndarray, edges: int | None
     key = ("support_solver", edges)
     solver = problem._cache.get(key)
     if solver is None:                       # built once per problem, then only updated
-        from .clarabel_backend import clarabel_cones, clarabel_settings
-
         A = lay.A.copy()
         A.data[:] = A_data
-        solver = clarabel.DefaultSolver(lay.P, q, A, b, clarabel_cones(lay.cones),
-                                        clarabel_settings(tol=1e-10, max_iter=200))
+        solver = clarabel.DefaultSolver(lay.P, q, A, b, _conic.cones(lay.cones),
+                                        _conic.settings(tol=1e-10, max_iter=200))
         problem._cache[key] = solver
     else:
         solver.update(q=q, A=A_data, b=b)
@@ -109,7 +98,6 @@ def projection_direction(problem: Any, tick: Any, edges: int | None) -> np.ndarr
 
     None when ``X`` is empty or the distance is zero to solver precision.
     """
-    import clarabel
 
     lay = problem.layout(edges, wrench=False, objective="feasibility")
     _, A_data, b = lay.fill(tick)
@@ -119,8 +107,8 @@ def projection_direction(problem: Any, tick: Any, edges: int | None) -> np.ndarr
     A = sp.bmat([[sp.csc_matrix(tick.G), sp.identity(d)], [AX, None]], format="csc")
     P = sp.block_diag([sp.csc_matrix((n, n)), sp.identity(d)], format="csc")
     cones = (("zero", d),) + tuple(lay.cones)
-    sol = _solve_clarabel(P, np.zeros(n + d), A, np.concatenate([tick.w, b]), cones)
-    if sol.status not in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved):
+    sol = _conic.solve(P, np.zeros(n + d), A, np.concatenate([tick.w, b]), cones)
+    if not _conic.solved(sol):
         return None
     x = np.asarray(sol.x)[:n]
     r = tick.w - tick.G @ x
