@@ -14,7 +14,11 @@ with ``C`` a product of blocks ``(kind, size)``, ``kind`` in ``"zero"``,
 * :func:`cones` -- Clarabel cone objects for ``(kind, size)`` blocks;
 * :func:`solve` -- build and solve once; :func:`solved` -- its status is usable;
 * :class:`Program` -- a builder: add constraint rows by kind (optionally
-  tagged to read their dual multipliers back), then solve a linear objective.
+  tagged to read their dual multipliers back), then solve a linear objective;
+* :class:`Support` -- the support function ``sigma(c) = sup {c . v : b - A v in C}``
+  of a fixed conic set, solved once per pattern and then only updated, reporting
+  the larger of its primal and dual objective values so that ``sigma`` is never
+  under-estimated (used by force closure and by the force certificates).
 
 >>> import numpy as np
 >>> p = Program(2)
@@ -23,6 +27,8 @@ with ``C`` a product of blocks ``(kind, size)``, ``kind`` in ``"zero"``,
 >>> x, _ = p.solve(np.array([-1.0, -2.0]))        # min -v_1 - 2 v_2
 >>> np.round(x, 6).tolist()
 [1.0, 1.0]
+>>> round(Support(*p.matrices()[:3])(np.array([1.0, 2.0]))[0], 6)
+3.0
 """
 
 from __future__ import annotations
@@ -35,7 +41,7 @@ import scipy.sparse as sp
 
 from .errors import SolverError
 
-__all__ = ["settings", "cones", "solve", "solved", "Program"]
+__all__ = ["settings", "cones", "solve", "solved", "Program", "Support"]
 
 Blocks = tuple[tuple[str, int], ...]
 
@@ -149,3 +155,53 @@ class Program:
                 duals[tag] = np.concatenate([duals.get(tag, np.zeros(0)), z[a:c]])
         return np.asarray(sol.x), duals
 
+
+class Support:
+    """The support function ``sigma(c) = sup { c . v : s = b - A v in C }`` of a conic set.
+
+    ``A`` (csc, r x nv) fixes the sparsity pattern, ``b`` (r,) and ``blocks``
+    the cones; ``P`` (nv x nv, csc) defaults to zero (a quadratic term is
+    allowed for layouts that carry one, e.g. auxiliary variables).  The solver
+    is built at the first call and afterwards only updated (``c``, and
+    optionally ``A``'s data in its pattern order and ``b``).
+
+    Calling returns ``(sigma, z)``: ``sigma = max(-primal, -dual objective)``
+    of ``min -c . v`` (so it is not under-estimated when the solver stops
+    within tolerance) and the dual multipliers ``z`` (r,); ``(+inf, None)``
+    if the program is unbounded or could not be solved.
+    """
+
+    def __init__(self, A: Any, b: np.ndarray, blocks: Iterable[tuple[str, int]],
+                 P: Any = None, tol: float = 1e-10, max_iter: int = 200) -> None:
+        self.A = sp.csc_matrix(A)
+        self.b = np.asarray(b, dtype=float)
+        self.blocks = tuple(blocks)
+        nv = self.A.shape[1]
+        self.P = sp.csc_matrix((nv, nv)) if P is None else P
+        self.tol, self.max_iter = tol, max_iter
+        self._solver: Any = None
+
+    def __call__(self, c: np.ndarray, A_data: np.ndarray | None = None,
+                 b: np.ndarray | None = None) -> tuple[float, np.ndarray | None]:
+        q = -np.asarray(c, dtype=float)
+        if self._solver is None:
+            import clarabel
+
+            A = self.A
+            if A_data is not None:
+                A = A.copy()
+                A.data[:] = A_data
+            self._solver = clarabel.DefaultSolver(
+                self.P, q, A, self.b if b is None else b, cones(self.blocks),
+                settings(self.tol, self.max_iter))
+        else:
+            upd: dict[str, np.ndarray] = {"q": q}
+            if A_data is not None:
+                upd["A"] = A_data
+            if b is not None:
+                upd["b"] = b
+            self._solver.update(**upd)
+        sol = self._solver.solve()
+        if not solved(sol):
+            return float("inf"), None
+        return max(-float(sol.obj_val), -float(sol.obj_val_dual)), np.asarray(sol.z)

@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 
 from . import lie
-from ._conic import Program
+from ._conic import Program, Support
 from ._validate import as_array, as_matrix, as_vector
 from .chain import Chain
 from .cones import ContactCone, ContactModel, conic_form, wrench_basis
@@ -631,16 +631,14 @@ def _admissible_rows(prog: Program, atoms: list, n: int, nv: int) -> None:
 def _support(grasp: Grasp, y: np.ndarray) -> float:
     """``max {y . G x : x in K, x in R(J_h), sum f_n <= 1}``, solved on its own."""
     n = grasp.n
-    atoms = _atoms(grasp.cones)
     prog = Program(n)
-    S = grasp.structural_force_basis()
-    prog.add("zero", S.T, 0.0)
+    prog.add("zero", grasp.structural_force_basis().T, 0.0)
     budget = np.zeros((1, n))
     budget[0, _normals(grasp)] = 1.0
     prog.add("nonneg", budget, 1.0)
-    _admissible_rows(prog, atoms, n, n)
-    x, _ = prog.solve(-(grasp.G.T @ np.asarray(y, dtype=float)))
-    return float(y @ (grasp.G @ x))
+    _admissible_rows(prog, _atoms(grasp.cones), n, n)
+    A, b, blocks, _ = prog.matrices()
+    return Support(A, b, blocks)(grasp.G.T @ np.asarray(y, dtype=float))[0]
 
 
 def _normals(grasp: Grasp) -> np.ndarray:

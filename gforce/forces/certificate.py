@@ -65,32 +65,21 @@ def support(problem: Any, tick: Any, y: np.ndarray, edges: int | None
     ``X`` uses the problem's cones (``edges`` None) or ``edges``-edge pyramids.
     Returns ``+inf`` if the supremum is unbounded (or cannot be bounded).
     """
-    import clarabel
-
     lay = problem.layout(edges, wrench=False, objective="feasibility")
     _, A_data, b = lay.fill(tick)
-    q = np.zeros(lay.n_var)
-    q[:lay.n_x] = -(tick.G.T @ y)
+    c = np.zeros(lay.n_var)
+    c[:lay.n_x] = tick.G.T @ y
     key = ("support_solver", edges)
-    solver = problem._cache.get(key)
-    if solver is None:                       # built once per problem, then only updated
-        A = lay.A.copy()
-        A.data[:] = A_data
-        solver = clarabel.DefaultSolver(lay.P, q, A, b, _conic.cones(lay.cones),
-                                        _conic.settings(tol=1e-10, max_iter=200))
-        problem._cache[key] = solver
-    else:
-        solver.update(q=q, A=A_data, b=b)
-    sol = solver.solve()
-    st = sol.status
+    sup = problem._cache.get(key)
+    if sup is None:                          # built once per problem, then only updated
+        sup = problem._cache[key] = _conic.Support(lay.A, b, lay.cones, lay.P)
+    val, z = sup(c, A_data, b)
     weights = np.zeros(problem.k)
-    if st in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved):
-        z = np.asarray(sol.z)
+    if z is not None:
         sel = lay.row_contact >= 0
         np.add.at(weights, lay.row_contact[sel], z[sel] ** 2)
-        val = max(-float(sol.obj_val), -float(sol.obj_val_dual))
-        return val, np.sqrt(weights)
-    return float("inf"), weights
+        weights = np.sqrt(weights)
+    return val, weights
 
 
 def projection_direction(problem: Any, tick: Any, edges: int | None) -> np.ndarray | None:
