@@ -28,6 +28,7 @@ __all__ = [
     "ContactError",
     "SurfaceError",
     "SingularContactGeometry",
+    "ZeroHandJacobian",
     "BackendError",
     "UnknownBackend",
     "BackendUnavailable",
@@ -106,6 +107,25 @@ class SingularContactGeometry(GforceError, ValueError):
     def __init__(self, message: str, *, index: int | None = None) -> None:
         self.index = index
         super().__init__(message if index is None else f"contact {index}: {message}")
+
+
+class ZeroHandJacobian(ValidationError):
+    """The hand Jacobian ``J_h`` is zero where a measure divides by its size.
+
+    The task-oriented measure ``mu_w`` (eq. 4.11), for one, divides by
+    ``sigma_max(J_h)``.  ``argument`` names the Jacobian (``"J_h"``,
+    ``"grasp.J_h"``), ``index`` the grasp in a batch, if any; ``reason`` says
+    what needs it non-zero.
+
+    >>> print(ZeroHandJacobian("grasp.J_h"))
+    grasp.J_h: hand Jacobian is zero: mu_w (eq. 4.11) divides by sigma_max(J_h)
+    """
+
+    def __init__(self, argument: str = "J_h",
+                 reason: str = "mu_w (eq. 4.11) divides by sigma_max(J_h)", *,
+                 index: int | None = None, value: Any = None) -> None:
+        self.reason = reason
+        super().__init__(argument, f"hand Jacobian is zero: {reason}", index=index, value=value)
 
 
 class BackendError(GforceError):

@@ -1030,3 +1030,13 @@ def test_object_validation():
         Object(planar=True, pose=lie.transform(lie.rot_x(0.3)))
     o = Object(planar=True, pose=[1.0, 2.0, 0.5], inertia=0.2)
     assert np.allclose(o.planar_pose, lie.exp_se2([0, 0, 0.5]) + [[0, 0, 1], [0, 0, 2], [0, 0, 0]])
+
+
+def test_zero_hand_jacobian_error_names_the_argument_and_the_grasp():
+    from gforce.errors import GforceError, ZeroHandJacobian
+
+    e = ZeroHandJacobian("J_h", index=3)
+    assert isinstance(e, ValidationError) and isinstance(e, ValueError)
+    assert isinstance(e, GforceError) and (e.argument, e.index) == ("J_h", 3)
+    assert str(e) == "J_h[3]: hand Jacobian is zero: mu_w (eq. 4.11) divides by sigma_max(J_h)"
+    assert "epsilon needs" in str(ZeroHandJacobian("grasp.J_h", "epsilon needs it"))
