@@ -15,7 +15,7 @@ np.set_printoptions(precision=4, suppress=True)
 th = np.deg2rad([0.0, 120.0, 240.0])
 normals = np.column_stack([np.cos(th), np.sin(th), np.zeros(3)])
 ball = Grasp.from_contacts(0.05 * normals, normals, "point", mu=0.5)
-fc = ball.is_force_closure()
+fc = ball.force_closure()
 print(f"3 point contacts, mu = 0.5: force closure {bool(fc)}, margin {fc.margin:.4f} "
       "(N of cone margin per N of total squeeze)")
 
@@ -51,7 +51,7 @@ print("\ntwo-finger hand at theta_11 = 0.47 rad, q =", g.q, "rad")
 print("G (wrench (f_x, f_y, m_z) from x = (f_t1, f_n1, f_t2, f_n2)):\n", g.G)
 print("J_h (contact velocities from joint rates):\n", g.J_h)
 print(f"stable {g.is_stable()}, manipulable {g.is_manipulable()}, "
-      f"force closure {bool(g.is_force_closure())}")
+      f"force closure {bool(g.force_closure())}")
 squeeze = np.array([0.0, 5.0, 0.0, 5.0])                  # 5 N inward at each contact
 assert np.allclose(g.G @ squeeze, 0.0)                    # an internal force (eta(G))
 print("joint torques for a 5 N squeeze tau = J_h^T x =", g.joint_torques(squeeze), "N m")

@@ -31,7 +31,7 @@ object's centre is at ``(0, 2 sin theta_11)``.
 ((3, 4), (4, 4))
 >>> np.round(hand.configuration(0.475)[0], 4).tolist()
 [0.475, 2.1916, 2.6666, 2.1916]
->>> bool(g.is_force_closure())
+>>> bool(g.force_closure())
 True
 """
 

@@ -18,6 +18,7 @@ from scipy.optimize import linprog
 
 from gforce import lie
 from gforce.chain import Chain
+from gforce.closure import ForceClosure, force_closure
 from gforce.cones import ContactModel
 from gforce.errors import (
     ContactError,
@@ -195,7 +196,7 @@ def test_fig_3_8a_stable_but_not_manipulable():
     x = np.linalg.lstsq(g.G, [0.0, 1.0, 0.0], rcond=None)[0]
     assert np.allclose(g.G @ x, [0, 1, 0]) and np.allclose(g.joint_torques(x), 0.0)
     # and the fingers can only push along the normals: no force closure
-    fc = g.is_force_closure()
+    fc = g.force_closure()
     assert fc.rank < 3
     assert_certificate(g, fc)
 
@@ -214,7 +215,7 @@ def test_fig_3_8b_manipulable_but_not_stable():
     assert abs(y @ spin) == pytest.approx(np.linalg.norm(y))      # the certificate is tau_y
     assert y @ (0.3 * spin) > e.value.support + 1e-9
     assert cvx_support(g, y) <= max(e.value.support, 0.0) + 1e-6
-    fc = g.is_force_closure()
+    fc = g.force_closure()
     assert fc.rank == 5 and abs(fc.certificate @ spin) == pytest.approx(1.0)
     assert_certificate(g, fc)
 
@@ -227,10 +228,14 @@ def test_fig_3_8b_manipulable_but_not_stable():
 def test_three_point_contacts_at_120_deg_with_friction_close():
     P = sphere_points([0, 120, 240])
     g = Grasp.from_contacts(P, P, "point", mu=0.5)
-    fc = g.is_force_closure()
-    assert fc and fc.margin == pytest.approx(1 / 3, abs=1e-6)   # pure squeeze is best
+    fc = g.force_closure()
+    assert fc and fc.closed and fc.margin == pytest.approx(1 / 3, abs=1e-6)  # pure squeeze
     assert fc.faces == ("interior",) * 3 and fc.certificate is None
     fc.check(g)
+    # one answer under every name: the function, the method and the old aliases
+    fn = force_closure(g)
+    assert fn.closed and fn.margin == pytest.approx(fc.margin, abs=1e-9)
+    assert g.is_force_closure().is_closure and isinstance(fc, ForceClosure)
     assert np.allclose(g.G @ fc.internal_force, 0, atol=1e-8)
     # every wrench can then be resisted (checked through the force allocator)
     rng = np.random.default_rng(2)
@@ -241,7 +246,7 @@ def test_three_point_contacts_at_120_deg_with_friction_close():
 def test_three_frictionless_contacts_do_not_close():
     P = sphere_points([0, 120, 240])
     g = Grasp.from_contacts(P, P, "frictionless")
-    fc = g.is_force_closure()
+    fc = g.force_closure()
     assert fc.rank == 2                 # in-plane forces through the centre only
     assert_certificate(g, fc)
 
@@ -249,7 +254,7 @@ def test_three_frictionless_contacts_do_not_close():
 def test_two_antipodal_point_contacts_do_not_close_torque_about_axis():
     P = np.array([[1.0, 0, 0], [-1.0, 0, 0]])
     g = Grasp.from_contacts(P, P, "point", mu=0.8)
-    fc = g.is_force_closure()
+    fc = g.force_closure()
     assert_certificate(g, fc)
     assert np.allclose(np.abs(fc.certificate), [0, 0, 0, 1, 0, 0], atol=1e-9)
 
@@ -257,24 +262,24 @@ def test_two_antipodal_point_contacts_do_not_close_torque_about_axis():
 def test_two_antipodal_soft_fingers_close():
     P = np.array([[0, 0, 1.0], [0, 0, -1.0]])
     g = Grasp.from_contacts(P, P, "soft", mu=0.5, gamma=0.05)
-    fc = g.is_force_closure()
+    fc = g.force_closure()
     assert fc and fc.margin == pytest.approx(0.5, abs=1e-6)
     fc.check(g)
     g2 = Grasp.from_contacts(P, P, "soft", mu=0.5, gamma=0.05, elliptic=False)
-    assert g2.is_force_closure()
+    assert g2.force_closure()
 
 
 def test_planar_four_frictionless_pinwheel_closes():
     P = [[1, 0.5], [-1, -0.5], [0.5, 1], [-0.5, -1]]
     N = [[1, 0], [-1, 0], [0, 1], [0, -1]]
     g = Grasp.from_contacts(P, N, "frictionless", planar=True)
-    fc = g.is_force_closure()
+    fc = g.force_closure()
     assert fc and fc.margin == pytest.approx(0.25, abs=1e-6)
     assert lp_closure(g.G)
     # two opposite pairs on parallel lines: rank 2, no closure
     g2 = Grasp.from_contacts([[1, 0.5], [-1, 0.5], [0.5, 1], [0.5, -1]], N, "frictionless",
                              planar=True)
-    fc2 = g2.is_force_closure()
+    fc2 = g2.force_closure()
     assert not lp_closure(g2.G)
     assert_certificate(g2, fc2)
 
@@ -286,7 +291,7 @@ CUBE7_N = [[0, -1, 0], [0, 0, -1], [0, 0, -1], [1, 0, 0], [0, 1, 0], [-1, 0, 0],
 
 def test_seven_frictionless_contacts_on_a_cube_close():
     g = Grasp.from_contacts(CUBE7_P, CUBE7_N, "frictionless")
-    fc = g.is_force_closure()
+    fc = g.force_closure()
     assert fc and fc.margin > 0.05
     assert lp_closure(g.G)
     fc.check(g)
@@ -294,7 +299,7 @@ def test_seven_frictionless_contacts_on_a_cube_close():
     for i in range(7):
         keep = [j for j in range(7) if j != i]
         gi = Grasp.from_contacts(np.array(CUBE7_P)[keep], np.array(CUBE7_N)[keep], "frictionless")
-        assert_certificate(gi, gi.is_force_closure())
+        assert_certificate(gi, gi.force_closure())
 
 
 def test_no_six_frictionless_contacts_close_in_3d():
@@ -303,7 +308,7 @@ def test_no_six_frictionless_contacts_close_in_3d():
         P = rng.normal(size=(6, 3))
         N = P + 0.5 * rng.normal(size=(6, 3))
         g = Grasp.from_contacts(P, N, "frictionless")
-        fc = g.is_force_closure()
+        fc = g.force_closure()
         assert_certificate(g, fc)
 
 
@@ -316,7 +321,7 @@ def test_closure_matches_lp_on_random_planar_frictionless_grasps():
         P = np.column_stack([np.cos(th), 0.6 * np.sin(th)])
         N = np.column_stack([np.cos(th) / 1.0, np.sin(th) / 0.6]) + 0.8 * rng.normal(size=(k, 2))
         g = Grasp.from_contacts(P, N, "frictionless", planar=True)
-        fc = g.is_force_closure()
+        fc = g.force_closure()
         assert bool(fc) == lp_closure(g.G)
         seen.add(bool(fc))
         if not fc:
@@ -348,7 +353,7 @@ def test_closure_margin_matches_cvxpy_on_random_friction_grasps():
         N = P + 0.4 * rng.normal(size=(k, 3))
         model = rng.choice(["point", "soft"])
         g = Grasp.from_contacts(P, N, model, mu=float(rng.uniform(0.2, 1.0)), gamma=0.1)
-        fc = g.is_force_closure()
+        fc = g.force_closure()
         full_rank = np.linalg.matrix_rank(g.G, tol=1e-9) == 6
         if full_rank:
             assert fc.margin == pytest.approx(max(cvx_closure_margin(g), 0.0), abs=1e-5)
@@ -386,7 +391,7 @@ def test_closure_with_a_hand_jacobian_that_restricts_contacts_to_rays():
                     gens.append(base.G[:, 2 * i:2 * i + 2] @ s)
                     break
         g = base.with_hand_jacobian(J)
-        fc = g.is_force_closure()
+        fc = g.force_closure()
         W = np.array(gens).T if gens else np.zeros((3, 0))
         assert bool(fc) == lp_closure(W), dirs
         faces_seen.update(fc.faces)
@@ -401,11 +406,11 @@ def test_mu_zero_point_contacts_behave_as_frictionless():
     P = [[1, 0.5], [-1, -0.5], [0.5, 1], [-0.5, -1]]
     N = [[1, 0], [-1, 0], [0, 1], [0, -1]]
     g = Grasp.from_contacts(P, N, "point", mu=0.0, planar=True)
-    fc = g.is_force_closure()
+    fc = g.force_closure()
     assert fc and fc.margin == pytest.approx(0.25, abs=1e-6)
     assert fc.faces == ("boundary",) * 4
     P3 = sphere_points([0, 120, 240])
-    assert not Grasp.from_contacts(P3, P3, "point", mu=0.0).is_force_closure()
+    assert not Grasp.from_contacts(P3, P3, "point", mu=0.0).force_closure()
 
 
 def test_mu_zero_contact_in_a_closing_grasp_passes_its_check():
@@ -416,7 +421,7 @@ def test_mu_zero_contact_in_a_closing_grasp_passes_its_check():
     N = [[1, 0], [-1, 0], [0, 1], [0, -1]]
     for mus in ([0.0, 0.5, 0.5, 0.5], [0.0, 0.0, 0.3, 0.3]):
         g = Grasp.from_contacts(P, N, "point", mu=mus, planar=True)
-        fc = g.is_force_closure()
+        fc = g.force_closure()
         assert fc and fc.faces[0] == "boundary"
         fc.check(g)
         x = fc.internal_force
@@ -503,7 +508,7 @@ def test_closure_bracketed_by_inscribed_and_circumscribed_pyramids():
         if rng.uniform() < 0.25:
             g = g.with_hand_jacobian(rng.normal(size=(g.n, g.n - int(rng.integers(1, 3)))))
         S = g.structural_force_basis()
-        fc = g.is_force_closure()
+        fc = g.force_closure()
         inner = _blockdiag([_pyramid_rows(c, 32, False) for c in g.cones])
         outer = _blockdiag([_pyramid_rows(c, 32, True) for c in g.cones])
         if lp_onto(g.G, inner, S):
@@ -554,7 +559,7 @@ def test_resist_matches_cvxpy_min_norm(planar):
         restricted = rng.uniform() < 0.3
         if restricted:       # a hand Jacobian with a proper range
             g = g.with_hand_jacobian(rng.normal(size=(g.n, g.n - 1)))
-        fc = g.is_force_closure()
+        fc = g.force_closure()
         o = g.offsets
         if restricted:       # the internal force, moved within its margin along R(J_h)
             d = g.J_h @ rng.normal(size=g.m)
@@ -715,7 +720,7 @@ def test_two_finger_mu_t_peaks_at_the_printed_0_475(two_finger):
 
 def test_two_finger_closure_torques_and_update(two_finger):
     g = two_finger.grasp_at(0.475)
-    fc = g.is_force_closure()
+    fc = g.force_closure()
     assert fc and fc.margin == pytest.approx(0.5, abs=1e-6)    # mu = 0.5 and a pure squeeze
     # joint torques against an independent static balance: tau = J_s^T (F, p x F)
     x = np.array([0.2, 3.0, -0.1, 3.0])
