@@ -1,6 +1,6 @@
 """Grasps: the grip Jacobian ``G``, the hand Jacobian ``J_h`` and the force cone ``K``
-(thesis §3.4; the grasp ``Omega = (G, K, J_h)``), and the hand, object and
-contacts they are built from.
+(thesis §3.4; the grasp ``Omega = (G, K, J_h)``), built from contact points or
+from the hand model of :mod:`gforce.hand` (whose classes are re-exported here).
 
 ``G`` (d x n, eq. 3.53) maps the stacked contact forces ``x = (x_1, ..., x_k)``
 (each in its contact frame, see :mod:`gforce.cones`) to the object wrench in
@@ -15,8 +15,9 @@ Two ways to build a grasp:
 
 * :meth:`Grasp.from_contacts` -- points and outward normals, for analysis
   without a hand (``J_h`` is the identity);
-* :meth:`Grasp.from_hand` (or :meth:`Hand.grasp`) -- a :class:`Hand` of
-  :class:`Finger` chains, an :class:`Object` and one :class:`Contact` per
+* :meth:`Grasp.from_hand` (or :meth:`~gforce.hand.Hand.grasp`) -- a
+  :class:`~gforce.hand.Hand` of :class:`~gforce.hand.Finger` chains, an
+  :class:`~gforce.hand.Object` and one :class:`~gforce.hand.Contact` per
   finger at a joint configuration ``q``.  The structure (cones, contact
   frames on the object and the fingertips, ``G``) is built once;
   :meth:`Grasp.update` re-evaluates ``J_h`` at a new ``q`` (and object pose)
@@ -43,7 +44,6 @@ True
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -51,20 +51,17 @@ from typing import Any
 import numpy as np
 
 from . import closure, lie
-from ._validate import as_array, as_matrix, as_vector
-from .chain import Chain
+from ._validate import as_matrix, as_vector
 from .cones import ContactCone, ContactModel, wrench_basis
 from .errors import (
     ContactError,
     NonFiniteError,
     ShapeError,
-    SingularContactGeometry,
-    SurfaceError,
     ValidationError,
 )
+from .hand import Contact, Finger, Hand, Object, contact_frame, contact_frame_planar
 from .subspaces import RANK_RTOL as _RANK_RTOL
 from .subspaces import left_null_basis, null_basis, numerical_rank, range_basis
-from .surfaces import Surface
 
 __all__ = [
     "Grasp",
@@ -83,44 +80,6 @@ __all__ = [
 # ---------------------------------------------------------------------------
 # Small pure functions
 # ---------------------------------------------------------------------------
-
-
-def contact_frame(normal: np.ndarray, index: int | None = None) -> np.ndarray:
-    """Rotation (3, 3) of a contact frame whose z axis is ``-normal`` (inward).
-
-    ``normal`` (3,) is the object's outward surface normal at the contact; its
-    length does not matter but must be non-zero.  The x axis is the
-    projection of the coordinate axis least aligned with z (deterministic).
-    """
-    n = np.asarray(normal, dtype=float)
-    r = float(np.linalg.norm(n)) if n.shape == (3,) else float("nan")
-    if not np.isfinite(r) or r < 1e-12:
-        raise ContactError("normals", f"normal must be a non-zero finite 3-vector, got "
-                           f"{n.tolist()}", index=index, value=n)
-    z = -n / r
-    a = np.zeros(3)
-    a[int(np.argmin(np.abs(z)))] = 1.0
-    x = a - (a @ z) * z
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    return np.column_stack([x, y, z])
-
-
-def contact_frame_planar(normal: np.ndarray, index: int | None = None) -> np.ndarray:
-    """Rotation (2, 2) of a planar contact frame: y axis ``-normal`` (inward), x the tangent.
-
-    The frame is right-handed (``x`` is ``y`` turned by -90 deg): for the
-    outward normal ``n``, ``y = -n/|n|`` and ``x = (y_2, -y_1) = (-n_y, n_x)/|n|``,
-    so ``det [x y] = +1`` and the frame is a rotation in SO(2).
-    """
-    n = np.asarray(normal, dtype=float)
-    r = float(np.linalg.norm(n)) if n.shape == (2,) else float("nan")
-    if not np.isfinite(r) or r < 1e-12:
-        raise ContactError("normals", f"normal must be a non-zero finite 2-vector, got "
-                           f"{n.tolist()}", index=index, value=n)
-    y = -n / r
-    x = np.array([y[1], -y[0]])
-    return np.column_stack([x, y])
 
 
 def grip_jacobian_block(R: np.ndarray, p: np.ndarray, model: ContactModel) -> np.ndarray:
@@ -196,22 +155,6 @@ def _contact_rows(x: Any, name: str, dim: int) -> np.ndarray:
     return a
 
 
-def _contact_vector(x: Any, i: int, what: str, dim: int) -> np.ndarray:
-    """Contact ``i``'s ``what`` (point, normal, tip_point) as a finite (dim,) vector."""
-    try:
-        a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ShapeError("contacts", f"{what}: cannot be read as a numeric vector ({exc})",
-                         index=i, value=x) from None
-    if a.shape != (dim,):
-        raise ShapeError("contacts", f"{what}: expected shape ({dim},), got {a.shape}",
-                         index=i, value=a)
-    if not np.all(np.isfinite(a)):
-        raise NonFiniteError("contacts", f"{what} must be finite, got {a.tolist()}", index=i,
-                             value=a)
-    return a
-
-
 def _cone_for(model: ContactModel, mu: Any, gamma: Any, elliptic: bool, i: int) -> ContactCone:
     """Contact ``i``'s cone; ``mu = None`` is allowed (as 0) only for frictionless contacts."""
     if mu is None:
@@ -220,269 +163,6 @@ def _cone_for(model: ContactModel, mu: Any, gamma: Any, elliptic: bool, i: int) 
                                f"(got None)", index=i, value=None)
         mu = 0.0
     return ContactCone(model, mu, gamma, bool(elliptic), index=i)
-
-
-def _planar_pose(g: np.ndarray, name: str, index: int | None = None) -> np.ndarray:
-    """Check that a (4, 4) pose keeps the xy-plane (rotation about z, no z shift)."""
-    if (abs(g[2, 2] - 1.0) > 1e-9 or np.any(np.abs(g[2, :2]) > 1e-9)
-            or np.any(np.abs(g[:2, 2]) > 1e-9) or abs(g[2, 3]) > 1e-9):
-        raise ValidationError(name, "a planar grasp needs a pose that is a rotation about z "
-                              "and a shift in the xy-plane", index=index)
-    return g
-
-
-def _pose_from(x: Any, name: str, planar: bool) -> np.ndarray:
-    """A (4, 4) pose from (4, 4), or for planar use (3, 3) SE(2) or ``(x, y, theta)``."""
-    if x is None:
-        return np.eye(4)
-    a = np.asarray(x, dtype=float) if not isinstance(x, np.ndarray) else x
-    if planar and a.shape == (3,):
-        v = as_vector(a, name, 3)
-        g = lie.transform(lie.rot_z(float(v[2])), [v[0], v[1], 0.0])
-        return g
-    if planar and a.shape == (3, 3):
-        m = as_matrix(a, name, 3, 3)
-        g = np.eye(4)
-        g[:2, :2] = m[:2, :2]
-        g[:2, 3] = m[:2, 2]
-        lie.check_transform(g, name, tol=1e-6)
-        return g
-    g = lie.check_transform(as_matrix(a, name, 4, 4), name, tol=1e-6)
-    return _planar_pose(g, name) if planar else g
-
-
-# ---------------------------------------------------------------------------
-# Hand, object, contacts
-# ---------------------------------------------------------------------------
-
-
-@dataclass(frozen=True, eq=False)
-class Object:
-    """The grasped body (thesis §3.4: the object with body frame ``C_b``).
-
-    Parameters
-    ----------
-    surface:
-        Its :class:`~gforce.surfaces.Surface` in the body frame, or None (then
-        contacts are given by points and normals and are not checked against a
-        surface).
-    mass:
-        kg, > 0.
-    inertia:
-        Rotational inertia about the centre of mass in the body frame:
-        (3, 3) symmetric positive definite kg m^2, or for a planar object the
-        scalar ``I_zz``; None if unknown (kinematics only).
-    pose:
-        The body frame in the palm frame: (4, 4); for a planar object also
-        (3, 3) SE(2) or ``(x, y, theta)`` (m, rad).  Default identity.
-    planar:
-        A planar object: contacts are 2-D points with 2-D normals and the
-        grasp uses wrenches ``(f_x, f_y, m_z)``.
-
-    >>> from gforce.surfaces import Sphere
-    >>> ball = Object(Sphere(0.05), mass=0.2)
-    >>> ball.planar, ball.pose.shape
-    (False, (4, 4))
-    """
-
-    surface: Surface | None = None
-    mass: float = 1.0
-    inertia: Any = None
-    pose: Any = None
-    planar: bool = False
-
-    def __post_init__(self) -> None:
-        if self.surface is not None and not isinstance(self.surface, Surface):
-            raise ValidationError("surface", f"expected a gforce Surface or None, got "
-                                  f"{type(self.surface).__name__}", value=self.surface)
-        m = self.mass
-        if not isinstance(m, (int, float, np.floating, np.integer)) or isinstance(m, bool) \
-                or not math.isfinite(m) or m <= 0:
-            raise ValidationError("mass", f"must be a finite number > 0 kg, got {m!r}", value=m)
-        object.__setattr__(self, "mass", float(m))
-        object.__setattr__(self, "planar", bool(self.planar))
-        if self.inertia is not None:
-            if self.planar:
-                izz = as_array(self.inertia, "inertia", ())
-                if not float(izz) > 0:
-                    raise ValidationError("inertia", f"I_zz must be > 0 kg m^2, got {float(izz)}",
-                                          value=float(izz))
-                object.__setattr__(self, "inertia", float(izz))
-            else:
-                Ic = as_matrix(self.inertia, "inertia", 3, 3)
-                if not np.allclose(Ic, Ic.T, atol=1e-12 * (1 + np.abs(Ic).max())) or \
-                        np.linalg.eigvalsh(0.5 * (Ic + Ic.T))[0] <= 0:
-                    raise ValidationError("inertia", "must be symmetric positive definite",
-                                          value=Ic)
-                object.__setattr__(self, "inertia", Ic.copy())
-        object.__setattr__(self, "pose", _pose_from(self.pose, "pose", self.planar))
-
-    def with_pose(self, pose: Any) -> Object:
-        """The same object at another pose (same forms as the ``pose`` parameter)."""
-        return Object(self.surface, self.mass, self.inertia, pose, self.planar)
-
-    @property
-    def planar_pose(self) -> np.ndarray:
-        """(3, 3) SE(2) pose of a planar object."""
-        g = self.pose
-        return np.array([[g[0, 0], g[0, 1], g[0, 3]], [g[1, 0], g[1, 1], g[1, 3]],
-                         [0.0, 0.0, 1.0]])
-
-
-@dataclass(frozen=True, eq=False)
-class Finger:
-    """One finger: a :class:`~gforce.chain.Chain`, its base in the palm and its fingertip.
-
-    Parameters
-    ----------
-    chain:
-        The finger's kinematic chain; its tool frame is the fingertip frame
-        ``C_fi`` (the last link).
-    base:
-        (4, 4) pose of the chain's base frame in the palm frame (default identity).
-    tip:
-        The fingertip :class:`~gforce.surfaces.Surface` in the tool frame, or
-        None for a point fingertip at the tool frame's origin.
-
-    >>> f = Finger(Chain.planar([1.0, 1.0]))
-    >>> f.n, f.pose([0.0, 0.0])[:2, 3].tolist()
-    (2, [2.0, 0.0])
-    """
-
-    chain: Chain
-    base: Any = None
-    tip: Surface | None = None
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.chain, Chain):
-            raise ValidationError("chain", f"expected a gforce Chain, got "
-                                  f"{type(self.chain).__name__}", value=self.chain)
-        if self.tip is not None and not isinstance(self.tip, Surface):
-            raise ValidationError("tip", f"expected a gforce Surface or None, got "
-                                  f"{type(self.tip).__name__}", value=self.tip)
-        g = np.eye(4) if self.base is None else lie.check_transform(
-            as_matrix(self.base, "base", 4, 4), "base", tol=1e-6)
-        object.__setattr__(self, "base", g.copy())
-        object.__setattr__(self, "_Ad_base", lie.adjoint(g))
-
-    @property
-    def n(self) -> int:
-        """Number of joints."""
-        return self.chain.n
-
-    @property
-    def is_planar(self) -> bool:
-        """True if the chain is planar and its base keeps the xy-plane."""
-        if not self.chain.is_planar:
-            return False
-        try:
-            _planar_pose(self.base, "base")
-        except ValidationError:
-            return False
-        return True
-
-    def pose(self, q: Any) -> np.ndarray:
-        """Fingertip (tool) frame in the palm frame (4, 4) at ``q`` (m_i,)."""
-        return self.base @ self.chain.fk(q)
-
-    def jacobian(self, q: Any) -> np.ndarray:
-        """Spatial Jacobian (6, m_i) in the palm frame, ``Ad_base J_s`` (eq. 3.36)."""
-        return self._Ad_base @ self.chain.jacobian(q, "space")  # type: ignore[attr-defined]
-
-
-@dataclass(frozen=True, eq=False)
-class Hand:
-    """A robot hand (thesis Def. 3.10): fingers on a common palm.
-
-    ``q`` for the hand stacks the fingers' joint vectors in order (m = sum m_i).
-
-    >>> h = Hand([Finger(Chain.planar([1.0, 1.0])), Finger(Chain.planar([1.0]))])
-    >>> h.m, [s.tolist() for s in h.split([1, 2, 3])]
-    (3, [[1.0, 2.0], [3.0]])
-    """
-
-    fingers: tuple[Finger, ...]
-
-    def __post_init__(self) -> None:
-        try:
-            fs = tuple(self.fingers)
-        except TypeError:
-            raise ValidationError("fingers", "expected a sequence of Finger") from None
-        if not fs:
-            raise ShapeError("fingers", "a hand needs at least one finger")
-        for i, f in enumerate(fs):
-            if not isinstance(f, Finger):
-                raise ValidationError("fingers", f"expected a Finger, got {type(f).__name__}",
-                                      index=i, value=f)
-        object.__setattr__(self, "fingers", fs)
-
-    @property
-    def k(self) -> int:
-        """Number of fingers."""
-        return len(self.fingers)
-
-    @property
-    def m(self) -> int:
-        """Total number of joints."""
-        return sum(f.n for f in self.fingers)
-
-    @property
-    def joint_offsets(self) -> np.ndarray:
-        """(k + 1,) first index of each finger's joints in ``q``."""
-        return np.concatenate([[0], np.cumsum([f.n for f in self.fingers])]).astype(int)
-
-    @property
-    def is_planar(self) -> bool:
-        """True if every finger is planar."""
-        return all(f.is_planar for f in self.fingers)
-
-    def split(self, q: Any) -> list[np.ndarray]:
-        """Per-finger joint vectors of the stacked ``q`` (m,)."""
-        qq = as_vector(q, "q", self.m)
-        o = self.joint_offsets
-        return [qq[o[i]:o[i + 1]] for i in range(self.k)]
-
-    def grasp(self, obj: Object, contacts: Sequence[Contact], q: Any, **kwargs: Any) -> Grasp:
-        """The grasp of ``obj`` at ``q``: see :meth:`Grasp.from_hand`."""
-        return Grasp.from_hand(self, obj, contacts, q, **kwargs)
-
-
-@dataclass(frozen=True, eq=False)
-class Contact:
-    """One contact of a finger with the object (thesis §3.4, eqs. 3.42-3.45).
-
-    Located on the object either by ``point`` and ``normal`` (object frame;
-    ``normal`` is the object's **outward** normal, as for
-    :meth:`Grasp.from_contacts`; it may be omitted when the object has a
-    surface) or by surface coordinates ``u`` (2,) on ``chart`` of the object's
-    surface.  On the fingertip it is ``tip_point`` (3,) in the finger's tool
-    frame, or -- by default -- wherever the object's contact point is at the
-    configuration the grasp is built at (checked to lie on the fingertip).
-
-    Parameters
-    ----------
-    model, mu, gamma, elliptic:
-        The contact model and its cone (:class:`~gforce.cones.ContactCone`).
-    rolling:
-        A rolling contact (eq. 3.56): the grasp then checks that the relative
-        curvature form is invertible, as Theorem 3.1 needs, and records the
-        contact coordinates.  Needs surfaces on the object and the fingertip.
-
-    >>> c = Contact("point", mu=0.5, point=[1.0, 0.0], normal=[1.0, 0.0])
-    >>> c.model, c.mu
-    ('point', 0.5)
-    """
-
-    model: ContactModel | str = "point"
-    mu: float | None = 0.0
-    gamma: float | None = None
-    point: Any = None
-    normal: Any = None
-    u: Any = None
-    chart: str | None = None
-    tip_point: Any = None
-    elliptic: bool = True
-    rolling: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -712,12 +392,11 @@ class Grasp:
                     raise ValidationError("hand", "a planar object needs planar fingers (axes "
                                           "along z, base in the xy-plane)", index=i)
         qs = hand.split(q)
-        dim = 2 if planar else 3
         cones, models, Rs, Ps = [], [], [], []
         for i, c in enumerate(cs):
             m = ContactModel.parse(c.model, planar=planar, index=i)
             cone = _cone_for(m, c.mu, c.gamma, c.elliptic, i)
-            R, p = _locate_on_object(obj, c, i, dim, surface_tol, normal_tol)
+            R, p = c.object_frame(obj, i, surface_tol, normal_tol)
             cones.append(cone)
             models.append(m)
             Rs.append(R)
@@ -732,23 +411,10 @@ class Grasp:
         for i, (f, c) in enumerate(zip(hand.fingers, cs, strict=True)):
             g_pf = f.pose(qs[i])
             p_c = _palm_point(g_po, Ps_a[i], planar)
-            if c.tip_point is not None:
-                tp = _contact_vector(c.tip_point, i, "tip_point", 3)
-                if f.tip is not None:
-                    _on_surface(f.tip, tp, surface_tol, i, "tip_point", "fingertip")
-            else:
-                tp = (lie.inverse(g_pf) @ np.append(p_c, 1.0))[:3]
-                if f.tip is not None:
-                    _on_surface(f.tip, tp, touch_tol if touch_tol is not None else surface_tol,
-                                i, "q", "fingertip")
-                elif touch_tol is not None and float(np.linalg.norm(tp)) > touch_tol:
-                    gap = float(np.linalg.norm(tp))
-                    raise ContactError("q", f"the point fingertip of finger {i} is {gap:.3g} m "
-                                       f"from contact {i} at {p_c.tolist()} (tol {touch_tol:g} m)",
-                                       index=i, value=gap)
+            tp = c.fingertip_point(f, g_pf, p_c, i, surface_tol, touch_tol)
             tips[i] = tp
             if c.rolling:
-                coords[i] = _rolling_coordinates(f, obj, c, i, g_pf, p_c, surface_tol)
+                coords[i] = c.rolling_coordinates(f, obj, i, g_pf, p_c, surface_tol)
         struct = _HandStructure(tuple(models), Rs_a, Ps_a, tips, touch_tol)
         qq = np.concatenate(qs) if qs else np.zeros(0)
         J = _hand_jacobian(hand, obj.pose, struct, qs, planar)
@@ -918,85 +584,6 @@ class Grasp:
 def _palm_point(g_po: np.ndarray, p: np.ndarray, planar: bool) -> np.ndarray:
     p3 = np.array([p[0], p[1], 0.0]) if planar else p
     return g_po[:3, :3] @ p3 + g_po[:3, 3]
-
-
-def _on_surface(surface: Surface, p: np.ndarray, tol: float, i: int, arg: str,
-                what: str) -> tuple[str, np.ndarray]:
-    try:
-        return surface.locate(p, tol)
-    except SurfaceError as e:
-        raise ContactError(arg, f"point {np.round(p, 9).tolist()} is not on the {what}'s "
-                           f"surface ({e})", index=i, value=p) from None
-
-
-def _locate_on_object(obj: Object, c: Contact, i: int, dim: int, surface_tol: float,
-                      normal_tol: float) -> tuple[np.ndarray, np.ndarray]:
-    """Contact frame (R_oc, p_oc) on the object for contact i."""
-    surf = obj.surface
-    if c.u is not None:
-        if obj.planar:
-            raise ContactError("contacts", "surface coordinates u need a spatial object with a "
-                               "surface", index=i)
-        if surf is None:
-            raise ContactError("contacts", "surface coordinates u given but the object has no "
-                               "surface", index=i, value=c.u)
-        try:
-            geo = surf.geometry(c.u, c.chart)
-        except SurfaceError as e:
-            raise ContactError("contacts", f"surface coordinates: {e}", index=i,
-                               value=c.u) from None
-        x, y, nz = geo.frame[:, 0], geo.frame[:, 1], geo.frame[:, 2]
-        return np.column_stack([x, -y, -nz]), geo.point.copy()
-    if c.point is None:
-        raise ContactError("contacts", "needs a point (and normal) or surface coordinates u",
-                           index=i)
-    p = _contact_vector(c.point, i, "point", dim)
-    n_surf = None
-    if surf is not None and not obj.planar:
-        chart, u = _on_surface(surf, p, surface_tol, i, "contacts", "object")
-        n_surf = surf.normal(u, chart)
-    if c.normal is None:
-        if n_surf is None:
-            raise ContactError("contacts", "a contact given by a point needs its outward normal "
-                               "(the object has no surface to take it from)", index=i)
-        normal = n_surf
-    else:
-        normal = _contact_vector(c.normal, i, "normal", dim)
-        r = float(np.linalg.norm(normal))
-        if not math.isfinite(r) or r < 1e-12:
-            raise ContactError("contacts", f"normal must be non-zero and finite, got "
-                               f"{normal.tolist()}", index=i, value=normal)
-        if n_surf is not None and float(np.linalg.norm(normal / r - n_surf)) > normal_tol:
-            raise ContactError("contacts", f"normal {normal.tolist()} disagrees with the "
-                               f"surface's outward normal {np.round(n_surf, 9).tolist()}",
-                               index=i, value=normal)
-    R = (contact_frame_planar if obj.planar else contact_frame)(normal, i)
-    return R, p.copy()
-
-
-def _rolling_coordinates(f: Finger, obj: Object, c: Contact, i: int, g_pf: np.ndarray,
-                         p_c: np.ndarray, tol: float) -> Any:
-    from .contact import contact_coordinates_from_poses, relative_curvature
-
-    if obj.planar or f.tip is None or obj.surface is None:
-        raise ContactError("contacts", "a rolling contact needs surfaces on both the object and "
-                           "the fingertip (spatial grasp)", index=i)
-    try:
-        cc = contact_coordinates_from_poses(f.tip, obj.surface, p_c, g_pf, obj.pose,
-                                            tol=max(tol, 1e-12))
-    except (SurfaceError, ContactError) as e:
-        raise ContactError("contacts", f"rolling contact: {e}", index=i, value=p_c) from None
-    Kf = f.tip.curvature(cc.u_f, cc.chart_f)
-    Ko = obj.surface.curvature(cc.u_o, cc.chart_o)
-    Krel = relative_curvature(Kf, Ko, cc.psi)
-    s = np.linalg.svd(Krel, compute_uv=False)
-    if not s[-1] > max(1e-10 * s[0], 1e-9):
-        raise SingularContactGeometry(
-            f"the relative curvature form K_f + R_psi K_o R_psi = "
-            f"{np.round(Krel, 6).tolist()} (singular values {s[0]:.3g}, {s[-1]:.3g} 1/m) "
-            f"at u_f = {cc.u_f.tolist()}, u_o = {cc.u_o.tolist()}, psi = {cc.psi:.6g} is "
-            f"singular; Theorem 3.1 needs it invertible for a rolling contact", index=i)
-    return cc
 
 
 def _hand_jacobian(hand: Hand, g_po: np.ndarray, st: _HandStructure, qs: list[np.ndarray],

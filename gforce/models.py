@@ -1,4 +1,4 @@
-"""Named models from the thesis, built from the hand model of :mod:`gforce.grasp`.
+"""Named models from the thesis, built from the hand model of :mod:`gforce.hand`.
 
 :func:`two_finger_planar` -- the planar two-finger hand of Examples 4.3
 (Fig. 4.6) and Section 5.3.3 (Fig. 5.4): two identical 2-link fingers with
@@ -48,7 +48,8 @@ from . import lie
 from ._validate import as_vector
 from .chain import Chain, revolute_twist, spatial_inertia
 from .errors import ValidationError
-from .grasp import Contact, Finger, Grasp, Hand, Object
+from .grasp import Grasp
+from .hand import Contact, Finger, Hand, Object
 
 __all__ = ["TwoFingerPlanar", "two_finger_planar", "two_link_ik"]
 
@@ -86,12 +87,12 @@ class TwoFingerPlanar:
     Attributes
     ----------
     hand:
-        The :class:`~gforce.grasp.Hand` (finger 1 right, finger 2 left).
+        The :class:`~gforce.hand.Hand` (finger 1 right, finger 2 left).
     obj:
-        The planar :class:`~gforce.grasp.Object` (a block ``width x height``)
+        The planar :class:`~gforce.hand.Object` (a block ``width x height``)
         at Ex. 4.3's pose for ``theta_11 = pi / 4``.
     contacts:
-        The two :class:`~gforce.grasp.Contact` (point contacts with friction).
+        The two :class:`~gforce.hand.Contact` (point contacts with friction).
     link_lengths, spacing, width:
         m.
     """
