@@ -657,6 +657,11 @@ class Chain:
     # Kinematics                                                          #
     # ------------------------------------------------------------------ #
 
+    def _poe_structure(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Internal, read-only: ``(B (n, 4, 12), VW (n, 3, 2), home (4, 4))`` of :meth:`_kin`,
+        for kernels that run the forward pass of several chains at once (the grasp state)."""
+        return self._B, self._VW, self._home
+
     def _kin(self, q: Any) -> _Kinematics:
         """Forward pass at q (cached for the last q)."""
         q = self._vec(q, "q")

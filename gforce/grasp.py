@@ -44,6 +44,7 @@ True
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -51,7 +52,7 @@ from typing import Any
 import numpy as np
 
 from . import closure, lie
-from ._validate import as_matrix, as_vector
+from ._validate import as_matrix, as_vector, check_finite
 from .cones import ContactCone, ContactModel, wrench_basis
 from .errors import (
     ContactError,
@@ -59,12 +60,23 @@ from .errors import (
     ShapeError,
     ValidationError,
 )
-from .hand import Contact, Finger, Hand, Object, contact_frame, contact_frame_planar
+from .hand import (
+    Contact,
+    Finger,
+    Hand,
+    Object,
+    as_pose,
+    cone_of,
+    contact_frame,
+    contact_frame_planar,
+)
 from .subspaces import RANK_RTOL as _RANK_RTOL
 from .subspaces import left_null_basis, null_basis, numerical_rank, range_basis
 
 __all__ = [
     "Grasp",
+    "GraspStructure",
+    "GraspState",
     "Contact",
     "Finger",
     "Hand",
@@ -155,27 +167,6 @@ def _contact_rows(x: Any, name: str, dim: int) -> np.ndarray:
     return a
 
 
-def _cone_for(model: ContactModel, mu: Any, gamma: Any, elliptic: bool, i: int) -> ContactCone:
-    """Contact ``i``'s cone; ``mu = None`` is allowed (as 0) only for frictionless contacts."""
-    if mu is None:
-        if model not in (ContactModel.FRICTIONLESS, ContactModel.PLANAR_FRICTIONLESS):
-            raise ContactError("mu", f"a {model.value} contact needs a friction coefficient mu "
-                               f"(got None)", index=i, value=None)
-        mu = 0.0
-    return ContactCone(model, mu, gamma, bool(elliptic), index=i)
-
-
-@dataclass(frozen=True, eq=False)
-class _HandStructure:
-    """What :meth:`Grasp.update` needs, fixed at build time."""
-
-    models: tuple[ContactModel, ...]
-    R_oc: np.ndarray        # (k, 3, 3) / (k, 2, 2) contact frames in the object frame
-    p_oc: np.ndarray        # (k, 3) / (k, 2)
-    tip_points: np.ndarray  # (k, 3) contact points on the fingertips, tool frames
-    touch_tol: float | None
-
-
 # ---------------------------------------------------------------------------
 # Results
 # ---------------------------------------------------------------------------
@@ -200,6 +191,341 @@ class JointVelocity:
 def _cone_margins(grasp: Grasp, x: np.ndarray) -> list[float]:
     o = grasp.offsets
     return [c.margin(x[o[i]:o[i + 1]]) for i, c in enumerate(grasp.cones)]
+
+
+# ---------------------------------------------------------------------------
+# Structure and per-tick state of a hand grasp
+# ---------------------------------------------------------------------------
+
+# hat(p) = reshape(p @ _HAT9, (3, 3)) for p of shape (..., 3)
+_HAT9 = np.stack([lie.hat(e).ravel() for e in np.eye(3)])
+_F64 = np.dtype(np.float64)
+_POSE_TOL = 1e-6      # as_pose's tolerance on R^T R - I and the bottom row
+_PLANE_TOL = 1e-9     # ... and on a planar pose leaving the xy-plane
+
+
+def _selected_rows(model: ContactModel) -> list[int]:
+    """Rows of the contact-frame twist ``(v, w)`` (6,) that ``B_i^T`` selects (eq. 3.48)."""
+    B = wrench_basis(model)
+    rows = [int(np.argmax(B[:, a])) for a in range(B.shape[1])]
+    assert np.array_equal(B[rows, np.arange(len(rows))], np.ones(len(rows)))
+    return [(0, 1, 5)[r] for r in rows] if model.planar else rows
+
+
+def _frame4(R: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """A contact frame ``g_oc`` (4, 4) from ``R`` (3, 3) / (2, 2) and ``p`` (3,) / (2,)."""
+    g = np.eye(4)
+    n = R.shape[0]
+    g[:n, :n] = R
+    g[:n, 3] = p
+    return g
+
+
+class GraspStructure:
+    """What is fixed for a hand grasp, validated once (built by :meth:`Grasp.from_hand`).
+
+    The hand, the object (its surface, mass and inertia checked when it was
+    made), the contacts and their cones and models, the contact frames on the
+    object (``rotations`` (k, 3, 3) / (k, 2, 2), ``positions`` (k, 3) / (k, 2)
+    m, object frame) and the contact points on the fingertips (``tip_points``
+    (k, 3) m, tool frames), ``G`` (d, n) for those frames (eq. 3.53), the
+    index offsets (``offsets`` (k + 1,) into ``x``, ``joint_offsets`` (k + 1,)
+    into ``q``) and the block layout of ``J_h`` -- plus the fixed arrays of
+    one batched forward pass over all fingers.  All arrays are read-only.
+
+    A tick only changes numbers: :meth:`state` makes a :class:`GraspState`
+    whose :meth:`GraspState.update` writes ``J_h`` for new joints and object
+    pose into its own buffers.
+    """
+
+    def __init__(self, hand: Hand, obj: Object, contacts: tuple[Contact, ...],
+                 cones: tuple[ContactCone, ...], rotations: np.ndarray, positions: np.ndarray,
+                 tip_points: np.ndarray, touch_tol: float | None,
+                 contact_coordinates: tuple | None) -> None:
+        self.hand, self.obj, self.contacts, self.cones = hand, obj, contacts, cones
+        self.planar = bool(obj.planar)
+        self.models = tuple(c.model for c in cones)
+        self.k, self.m, self.d = hand.k, hand.m, 3 if self.planar else 6
+        self.offsets = np.concatenate([[0], np.cumsum([c.dim for c in cones])]).astype(int)
+        self.n = int(self.offsets[-1])
+        self.joint_offsets = hand.joint_offsets
+        self.touch_tol = touch_tol
+        self.contact_coordinates = contact_coordinates
+        self.rotations, self.positions = rotations.copy(), positions.copy()
+        self.tip_points = tip_points.copy()
+        self.G = np.hstack([grip_jacobian_block(rotations[i], positions[i], self.models[i])
+                            for i in range(self.k)])
+        for a in (self.rotations, self.positions, self.tip_points, self.G, self.offsets):
+            a.setflags(write=False)
+        self.cache: dict = {}      # solvers built for this structure (Grasp.resist)
+        # -- the batched forward pass: fingers padded to n_max joints (identity exponentials)
+        k, m = self.k, self.m
+        nm = self.n_max = max(f.n for f in hand.fingers)
+        # exp(xi q)[:3] = (1, sin q, cos q, q) @ B with chain's (1, sin q, 1 - cos q, q) rows
+        # folded: B = [B_0 + B_2, B_1, -B_2, B_3]; padding joints are the identity
+        self._B = np.zeros((nm, k, 4, 12))
+        self._B[:, :, 0, [0, 5, 10]] = 1.0
+        self._VW = np.zeros((nm, k, 3, 2))
+        self._qidx = np.zeros((nm, k), dtype=np.intp)
+        self._home = np.empty((k, 4, 4))
+        for i, f in enumerate(hand.fingers):
+            B, VW, home = f.chain._poe_structure()
+            self._B[:f.n, i] = np.stack([B[:, 0] + B[:, 2], B[:, 1], -B[:, 2], B[:, 3]], 1)
+            self._VW[:f.n, i], self._home[i] = VW, home
+            self._qidx[:f.n, i] = self.joint_offsets[i] + np.arange(f.n)
+        self._base = np.array([f.base for f in hand.fingers])
+        self._base_free = bool(np.all(self._base == np.eye(4)))
+        # J_h[r, c] = F[j, i, row % 3, row // 3] (F's columns: R v + p x R w, R w, p x R w)
+        # for contact i's selected rows and finger i's joints j
+        src, dst = [], []
+        for i in range(k):
+            for a, row in enumerate(_selected_rows(self.models[i])):
+                for j in range(hand.fingers[i].n):
+                    src.append(((j * k + i) * 3 + row % 3) * 3 + row // 3)
+                    dst.append((self.offsets[i] + a) * m + self.joint_offsets[i] + j)
+        self._src, self._dst = np.array(src, dtype=np.intp), np.array(dst, dtype=np.intp)
+        self._scratch: GraspState | None = None
+
+    def state(self, q: Any, pose: Any = None, *, touch_tol: float | None = ...) -> GraspState:
+        """A new :class:`GraspState` at joints ``q`` (m,) and object ``pose``.
+
+        ``pose`` as for :class:`~gforce.hand.Object` (default: the pose the
+        grasp was built at); ``touch_tol`` as for :meth:`GraspState.update`.
+        """
+        return GraspState(self).update(q, self.obj.pose if pose is None else pose,
+                                       touch_tol=touch_tol)
+
+
+class GraspState:
+    """The numbers of a hand grasp at one tick: ``q``, the object pose, ``G`` and ``J_h``.
+
+    Made by :meth:`GraspStructure.state` (or :meth:`Grasp.state`).  Every
+    array is a buffer owned by the state and overwritten in place:
+
+    * :meth:`update` ``(q, pose)`` -- the per-tick path: checks ``q`` and
+      ``pose`` (cheaply), then one batched forward pass over all fingers
+      writes ``J_h`` (n, m) (eq. 3.48) without building any matrix anew;
+      ``G`` is unchanged (fixed contacts, eq. 3.57);
+    * :meth:`set_contact` -- moves one contact's frames (rolling contacts,
+      eq. 3.58): rewrites that contact's block of ``G`` and of ``J_h`` in place;
+    * :meth:`grasp` -- a :class:`Grasp` snapshot (copies) for analysis.
+
+    Copy ``J_h`` (or take :meth:`grasp`) to keep a tick's value past the next
+    update.  How ``J_h`` is evaluated: with ``T_0 = g_oc^{-1} g_po^{-1}
+    g_base`` each finger's product of exponentials ``T_j = T_0 exp(xi_1 q_1)
+    ... exp(xi_j q_j)`` is expressed in its contact frame, so the columns
+    ``Ad_{T_{j-1}} xi_j`` are the contact-frame Jacobian ``Ad^{-1}_{g_pc}
+    J_i`` directly and ``B_i^T`` is a row selection.
+
+    >>> from gforce.models import two_finger_planar
+    >>> hand = two_finger_planar()
+    >>> s = hand.grasp_at(0.5).state()
+    >>> q, pose = hand.configuration(0.6)
+    >>> s = s.update(q, pose)                        # J_h rewritten in place
+    >>> bool(np.allclose(s.J_h, hand.grasp_at(0.6).J_h))
+    True
+    """
+
+    __slots__ = ("structure", "q", "pose", "G", "J_h", "rotations", "positions", "tip_points",
+                 "_moved", "_Ginv", "_C", "_tip", "_coef", "_q3", "_sin", "_cos", "_E3", "_Tk",
+                 "_Ek", "_X", "_TR", "_Tp", "_P9", "_P33", "_F", "_Fvw", "_Fv", "_Fw", "_Fc",
+                 "_Fc0", "_Fflat", "_Jflat", "_vals", "_tipc", "_tipflat", "_T")
+
+    def __init__(self, structure: GraspStructure) -> None:
+        s = self.structure = structure
+        k, nm = s.k, s.n_max
+        self.q = np.zeros(s.m)
+        self.pose = np.eye(4)
+        self.G = s.G.copy()
+        self.J_h = np.zeros((s.n, s.m))
+        self.rotations = s.rotations.copy()
+        self.positions = s.positions.copy()
+        self.tip_points = s.tip_points.copy()
+        self._moved = False
+        self._Ginv = np.eye(4)
+        self._C = np.array([lie.inverse(_frame4(s.rotations[i], s.positions[i]))
+                            for i in range(k)])
+        self._tip = s._home @ np.concatenate([s.tip_points, np.ones((k, 1))], axis=1)[:, :, None]
+        # buffers of the forward pass, and views into them made once
+        self._coef = np.ones((nm, k, 1, 4))                # (1, sin q, cos q, q)
+        self._q3, self._sin, self._cos = (self._coef[..., 0, c] for c in (3, 1, 2))
+        E = np.zeros((nm, k, 4, 4))
+        E[..., 3, 3] = 1.0
+        self._E3 = E.reshape(nm, k, 16)[..., None, :12]    # the top 3 x 4 of each exponential
+        self._Ek = list(E)
+        T = self._T = np.zeros((nm + 1, k, 4, 4))
+        self._Tk = list(T)
+        self._TR, self._Tp = T[:-1, :, :3, :3], T[:-1, :, :3, 3]
+        self._X = np.empty((k, 4, 4))
+        self._P9 = np.empty((nm, k, 9))
+        self._P33 = self._P9.reshape(nm, k, 3, 3)
+        F = self._F = np.empty((nm, k, 3, 3))
+        self._Fvw, self._Fv, self._Fw = F[..., :2], F[..., 0], F[..., 1:2]
+        self._Fc, self._Fc0 = F[..., 2:], F[..., 2]
+        self._Fflat = F.reshape(-1)
+        self._Jflat = self.J_h.reshape(-1)
+        self._vals = np.empty(s._src.size)
+        self._tipc = np.empty((k, 3, 1))
+        self._tipflat = self._tipc.reshape(-1)
+
+    # -- the per-tick path -----------------------------------------------------
+    def update(self, q: Any, pose: Any = None, *, touch_tol: float | None = ...
+               ) -> GraspState:
+        """Joints ``q`` (m,) and object ``pose`` (default: unchanged); returns ``self``.
+
+        ``pose``: (4, 4), or for planar grasps ``(x, y, theta)`` or (3, 3) SE(2)
+        (m, rad).  ``touch_tol`` (m; default the structure's, None skips)
+        checks each fingertip's contact point is at its contact on the object,
+        raising :class:`~gforce.errors.ContactError` naming the finger (the
+        state then holds the rejected ``q`` and pose).  Bad ``q`` or ``pose``
+        raise before anything is written.
+        """
+        s = self.structure
+        if type(q) is np.ndarray and q.dtype is _F64 and q.shape == self.q.shape:
+            if not math.isfinite(float(q @ q)):
+                check_finite(q, "q")
+        else:
+            q = as_vector(q, "q", s.m)
+        if pose is not None:
+            self._set_pose(pose)
+        np.copyto(self.q, q)
+        self._evaluate()
+        tol = s.touch_tol if touch_tol is ... else touch_tol
+        if tol is not None:
+            self._check_touch(tol)
+        return self
+
+    def _set_pose(self, pose: Any) -> None:
+        planar = self.structure.planar
+        if type(pose) is np.ndarray and pose.dtype is _F64:
+            if pose.shape == (4, 4) and self._fast_pose(pose.tolist(), planar):
+                np.copyto(self.pose, pose)
+                return
+            if planar and pose.shape == (3,):
+                x, y, th = pose.tolist()
+                if math.isfinite(x + y + th):
+                    c, sn = math.cos(th), math.sin(th)
+                    self.pose[:3] = ((c, -sn, 0.0, x), (sn, c, 0.0, y), (0.0, 0.0, 1.0, 0.0))
+                    self._Ginv[:3] = ((c, sn, 0.0, -(c * x + sn * y)),
+                                      (-sn, c, 0.0, sn * x - c * y), (0.0, 0.0, 1.0, 0.0))
+                    return
+        g = as_pose(pose, planar)
+        np.copyto(self.pose, g)
+        np.copyto(self._Ginv, lie.inverse(g))
+
+    def _fast_pose(self, r: list, planar: bool) -> bool:
+        """Accept a rigid (4, 4) pose (as :func:`~gforce.hand.as_pose` would) and set
+        ``_Ginv``; False when in doubt (the caller then checks it the slow way)."""
+        (a, b, c, x), (d, e, f, y), (g, h, i, z), w = r
+        if not math.isfinite(a + b + c + d + e + f + g + h + i + x + y + z):
+            return False
+        t = _POSE_TOL
+        if (abs(w[0]) > t or abs(w[1]) > t or abs(w[2]) > t or abs(w[3] - 1.0) > t
+                or abs(a * a + d * d + g * g - 1.0) > t or abs(b * b + e * e + h * h - 1.0) > t
+                or abs(c * c + f * f + i * i - 1.0) > t or abs(a * b + d * e + g * h) > t
+                or abs(a * c + d * f + g * i) > t or abs(b * c + e * f + h * i) > t
+                or a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) <= 0.0):
+            return False
+        if planar and (abs(i - 1.0) > _PLANE_TOL or abs(g) > _PLANE_TOL or abs(h) > _PLANE_TOL
+                       or abs(c) > _PLANE_TOL or abs(f) > _PLANE_TOL or abs(z) > _PLANE_TOL):
+            return False
+        self._Ginv[:3] = ((a, d, g, -(a * x + d * y + g * z)), (b, e, h, -(b * x + e * y + h * z)),
+                          (c, f, i, -(c * x + f * y + i * z)))
+        return True
+
+    def _evaluate(self) -> None:
+        """``J_h`` at the stored ``q`` and pose: one forward pass of every finger at once."""
+        s = self.structure
+        np.take(self.q, s._qidx, out=self._q3)
+        np.sin(self._q3, out=self._sin)
+        np.cos(self._q3, out=self._cos)
+        np.matmul(self._coef, s._B, out=self._E3)         # exp(xi_j q_j), (n_max, k, 4, 4)
+        T = self._Tk
+        if s._base_free:                                   # T_0 = g_oc^-1 g_po^-1 (g_base)
+            np.matmul(self._C, self._Ginv, out=T[0])
+        else:
+            np.matmul(self._C, np.matmul(self._Ginv, s._base, out=self._X), out=T[0])
+        for j, Ej in enumerate(self._Ek):
+            np.matmul(T[j], Ej, out=T[j + 1])
+        # Ad_{T_{j-1}} xi_j = (R v + p x R w, R w), the contact-frame Jacobian's columns
+        np.matmul(self._TR, s._VW, out=self._Fvw)
+        np.matmul(self._Tp, _HAT9, out=self._P9)
+        np.matmul(self._P33, self._Fw, out=self._Fc)
+        np.add(self._Fv, self._Fc0, out=self._Fv)
+        np.take(self._Fflat, s._src, out=self._vals)
+        self._Jflat[s._dst] = self._vals
+
+    def _check_touch(self, tol: float) -> None:
+        np.matmul(self._T[-1, :, :3], self._tip, out=self._tipc)  # tip points, contact frames
+        v = self._tipflat
+        if float(v @ v) > tol * tol:                       # else every gap is below tol
+            gaps = self.touch_gaps()
+            if float(gaps.max()) > tol:
+                i = int(np.argmax(gaps > tol))
+                p = self.positions[i]
+                p_o = self.pose[:3, :3] @ (np.append(p, 0.0) if p.size == 2 else p) \
+                    + self.pose[:3, 3]
+                raise ContactError("q", f"finger {i}'s contact point is {gaps[i]:.3g} m from "
+                                   f"contact {i} on the object at {p_o.tolist()} (tol "
+                                   f"{tol:g} m)", index=i, value=float(gaps[i]))
+
+    # -- moving contacts (rolling) --------------------------------------------------
+    def set_contact(self, i: int, rotation: Any, position: Any, tip_point: Any) -> None:
+        """Move contact ``i``: its frame on the object and its point on the fingertip.
+
+        ``rotation`` (3, 3) / (2, 2) and ``position`` (3,) / (2,) m: the contact
+        frame in the object frame (z -- planar: y -- along the inward normal);
+        ``tip_point`` (3,) m in finger ``i``'s tool frame.  Rewrites contact
+        ``i``'s columns of ``G`` (eq. 3.53) and its rows of ``J_h`` (at the
+        current ``q`` and pose) in place -- the update a rolling contact needs
+        along the contact equations (eq. 3.58), with nothing rebuilt.
+        """
+        s = self.structure
+        if not isinstance(i, (int, np.integer)) or not 0 <= i < s.k:
+            raise ValidationError("i", f"expected a contact index in [0, {s.k}), got {i!r}",
+                                  value=i)
+        dim = 2 if s.planar else 3
+        R = as_matrix(rotation, "rotation", dim, dim)
+        if s.planar:
+            lie.check_rotation(_frame4(R, np.zeros(2))[:3, :3], "rotation", 1e-6)
+        else:
+            lie.check_rotation(R, "rotation", 1e-6)
+        p = as_vector(position, "position", dim)
+        tp = as_vector(tip_point, "tip_point", 3)
+        self.rotations[i], self.positions[i], self.tip_points[i] = R, p, tp
+        o = s.offsets
+        self.G[:, o[i]:o[i + 1]] = grip_jacobian_block(R, p, s.models[i])
+        self._C[i] = lie.inverse(_frame4(R, p))
+        self._tip[i, :, 0] = s._home[i] @ np.append(tp, 1.0)
+        self._moved = True
+        self._evaluate()
+
+    # -- reading it ------------------------------------------------------------------
+    def fingertip_poses(self) -> np.ndarray:
+        """(k, 4, 4) the fingers' tool frames in the palm frame at the current ``q``."""
+        Cinv = np.linalg.inv(self._C)
+        return self.pose @ Cinv @ self._T[-1] @ self.structure._home
+
+    def touch_gaps(self) -> np.ndarray:
+        """(k,) m: each fingertip contact point's distance from its contact on the object."""
+        c = np.matmul(self._T[-1, :, :3], self._tip)[:, :, 0]
+        return np.sqrt(np.sum(c * c, axis=1))
+
+    def grasp(self) -> Grasp:
+        """A :class:`Grasp` of the current numbers (its own copies of ``J_h``, ``q``, pose).
+
+        While no contact was moved it shares the structure's read-only ``G``
+        and frames and can :meth:`Grasp.update`; after :meth:`set_contact` it
+        is an analysis grasp at the moved frames (no structure).
+        """
+        s = self.structure
+        obj = s.obj.with_pose(self.pose.copy(), validate=False)
+        if self._moved:
+            G, P, R = self.G.copy(), self.positions.copy(), self.rotations.copy()
+            return Grasp(G, self.J_h.copy(), s.cones, s.planar, P, R, s.hand, obj,
+                         s.contacts, self.q.copy(), None, None, s.cache)
+        return Grasp(s.G, self.J_h.copy(), s.cones, s.planar, s.positions, s.rotations, s.hand,
+                     obj, s.contacts, self.q.copy(), s.contact_coordinates, s, s.cache)
 
 
 # ---------------------------------------------------------------------------
@@ -247,7 +573,7 @@ class Grasp:
     contacts: tuple[Contact, ...] | None = None
     q: np.ndarray | None = None
     contact_coordinates: tuple | None = None
-    _structure: _HandStructure | None = field(default=None, repr=False)
+    _structure: GraspStructure | None = field(default=None, repr=False)
     _cache: dict = field(default_factory=dict, repr=False)
 
     # -- structure -------------------------------------------------------------
@@ -329,7 +655,7 @@ class Grasp:
         cones = []
         for i in range(k):
             m = ContactModel.parse(models[i], planar=planar, index=i)
-            cones.append(_cone_for(m, mus[i], gammas[i], elliptic, i))
+            cones.append(cone_of(m, mus[i], gammas[i], elliptic, i))
         Rs = np.array([(contact_frame_planar if planar else contact_frame)(N[i], i)
                        for i in range(k)])
         G = np.hstack([grip_jacobian_block(Rs[i], P[i], cones[i].model) for i in range(k)])
@@ -392,78 +718,60 @@ class Grasp:
                     raise ValidationError("hand", "a planar object needs planar fingers (axes "
                                           "along z, base in the xy-plane)", index=i)
         qs = hand.split(q)
-        cones, models, Rs, Ps = [], [], [], []
-        for i, c in enumerate(cs):
-            m = ContactModel.parse(c.model, planar=planar, index=i)
-            cone = _cone_for(m, c.mu, c.gamma, c.elliptic, i)
-            R, p = c.object_frame(obj, i, surface_tol, normal_tol)
-            cones.append(cone)
-            models.append(m)
-            Rs.append(R)
-            Ps.append(p)
-        Rs_a, Ps_a = np.array(Rs), np.array(Ps)
-        G = np.hstack([grip_jacobian_block(Rs_a[i], Ps_a[i], models[i]) for i in range(hand.k)])
-
+        cones = tuple(c.cone(planar, i) for i, c in enumerate(cs))
+        frames = [c.object_frame(obj, i, surface_tol, normal_tol) for i, c in enumerate(cs)]
+        Rs, Ps = np.array([f[0] for f in frames]), np.array([f[1] for f in frames])
         # contact points on the fingertips (tool frames), fixed from here on
-        g_po = obj.pose
         tips = np.zeros((hand.k, 3))
         coords: list = [None] * hand.k
         for i, (f, c) in enumerate(zip(hand.fingers, cs, strict=True)):
             g_pf = f.pose(qs[i])
-            p_c = _palm_point(g_po, Ps_a[i], planar)
-            tp = c.fingertip_point(f, g_pf, p_c, i, surface_tol, touch_tol)
-            tips[i] = tp
+            p = Ps[i]
+            p_c = obj.pose[:3, :3] @ (np.array([p[0], p[1], 0.0]) if planar else p) \
+                + obj.pose[:3, 3]
+            tips[i] = c.fingertip_point(f, g_pf, p_c, i, surface_tol, touch_tol)
             if c.rolling:
                 coords[i] = c.rolling_coordinates(f, obj, i, g_pf, p_c, surface_tol)
-        struct = _HandStructure(tuple(models), Rs_a, Ps_a, tips, touch_tol)
-        qq = np.concatenate(qs) if qs else np.zeros(0)
-        J = _hand_jacobian(hand, obj.pose, struct, qs, planar)
-        grasp = cls(G=G, J_h=J, cones=tuple(cones), planar=planar, positions=Ps_a,
-                    rotations=Rs_a, hand=hand, obj=obj, contacts=cs, q=qq,
-                    contact_coordinates=tuple(coords) if any(c.rolling for c in cs) else None,
-                    _structure=struct)
-        if touch_tol is not None:
-            grasp._check_touch(qs, obj.pose, touch_tol)
-        return grasp
+        structure = GraspStructure(hand, obj, cs, cones, Rs, Ps, tips, touch_tol,
+                                   tuple(coords) if any(c.rolling for c in cs) else None)
+        return structure.state(np.concatenate(qs), obj.pose, touch_tol=touch_tol).grasp()
 
     def update(self, q: Any, pose: Any = None, *, touch_tol: float | None = ...) -> Grasp:
         """The same hand grasp at joints ``q`` (m,) and object ``pose`` (default unchanged).
 
         Contacts stay fixed on the object and on the fingertips (fixed contact,
         eq. 3.57), so ``G`` and the cones are reused and only ``J_h`` is
-        re-evaluated -- cheap enough for every control tick.  ``touch_tol``
-        (m; default: the one the grasp was built with, None skips) checks
-        that each fingertip point is still at its contact point.  For rolling
-        contacts, whose points move, build a new grasp at the new contact
-        coordinates instead.
+        re-evaluated.  ``touch_tol`` (m; default: the one the grasp was built
+        with, None skips) checks that each fingertip point is still at its
+        contact point.  A convenience over :class:`GraspState` that returns a
+        new :class:`Grasp`; a control loop keeps one state (:meth:`state`) and
+        calls its :meth:`GraspState.update` instead.  For rolling contacts,
+        whose points move, see :meth:`GraspState.set_contact`.
         """
-        st = self._structure
-        if st is None or self.hand is None or self.obj is None:
-            raise ValidationError("grasp", "update() needs a grasp built from a hand "
-                                  "(Grasp.from_hand)")
-        obj = self.obj if pose is None else self.obj.with_pose(pose)
-        qs = self.hand.split(q)
-        J = _hand_jacobian(self.hand, obj.pose, st, qs, self.planar)
-        tol = st.touch_tol if touch_tol is ... else touch_tol
-        g = Grasp(self.G, J, self.cones, self.planar, self.positions, self.rotations,
-                  self.hand, obj, self.contacts, np.concatenate(qs), self.contact_coordinates,
-                  st, self._cache)
-        if tol is not None:
-            g._check_touch(qs, obj.pose, tol)
-        return g
+        st = self._hand_structure("update()")
+        state = st._scratch
+        if state is None:
+            state = st._scratch = GraspState(st)
+        assert self.obj is not None
+        state.update(q, self.obj.pose if pose is None else pose, touch_tol=touch_tol)
+        return state.grasp()
 
-    def _check_touch(self, qs: list[np.ndarray], g_po: np.ndarray, tol: float) -> None:
-        st = self._structure
-        assert st is not None and self.hand is not None
-        for i, f in enumerate(self.hand.fingers):
-            g_pf = f.pose(qs[i])
-            p_f = g_pf[:3, :3] @ st.tip_points[i] + g_pf[:3, 3]
-            p_o = _palm_point(g_po, st.p_oc[i], self.planar)
-            gap = float(np.linalg.norm(p_f - p_o))
-            if gap > tol:
-                raise ContactError("q", f"finger {i}'s contact point is {gap:.3g} m from contact "
-                                   f"{i} on the object at {p_o.tolist()} (tol {tol:g} m)",
-                                   index=i, value=gap)
+    @property
+    def structure(self) -> GraspStructure | None:
+        """The fixed :class:`GraspStructure` of a hand grasp (None for analysis grasps)."""
+        return self._structure
+
+    def state(self) -> GraspState:
+        """A new :class:`GraspState` at this grasp's ``q`` and object pose (hand grasps)."""
+        st = self._hand_structure("state()")
+        assert self.obj is not None
+        return st.state(self.q, self.obj.pose, touch_tol=None)
+
+    def _hand_structure(self, what: str) -> GraspStructure:
+        if self._structure is None:
+            raise ValidationError("grasp", f"{what} needs a grasp built from a hand "
+                                  "(Grasp.from_hand) whose contacts were not moved")
+        return self._structure
 
     # -- Prop. 3.2 -----------------------------------------------------------------
     def is_stable(self, rtol: float = _RANK_RTOL) -> bool:
@@ -574,37 +882,3 @@ class Grasp:
             f = B[:out.shape[1]] @ xx[o[i]:o[i + 1]]
             out[i] = self.rotations[i] @ f
         return out
-
-
-# ---------------------------------------------------------------------------
-# Hand-grasp helpers
-# ---------------------------------------------------------------------------
-
-
-def _palm_point(g_po: np.ndarray, p: np.ndarray, planar: bool) -> np.ndarray:
-    p3 = np.array([p[0], p[1], 0.0]) if planar else p
-    return g_po[:3, :3] @ p3 + g_po[:3, 3]
-
-
-def _hand_jacobian(hand: Hand, g_po: np.ndarray, st: _HandStructure, qs: list[np.ndarray],
-                   planar: bool) -> np.ndarray:
-    """blockdiag_i ``B_i^T Ad^{-1}_{g_pc,i} J_i(q_i)`` (eq. 3.48)."""
-    dims = [mo.dim for mo in st.models]
-    n = sum(dims)
-    J = np.zeros((n, hand.m))
-    r0 = 0
-    o = hand.joint_offsets
-    R_po = g_po[:3, :3]
-    for i, f in enumerate(hand.fingers):
-        Js = f.jacobian(qs[i])
-        if planar:
-            R = R_po[:2, :2] @ st.R_oc[i]
-            p = (_palm_point(g_po, st.p_oc[i], True))[:2]
-            blk = hand_jacobian_block(R, p, Js[[0, 1, 5]], st.models[i])
-        else:
-            R = R_po @ st.R_oc[i]
-            p = R_po @ st.p_oc[i] + g_po[:3, 3]
-            blk = hand_jacobian_block(R, p, Js, st.models[i])
-        J[r0:r0 + dims[i], o[i]:o[i + 1]] = blk
-        r0 += dims[i]
-    return J

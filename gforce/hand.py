@@ -35,7 +35,7 @@ import numpy as np
 from . import lie
 from ._validate import as_array, as_matrix, as_vector
 from .chain import Chain
-from .cones import ContactModel
+from .cones import ContactCone, ContactModel
 from .contact import ContactCoordinates, contact_coordinates_from_poses, relative_curvature
 from .errors import (
     ContactError,
@@ -50,7 +50,7 @@ from .surfaces import Surface
 if TYPE_CHECKING:
     from .grasp import Grasp
 
-__all__ = ["Finger", "Hand", "Object", "Contact", "as_pose", "contact_frame",
+__all__ = ["Finger", "Hand", "Object", "Contact", "as_pose", "cone_of", "contact_frame",
            "contact_frame_planar"]
 
 
@@ -106,6 +106,16 @@ def _contact_vector(x: Any, i: int, what: str, dim: int) -> np.ndarray:
         raise NonFiniteError("contacts", f"{what} must be finite, got {a.tolist()}", index=i,
                              value=a)
     return a
+
+
+def cone_of(model: ContactModel, mu: Any, gamma: Any, elliptic: bool, i: int) -> ContactCone:
+    """Contact ``i``'s cone; ``mu = None`` is allowed (as 0) only for frictionless contacts."""
+    if mu is None:
+        if model not in (ContactModel.FRICTIONLESS, ContactModel.PLANAR_FRICTIONLESS):
+            raise ContactError("mu", f"a {model.value} contact needs a friction coefficient mu "
+                               f"(got None)", index=i, value=None)
+        mu = 0.0
+    return ContactCone(model, mu, gamma, bool(elliptic), index=i)
 
 
 def _planar_pose(g: np.ndarray, name: str, index: int | None = None) -> np.ndarray:
@@ -212,9 +222,20 @@ class Object:
                 object.__setattr__(self, "inertia", Ic.copy())
         object.__setattr__(self, "pose", as_pose(self.pose, self.planar))
 
-    def with_pose(self, pose: Any) -> Object:
-        """The same object at another pose (same forms as the ``pose`` parameter)."""
-        return Object(self.surface, self.mass, self.inertia, pose, self.planar)
+    def with_pose(self, pose: Any, *, validate: bool = True) -> Object:
+        """The same object at another pose (same forms as the ``pose`` parameter).
+
+        ``validate=False`` skips every check (the surface, mass and inertia were
+        checked when this object was built): ``pose`` must then be a (4, 4)
+        rigid transform (planar: keeping the xy-plane) that the caller owns and
+        has checked -- the per-tick path of :class:`gforce.grasp.GraspState`.
+        """
+        if validate:
+            return Object(self.surface, self.mass, self.inertia, pose, self.planar)
+        new = object.__new__(Object)
+        new.__dict__.update(self.__dict__)
+        new.__dict__["pose"] = pose
+        return new
 
     @property
     def planar_pose(self) -> np.ndarray:
@@ -381,7 +402,16 @@ class Contact:
     elliptic: bool = True
     rolling: bool = False
 
-    # -- where the contact is ----------------------------------------------------
+    # -- its cone and where it is --------------------------------------------------
+    def cone(self, planar: bool, i: int) -> ContactCone:
+        """Contact ``i``'s :class:`~gforce.cones.ContactCone` (planar or spatial model).
+
+        ``mu = None`` is allowed (as 0) only for frictionless contacts; bad
+        parameters raise :class:`~gforce.errors.ContactError` naming contact ``i``.
+        """
+        model = ContactModel.parse(self.model, planar=planar, index=i)
+        return cone_of(model, self.mu, self.gamma, self.elliptic, i)
+
     def object_frame(self, obj: Object, i: int, surface_tol: float = 1e-6,
                      normal_tol: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
         """The contact frame ``(R_oc, p_oc)`` on ``obj`` (object frame) of contact ``i``.

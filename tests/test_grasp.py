@@ -24,6 +24,7 @@ from gforce.errors import (
     ContactError,
     InfeasibleWrench,
     NonFiniteError,
+    NotARigidTransform,
     ShapeError,
     SingularContactGeometry,
     ValidationError,
@@ -32,12 +33,15 @@ from gforce.grasp import (
     Contact,
     Finger,
     Grasp,
+    GraspState,
+    GraspStructure,
     Hand,
     Object,
     contact_frame,
     contact_frame_planar,
+    hand_jacobian_block,
 )
-from gforce.models import two_finger_planar
+from gforce.models import two_finger_planar, two_link_ik
 from gforce.subspaces import left_null_basis, null_basis, range_basis
 from gforce.surfaces import Plane, Sphere
 
@@ -743,9 +747,10 @@ def test_two_finger_closure_torques_and_update(two_finger):
     assert g.update(q2, touch_tol=None).J_h.shape == (4, 4)
 
 
-def _random_spatial_hand_grasp(rng: np.random.Generator):
+def _random_spatial_hand_grasp(rng: np.random.Generator, based: bool = True):
     """1-3 random RRR/RPR... fingers touching a posed object at fingertip points
-    ``tip_point`` (tool frames) with random contact models and normals."""
+    ``tip_point`` (tool frames) with random contact models and normals (finger bases
+    at random poses, or at the palm origin when not ``based``)."""
     pose = lie.exp_se3(0.5 * rng.normal(size=6))
     fingers, contacts, qs = [], [], []
     for _ in range(int(rng.integers(1, 4))):
@@ -753,7 +758,7 @@ def _random_spatial_hand_grasp(rng: np.random.Generator):
         chain = Chain.from_joints("".join(rng.choice(["R", "R", "P"], n)),
                                   rng.normal(size=(n, 3)), rng.normal(size=(n, 3)),
                                   lie.exp_se3(rng.normal(size=6)))
-        f = Finger(chain, base=lie.exp_se3(rng.normal(size=6)))
+        f = Finger(chain, base=lie.exp_se3(rng.normal(size=6)) if based else None)
         q = rng.normal(size=n)
         tp = 0.3 * rng.normal(size=3)
         p_obj = (lie.inverse(pose) @ f.pose(q) @ np.append(tp, 1.0))[:3]
@@ -860,6 +865,171 @@ def test_internal_and_structural_bases():
     assert np.array_equal(S, left_null_basis(J)) and np.array_equal(E, null_basis(g.G))
     assert np.array_equal(gs.internal_motion_basis(), null_basis(J))
     assert range_basis(J).shape == (4, 2) and null_basis(np.eye(3)).shape == (3, 0)
+
+
+# ---------------------------------------------------------------------------
+# Structure and per-tick state
+# ---------------------------------------------------------------------------
+
+
+def _blockwise_J_h(hand: Hand, structure, q: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """eq. 3.48 finger by finger: B_i^T Ad^{-1}_{g_pc,i} (Ad_base J_s,i) (hand_jacobian_block)."""
+    J = np.zeros((structure.n, hand.m))
+    o, oj = structure.offsets, hand.joint_offsets
+    for i, (f, qi) in enumerate(zip(hand.fingers, hand.split(q), strict=True)):
+        R, p = structure.rotations[i], structure.positions[i]
+        if structure.planar:
+            R3, p3 = np.eye(3), np.append(p, 0.0)
+            R3[:2, :2] = R
+            Js = f.jacobian(qi)[[0, 1, 5]]
+            blk = hand_jacobian_block((pose[:3, :3] @ R3)[:2, :2], (pose[:3, :3] @ p3
+                                      + pose[:3, 3])[:2], Js, structure.models[i])
+        else:
+            blk = hand_jacobian_block(pose[:3, :3] @ R, pose[:3, :3] @ p + pose[:3, 3],
+                                      f.jacobian(qi), structure.models[i])
+        J[o[i]:o[i + 1], oj[i]:oj[i + 1]] = blk
+    return J
+
+
+@pytest.mark.parametrize("based", [True, False])
+def test_state_update_is_the_blockwise_J_h_in_place(based):
+    """The batched forward pass (padded fingers, prismatic joints, bases or none) gives
+    hand_jacobian_block's J_h and Finger.pose's fingertip poses, in the same buffers."""
+    rng = np.random.default_rng(21 + based)
+    for _ in range(12):
+        hand, obj, cs, q = _random_spatial_hand_grasp(rng, based)
+        g = Grasp.from_hand(hand, obj, cs, q)
+        st = g.state()
+        assert isinstance(st, GraspState) and isinstance(g.structure, GraspStructure)
+        assert np.array_equal(st.J_h, g.J_h) and np.array_equal(st.G, g.G)
+        G_buf, J_buf = st.G, st.J_h
+        for _ in range(3):
+            q2 = q + 0.4 * rng.normal(size=q.size)
+            pose2 = obj.pose @ lie.exp_se3(0.4 * rng.normal(size=6))
+            assert st.update(q2, pose2, touch_tol=None) is st
+            assert st.J_h is J_buf and st.G is G_buf and np.array_equal(st.G, g.G)
+            ref = _blockwise_J_h(hand, g.structure, q2, pose2)
+            assert np.allclose(st.J_h, ref, atol=1e-12 * (1 + np.abs(ref).max()))
+            assert np.array_equal(st.q, q2) and np.array_equal(st.pose, pose2)
+            tips = np.array([f.pose(qi) for f, qi in zip(hand.fingers, hand.split(q2),
+                                                         strict=True)])
+            assert np.allclose(st.fingertip_poses(), tips, atol=1e-12)
+
+
+def test_planar_state_accepts_every_pose_form_and_checks_at_the_boundary(two_finger):
+    g = two_finger.grasp_at(0.5)
+    st = g.state()
+    q, (x, y, a) = two_finger.configuration(0.6)
+    ref = two_finger.grasp_at(0.6).J_h
+    g4 = lie.transform(lie.rot_z(a), [x, y, 0.0])
+    for pose in ([x, y, a], (x, y, a), np.array([x, y, a]), g4[[0, 1, 3]][:, [0, 1, 3]], g4,
+                 g4.tolist()):
+        st.update(q.tolist(), pose)
+        assert np.allclose(st.J_h, ref, atol=1e-12) and np.allclose(st.pose, g4, atol=1e-15)
+        assert np.allclose(two_finger.hand.fingers[0].pose(q[:2]),
+                           st.fingertip_poses()[0], atol=1e-12)
+        assert st.touch_gaps().max() < 1e-12
+    before = st.J_h.copy(), st.q.copy(), st.pose.copy()
+    mirror = g4 @ np.diag([1.0, -1.0, 1.0, 1.0])
+    bad = [(q, mirror, NotARigidTransform, "determinant"),
+           (q, g4 + 1e-3 * np.eye(4)[[1, 0, 2, 3]], NotARigidTransform, "orthonormal"),
+           (q, lie.transform(lie.rot_x(0.2), [x, y, 0.0]), ValidationError, "xy-plane"),
+           (q, [x, np.nan, a], NonFiniteError, "pose"),
+           (q, np.ones((2, 2)), ShapeError, "pose"),
+           (np.r_[q[:3], np.nan], g4, NonFiniteError, r"q\[3\]"),
+           (q[:3], g4, ShapeError, "q")]
+    for qq, pose, err, msg in bad:
+        with pytest.raises(err, match=msg):
+            st.update(qq, pose)
+        # rejected before anything was written
+        assert all(np.array_equal(a_, b_) for a_, b_ in zip((st.J_h, st.q, st.pose), before,
+                                                            strict=True))
+
+
+def test_state_touch_check_names_the_finger(two_finger):
+    st = two_finger.grasp_at(0.5).state()
+    q2, pose2 = two_finger.configuration(0.6)
+    with pytest.raises(ContactError, match="finger 0's contact point") as e:
+        st.update(q2)                             # the object did not follow the fingers
+    assert e.value.index == 0 and e.value.value == pytest.approx(st.touch_gaps()[0])
+    assert st.update(q2, touch_tol=None).touch_gaps().min() > 0.01
+    st.update(q2, pose2)                          # default tolerance: the grasp's 1e-6 m
+
+
+def _moved_contacts(rng, hand, obj, q):
+    """Contacts of the same hand at new random points, normals and fingertip points."""
+    cs = []
+    for f, qi in zip(hand.fingers, hand.split(q), strict=True):
+        tp = 0.3 * rng.normal(size=3)
+        p_obj = (lie.inverse(obj.pose) @ f.pose(qi) @ np.append(tp, 1.0))[:3]
+        cs.append(Contact(str(rng.choice(["point", "soft", "frictionless"])), 0.5, gamma=0.1,
+                          point=p_obj, normal=rng.normal(size=3), tip_point=tp))
+    return cs
+
+
+def test_set_contact_moves_G_and_J_h_in_place():
+    """Moving every contact of a state to another grasp's frames (as rolling does)
+    gives that grasp's G and J_h, in the same buffers, with nothing rebuilt."""
+    rng = np.random.default_rng(31)
+    for _ in range(10):
+        hand, obj, cs, q = _random_spatial_hand_grasp(rng)
+        q2 = q + 0.3 * rng.normal(size=q.size)
+        obj2 = obj.with_pose(obj.pose @ lie.exp_se3(0.3 * rng.normal(size=6)))
+        cs2 = [Contact(c.model, 0.5, gamma=0.1, point=c2.point, normal=c2.normal,
+                       tip_point=c2.tip_point)
+               for c, c2 in zip(cs, _moved_contacts(rng, hand, obj2, q2), strict=True)]
+        target = Grasp.from_hand(hand, obj2, cs2, q2)
+        st = Grasp.from_hand(hand, obj, cs, q).state()
+        G_buf, J_buf = st.G, st.J_h
+        for i in range(hand.k):
+            st.set_contact(i, target.rotations[i], target.positions[i],
+                           target.structure.tip_points[i])
+        st.update(q2, obj2.pose)                 # touching again: the default check passes
+        assert st.G is G_buf and st.J_h is J_buf
+        assert np.allclose(st.G, target.G, atol=1e-12)
+        assert np.allclose(st.J_h, target.J_h, atol=1e-12 * (1 + np.abs(target.J_h).max()))
+        snap = st.grasp()                        # an analysis grasp at the moved frames
+        assert snap.structure is None and np.allclose(snap.G, target.G, atol=1e-12)
+        assert np.array_equal(snap.positions, st.positions)
+        with pytest.raises(ValidationError, match="contacts were not moved"):
+            snap.update(q2)
+    with pytest.raises(ValidationError, match=r"contact index in \[0, "):
+        st.set_contact(hand.k, np.eye(3), np.zeros(3), np.zeros(3))
+    with pytest.raises(NotARigidTransform):
+        st.set_contact(0, 2 * np.eye(3), np.zeros(3), np.zeros(3))
+
+
+def test_planar_set_contact_slides_the_contacts(two_finger):
+    """The two-finger hand's contacts moved 0.1 m up the block's sides: G and J_h are
+    those of a fresh build with the moved contacts (fingers at the moved points)."""
+    g = two_finger.grasp_at(0.5)
+    st = g.state()
+    pose = np.array([0.05, 1.3, 0.1])
+    moved = [Contact("point", 0.5, point=[1.0, 0.1], normal=[1.0, 0.0]),
+             Contact("point", 0.5, point=[-1.0, 0.1], normal=[-1.0, 0.0])]
+    obj = two_finger.obj.with_pose(pose)
+    shifted = type(two_finger)(two_finger.hand, obj, tuple(moved), two_finger.link_lengths,
+                               two_finger.spacing, two_finger.width)
+    gpose = obj.pose
+    q = np.zeros(4)
+    for i, (sign, c) in enumerate(zip((1.0, -1.0), moved, strict=True)):
+        p = gpose[:2, :2] @ np.asarray(c.point) + gpose[:2, 3]
+        d = p - np.array([sign * two_finger.spacing / 2, 0.0])
+        q[2 * i:2 * i + 2] = two_link_ik(d, 1.0, 1.0, bend=sign)
+    ref = shifted.grasp(q, pose)
+    for i in range(2):
+        st.set_contact(i, ref.rotations[i], ref.positions[i], ref.structure.tip_points[i])
+    st.update(q, pose)
+    assert np.allclose(st.G, ref.G, atol=1e-12) and np.allclose(st.J_h, ref.J_h, atol=1e-12)
+    assert not np.allclose(st.G, g.G)
+
+
+def test_analysis_grasps_have_no_structure():
+    g = Grasp.from_contacts([[1, 0, 0], [-1, 0, 0]], [[1, 0, 0], [-1, 0, 0]], "point", mu=0.5)
+    assert g.structure is None
+    for call in (lambda: g.update(np.zeros(6)), g.state):
+        with pytest.raises(ValidationError, match="needs a grasp built from a hand"):
+            call()
 
 
 # ---------------------------------------------------------------------------
