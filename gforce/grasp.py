@@ -273,6 +273,8 @@ class GraspStructure:
             self._B[:f.n, i] = np.stack([B[:, 0] + B[:, 2], B[:, 1], -B[:, 2], B[:, 3]], 1)
             self._VW[:f.n, i], self._home[i] = VW, home
             self._qidx[:f.n, i] = self.joint_offsets[i] + np.arange(f.n)
+        self._dense = all(f.n == nm for f in hand.fingers)
+        self._prismatic = any(t != "R" for f in hand.fingers for t in f.chain.joint_types)
         self._base = np.array([f.base for f in hand.fingers])
         self._base_free = bool(np.all(self._base == np.eye(4)))
         # J_h[r, c] = F[j, i, row % 3, row // 3] (F's columns: R v + p x R w, R w, p x R w)
@@ -327,9 +329,10 @@ class GraspState:
     """
 
     __slots__ = ("structure", "q", "pose", "G", "J_h", "rotations", "positions", "tip_points",
-                 "_moved", "_Ginv", "_C", "_tip", "_coef", "_q3", "_sin", "_cos", "_E3", "_Tk",
-                 "_Ek", "_X", "_TR", "_Tp", "_P9", "_P33", "_F", "_Fvw", "_Fv", "_Fw", "_Fc",
-                 "_Fc0", "_Fflat", "_Jflat", "_vals", "_tipc", "_tipflat", "_T")
+                 "_moved", "_Ginv", "_posef", "_Ginvf", "_qT", "_C", "_tip", "_coef", "_q3",
+                 "_sin", "_cos", "_E3", "_Tk", "_Ek", "_X", "_TR", "_Tp", "_P9", "_P33", "_F",
+                 "_Fvw", "_Fv", "_Fw", "_Fc", "_Fc0", "_Fflat", "_Jflat", "_vals", "_tipc",
+                 "_tipflat", "_T")
 
     def __init__(self, structure: GraspStructure) -> None:
         s = self.structure = structure
@@ -343,12 +346,14 @@ class GraspState:
         self.tip_points = s.tip_points.copy()
         self._moved = False
         self._Ginv = np.eye(4)
+        self._posef, self._Ginvf = self.pose.reshape(-1), self._Ginv.reshape(-1)
         self._C = np.array([lie.inverse(_frame4(s.rotations[i], s.positions[i]))
                             for i in range(k)])
         self._tip = s._home @ np.concatenate([s.tip_points, np.ones((k, 1))], axis=1)[:, :, None]
         # buffers of the forward pass, and views into them made once
         self._coef = np.ones((nm, k, 1, 4))                # (1, sin q, cos q, q)
         self._q3, self._sin, self._cos = (self._coef[..., 0, c] for c in (3, 1, 2))
+        self._qT = self.q.reshape(k, nm).T if s._dense else None
         E = np.zeros((nm, k, 4, 4))
         E[..., 3, 3] = 1.0
         self._E3 = E.reshape(nm, k, 16)[..., None, :12]    # the top 3 x 4 of each exponential
@@ -405,9 +410,9 @@ class GraspState:
                 x, y, th = pose.tolist()
                 if math.isfinite(x + y + th):
                     c, sn = math.cos(th), math.sin(th)
-                    self.pose[:3] = ((c, -sn, 0.0, x), (sn, c, 0.0, y), (0.0, 0.0, 1.0, 0.0))
-                    self._Ginv[:3] = ((c, sn, 0.0, -(c * x + sn * y)),
-                                      (-sn, c, 0.0, sn * x - c * y), (0.0, 0.0, 1.0, 0.0))
+                    self._posef[:12] = (c, -sn, 0.0, x, sn, c, 0.0, y, 0.0, 0.0, 1.0, 0.0)
+                    self._Ginvf[:12] = (c, sn, 0.0, -(c * x + sn * y), -sn, c, 0.0,
+                                        sn * x - c * y, 0.0, 0.0, 1.0, 0.0)
                     return
         g = as_pose(pose, planar)
         np.copyto(self.pose, g)
@@ -416,11 +421,11 @@ class GraspState:
     def _fast_pose(self, r: list, planar: bool) -> bool:
         """Accept a rigid (4, 4) pose (as :func:`~gforce.hand.as_pose` would) and set
         ``_Ginv``; False when in doubt (the caller then checks it the slow way)."""
-        (a, b, c, x), (d, e, f, y), (g, h, i, z), w = r
-        if not math.isfinite(a + b + c + d + e + f + g + h + i + x + y + z):
+        (a, b, c, x), (d, e, f, y), (g, h, i, z), (w0, w1, w2, w3) = r
+        if not math.isfinite(a + b + c + d + e + f + g + h + i + x + y + z + w0 + w1 + w2 + w3):
             return False
         t = _POSE_TOL
-        if (abs(w[0]) > t or abs(w[1]) > t or abs(w[2]) > t or abs(w[3] - 1.0) > t
+        if (abs(w0) > t or abs(w1) > t or abs(w2) > t or abs(w3 - 1.0) > t
                 or abs(a * a + d * d + g * g - 1.0) > t or abs(b * b + e * e + h * h - 1.0) > t
                 or abs(c * c + f * f + i * i - 1.0) > t or abs(a * b + d * e + g * h) > t
                 or abs(a * c + d * f + g * i) > t or abs(b * c + e * f + h * i) > t
@@ -429,16 +434,22 @@ class GraspState:
         if planar and (abs(i - 1.0) > _PLANE_TOL or abs(g) > _PLANE_TOL or abs(h) > _PLANE_TOL
                        or abs(c) > _PLANE_TOL or abs(f) > _PLANE_TOL or abs(z) > _PLANE_TOL):
             return False
-        self._Ginv[:3] = ((a, d, g, -(a * x + d * y + g * z)), (b, e, h, -(b * x + e * y + h * z)),
-                          (c, f, i, -(c * x + f * y + i * z)))
+        self._Ginvf[:12] = (a, d, g, -(a * x + d * y + g * z), b, e, h, -(b * x + e * y + h * z),
+                            c, f, i, -(c * x + f * y + i * z))
         return True
 
     def _evaluate(self) -> None:
         """``J_h`` at the stored ``q`` and pose: one forward pass of every finger at once."""
         s = self.structure
-        np.take(self.q, s._qidx, out=self._q3)
-        np.sin(self._q3, out=self._sin)
-        np.cos(self._q3, out=self._cos)
+        if s._dense:                                       # every finger has n_max joints
+            np.sin(self._qT, out=self._sin)
+            np.cos(self._qT, out=self._cos)
+            if s._prismatic:
+                np.copyto(self._q3, self._qT)
+        else:
+            np.take(self.q, s._qidx, out=self._q3)
+            np.sin(self._q3, out=self._sin)
+            np.cos(self._q3, out=self._cos)
         np.matmul(self._coef, s._B, out=self._E3)         # exp(xi_j q_j), (n_max, k, 4, 4)
         T = self._Tk
         if s._base_free:                                   # T_0 = g_oc^-1 g_po^-1 (g_base)

@@ -747,14 +747,16 @@ def test_two_finger_closure_torques_and_update(two_finger):
     assert g.update(q2, touch_tol=None).J_h.shape == (4, 4)
 
 
-def _random_spatial_hand_grasp(rng: np.random.Generator, based: bool = True):
-    """1-3 random RRR/RPR... fingers touching a posed object at fingertip points
-    ``tip_point`` (tool frames) with random contact models and normals (finger bases
-    at random poses, or at the palm origin when not ``based``)."""
+def _random_spatial_hand_grasp(rng: np.random.Generator, based: bool = True,
+                               joints: int | None = None):
+    """1-3 random RRR/RPR... fingers (of 2-4 joints, or all of ``joints``) touching a
+    posed object at fingertip points ``tip_point`` (tool frames) with random contact
+    models and normals (finger bases at random poses, or at the palm origin when not
+    ``based``)."""
     pose = lie.exp_se3(0.5 * rng.normal(size=6))
     fingers, contacts, qs = [], [], []
     for _ in range(int(rng.integers(1, 4))):
-        n = int(rng.integers(2, 5))
+        n = int(rng.integers(2, 5)) if joints is None else joints
         chain = Chain.from_joints("".join(rng.choice(["R", "R", "P"], n)),
                                   rng.normal(size=(n, 3)), rng.normal(size=(n, 3)),
                                   lie.exp_se3(rng.normal(size=6)))
@@ -891,13 +893,14 @@ def _blockwise_J_h(hand: Hand, structure, q: np.ndarray, pose: np.ndarray) -> np
     return J
 
 
-@pytest.mark.parametrize("based", [True, False])
-def test_state_update_is_the_blockwise_J_h_in_place(based):
-    """The batched forward pass (padded fingers, prismatic joints, bases or none) gives
-    hand_jacobian_block's J_h and Finger.pose's fingertip poses, in the same buffers."""
-    rng = np.random.default_rng(21 + based)
+@pytest.mark.parametrize("based, joints", [(True, None), (False, None), (True, 3)])
+def test_state_update_is_the_blockwise_J_h_in_place(based, joints):
+    """The batched forward pass (padded or equal fingers, prismatic joints, bases or
+    none) gives hand_jacobian_block's J_h and Finger.pose's fingertip poses, in the same
+    buffers."""
+    rng = np.random.default_rng(21 + based + 2 * (joints or 0))
     for _ in range(12):
-        hand, obj, cs, q = _random_spatial_hand_grasp(rng, based)
+        hand, obj, cs, q = _random_spatial_hand_grasp(rng, based, joints)
         g = Grasp.from_hand(hand, obj, cs, q)
         st = g.state()
         assert isinstance(st, GraspState) and isinstance(g.structure, GraspStructure)
@@ -931,10 +934,13 @@ def test_planar_state_accepts_every_pose_form_and_checks_at_the_boundary(two_fin
         assert st.touch_gaps().max() < 1e-12
     before = st.J_h.copy(), st.q.copy(), st.pose.copy()
     mirror = g4 @ np.diag([1.0, -1.0, 1.0, 1.0])
+    nan_corner = g4.copy()
+    nan_corner[3, 3] = np.nan                     # the bottom row is checked too
     bad = [(q, mirror, NotARigidTransform, "determinant"),
            (q, g4 + 1e-3 * np.eye(4)[[1, 0, 2, 3]], NotARigidTransform, "orthonormal"),
            (q, lie.transform(lie.rot_x(0.2), [x, y, 0.0]), ValidationError, "xy-plane"),
            (q, [x, np.nan, a], NonFiniteError, "pose"),
+           (q, nan_corner, NonFiniteError, "pose"),
            (q, np.ones((2, 2)), ShapeError, "pose"),
            (np.r_[q[:3], np.nan], g4, NonFiniteError, r"q\[3\]"),
            (q[:3], g4, ShapeError, "q")]
