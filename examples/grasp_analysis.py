@@ -55,3 +55,13 @@ print(f"stable {g.is_stable()}, manipulable {g.is_manipulable()}, "
 squeeze = np.array([0.0, 5.0, 0.0, 5.0])                  # 5 N inward at each contact
 assert np.allclose(g.G @ squeeze, 0.0)                    # an internal force (eta(G))
 print("joint torques for a 5 N squeeze tau = J_h^T x =", g.joint_torques(squeeze), "N m")
+
+# In a control loop: build the grasp once, keep one GraspState and update its numbers
+# every tick (q and the object pose); G and J_h are buffers rewritten in place.
+state = g.state()
+for theta11 in np.linspace(0.47, 0.60, 5):
+    q, pose = hand.configuration(theta11)               # e.g. measured joints, estimated pose
+    state.update(q, pose)                               # checks q, pose and the touch
+    tau = state.J_h.T @ squeeze                         # the same 5 N squeeze, eq. 3.54
+    print(f"theta_11 = {theta11:.3f}: tau = {tau} N m")
+print("analysis of the last tick: force closure", bool(state.grasp().force_closure()))
