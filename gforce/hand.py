@@ -54,6 +54,16 @@ __all__ = ["Finger", "Hand", "Object", "Contact", "as_pose", "cone_of", "contact
            "contact_frame_planar"]
 
 
+def _inward(normal: np.ndarray, dim: int, index: int | None) -> np.ndarray:
+    """``-normal / |normal|`` (dim,), or :class:`ContactError` naming the contact."""
+    n = np.asarray(normal, dtype=float)
+    r = float(np.linalg.norm(n)) if n.shape == (dim,) else float("nan")
+    if not np.isfinite(r) or r < 1e-12:
+        raise ContactError("normals", f"normal must be a non-zero finite {dim}-vector, got "
+                           f"{n.tolist()}", index=index, value=n)
+    return -n / r
+
+
 def contact_frame(normal: np.ndarray, index: int | None = None) -> np.ndarray:
     """Rotation (3, 3) of a contact frame whose z axis is ``-normal`` (inward).
 
@@ -61,12 +71,7 @@ def contact_frame(normal: np.ndarray, index: int | None = None) -> np.ndarray:
     length does not matter but must be non-zero.  The x axis is the
     projection of the coordinate axis least aligned with z (deterministic).
     """
-    n = np.asarray(normal, dtype=float)
-    r = float(np.linalg.norm(n)) if n.shape == (3,) else float("nan")
-    if not np.isfinite(r) or r < 1e-12:
-        raise ContactError("normals", f"normal must be a non-zero finite 3-vector, got "
-                           f"{n.tolist()}", index=index, value=n)
-    z = -n / r
+    z = _inward(normal, 3, index)
     a = np.zeros(3)
     a[int(np.argmin(np.abs(z)))] = 1.0
     x = a - (a @ z) * z
@@ -82,12 +87,7 @@ def contact_frame_planar(normal: np.ndarray, index: int | None = None) -> np.nda
     outward normal ``n``, ``y = -n/|n|`` and ``x = (y_2, -y_1) = (-n_y, n_x)/|n|``,
     so ``det [x y] = +1`` and the frame is a rotation in SO(2).
     """
-    n = np.asarray(normal, dtype=float)
-    r = float(np.linalg.norm(n)) if n.shape == (2,) else float("nan")
-    if not np.isfinite(r) or r < 1e-12:
-        raise ContactError("normals", f"normal must be a non-zero finite 2-vector, got "
-                           f"{n.tolist()}", index=index, value=n)
-    y = -n / r
+    y = _inward(normal, 2, index)
     x = np.array([y[1], -y[0]])
     return np.column_stack([x, y])
 
