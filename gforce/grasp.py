@@ -18,15 +18,21 @@ Two ways to build a grasp:
 * :meth:`Grasp.from_hand` (or :meth:`~gforce.hand.Hand.grasp`) -- a
   :class:`~gforce.hand.Hand` of :class:`~gforce.hand.Finger` chains, an
   :class:`~gforce.hand.Object` and one :class:`~gforce.hand.Contact` per
-  finger at a joint configuration ``q``.  The structure (cones, contact
-  frames on the object and the fingertips, ``G``) is built once;
-  :meth:`Grasp.update` re-evaluates ``J_h`` at a new ``q`` (and object pose)
-  cheaply, for a control loop.
+  finger at a joint configuration ``q``.
+
+A hand grasp is split into what is fixed and what changes every tick: its
+:class:`GraspStructure` (cones, contact frames on the object and the
+fingertips, ``G``, the block layout of ``J_h``; validated once) and a
+:class:`GraspState` (``q``, the object pose, ``G`` and ``J_h`` as buffers)
+whose :meth:`GraspState.update` re-evaluates ``J_h`` in place -- the path for
+a control loop (``state = grasp.state()`` once, then ``state.update(q, pose)``
+per tick).  :meth:`Grasp.update` is the same as a new :class:`Grasp`.
 
 Analysis: :meth:`Grasp.is_stable` / :meth:`Grasp.is_manipulable` (Prop. 3.2),
 :meth:`Grasp.force_closure` (Cor. 3.1, a convex program with a margin and,
-when it fails, a verified certificate; :mod:`gforce.closure`), :meth:`Grasp.internal_force_basis`
-(``eta(G)``), :meth:`Grasp.structural_force_basis` (``N(J_h^T)``),
+when it fails, a verified certificate; :mod:`gforce.closure`),
+:meth:`Grasp.internal_force_basis` (``eta(G)``),
+:meth:`Grasp.structural_force_basis` (``N(J_h^T)``),
 :meth:`Grasp.resist` (Problem 3.1a), :meth:`Grasp.joint_velocity`
 (Problem 3.1b, eq. 3.64) and :meth:`Grasp.joint_torques` (eq. 3.54).
 
@@ -65,10 +71,10 @@ from .hand import (
     Finger,
     Hand,
     Object,
-    as_pose,
     cone_of,
     contact_frame,
     contact_frame_planar,
+    write_pose,
 )
 from .subspaces import RANK_RTOL as _RANK_RTOL
 from .subspaces import left_null_basis, null_basis, numerical_rank, range_basis
@@ -200,8 +206,6 @@ def _cone_margins(grasp: Grasp, x: np.ndarray) -> list[float]:
 # hat(p) = reshape(p @ _HAT9, (3, 3)) for p of shape (..., 3)
 _HAT9 = np.stack([lie.hat(e).ravel() for e in np.eye(3)])
 _F64 = np.dtype(np.float64)
-_POSE_TOL = 1e-6      # as_pose's tolerance on R^T R - I and the bottom row
-_PLANE_TOL = 1e-9     # ... and on a planar pose leaving the xy-plane
 
 
 def _selected_rows(model: ContactModel) -> list[int]:
@@ -329,7 +333,7 @@ class GraspState:
     """
 
     __slots__ = ("structure", "q", "pose", "G", "J_h", "rotations", "positions", "tip_points",
-                 "_moved", "_Ginv", "_posef", "_Ginvf", "_qT", "_C", "_tip", "_coef", "_q3",
+                 "_moved", "_Ginv", "_qT", "_C", "_tip", "_coef", "_q3",
                  "_sin", "_cos", "_E3", "_Tk", "_Ek", "_X", "_TR", "_Tp", "_P9", "_P33", "_F",
                  "_Fvw", "_Fv", "_Fw", "_Fc", "_Fc0", "_Fflat", "_Jflat", "_vals", "_tipc",
                  "_tipflat", "_T")
@@ -346,7 +350,6 @@ class GraspState:
         self.tip_points = s.tip_points.copy()
         self._moved = False
         self._Ginv = np.eye(4)
-        self._posef, self._Ginvf = self.pose.reshape(-1), self._Ginv.reshape(-1)
         self._C = np.array([lie.inverse(_frame4(s.rotations[i], s.positions[i]))
                             for i in range(k)])
         self._tip = s._home @ np.concatenate([s.tip_points, np.ones((k, 1))], axis=1)[:, :, None]
@@ -392,51 +395,13 @@ class GraspState:
         else:
             q = as_vector(q, "q", s.m)
         if pose is not None:
-            self._set_pose(pose)
+            write_pose(pose, s.planar, self.pose, self._Ginv)
         np.copyto(self.q, q)
         self._evaluate()
         tol = s.touch_tol if touch_tol is ... else touch_tol
         if tol is not None:
             self._check_touch(tol)
         return self
-
-    def _set_pose(self, pose: Any) -> None:
-        planar = self.structure.planar
-        if type(pose) is np.ndarray and pose.dtype is _F64:
-            if pose.shape == (4, 4) and self._fast_pose(pose.tolist(), planar):
-                np.copyto(self.pose, pose)
-                return
-            if planar and pose.shape == (3,):
-                x, y, th = pose.tolist()
-                if math.isfinite(x + y + th):
-                    c, sn = math.cos(th), math.sin(th)
-                    self._posef[:12] = (c, -sn, 0.0, x, sn, c, 0.0, y, 0.0, 0.0, 1.0, 0.0)
-                    self._Ginvf[:12] = (c, sn, 0.0, -(c * x + sn * y), -sn, c, 0.0,
-                                        sn * x - c * y, 0.0, 0.0, 1.0, 0.0)
-                    return
-        g = as_pose(pose, planar)
-        np.copyto(self.pose, g)
-        np.copyto(self._Ginv, lie.inverse(g))
-
-    def _fast_pose(self, r: list, planar: bool) -> bool:
-        """Accept a rigid (4, 4) pose (as :func:`~gforce.hand.as_pose` would) and set
-        ``_Ginv``; False when in doubt (the caller then checks it the slow way)."""
-        (a, b, c, x), (d, e, f, y), (g, h, i, z), (w0, w1, w2, w3) = r
-        if not math.isfinite(a + b + c + d + e + f + g + h + i + x + y + z + w0 + w1 + w2 + w3):
-            return False
-        t = _POSE_TOL
-        if (abs(w0) > t or abs(w1) > t or abs(w2) > t or abs(w3 - 1.0) > t
-                or abs(a * a + d * d + g * g - 1.0) > t or abs(b * b + e * e + h * h - 1.0) > t
-                or abs(c * c + f * f + i * i - 1.0) > t or abs(a * b + d * e + g * h) > t
-                or abs(a * c + d * f + g * i) > t or abs(b * c + e * f + h * i) > t
-                or a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) <= 0.0):
-            return False
-        if planar and (abs(i - 1.0) > _PLANE_TOL or abs(g) > _PLANE_TOL or abs(h) > _PLANE_TOL
-                       or abs(c) > _PLANE_TOL or abs(f) > _PLANE_TOL or abs(z) > _PLANE_TOL):
-            return False
-        self._Ginvf[:12] = (a, d, g, -(a * x + d * y + g * z), b, e, h, -(b * x + e * y + h * z),
-                            c, f, i, -(c * x + f * y + i * z))
-        return True
 
     def _evaluate(self) -> None:
         """``J_h`` at the stored ``q`` and pose: one forward pass of every finger at once."""

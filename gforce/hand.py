@@ -50,8 +50,8 @@ from .surfaces import Surface
 if TYPE_CHECKING:
     from .grasp import Grasp
 
-__all__ = ["Finger", "Hand", "Object", "Contact", "as_pose", "cone_of", "contact_frame",
-           "contact_frame_planar"]
+__all__ = ["Finger", "Hand", "Object", "Contact", "as_pose", "write_pose", "cone_of",
+           "contact_frame", "contact_frame_planar"]
 
 
 def _inward(normal: np.ndarray, dim: int, index: int | None) -> np.ndarray:
@@ -150,6 +150,54 @@ def as_pose(x: Any, planar: bool, name: str = "pose") -> np.ndarray:
         return g
     g = lie.check_transform(as_matrix(a, name, 4, 4), name, tol=1e-6)
     return _planar_pose(g, name) if planar else g
+
+
+_F64 = np.dtype(np.float64)
+_POSE_TOL = 1e-6      # as_pose's tolerance on R^T R - I and the bottom row
+_PLANE_TOL = 1e-9     # ... and on a planar pose leaving the xy-plane
+
+
+def write_pose(pose: Any, planar: bool, out: np.ndarray, out_inv: np.ndarray) -> None:
+    """Write the pose :func:`as_pose` accepts into ``out`` (4, 4) and its inverse into
+    ``out_inv`` (4, 4), or raise as it does -- cheaply (no array built) for a float
+    (4, 4) array and for a planar ``(x, y, theta)`` array, the per-tick forms.
+    ``out`` and ``out_inv`` must be C-contiguous."""
+    if type(pose) is np.ndarray and pose.dtype is _F64:
+        if pose.shape == (4, 4) and _rigid_inverse(pose.tolist(), planar, out_inv):
+            np.copyto(out, pose)
+            return
+        if planar and pose.shape == (3,):
+            x, y, th = pose.tolist()
+            if math.isfinite(x + y + th):
+                c, s = math.cos(th), math.sin(th)
+                out.reshape(-1)[:12] = (c, -s, 0.0, x, s, c, 0.0, y, 0.0, 0.0, 1.0, 0.0)
+                out_inv.reshape(-1)[:12] = (c, s, 0.0, -(c * x + s * y), -s, c, 0.0,
+                                            s * x - c * y, 0.0, 0.0, 1.0, 0.0)
+                return
+    g = as_pose(pose, planar)
+    np.copyto(out, g)
+    np.copyto(out_inv, lie.inverse(g))
+
+
+def _rigid_inverse(r: list, planar: bool, out_inv: np.ndarray) -> bool:
+    """Write the inverse of the pose ``r`` (4 x 4 nested list) if it passes
+    :func:`as_pose`'s checks; False when in doubt (then check it the slow way)."""
+    (a, b, c, x), (d, e, f, y), (g, h, i, z), (w0, w1, w2, w3) = r
+    if not math.isfinite(a + b + c + d + e + f + g + h + i + x + y + z + w0 + w1 + w2 + w3):
+        return False
+    t = _POSE_TOL
+    if (abs(w0) > t or abs(w1) > t or abs(w2) > t or abs(w3 - 1.0) > t
+            or abs(a * a + d * d + g * g - 1.0) > t or abs(b * b + e * e + h * h - 1.0) > t
+            or abs(c * c + f * f + i * i - 1.0) > t or abs(a * b + d * e + g * h) > t
+            or abs(a * c + d * f + g * i) > t or abs(b * c + e * f + h * i) > t
+            or a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) <= 0.0):
+        return False
+    if planar and (abs(i - 1.0) > _PLANE_TOL or abs(g) > _PLANE_TOL or abs(h) > _PLANE_TOL
+                   or abs(c) > _PLANE_TOL or abs(f) > _PLANE_TOL or abs(z) > _PLANE_TOL):
+        return False
+    out_inv.reshape(-1)[:12] = (a, d, g, -(a * x + d * y + g * z), b, e, h,
+                                -(b * x + e * y + h * z), c, f, i, -(c * x + f * y + i * z))
+    return True
 
 
 def _on_surface(surface: Surface, p: np.ndarray, tol: float, i: int, arg: str,
