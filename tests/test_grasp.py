@@ -18,11 +18,13 @@ from scipy.optimize import linprog
 
 from gforce import lie
 from gforce.chain import Chain
+from gforce.closure import ForceClosure, force_closure
 from gforce.cones import ContactModel
 from gforce.errors import (
     ContactError,
     InfeasibleWrench,
     NonFiniteError,
+    NotARigidTransform,
     ShapeError,
     SingularContactGeometry,
     ValidationError,
@@ -31,13 +33,16 @@ from gforce.grasp import (
     Contact,
     Finger,
     Grasp,
+    GraspState,
+    GraspStructure,
     Hand,
     Object,
     contact_frame,
     contact_frame_planar,
-    null_basis,
+    hand_jacobian_block,
 )
-from gforce.models import two_finger_planar
+from gforce.models import two_finger_planar, two_link_ik
+from gforce.subspaces import left_null_basis, null_basis, range_basis
 from gforce.surfaces import Plane, Sphere
 
 CM = ContactModel
@@ -195,7 +200,7 @@ def test_fig_3_8a_stable_but_not_manipulable():
     x = np.linalg.lstsq(g.G, [0.0, 1.0, 0.0], rcond=None)[0]
     assert np.allclose(g.G @ x, [0, 1, 0]) and np.allclose(g.joint_torques(x), 0.0)
     # and the fingers can only push along the normals: no force closure
-    fc = g.is_force_closure()
+    fc = g.force_closure()
     assert fc.rank < 3
     assert_certificate(g, fc)
 
@@ -214,7 +219,7 @@ def test_fig_3_8b_manipulable_but_not_stable():
     assert abs(y @ spin) == pytest.approx(np.linalg.norm(y))      # the certificate is tau_y
     assert y @ (0.3 * spin) > e.value.support + 1e-9
     assert cvx_support(g, y) <= max(e.value.support, 0.0) + 1e-6
-    fc = g.is_force_closure()
+    fc = g.force_closure()
     assert fc.rank == 5 and abs(fc.certificate @ spin) == pytest.approx(1.0)
     assert_certificate(g, fc)
 
@@ -227,10 +232,14 @@ def test_fig_3_8b_manipulable_but_not_stable():
 def test_three_point_contacts_at_120_deg_with_friction_close():
     P = sphere_points([0, 120, 240])
     g = Grasp.from_contacts(P, P, "point", mu=0.5)
-    fc = g.is_force_closure()
-    assert fc and fc.margin == pytest.approx(1 / 3, abs=1e-6)   # pure squeeze is best
+    fc = g.force_closure()
+    assert fc and fc.closed and fc.margin == pytest.approx(1 / 3, abs=1e-6)  # pure squeeze
     assert fc.faces == ("interior",) * 3 and fc.certificate is None
     fc.check(g)
+    # one answer under every name: the function, the method and the old aliases
+    fn = force_closure(g)
+    assert fn.closed and fn.margin == pytest.approx(fc.margin, abs=1e-9)
+    assert g.is_force_closure().is_closure and isinstance(fc, ForceClosure)
     assert np.allclose(g.G @ fc.internal_force, 0, atol=1e-8)
     # every wrench can then be resisted (checked through the force allocator)
     rng = np.random.default_rng(2)
@@ -241,7 +250,7 @@ def test_three_point_contacts_at_120_deg_with_friction_close():
 def test_three_frictionless_contacts_do_not_close():
     P = sphere_points([0, 120, 240])
     g = Grasp.from_contacts(P, P, "frictionless")
-    fc = g.is_force_closure()
+    fc = g.force_closure()
     assert fc.rank == 2                 # in-plane forces through the centre only
     assert_certificate(g, fc)
 
@@ -249,7 +258,7 @@ def test_three_frictionless_contacts_do_not_close():
 def test_two_antipodal_point_contacts_do_not_close_torque_about_axis():
     P = np.array([[1.0, 0, 0], [-1.0, 0, 0]])
     g = Grasp.from_contacts(P, P, "point", mu=0.8)
-    fc = g.is_force_closure()
+    fc = g.force_closure()
     assert_certificate(g, fc)
     assert np.allclose(np.abs(fc.certificate), [0, 0, 0, 1, 0, 0], atol=1e-9)
 
@@ -257,24 +266,24 @@ def test_two_antipodal_point_contacts_do_not_close_torque_about_axis():
 def test_two_antipodal_soft_fingers_close():
     P = np.array([[0, 0, 1.0], [0, 0, -1.0]])
     g = Grasp.from_contacts(P, P, "soft", mu=0.5, gamma=0.05)
-    fc = g.is_force_closure()
+    fc = g.force_closure()
     assert fc and fc.margin == pytest.approx(0.5, abs=1e-6)
     fc.check(g)
     g2 = Grasp.from_contacts(P, P, "soft", mu=0.5, gamma=0.05, elliptic=False)
-    assert g2.is_force_closure()
+    assert g2.force_closure()
 
 
 def test_planar_four_frictionless_pinwheel_closes():
     P = [[1, 0.5], [-1, -0.5], [0.5, 1], [-0.5, -1]]
     N = [[1, 0], [-1, 0], [0, 1], [0, -1]]
     g = Grasp.from_contacts(P, N, "frictionless", planar=True)
-    fc = g.is_force_closure()
+    fc = g.force_closure()
     assert fc and fc.margin == pytest.approx(0.25, abs=1e-6)
     assert lp_closure(g.G)
     # two opposite pairs on parallel lines: rank 2, no closure
     g2 = Grasp.from_contacts([[1, 0.5], [-1, 0.5], [0.5, 1], [0.5, -1]], N, "frictionless",
                              planar=True)
-    fc2 = g2.is_force_closure()
+    fc2 = g2.force_closure()
     assert not lp_closure(g2.G)
     assert_certificate(g2, fc2)
 
@@ -286,7 +295,7 @@ CUBE7_N = [[0, -1, 0], [0, 0, -1], [0, 0, -1], [1, 0, 0], [0, 1, 0], [-1, 0, 0],
 
 def test_seven_frictionless_contacts_on_a_cube_close():
     g = Grasp.from_contacts(CUBE7_P, CUBE7_N, "frictionless")
-    fc = g.is_force_closure()
+    fc = g.force_closure()
     assert fc and fc.margin > 0.05
     assert lp_closure(g.G)
     fc.check(g)
@@ -294,7 +303,7 @@ def test_seven_frictionless_contacts_on_a_cube_close():
     for i in range(7):
         keep = [j for j in range(7) if j != i]
         gi = Grasp.from_contacts(np.array(CUBE7_P)[keep], np.array(CUBE7_N)[keep], "frictionless")
-        assert_certificate(gi, gi.is_force_closure())
+        assert_certificate(gi, gi.force_closure())
 
 
 def test_no_six_frictionless_contacts_close_in_3d():
@@ -303,7 +312,7 @@ def test_no_six_frictionless_contacts_close_in_3d():
         P = rng.normal(size=(6, 3))
         N = P + 0.5 * rng.normal(size=(6, 3))
         g = Grasp.from_contacts(P, N, "frictionless")
-        fc = g.is_force_closure()
+        fc = g.force_closure()
         assert_certificate(g, fc)
 
 
@@ -316,7 +325,7 @@ def test_closure_matches_lp_on_random_planar_frictionless_grasps():
         P = np.column_stack([np.cos(th), 0.6 * np.sin(th)])
         N = np.column_stack([np.cos(th) / 1.0, np.sin(th) / 0.6]) + 0.8 * rng.normal(size=(k, 2))
         g = Grasp.from_contacts(P, N, "frictionless", planar=True)
-        fc = g.is_force_closure()
+        fc = g.force_closure()
         assert bool(fc) == lp_closure(g.G)
         seen.add(bool(fc))
         if not fc:
@@ -348,7 +357,7 @@ def test_closure_margin_matches_cvxpy_on_random_friction_grasps():
         N = P + 0.4 * rng.normal(size=(k, 3))
         model = rng.choice(["point", "soft"])
         g = Grasp.from_contacts(P, N, model, mu=float(rng.uniform(0.2, 1.0)), gamma=0.1)
-        fc = g.is_force_closure()
+        fc = g.force_closure()
         full_rank = np.linalg.matrix_rank(g.G, tol=1e-9) == 6
         if full_rank:
             assert fc.margin == pytest.approx(max(cvx_closure_margin(g), 0.0), abs=1e-5)
@@ -386,7 +395,7 @@ def test_closure_with_a_hand_jacobian_that_restricts_contacts_to_rays():
                     gens.append(base.G[:, 2 * i:2 * i + 2] @ s)
                     break
         g = base.with_hand_jacobian(J)
-        fc = g.is_force_closure()
+        fc = g.force_closure()
         W = np.array(gens).T if gens else np.zeros((3, 0))
         assert bool(fc) == lp_closure(W), dirs
         faces_seen.update(fc.faces)
@@ -401,11 +410,11 @@ def test_mu_zero_point_contacts_behave_as_frictionless():
     P = [[1, 0.5], [-1, -0.5], [0.5, 1], [-0.5, -1]]
     N = [[1, 0], [-1, 0], [0, 1], [0, -1]]
     g = Grasp.from_contacts(P, N, "point", mu=0.0, planar=True)
-    fc = g.is_force_closure()
+    fc = g.force_closure()
     assert fc and fc.margin == pytest.approx(0.25, abs=1e-6)
     assert fc.faces == ("boundary",) * 4
     P3 = sphere_points([0, 120, 240])
-    assert not Grasp.from_contacts(P3, P3, "point", mu=0.0).is_force_closure()
+    assert not Grasp.from_contacts(P3, P3, "point", mu=0.0).force_closure()
 
 
 def test_mu_zero_contact_in_a_closing_grasp_passes_its_check():
@@ -416,7 +425,7 @@ def test_mu_zero_contact_in_a_closing_grasp_passes_its_check():
     N = [[1, 0], [-1, 0], [0, 1], [0, -1]]
     for mus in ([0.0, 0.5, 0.5, 0.5], [0.0, 0.0, 0.3, 0.3]):
         g = Grasp.from_contacts(P, N, "point", mu=mus, planar=True)
-        fc = g.is_force_closure()
+        fc = g.force_closure()
         assert fc and fc.faces[0] == "boundary"
         fc.check(g)
         x = fc.internal_force
@@ -503,7 +512,7 @@ def test_closure_bracketed_by_inscribed_and_circumscribed_pyramids():
         if rng.uniform() < 0.25:
             g = g.with_hand_jacobian(rng.normal(size=(g.n, g.n - int(rng.integers(1, 3)))))
         S = g.structural_force_basis()
-        fc = g.is_force_closure()
+        fc = g.force_closure()
         inner = _blockdiag([_pyramid_rows(c, 32, False) for c in g.cones])
         outer = _blockdiag([_pyramid_rows(c, 32, True) for c in g.cones])
         if lp_onto(g.G, inner, S):
@@ -554,7 +563,7 @@ def test_resist_matches_cvxpy_min_norm(planar):
         restricted = rng.uniform() < 0.3
         if restricted:       # a hand Jacobian with a proper range
             g = g.with_hand_jacobian(rng.normal(size=(g.n, g.n - 1)))
-        fc = g.is_force_closure()
+        fc = g.force_closure()
         o = g.offsets
         if restricted:       # the internal force, moved within its margin along R(J_h)
             d = g.J_h @ rng.normal(size=g.m)
@@ -715,7 +724,7 @@ def test_two_finger_mu_t_peaks_at_the_printed_0_475(two_finger):
 
 def test_two_finger_closure_torques_and_update(two_finger):
     g = two_finger.grasp_at(0.475)
-    fc = g.is_force_closure()
+    fc = g.force_closure()
     assert fc and fc.margin == pytest.approx(0.5, abs=1e-6)    # mu = 0.5 and a pure squeeze
     # joint torques against an independent static balance: tau = J_s^T (F, p x F)
     x = np.array([0.2, 3.0, -0.1, 3.0])
@@ -738,17 +747,20 @@ def test_two_finger_closure_torques_and_update(two_finger):
     assert g.update(q2, touch_tol=None).J_h.shape == (4, 4)
 
 
-def _random_spatial_hand_grasp(rng: np.random.Generator):
-    """1-3 random RRR/RPR... fingers touching a posed object at fingertip points
-    ``tip_point`` (tool frames) with random contact models and normals."""
+def _random_spatial_hand_grasp(rng: np.random.Generator, based: bool = True,
+                               joints: int | None = None):
+    """1-3 random RRR/RPR... fingers (of 2-4 joints, or all of ``joints``) touching a
+    posed object at fingertip points ``tip_point`` (tool frames) with random contact
+    models and normals (finger bases at random poses, or at the palm origin when not
+    ``based``)."""
     pose = lie.exp_se3(0.5 * rng.normal(size=6))
     fingers, contacts, qs = [], [], []
     for _ in range(int(rng.integers(1, 4))):
-        n = int(rng.integers(2, 5))
+        n = int(rng.integers(2, 5)) if joints is None else joints
         chain = Chain.from_joints("".join(rng.choice(["R", "R", "P"], n)),
                                   rng.normal(size=(n, 3)), rng.normal(size=(n, 3)),
                                   lie.exp_se3(rng.normal(size=6)))
-        f = Finger(chain, base=lie.exp_se3(rng.normal(size=6)))
+        f = Finger(chain, base=lie.exp_se3(rng.normal(size=6)) if based else None)
         q = rng.normal(size=n)
         tp = 0.3 * rng.normal(size=3)
         p_obj = (lie.inverse(pose) @ f.pose(q) @ np.append(tp, 1.0))[:3]
@@ -851,7 +863,179 @@ def test_internal_and_structural_bases():
     gs = g.with_hand_jacobian(J)
     S = gs.structural_force_basis()
     assert S.shape == (4, 2) and np.allclose(S.T @ J, 0)
-    assert np.allclose(null_basis(np.eye(3)), np.zeros((3, 0)))
+    # the grasp's bases are the shared gforce.subspaces ones
+    assert np.array_equal(S, left_null_basis(J)) and np.array_equal(E, null_basis(g.G))
+    assert np.array_equal(gs.internal_motion_basis(), null_basis(J))
+    assert range_basis(J).shape == (4, 2) and null_basis(np.eye(3)).shape == (3, 0)
+
+
+# ---------------------------------------------------------------------------
+# Structure and per-tick state
+# ---------------------------------------------------------------------------
+
+
+def _blockwise_J_h(hand: Hand, structure, q: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """eq. 3.48 finger by finger: B_i^T Ad^{-1}_{g_pc,i} (Ad_base J_s,i) (hand_jacobian_block)."""
+    J = np.zeros((structure.n, hand.m))
+    o, oj = structure.offsets, hand.joint_offsets
+    for i, (f, qi) in enumerate(zip(hand.fingers, hand.split(q), strict=True)):
+        R, p = structure.rotations[i], structure.positions[i]
+        if structure.planar:
+            R3, p3 = np.eye(3), np.append(p, 0.0)
+            R3[:2, :2] = R
+            Js = f.jacobian(qi)[[0, 1, 5]]
+            blk = hand_jacobian_block((pose[:3, :3] @ R3)[:2, :2], (pose[:3, :3] @ p3
+                                      + pose[:3, 3])[:2], Js, structure.models[i])
+        else:
+            blk = hand_jacobian_block(pose[:3, :3] @ R, pose[:3, :3] @ p + pose[:3, 3],
+                                      f.jacobian(qi), structure.models[i])
+        J[o[i]:o[i + 1], oj[i]:oj[i + 1]] = blk
+    return J
+
+
+@pytest.mark.parametrize("based, joints", [(True, None), (False, None), (True, 3)])
+def test_state_update_is_the_blockwise_J_h_in_place(based, joints):
+    """The batched forward pass (padded or equal fingers, prismatic joints, bases or
+    none) gives hand_jacobian_block's J_h and Finger.pose's fingertip poses, in the same
+    buffers."""
+    rng = np.random.default_rng(21 + based + 2 * (joints or 0))
+    for _ in range(12):
+        hand, obj, cs, q = _random_spatial_hand_grasp(rng, based, joints)
+        g = Grasp.from_hand(hand, obj, cs, q)
+        st = g.state()
+        assert isinstance(st, GraspState) and isinstance(g.structure, GraspStructure)
+        assert np.array_equal(st.J_h, g.J_h) and np.array_equal(st.G, g.G)
+        G_buf, J_buf = st.G, st.J_h
+        for _ in range(3):
+            q2 = q + 0.4 * rng.normal(size=q.size)
+            pose2 = obj.pose @ lie.exp_se3(0.4 * rng.normal(size=6))
+            assert st.update(q2, pose2, touch_tol=None) is st
+            assert st.J_h is J_buf and st.G is G_buf and np.array_equal(st.G, g.G)
+            ref = _blockwise_J_h(hand, g.structure, q2, pose2)
+            assert np.allclose(st.J_h, ref, atol=1e-12 * (1 + np.abs(ref).max()))
+            assert np.array_equal(st.q, q2) and np.array_equal(st.pose, pose2)
+            tips = np.array([f.pose(qi) for f, qi in zip(hand.fingers, hand.split(q2),
+                                                         strict=True)])
+            assert np.allclose(st.fingertip_poses(), tips, atol=1e-12)
+
+
+def test_planar_state_accepts_every_pose_form_and_checks_at_the_boundary(two_finger):
+    g = two_finger.grasp_at(0.5)
+    st = g.state()
+    q, (x, y, a) = two_finger.configuration(0.6)
+    ref = two_finger.grasp_at(0.6).J_h
+    g4 = lie.transform(lie.rot_z(a), [x, y, 0.0])
+    for pose in ([x, y, a], (x, y, a), np.array([x, y, a]), g4[[0, 1, 3]][:, [0, 1, 3]], g4,
+                 g4.tolist()):
+        st.update(q.tolist(), pose)
+        assert np.allclose(st.J_h, ref, atol=1e-12) and np.allclose(st.pose, g4, atol=1e-15)
+        assert np.allclose(two_finger.hand.fingers[0].pose(q[:2]),
+                           st.fingertip_poses()[0], atol=1e-12)
+        assert st.touch_gaps().max() < 1e-12
+    before = st.J_h.copy(), st.q.copy(), st.pose.copy()
+    mirror = g4 @ np.diag([1.0, -1.0, 1.0, 1.0])
+    nan_corner = g4.copy()
+    nan_corner[3, 3] = np.nan                     # the bottom row is checked too
+    bad = [(q, mirror, NotARigidTransform, "determinant"),
+           (q, g4 + 1e-3 * np.eye(4)[[1, 0, 2, 3]], NotARigidTransform, "orthonormal"),
+           (q, lie.transform(lie.rot_x(0.2), [x, y, 0.0]), ValidationError, "xy-plane"),
+           (q, [x, np.nan, a], NonFiniteError, "pose"),
+           (q, nan_corner, NonFiniteError, "pose"),
+           (q, np.ones((2, 2)), ShapeError, "pose"),
+           (np.r_[q[:3], np.nan], g4, NonFiniteError, r"q\[3\]"),
+           (q[:3], g4, ShapeError, "q")]
+    for qq, pose, err, msg in bad:
+        with pytest.raises(err, match=msg):
+            st.update(qq, pose)
+        # rejected before anything was written
+        assert all(np.array_equal(a_, b_) for a_, b_ in zip((st.J_h, st.q, st.pose), before,
+                                                            strict=True))
+
+
+def test_state_touch_check_names_the_finger(two_finger):
+    st = two_finger.grasp_at(0.5).state()
+    q2, pose2 = two_finger.configuration(0.6)
+    with pytest.raises(ContactError, match="finger 0's contact point") as e:
+        st.update(q2)                             # the object did not follow the fingers
+    assert e.value.index == 0 and e.value.value == pytest.approx(st.touch_gaps()[0])
+    assert st.update(q2, touch_tol=None).touch_gaps().min() > 0.01
+    st.update(q2, pose2)                          # default tolerance: the grasp's 1e-6 m
+
+
+def _moved_contacts(rng, hand, obj, q):
+    """Contacts of the same hand at new random points, normals and fingertip points."""
+    cs = []
+    for f, qi in zip(hand.fingers, hand.split(q), strict=True):
+        tp = 0.3 * rng.normal(size=3)
+        p_obj = (lie.inverse(obj.pose) @ f.pose(qi) @ np.append(tp, 1.0))[:3]
+        cs.append(Contact(str(rng.choice(["point", "soft", "frictionless"])), 0.5, gamma=0.1,
+                          point=p_obj, normal=rng.normal(size=3), tip_point=tp))
+    return cs
+
+
+def test_set_contact_moves_G_and_J_h_in_place():
+    """Moving every contact of a state to another grasp's frames (as rolling does)
+    gives that grasp's G and J_h, in the same buffers, with nothing rebuilt."""
+    rng = np.random.default_rng(31)
+    for _ in range(10):
+        hand, obj, cs, q = _random_spatial_hand_grasp(rng)
+        q2 = q + 0.3 * rng.normal(size=q.size)
+        obj2 = obj.with_pose(obj.pose @ lie.exp_se3(0.3 * rng.normal(size=6)))
+        cs2 = [Contact(c.model, 0.5, gamma=0.1, point=c2.point, normal=c2.normal,
+                       tip_point=c2.tip_point)
+               for c, c2 in zip(cs, _moved_contacts(rng, hand, obj2, q2), strict=True)]
+        target = Grasp.from_hand(hand, obj2, cs2, q2)
+        st = Grasp.from_hand(hand, obj, cs, q).state()
+        G_buf, J_buf = st.G, st.J_h
+        for i in range(hand.k):
+            st.set_contact(i, target.rotations[i], target.positions[i],
+                           target.structure.tip_points[i])
+        st.update(q2, obj2.pose)                 # touching again: the default check passes
+        assert st.G is G_buf and st.J_h is J_buf
+        assert np.allclose(st.G, target.G, atol=1e-12)
+        assert np.allclose(st.J_h, target.J_h, atol=1e-12 * (1 + np.abs(target.J_h).max()))
+        snap = st.grasp()                        # an analysis grasp at the moved frames
+        assert snap.structure is None and np.allclose(snap.G, target.G, atol=1e-12)
+        assert np.array_equal(snap.positions, st.positions)
+        with pytest.raises(ValidationError, match="contacts were not moved"):
+            snap.update(q2)
+    with pytest.raises(ValidationError, match=r"contact index in \[0, "):
+        st.set_contact(hand.k, np.eye(3), np.zeros(3), np.zeros(3))
+    with pytest.raises(NotARigidTransform):
+        st.set_contact(0, 2 * np.eye(3), np.zeros(3), np.zeros(3))
+
+
+def test_planar_set_contact_slides_the_contacts(two_finger):
+    """The two-finger hand's contacts moved 0.1 m up the block's sides: G and J_h are
+    those of a fresh build with the moved contacts (fingers at the moved points)."""
+    g = two_finger.grasp_at(0.5)
+    st = g.state()
+    pose = np.array([0.05, 1.3, 0.1])
+    moved = [Contact("point", 0.5, point=[1.0, 0.1], normal=[1.0, 0.0]),
+             Contact("point", 0.5, point=[-1.0, 0.1], normal=[-1.0, 0.0])]
+    obj = two_finger.obj.with_pose(pose)
+    shifted = type(two_finger)(two_finger.hand, obj, tuple(moved), two_finger.link_lengths,
+                               two_finger.spacing, two_finger.width)
+    gpose = obj.pose
+    q = np.zeros(4)
+    for i, (sign, c) in enumerate(zip((1.0, -1.0), moved, strict=True)):
+        p = gpose[:2, :2] @ np.asarray(c.point) + gpose[:2, 3]
+        d = p - np.array([sign * two_finger.spacing / 2, 0.0])
+        q[2 * i:2 * i + 2] = two_link_ik(d, 1.0, 1.0, bend=sign)
+    ref = shifted.grasp(q, pose)
+    for i in range(2):
+        st.set_contact(i, ref.rotations[i], ref.positions[i], ref.structure.tip_points[i])
+    st.update(q, pose)
+    assert np.allclose(st.G, ref.G, atol=1e-12) and np.allclose(st.J_h, ref.J_h, atol=1e-12)
+    assert not np.allclose(st.G, g.G)
+
+
+def test_analysis_grasps_have_no_structure():
+    g = Grasp.from_contacts([[1, 0, 0], [-1, 0, 0]], [[1, 0, 0], [-1, 0, 0]], "point", mu=0.5)
+    assert g.structure is None
+    for call in (lambda: g.update(np.zeros(6)), g.state):
+        with pytest.raises(ValidationError, match="needs a grasp built from a hand"):
+            call()
 
 
 # ---------------------------------------------------------------------------
@@ -1027,3 +1211,13 @@ def test_object_validation():
         Object(planar=True, pose=lie.transform(lie.rot_x(0.3)))
     o = Object(planar=True, pose=[1.0, 2.0, 0.5], inertia=0.2)
     assert np.allclose(o.planar_pose, lie.exp_se2([0, 0, 0.5]) + [[0, 0, 1], [0, 0, 2], [0, 0, 0]])
+
+
+def test_zero_hand_jacobian_error_names_the_argument_and_the_grasp():
+    from gforce.errors import GforceError, ZeroHandJacobian
+
+    e = ZeroHandJacobian("J_h", index=3)
+    assert isinstance(e, ValidationError) and isinstance(e, ValueError)
+    assert isinstance(e, GforceError) and (e.argument, e.index) == ("J_h", 3)
+    assert str(e) == "J_h[3]: hand Jacobian is zero: mu_w (eq. 4.11) divides by sigma_max(J_h)"
+    assert "epsilon needs" in str(ZeroHandJacobian("grasp.J_h", "epsilon needs it"))

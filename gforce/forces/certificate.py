@@ -52,19 +52,10 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from .. import _conic
 from ..errors import InfeasibleWrench, SolverError
 
 __all__ = ["support", "projection_direction", "verify", "infeasible_wrench"]
-
-
-def _solve_clarabel(P: Any, q: np.ndarray, A: Any, b: np.ndarray, cones: Any) -> Any:
-    import clarabel
-
-    from .clarabel_backend import clarabel_cones, clarabel_settings
-
-    solver = clarabel.DefaultSolver(P, q, A, b, clarabel_cones(cones),
-                                    clarabel_settings(tol=1e-10, max_iter=200))
-    return solver.solve()
 
 
 def support(problem: Any, tick: Any, y: np.ndarray, edges: int | None
@@ -74,34 +65,21 @@ def support(problem: Any, tick: Any, y: np.ndarray, edges: int | None
     ``X`` uses the problem's cones (``edges`` None) or ``edges``-edge pyramids.
     Returns ``+inf`` if the supremum is unbounded (or cannot be bounded).
     """
-    import clarabel
-
     lay = problem.layout(edges, wrench=False, objective="feasibility")
     _, A_data, b = lay.fill(tick)
-    q = np.zeros(lay.n_var)
-    q[:lay.n_x] = -(tick.G.T @ y)
+    c = np.zeros(lay.n_var)
+    c[:lay.n_x] = tick.G.T @ y
     key = ("support_solver", edges)
-    solver = problem._cache.get(key)
-    if solver is None:                       # built once per problem, then only updated
-        from .clarabel_backend import clarabel_cones, clarabel_settings
-
-        A = lay.A.copy()
-        A.data[:] = A_data
-        solver = clarabel.DefaultSolver(lay.P, q, A, b, clarabel_cones(lay.cones),
-                                        clarabel_settings(tol=1e-10, max_iter=200))
-        problem._cache[key] = solver
-    else:
-        solver.update(q=q, A=A_data, b=b)
-    sol = solver.solve()
-    st = sol.status
+    sup = problem._cache.get(key)
+    if sup is None:                          # built once per problem, then only updated
+        sup = problem._cache[key] = _conic.Support(lay.A, b, lay.cones, lay.P)
+    val, z = sup(c, A_data, b)
     weights = np.zeros(problem.k)
-    if st in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved):
-        z = np.asarray(sol.z)
+    if z is not None:
         sel = lay.row_contact >= 0
         np.add.at(weights, lay.row_contact[sel], z[sel] ** 2)
-        val = max(-float(sol.obj_val), -float(sol.obj_val_dual))
-        return val, np.sqrt(weights)
-    return float("inf"), weights
+        weights = np.sqrt(weights)
+    return val, weights
 
 
 def projection_direction(problem: Any, tick: Any, edges: int | None) -> np.ndarray | None:
@@ -109,7 +87,6 @@ def projection_direction(problem: Any, tick: Any, edges: int | None) -> np.ndarr
 
     None when ``X`` is empty or the distance is zero to solver precision.
     """
-    import clarabel
 
     lay = problem.layout(edges, wrench=False, objective="feasibility")
     _, A_data, b = lay.fill(tick)
@@ -119,8 +96,8 @@ def projection_direction(problem: Any, tick: Any, edges: int | None) -> np.ndarr
     A = sp.bmat([[sp.csc_matrix(tick.G), sp.identity(d)], [AX, None]], format="csc")
     P = sp.block_diag([sp.csc_matrix((n, n)), sp.identity(d)], format="csc")
     cones = (("zero", d),) + tuple(lay.cones)
-    sol = _solve_clarabel(P, np.zeros(n + d), A, np.concatenate([tick.w, b]), cones)
-    if sol.status not in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved):
+    sol = _conic.solve(P, np.zeros(n + d), A, np.concatenate([tick.w, b]), cones)
+    if not _conic.solved(sol):
         return None
     x = np.asarray(sol.x)[:n]
     r = tick.w - tick.G @ x
