@@ -7,6 +7,7 @@ int, float, bool, None -- together with the position (1-based line and
 column) of every key and every value, so that a validation error deep inside
 the data can be reported as ``file:line:column``.
 
+Merge keys (``<<: *anchor``) are expanded, the keys given beside them winning.
 Rejected, each with its position: YAML syntax errors, tags other than the
 standard scalar ones, non-string or duplicate mapping keys, recursive
 aliases, documents that expand to more than ``max_nodes`` values (alias
@@ -136,9 +137,23 @@ class _Builder:
                 self.fail(node, path, f"unsupported YAML tag {node.tag!r} (plain mappings only)")
                 return None
             out: dict[str, Any] = {}
+            for knode, vnode in node.value:      # '<<: *base' first: the keys given win
+                if knode.tag != "tag:yaml.org,2002:merge":
+                    continue
+                sources = vnode.value if isinstance(vnode, yaml.SequenceNode) else [vnode]
+                for src in sources:
+                    if not isinstance(src, yaml.MappingNode) or id(src) in inner:
+                        self.fail(knode, path, "a merge key ('<<') takes a mapping or a list "
+                                  "of mappings")
+                        continue
+                    merged = self.build(src, path, inner)
+                    if isinstance(merged, dict):
+                        for key, value in merged.items():
+                            out.setdefault(key, value)
+            self.doc.values[path] = _pos(node.start_mark)
+            given: set[str] = set()
             for knode, vnode in node.value:
                 if knode.tag == "tag:yaml.org,2002:merge":
-                    self.fail(knode, path, "YAML merge keys ('<<') are not supported")
                     continue
                 if not (isinstance(knode, yaml.ScalarNode)
                         and knode.tag == "tag:yaml.org,2002:str"):
@@ -146,10 +161,15 @@ class _Builder:
                     self.fail(knode, path, f"mapping keys must be plain names, got {shown!r}")
                     continue
                 key = str(knode.value)
-                if key in out:
+                if key in given:
                     self.fail(knode, path + (key,), f"duplicate key {key!r} (first at line "
                               f"{self.doc.keys[path + (key,)][0]})")
                     continue
+                given.add(key)
+                if key in out:                   # a merged key given here: its own marks
+                    sub = path + (key,)
+                    for stale in [p for p in self.doc.values if p[:len(sub)] == sub]:
+                        del self.doc.values[stale]
                 self.doc.keys[path + (key,)] = _pos(knode.start_mark)
                 out[key] = self.build(vnode, path + (key,), inner)
             return out
