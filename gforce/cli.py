@@ -21,6 +21,7 @@ import json
 import os
 import sys
 import traceback
+import warnings
 from collections.abc import Sequence
 from typing import Any, TextIO
 
@@ -88,15 +89,20 @@ def _problem_files(paths: Sequence[str]) -> list[str]:
 
 def _load_all(files: Sequence[str], sets: Sequence[str]) -> list[Any]:
     """Load every file; raise one :class:`SpecErrors` with all their issues."""
+    import numpy as np
+
     from .spec import SpecErrors, load_problem, parse_overrides
 
     overrides = parse_overrides(list(sets))
     loaded, issues = [], []
     for f in files:
-        try:
-            loaded.append(load_problem(f, overrides=overrides))
-        except SpecErrors as exc:
-            issues.extend(exc.issues)
+        # bad numbers (1e308 joint offsets, ...) are reported as issues, not as warnings
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            try:
+                loaded.append(load_problem(f, overrides=overrides))
+            except SpecErrors as exc:
+                issues.extend(exc.issues)
     if issues:
         raise SpecErrors(issues)
     return loaded

@@ -73,7 +73,7 @@ def test_loader_positions_of_values_and_keys():
 
 
 @pytest.mark.parametrize("text, line, col, what", [
-    ("a: [1, 2\n", 2, 1, "expected ','"),
+    ("a: [1, 2\n", 1, 9, "expected ','"),
     ("a: 1\na: 2\n", 2, 1, "duplicate key 'a'"),
     ("a: !!python/object/apply:os.system ['true']\n", 1, 4, "unsupported YAML tag"),
     ("a: &x [*x]\n", 1, 4, "recursive alias"),

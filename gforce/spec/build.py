@@ -12,7 +12,9 @@ naming the field of the file it comes from.
 
 from __future__ import annotations
 
+import math
 import os
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -170,9 +172,16 @@ def solve_ik(f: Finger, target: np.ndarray, guess: np.ndarray, lower: np.ndarray
     lo = np.full(f.n, -np.inf) if lower is None else lower
     hi = np.full(f.n, np.inf) if upper is None else upper
     x0 = np.clip(guess, np.where(np.isfinite(lo), lo, -1e9), np.where(np.isfinite(hi), hi, 1e9))
-    r = least_squares(res, x0, jac=jac, bounds=(lo, hi), xtol=1e-15, ftol=1e-15, gtol=1e-15,
-                      max_nfev=200)
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")
+        try:
+            r = least_squares(res, x0, jac=jac, bounds=(lo, hi), xtol=1e-15, ftol=1e-15,
+                              gtol=1e-15, max_nfev=200)
+        except (GforceError, ValueError, FloatingPointError):
+            return np.asarray(guess, dtype=float), math.inf
     q = np.asarray(r.x, dtype=float)
+    if not np.all(np.isfinite(q)):
+        return np.asarray(guess, dtype=float), math.inf
     gap = float(np.linalg.norm(res(q)))
     return q, gap
 
@@ -219,6 +228,16 @@ def _contact(c: ContactSpec, i: int, point: Any, normal: Any, tip_point: Any) ->
 
 def build_model(p: Problem, base_dir: str = ".") -> Model:
     """Build the problem's objects once (module docstring); raises :class:`BuildError`."""
+    try:
+        return _build(p, base_dir)
+    except BuildError:
+        raise
+    except GforceError as exc:      # anything the core rejects, located as well as it can be
+        raise _located(exc, ("configuration",) if p.hand is not None else ("contacts",)) \
+            from None
+
+
+def _build(p: Problem, base_dir: str) -> Model:
     planar = p.planar
     notes: list[str] = []
     try:
@@ -311,6 +330,9 @@ def build_model(p: Problem, base_dir: str = ".") -> Model:
             lo = None if lower is None else lower[offs[i]:offs[i + 1]]
             hi = None if upper is None else upper[offs[i]:offs[i + 1]]
             qi, gap = solve_ik(f, target, qs[i], lo, hi, cfg.touch_tol)
+            if not math.isfinite(gap):
+                raise BuildError(("configuration", "q"), f"inverse kinematics of finger "
+                                 f"{fnames[i]!r} diverged from this initial guess")
             if gap > cfg.touch_tol:
                 raise BuildError(("contacts", i), f"finger {fnames[i]!r} cannot reach contact "
                                  f"{i} at {np.round(target, 9).tolist()} in the palm frame "
@@ -375,7 +397,9 @@ def _located(exc: GforceError, default: Path_) -> BuildError:
     arg = getattr(exc, "argument", None)
     idx = getattr(exc, "index", None)
     path: Path_ = default
-    if idx is not None:
+    if arg == "q" and "non-finite" in str(exc):
+        path = ("configuration", "q")
+    elif idx is not None:
         if arg in ("q",):
             path = ("contacts", int(idx))
         elif arg in ("mu", "gamma", "model", "point", "normal", "u", "chart", "tip_point",

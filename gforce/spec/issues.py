@@ -29,13 +29,20 @@ def format_path(path: Sequence[str | int]) -> str:
     'hand.fingers[0].lengths[1]'
     >>> format_path(())
     '(file)'
+    >>> format_path(("sweep", "my key"))
+    'sweep["my key"]'
     """
+    import json
+    import re
+
     out = ""
     for p in path:
         if isinstance(p, int):
             out += f"[{p}]"
-        else:
+        elif re.fullmatch(r"[A-Za-z_][A-Za-z0-9_\-]*", str(p)):
             out += ("." if out else "") + str(p)
+        else:
+            out += f"[{json.dumps(str(p))}]"
     return out or "(file)"
 
 

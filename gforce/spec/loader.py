@@ -22,7 +22,7 @@ bombs), more than one document, and an empty file.
 ...     parse_yaml("a: [1, 2\\n", "bad.yaml")
 ... except SpecErrors as e:
 ...     print(e)
-bad.yaml:2:1: yaml: expected ',' or ']', but got '<stream end>' (while parsing a flow sequence)
+bad.yaml:1:9: yaml: expected ',' or ']', but got '<stream end>' (while parsing a flow sequence)
 """
 
 from __future__ import annotations
@@ -190,6 +190,9 @@ def parse_yaml(text: str, file: str = "<string>", *, max_nodes: int = 200_000) -
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line, col = _pos(mark) if mark is not None else (1, 1)
+        lines = text.splitlines() or [""]
+        if line > len(lines):               # the end of the stream: the end of the last line
+            line, col = len(lines), len(lines[-1]) + 1
         msg = exc.problem or exc.context or "invalid YAML"
         if exc.context and exc.problem:
             msg = f"{exc.problem} ({exc.context})"
