@@ -126,7 +126,7 @@ def _apply(data: dict[str, Any], overrides: dict[str, Any], where: str
     touched: dict[str, str] = {}
     for path, value in overrides.items():
         try:
-            concrete = expand_path(out, parse_path(path))
+            concrete = expand_path(out, parse_path(path), create=True)
         except PathError as exc:
             raise SpecErrors([SpecIssue(where, 1, 1, path, str(exc))]) from None
         for c in concrete:

@@ -52,16 +52,20 @@ def parse_path(text: str) -> tuple[str | int, ...]:
     return tuple(out)
 
 
-def expand_path(data: Any, path: Path_) -> list[Path_]:
+def expand_path(data: Any, path: Path_, *, create: bool = False) -> list[Path_]:
     """The concrete paths ``path`` names in ``data`` (wildcards expanded, negative indices
     resolved).  The last key may be absent from its mapping (it is then set); every
-    other component must exist."""
+    other component must exist -- or, with ``create``, missing mapping keys stand for
+    empty mappings (:func:`set_value` creates them)."""
     found: list[Path_] = [()]
     for depth, comp in enumerate(path):
         last = depth == len(path) - 1
         nxt: list[Path_] = []
         for p in found:
-            node = get_value(data, p)
+            try:
+                node = get_value(data, p)
+            except KeyError:
+                node = {}                    # created on the way (create=True)
             if comp == "*":
                 if not isinstance(node, list):
                     raise PathError(f"{_show(p)} is not a list, so [*] names nothing")
@@ -76,7 +80,7 @@ def expand_path(data: Any, path: Path_) -> list[Path_]:
             else:
                 if not isinstance(node, dict):
                     raise PathError(f"{_show(p)} is not a mapping, so .{comp} names nothing")
-                if comp not in node and not last:
+                if comp not in node and not last and not create:
                     raise PathError(f"{_show(p + (comp,))} is not in the file")
                 nxt.append(p + (comp,))
         found = nxt
@@ -96,6 +100,8 @@ def set_value(data: Any, path: Path_, value: Any) -> Any:
     out = copy.deepcopy(data)
     node = out
     for comp in path[:-1]:
+        if isinstance(node, dict) and comp not in node:
+            node[comp] = {}
         node = node[comp]
     node[path[-1]] = copy.deepcopy(value)
     return out
