@@ -3,6 +3,9 @@
     invoke test     # the test suite (same as the README's `pytest`)
     invoke lint     # ruff
     invoke bench    # every benchmark in bench/, or `invoke bench --only chain`
+    invoke run      # `gforce run` on a problem file (default: the two-finger hand)
+    invoke batch    # `gforce batch` on problem files or a folder (default: problems/)
+    invoke examples # every script in examples/
 """
 
 from __future__ import annotations
@@ -39,3 +42,28 @@ def bench(c, only=""):
         if name not in BENCHES:
             raise SystemExit(f"unknown benchmark {name!r}; known: {', '.join(BENCHES)}")
         c.run(f"{sys.executable} -m bench.{name}", pty=False)
+
+
+@task(help={"file": "the problem file", "out": "output directory"})
+def run(c, file="problems/two_finger_planar.yaml", out="results"):
+    """Run one problem file (`gforce run`)."""
+    c.run(f"{sys.executable} -m gforce.cli run {file} --out {out}", pty=False)
+
+
+@task(help={"paths": "problem files or folders (space separated)", "out": "output directory",
+            "workers": "local Dask workers (default: one per core)",
+            "scheduler": "an existing Dask scheduler's address", "resume": "skip finished jobs"})
+def batch(c, paths="problems", out="results", workers=0, scheduler="", resume=False):
+    """Run problem files' jobs on Dask (`gforce batch`)."""
+    flags = f" --out {out}"
+    flags += f" --workers {workers}" if workers else ""
+    flags += f" --scheduler {scheduler}" if scheduler else ""
+    flags += " --resume" if resume else ""
+    c.run(f"{sys.executable} -m gforce.cli batch {paths}{flags}", pty=False)
+
+
+@task
+def examples(c):
+    """Run every script in examples/."""
+    for script in sorted((ROOT / "examples").glob("*.py")):
+        c.run(f"{sys.executable} {script}", pty=False)

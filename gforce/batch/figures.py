@@ -33,8 +33,10 @@ def new_figure(rows: int = 1, width: float = 7.0, height: float = 3.0):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(width, height * rows), layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = Figure(figsize=(width, height * rows))      # fixed margins: a layout engine
+    FigureCanvasAgg(fig)                              # costs more than the drawing
+    fig.subplots_adjust(left=0.11, right=0.97, top=1.0 - 0.3 / (height * rows),
+                        bottom=0.5 / (height * rows), hspace=0.35)
     axes = [fig.add_subplot(rows, 1, i + 1) for i in range(rows)]
     return fig, axes
 

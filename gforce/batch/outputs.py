@@ -18,6 +18,7 @@ or not at all.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -84,6 +85,11 @@ def jsonable(v: Any) -> Any:
 
 def versions() -> dict[str, str]:
     """gforce's, Python's and every dependency's version (solvers included)."""
+    return dict(_versions())
+
+
+@functools.lru_cache(maxsize=1)
+def _versions() -> tuple[tuple[str, str], ...]:
     from .. import __version__
 
     out = {"gforce": __version__, "python": platform.python_version()}
@@ -92,7 +98,7 @@ def versions() -> dict[str, str]:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             out[name] = "not installed"
-    return out
+    return tuple(out.items())
 
 
 def write_atomic(path: str, data: bytes) -> None:

@@ -1,0 +1,88 @@
+"""Benchmark of the batch engine: ``problems/friction_sweep.yaml`` (100 jobs) on a local
+Dask cluster of 2 workers against the serial run of the same jobs in the same session.
+
+Run from the repository root: ``python -m bench.batch`` (or ``invoke bench --only batch``).
+
+Printed: the wall time of each engine (median of ``--rounds`` rounds, interleaved), the
+Dask cluster's start-up time (reported apart), the speed-up (target >= 1.6x on 2
+cores, without the start-up), the per-job compute time (median and p99, measured inside
+each job) and the engine's per-job overhead -- wall time x workers minus the jobs' own
+compute time, per job: for the serial engine that is writing the job's folder, for Dask
+also scheduling, pickling and shipping the results back.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from bench.harness import Timing
+from gforce.batch import run_batch
+from gforce.spec import load_problem
+
+__all__ = ["main"]
+
+ROOT = Path(__file__).resolve().parents[1]
+SWEEP = ROOT / "problems" / "friction_sweep.yaml"
+TARGET_SPEEDUP = 1.6
+
+
+def _round(jobs, folder: Path, serial: bool, workers: int) -> tuple[float, float, float, list]:
+    """``(wall s, start-up s, summed job compute s, per-job compute s)`` of one batch."""
+    shutil.rmtree(folder, ignore_errors=True)
+    rep = run_batch(jobs, str(folder), serial=serial, workers=workers, progress=False)
+    assert rep.ok and rep.ran == len(jobs), "the benchmark batch failed"
+    per_job = []
+    import json
+
+    for jid in rep.job_ids:
+        r = json.loads((folder / jid / "result.json").read_text())
+        per_job.append(float(r["timing"]["total_s"]))
+    return rep.wall_s, rep.startup_s, rep.compute_s, per_job
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args(argv)
+    jobs = load_problem(str(SWEEP)).jobs
+    n = len(jobs)
+    tmp = Path(tempfile.mkdtemp(prefix="gforce-bench-batch-"))
+    serial, dask, startup, oh_s, oh_d, per_job = [], [], [], [], [], []
+    try:
+        for _ in range(args.rounds):
+            w, _, comp, pj = _round(jobs, tmp / "serial", True, 1)
+            serial.append(w)
+            oh_s.append((w - comp) / n)
+            per_job += pj
+            w, st, comp, _ = _round(jobs, tmp / "dask", False, args.workers)
+            dask.append(w - st)
+            startup.append(st)
+            oh_d.append(((w - st) * args.workers - comp) / n)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    ts, td = float(np.median(serial)), float(np.median(dask))
+    job = Timing("one job (compute)", float(np.median(per_job)),
+                 float(np.percentile(per_job, 99)), len(per_job))
+    print(f"\n== batch engine: {SWEEP.name}, {n} jobs, median of {args.rounds} rounds")
+    print(f"{'serial (this process)':<36}{ts:9.2f} s")
+    print(f"{f'dask local cluster, {args.workers} workers':<36}{td:9.2f} s   "
+          f"(+ {np.median(startup):.2f} s cluster start-up)")
+    speedup = ts / td
+    print(f"{'speed-up (dask vs serial)':<36}{speedup:9.2f}x  (target >= {TARGET_SPEEDUP}x; "
+          f"{ts / (td + float(np.median(startup))):.2f}x with the start-up)")
+    print(f"{'job compute, median / p99':<36}{1e3 * job.median:9.1f} ms / "
+          f"{1e3 * job.p99:.1f} ms")
+    print(f"{'engine overhead per job, serial':<36}{1e3 * np.median(oh_s):9.2f} ms")
+    print(f"{'engine overhead per job, dask':<36}{1e3 * np.median(oh_d):9.2f} ms")
+    if speedup < TARGET_SPEEDUP:
+        print(f"NOTE: speed-up below the {TARGET_SPEEDUP}x target (a loaded machine?)")
+
+
+if __name__ == "__main__":
+    main()
