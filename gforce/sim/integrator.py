@@ -16,10 +16,10 @@ Methods (``METHODS``): ``"rk4"`` (classical, 4 evaluations a step, order 4),
 ``"midpoint"`` (2, order 2) and ``"euler"`` (1, order 1).
 
 >>> import numpy as np
->>> f = lambda s: (s[1], -s[0], s[3], np.zeros(3))   # q'' = -q, constant planar twist
+>>> f = lambda t, s: (s[1], -s[0], s[3], np.zeros(3))   # q'' = -q, constant planar twist
 >>> y = (np.array([1.0]), np.array([0.0]), np.eye(4), np.array([1.0, 0.0, 1.0]))
->>> for _ in range(100):
-...     y = rkmk_step(f, y, 0.01 * np.pi / 2, "rk4")
+>>> for i in range(100):
+...     y = rkmk_step(f, 0.01 * i, y, 0.01 * np.pi / 2, "rk4")
 >>> round(float(y[0][0]), 8) + 0.0, np.round(y[2][:2, 3], 8).tolist()   # quarter period, arc
 (0.0, [1.0, 1.0])
 """
@@ -65,15 +65,16 @@ def dexpinv_left(theta: np.ndarray, V: np.ndarray) -> np.ndarray:
     return V + 0.5 * AV + (A @ AV) / 12.0
 
 
-def rkmk_step(f: Callable[[Stage], Stage], y: Stage, h: float, method: str = "rk4") -> Stage:
-    """One step of length ``h`` (s) from ``y = (q, dq, g, V)``.
+def rkmk_step(f: Callable[[float, Stage], Stage], t: float, y: Stage, h: float,
+              method: str = "rk4", k1: Stage | None = None) -> Stage:
+    """One step of length ``h`` (s) from ``y = (q, dq, g, V)`` at time ``t`` (s).
 
-    ``f(stage)`` returns ``(dq, ddq, V, dV)`` at a stage ``(q, dq, g, V)``
+    ``f(t, stage)`` returns ``(dq, ddq, V, dV)`` at a stage ``(q, dq, g, V)``
     (``g`` (4, 4), ``V`` (d,) body twist, d = 6 or planar 3).  Returns the new
-    ``(q, dq, g, V)``.
+    ``(q, dq, g, V)``.  ``k1``, if given, is ``f(t, y)`` already evaluated.
     """
     try:
-        A, b, _ = METHODS[method]
+        A, b, c = METHODS[method]
     except KeyError:
         raise ValidationError("method", f"unknown integration method {method!r}; known: "
                               f"{', '.join(METHODS)}", value=method) from None
@@ -83,7 +84,7 @@ def rkmk_step(f: Callable[[Stage], Stage], y: Stage, h: float, method: str = "rk
     Kdq: list[np.ndarray] = []
     Kth: list[np.ndarray] = []
     KV: list[np.ndarray] = []
-    for row in A:
+    for row, ci in zip(A, c, strict=True):
         if row:
             q = q0 + h * sum(a * k for a, k in zip(row, Kq, strict=False) if a)
             dq = dq0 + h * sum(a * k for a, k in zip(row, Kdq, strict=False) if a)
@@ -94,7 +95,10 @@ def rkmk_step(f: Callable[[Stage], Stage], y: Stage, h: float, method: str = "rk
                 g = _planarise(g)
         else:
             q, dq, g, V, th = q0, dq0, g0, V0, np.zeros(6)
-        kq, kdq, kv, kdv = f((q, dq, g, V))
+        if k1 is not None and not Kq:
+            kq, kdq, kv, kdv = k1
+        else:
+            kq, kdq, kv, kdv = f(t + ci * h, (q, dq, g, V))
         Kq.append(kq)
         Kdq.append(kdq)
         KV.append(kdv)

@@ -427,14 +427,25 @@ class Plant:
         if wrench is not None:
             F += wrench
         rhs[m:nv] = F
+        # Schur complement on the constraint forces: M acc = h - A^T lam, A acc = b.
+        Mf, A = K[:nv, :nv], K[nv:, :nv]
+        H = np.empty((nv, self._nc + 1))
+        H[:, :self._nc] = A.T
+        H[:, self._nc] = rhs[:nv]
+        Y = np.linalg.solve(Mf, H)
+        S = A @ Y[:, :self._nc]
         try:
-            sol = np.linalg.solve(K, rhs)
+            Ls = np.linalg.cholesky(S)
+            dg = np.diag(Ls)
+            ok = bool(dg.min() > 1e-7 * dg.max())
         except np.linalg.LinAlgError:
-            sol = None
-        if sol is None or not np.all(np.isfinite(sol)):
+            ok = False
+        if not ok:
             raise SingularConstraints(
                 "the contact constraints are dependent at this configuration (a finger is at "
                 "a kinematic singularity or two contacts coincide)", q=s.q.copy())
+        lam_flat = np.linalg.solve(S, A @ Y[:, self._nc] - rhs[nv:])
+        sol = np.concatenate([Y[:, self._nc] - Y[:, :self._nc] @ lam_flat, lam_flat])
         lam = sol[nv:].reshape(self.k, pd)
         x = np.concatenate([self.R_pc(s.g, i).T @ lam[i] for i in range(self.k)])
         wrench_c = np.zeros(d)

@@ -1,0 +1,302 @@
+"""``simulate``: the closed loop of a controller and the plant (thesis §5.3.3).
+
+The plant (:class:`~gforce.sim.plant.Plant`) is integrated with a fixed step
+``dt`` (RKMK on SE(3), :mod:`gforce.sim.integrator`); the controller runs at
+its own period ``control_dt`` (a multiple of ``dt``) and its torques are held
+in between (zero-order hold).  Each tick the controller gets the measured
+state -- the true state, or a noisy copy (:class:`~gforce.sim.noise.MeasurementNoise`)
+-- including the contact forces a fingertip sensor would read (the plant's
+constraint forces under the torques held until then).  The torques are
+checked (finite), optionally saturated, and applied.
+
+Every integration step the contact forces the fixed contacts need are checked
+against the friction cones (:mod:`gforce.sim.events`); a contact leaving its
+cone or needing a negative normal force is a slip event, and
+``stop_on_slip=True`` ends the run there.  The run never blows up silently: a
+non-finite state or torque raises :class:`~gforce.sim.errors.SimulationDiverged`
+saying when, dependent constraints raise
+:class:`~gforce.sim.errors.SingularConstraints` with the time, and an
+allocation the controller reports infeasible ends the run with status
+``"infeasible"`` and the certificate in ``result.failure`` (a controller with
+the ``"saturate"`` policy goes on, and the tick is logged in
+``result.allocation_events``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .._validate import as_vector
+from ..errors import InfeasibleWrench, ValidationError
+from .disturbance import to_body_wrench
+from .errors import SimulationDiverged, SingularConstraints
+from .events import AllocationEvent, SlipDetector
+from .integrator import METHODS, rkmk_step
+from .noise import MeasurementNoise
+from .plant import Accelerations, Plant, PlantState
+from .result import SimResult, tracking_error
+
+__all__ = ["simulate", "control_periods"]
+
+
+def control_periods(t_final: float, dt: float, control_dt: float | None) -> tuple[int, int]:
+    """``(ticks, substeps)``: the number of control periods in ``t_final`` and the
+    integration steps per period.  ``control_dt`` must be a whole multiple of ``dt``
+    and ``t_final`` a whole multiple of ``control_dt`` (within 1e-9 relative).
+
+    >>> control_periods(1.0, 1e-4, 1e-3)
+    (1000, 10)
+    """
+    for name, v in (("t_final", t_final), ("dt", dt)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValidationError(name, f"must be a finite number > 0 s, got {v!r}", value=v)
+    cdt = dt if control_dt is None else control_dt
+    if not (isinstance(cdt, (int, float)) and math.isfinite(cdt) and cdt > 0):
+        raise ValidationError("control_dt", f"must be a finite number > 0 s, got {cdt!r}",
+                              value=cdt)
+    sub = round(cdt / dt)
+    if sub < 1 or abs(sub * dt - cdt) > 1e-9 * cdt:
+        raise ValidationError("control_dt", f"must be a whole multiple of dt = {dt:g} s, got "
+                              f"{cdt:g} s", value=cdt)
+    ticks = round(t_final / cdt)
+    if ticks < 1 or abs(ticks * cdt - t_final) > 1e-9 * t_final:
+        raise ValidationError("t_final", f"must be a whole multiple of the control period "
+                              f"{cdt:g} s, got {t_final:g} s", value=t_final)
+    return ticks, sub
+
+
+def _limits(torque_limit: Any, m: int) -> np.ndarray | None:
+    if torque_limit is None:
+        return None
+    lim = np.broadcast_to(np.asarray(torque_limit, dtype=float), (m,)).copy() \
+        if np.ndim(torque_limit) == 0 else as_vector(torque_limit, "torque_limit", m)
+    bad = np.flatnonzero(~(lim > 0))
+    if bad.size:
+        raise ValidationError("torque_limit", f"must be > 0 N m, got {lim[bad[0]]}",
+                              index=int(bad[0]), value=float(lim[bad[0]]))
+    return lim
+
+
+def _make_state(s: PlantState, t: float, x: np.ndarray | None) -> Any:
+    from ..control.state import HandObjectState
+
+    return HandObjectState(q=s.q.copy(), dq=s.dq.copy(), pose=s.g.copy(), twist=s.V.copy(),
+                           t=t, contact_forces=None if x is None else x.copy())
+
+
+def simulate(
+    system: Any,
+    controller: Callable[[float, Any], np.ndarray],
+    trajectory: Any,
+    t_final: float,
+    dt: float,
+    *,
+    control_dt: float | None = None,
+    state0: Any = None,
+    disturbance: Callable[[float], np.ndarray] | None = None,
+    noise: MeasurementNoise | None = None,
+    torque_limit: Any = None,
+    stop_on_slip: bool = False,
+    slip_tol: float = 1e-9,
+    method: str = "rk4",
+    drift_omega: float = 50.0,
+    measure_forces: bool = True,
+    record_energy: bool = True,
+) -> SimResult:
+    """Simulate ``controller`` on ``system`` for ``t_final`` s; returns a :class:`SimResult`.
+
+    Parameters
+    ----------
+    system:
+        A ``gforce.control.HandObjectSystem`` (hand with link inertias, object
+        with mass and inertia, fixed point contacts with friction, gravity).
+    controller:
+        ``tau = controller(t, state)`` (m,) N m for a
+        :class:`gforce.control.state.HandObjectState`; if it has ``.last`` (a
+        :class:`~gforce.control.state.ControlTick`) its errors, asked-for
+        contact forces and timing are recorded; ``.reset()`` is called first.
+    trajectory:
+        The object's desired motion (``.at(t) -> (pose (4, 4), twist, accel)``);
+        only its pose is recorded here (the controller holds its own).  None
+        for open-loop runs (the desired pose is then the initial one).
+    t_final, dt:
+        Run length and integration step, s.
+    control_dt:
+        Controller period, a multiple of ``dt`` (default ``dt``).
+    state0:
+        Initial state (``q``, ``dq``, ``pose``, ``twist``; default
+        ``system.initial_state()``).  Its ``dq`` must keep the contacts.
+    disturbance:
+        ``w(t)`` (d,) external wrench on the object, palm axes, about its
+        centre of mass (:class:`~gforce.sim.disturbance.WrenchPulse`).
+    noise:
+        :class:`~gforce.sim.noise.MeasurementNoise` on what the controller sees.
+    torque_limit:
+        Scalar or (m,) N m: applied torques are clipped to ``[-limit, limit]``.
+    stop_on_slip:
+        End the run (status ``"slip"``) at the first slip or separation.
+    slip_tol:
+        N, tolerance of the cone test.
+    method:
+        ``"rk4"`` (default), ``"midpoint"`` or ``"euler"``.
+    drift_omega:
+        Baumgarte rate of the constraint stabilisation, 1/s.
+    measure_forces:
+        Pass the contact forces to the controller (``state.contact_forces``).
+    record_energy:
+        Record the mechanical energy each tick.
+    """
+    if method not in METHODS:
+        raise ValidationError("method", f"unknown integration method {method!r}; known: "
+                              f"{', '.join(METHODS)}", value=method)
+    ticks, sub = control_periods(t_final, dt, control_dt)
+    cdt = dt * sub
+    s0 = system.initial_state() if state0 is None else state0
+    plant = Plant.from_system(system, s0, drift_omega=drift_omega)
+    s = plant.state(s0.q, s0.dq, s0.pose, s0.twist)
+    res0 = plant.constraint_residual(s)
+    if res0[0] > 1e-6 or res0[1] > 1e-6 * (1.0 + float(np.abs(s.V).max())):
+        raise ValidationError("state0", f"the initial state breaks the contacts (position "
+                              f"residual {res0[0]:.3g} m, velocity residual {res0[1]:.3g} m/s)",
+                              value=res0)
+    lim = _limits(torque_limit, plant.m)
+    if noise is not None:
+        noise.reset()
+    if hasattr(controller, "reset"):
+        controller.reset()
+
+    m, d, n, k = plant.m, plant.d, plant.n, plant.k
+    rows = ticks + 1
+    T = np.full(rows, np.nan)
+    Q, DQ, TAU = (np.full((rows, m), np.nan) for _ in range(3))
+    POSE, POSE_D = np.full((rows, 4, 4), np.nan), np.full((rows, 4, 4), np.nan)
+    TW, ERR, EP, EV = (np.full((rows, d), np.nan) for _ in range(4))
+    EF, X, XC, FI = (np.full((rows, n), np.nan) for _ in range(4))
+    MARG = np.full((rows, k), np.nan)
+    CT = np.full(rows, np.nan)
+    RES = np.full((rows, 2), np.nan)
+    EN = np.full(rows, np.nan)
+    Nint = plant.grasp.internal_force_basis()
+    P_int = Nint @ Nint.T
+    detector = SlipDetector(plant.grasp.cones, plant.grasp.offsets, slip_tol)
+    cones = plant.grasp.cones
+    off = plant.grasp.offsets
+    alloc_events: list[AllocationEvent] = []
+    status, failure = "completed", None
+    g_init = s.g.copy()
+
+    tau = np.zeros(m)
+
+    def wrench_at(t: float, g: np.ndarray) -> np.ndarray | None:
+        if disturbance is None:
+            return None
+        w = np.asarray(disturbance(t), dtype=float)
+        if w.shape != (d,) or not np.all(np.isfinite(w)):
+            raise SimulationDiverged(f"the disturbance returned {w.tolist()} (expected a "
+                                     f"finite ({d},) wrench)", t=t)
+        return to_body_wrench(w, g)
+
+    def dynamics(t: float, st: PlantState) -> Accelerations:
+        try:
+            return plant.accelerations(st, tau, wrench_at(t, st.g))
+        except SingularConstraints as e:
+            raise SingularConstraints(str(e), t=t, q=st.q.copy()) from None
+
+    def rhs(t: float, y: tuple) -> tuple:
+        st = PlantState(*y)
+        acc = dynamics(t, st)
+        return st.dq, acc.ddq, st.V, acc.dV
+
+    wall0 = time.perf_counter()
+    # the fingertip sensors read the forces of the period before (zero torque at t = 0)
+    x_meas = dynamics(0.0, s).x if measure_forces else None
+    last_row = -1
+    for j in range(rows):
+        t = j * cdt
+        meas = _make_state(s, t, x_meas)
+        if noise is not None:
+            meas = noise.sample(meas)
+        c0 = time.perf_counter()
+        try:
+            out = controller(t, meas)
+        except InfeasibleWrench as e:
+            failure = AllocationEvent.from_error(t, "infeasible", e)
+            alloc_events.append(failure)
+            status = "infeasible"
+            break
+        c1 = time.perf_counter()
+        try:
+            tau_new = np.asarray(out, dtype=float)
+        except (TypeError, ValueError):
+            tau_new = np.full(m, np.nan)
+        if tau_new.shape != (m,) or not np.all(np.isfinite(tau_new)):
+            raise SimulationDiverged(f"the controller returned torques {np.ravel(tau_new)[:8]} "
+                                     f"(expected {m} finite values)", t=t)
+        tau = tau_new if lim is None else np.clip(tau_new, -lim, lim)
+        tick = getattr(controller, "last", None)
+        if tick is not None and getattr(tick, "saturated", False):
+            alloc_events.append(AllocationEvent.from_error(t, "saturated", tick.infeasible))
+
+        # record the tick: the contact forces are those under the torques just applied
+        acc = dynamics(t, s)
+        T[j], Q[j], DQ[j], TAU[j] = t, s.q, s.dq, tau
+        POSE[j], TW[j] = s.g, s.V
+        gd = g_init if trajectory is None else np.asarray(trajectory.at(t)[0], dtype=float)
+        POSE_D[j] = gd
+        ERR[j] = tracking_error(s.g, gd, plant.planar)
+        X[j] = acc.x
+        MARG[j] = [cones[i].margin(acc.x[off[i]:off[i + 1]]) for i in range(k)]
+        CT[j] = tick.wall_time if tick is not None else (c1 - c0)
+        if tick is not None:
+            EP[j], EV[j] = tick.e_p, tick.e_v
+            if tick.e_f is not None:
+                EF[j] = tick.e_f
+            if tick.x is not None:
+                XC[j] = tick.x
+                FI[j] = P_int @ (acc.x - tick.x)
+        RES[j] = plant.constraint_residual(s)
+        if record_energy:
+            EN[j] = plant.energy(s)
+        last_row = j
+        if measure_forces:
+            x_meas = acc.x
+        if j == ticks:
+            break
+        # integrate one control period with the torques held
+        stop = False
+        for i in range(sub):
+            ts = t + i * dt
+            if i > 0:
+                acc = dynamics(ts, s)
+            if detector.observe(ts, acc.x, dt) and stop_on_slip:
+                stop = True
+                break
+            y = rkmk_step(rhs, ts, (s.q, s.dq, s.g, s.V), dt, method,
+                          k1=(s.dq, acc.ddq, s.V, acc.dV))
+            s = PlantState(*y)
+            if not s.is_finite():
+                raise SimulationDiverged("the state is no longer finite (q, dq, pose or twist)",
+                                         t=ts + dt)
+        if stop:
+            status = "slip"
+            break
+
+    wall = time.perf_counter() - wall0
+    r = last_row + 1
+    config = {"t_final": t_final, "dt": dt, "control_dt": cdt, "method": method,
+              "drift_omega": drift_omega, "stop_on_slip": stop_on_slip, "slip_tol": slip_tol,
+              "torque_limit": None if lim is None else lim.tolist(),
+              "disturbance": disturbance is not None, "noise": noise is not None,
+              "controller": type(controller).__name__}
+    return SimResult(
+        planar=plant.planar, t=T[:r], q=Q[:r], dq=DQ[:r], pose=POSE[:r], twist=TW[:r],
+        pose_desired=POSE_D[:r], error=ERR[:r], e_p=EP[:r], e_v=EV[:r], e_f=EF[:r], x=X[:r],
+        x_cmd=XC[:r], internal_force_error=FI[:r], margins=MARG[:r], tau=TAU[:r],
+        controller_time=CT[:r], residual=RES[:r], energy=EN[:r], slips=list(detector.events),
+        allocation_events=alloc_events, status=status, failure=failure,
+        slip_time=detector.unsafe_time.copy(), wall_time=wall, config=config)
