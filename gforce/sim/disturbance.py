@@ -7,7 +7,7 @@ about the object's centre of mass (planar: ``(f_x, f_y, m_z)``).
 while.
 
 >>> pulse = WrenchPulse(start=1.0, duration=0.2, wrench=[0.0, 0.0, -3.0, 0.0, 0.0, 0.0])
->>> pulse(0.5).tolist(), pulse(1.1)[2]
+>>> pulse(0.5).tolist(), float(pulse(1.1)[2])
 ([0.0, 0.0, 0.0, 0.0, 0.0, 0.0], -3.0)
 """
 
