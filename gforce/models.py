@@ -4,6 +4,14 @@
 (Fig. 4.6) and Section 5.3.3 (Fig. 5.4): two identical 2-link fingers with
 unit links, bases ``spacing = 2`` apart, holding a block of width 2 with
 point contacts with friction on its two vertical sides.
+:data:`SECTION_5_3_3` holds the link and object masses gforce uses for the
+section's simulation (the thesis prints none) and
+:func:`two_link_dynamics` the section's finger dynamics in absolute link
+angles, as printed but corrected (docs/thesis-errata.md).
+
+:func:`three_finger_spatial` -- a spatial hand of three fingers (3 joints
+each, or 4 for a redundant hand) holding a sphere or a box under gravity, for
+the coordinated control of chapter 5 in space.
 
 Layout (palm frame, metres, radians; docs/conventions.md):
 
@@ -50,7 +58,8 @@ from .chain import Chain, revolute_twist, spatial_inertia
 from .errors import ValidationError
 from .grasp import Contact, Finger, Grasp, Hand, Object
 
-__all__ = ["TwoFingerPlanar", "two_finger_planar", "two_link_ik"]
+__all__ = ["TwoFingerPlanar", "two_finger_planar", "two_link_ik", "two_link_dynamics",
+           "SECTION_5_3_3", "ThreeFingerSpatial", "three_finger_spatial"]
 
 
 def two_link_ik(d: np.ndarray, l1: float, l2: float, bend: float = 1.0,
@@ -237,3 +246,263 @@ def two_finger_planar(
     model = TwoFingerPlanar(hand, model.obj.with_pose(pose), (c1, c2), (l1, l2), s, w)
     model.grasp_at(math.pi / 4.0)  # validates mu and the geometry now, not at first use
     return model
+
+
+# ---------------------------------------------------------------------------
+# Section 5.3.3: the numbers and the finger dynamics
+# ---------------------------------------------------------------------------
+
+#: The §5.3.3 system's physical parameters (the thesis prints none): SI units.
+#: ``link_masses`` (kg) and ``link_gyration`` (radii of gyration ``d_j``, m; the
+#: slender rod ``l / sqrt(12)``) of both fingers' links, the CoM at mid-link;
+#: the block's mass (kg, ``I_zz = m (w^2 + h^2) / 12``); the friction coefficient;
+#: gravity in the plane of motion (m/s^2); and the circle ``(c1, c2, c3)`` (m, m,
+#: rad) of the object trajectory ``x = c1 sin t, y = c2 + c1 cos t, alpha = c3 sin t``,
+#: chosen so the grasp stays stable and manipulable, far from the fingers'
+#: singularities, all along it.
+SECTION_5_3_3: dict[str, Any] = {
+    "link_masses": (1.0, 1.0),
+    "link_gyration": (1.0 / math.sqrt(12.0), 1.0 / math.sqrt(12.0)),
+    "object_mass": 1.0,
+    "mu": 0.8,
+    "gravity": (0.0, -9.81, 0.0),
+    "circle": (0.2, 1.2, 0.2),
+}
+
+
+def two_link_dynamics(phi: Any, dphi: Any, masses: Sequence[float],
+                      lengths: Sequence[float], com: Sequence[float],
+                      gyration: Sequence[float], g: float = 9.81) -> tuple[np.ndarray, np.ndarray]:
+    """§5.3.3's finger dynamics ``M(phi) ddphi + N(phi, dphi) = tau_phi``, corrected.
+
+    In **absolute** link angles ``phi = (phi_1, phi_2)`` (rad, from +x; for
+    finger 1 ``phi = (theta_11, theta_11 + theta_12)``, for finger 2
+    ``(theta_21, theta_21 - theta_22)``), gravity ``g`` (m/s^2) along -y::
+
+        M = [[m1 h1^2 + m1 d1^2 + m2 l1^2,  m2 l1 h2 cos(phi2 - phi1)],
+             [m2 l1 h2 cos(phi2 - phi1),    m2 (h2^2 + d2^2)         ]]
+        N = [-m2 l1 h2 dphi2^2 sin(phi2 - phi1) + (m1 h1 + m2 l1) g cos phi1,
+             +m2 l1 h2 dphi1^2 sin(phi2 - phi1) + m2 h2 g cos phi2]
+
+    ``M`` is as printed; the printed ``N`` has ``dphi2^2`` and a plus sign in
+    both rows and the gravity terms ``m1 g l1 sin phi1``, ``m2 g h2 sin phi2``
+    (docs/thesis-errata.md); the form above follows from the Lagrangian.
+    ``masses`` (kg), ``lengths``, ``com`` (joint to CoM ``h_j``), ``gyration``
+    (``d_j``), m.  Returns ``M`` (2, 2) kg m^2 and ``N`` (2,) N m.  The joint
+    torques of the chain follow as ``T^T tau_phi`` with ``dphi = T dtheta``.
+
+    >>> M, N = two_link_dynamics([0.0, 0.0], [0.0, 0.0], (1, 1), (1, 1), (0.5, 0.5),
+    ...                          (0.1, 0.1), g=10.0)
+    >>> M.round(3).tolist(), N.round(3).tolist()
+    ([[1.26, 0.5], [0.5, 0.26]], [15.0, 5.0])
+    """
+    p1, p2 = (float(v) for v in as_vector(phi, "phi", 2))
+    w1, w2 = (float(v) for v in as_vector(dphi, "dphi", 2))
+    m1, m2 = (float(v) for v in masses)
+    l1 = float(lengths[0])
+    h1, h2 = (float(v) for v in com)
+    d1, d2 = (float(v) for v in gyration)
+    c, s = math.cos(p2 - p1), math.sin(p2 - p1)
+    M = np.array([[m1 * h1 * h1 + m1 * d1 * d1 + m2 * l1 * l1, m2 * l1 * h2 * c],
+                  [m2 * l1 * h2 * c, m2 * (h2 * h2 + d2 * d2)]])
+    N = np.array([-m2 * l1 * h2 * w2 * w2 * s + (m1 * h1 + m2 * l1) * g * math.cos(p1),
+                  m2 * l1 * h2 * w1 * w1 * s + m2 * h2 * g * math.cos(p2)])
+    return M, N
+
+
+# ---------------------------------------------------------------------------
+# A spatial three-finger hand
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class ThreeFingerSpatial:
+    """A spatial hand of three fingers holding a sphere or a box (build with
+    :func:`three_finger_spatial`).
+
+    Attributes
+    ----------
+    hand:
+        The :class:`~gforce.grasp.Hand`: three fingers with link inertias.
+    obj:
+        The :class:`~gforce.grasp.Object` (frame at its centre of mass) at its
+        nominal pose above the palm.
+    contacts:
+        Three point contacts with friction, one per finger (fixed contacts).
+    q_nominal:
+        (m,) joint angles putting the fingertips on the contacts at the
+        nominal pose, rad (elbows bent outward).
+    shape, joints_per_finger:
+        ``"sphere"`` or ``"box"``; 3 (non-redundant) or 4 (redundant).
+    """
+
+    hand: Hand
+    obj: Object
+    contacts: tuple[Contact, ...]
+    q_nominal: np.ndarray
+    shape: str
+    joints_per_finger: int
+
+
+def _flexion_finger(base: np.ndarray, u: np.ndarray, lengths: Sequence[float], h0: float,
+                    link_mass: float) -> Chain:
+    """One finger of :func:`three_finger_spatial`, all in the palm frame.
+
+    Joint 1 turns about the vertical through ``base`` (3,) (abduction); the
+    others about the horizontal ``t = z x u`` (flexion), the first of them
+    ``h0`` above the base, each next one a link length above the previous one
+    at home (links straight up).  The tool frame (the point fingertip) sits at
+    the tip of the last link, axes aligned with the palm.  Links are slender
+    rods of ``link_mass`` kg along their length (link 1, the short post, too).
+    """
+    ez = np.array([0.0, 0.0, 1.0])
+    t = np.cross(ez, u)
+    heights = np.concatenate([[0.0, h0], h0 + np.cumsum(lengths)])
+    pts = [base + heights[j] * ez for j in range(len(heights))]
+    axes = [ez] + [t] * len(lengths)
+    S = np.array([revolute_twist(axes[j], pts[j]) for j in range(len(axes))])
+    home = lie.transform(None, pts[-1])
+    seg = np.diff(heights)                       # link j runs from joint j to joint j + 1
+    frames, inertias = [], []
+    for j, ell in enumerate(seg):
+        frames.append(lie.transform(None, pts[j] + 0.5 * ell * ez))
+        izz = link_mass * ell * ell / 12.0
+        Ic = np.diag([izz, izz, max(1e-3 * izz, 1e-9)])
+        inertias.append(spatial_inertia(link_mass, Ic))
+    return Chain(S, home, link_frames=np.array(frames), link_inertias=np.array(inertias))
+
+
+def three_finger_spatial(
+    shape: str = "sphere",
+    joints_per_finger: int = 3,
+    *,
+    mu: float = 0.8,
+    object_mass: float = 0.2,
+    size: float = 0.04,
+    height: float = 0.09,
+    palm_radius: float = 0.07,
+    link_mass: float = 0.03,
+) -> ThreeFingerSpatial:
+    """A spatial hand of three fingers around a sphere or a box (palm at z = 0, z up).
+
+    Parameters
+    ----------
+    shape:
+        ``"sphere"``: a ball of radius ``size`` touched 20 degrees below its
+        equator at azimuths 0, 120 and 240 deg by fingers based on a circle of
+        ``palm_radius`` around the palm centre.  ``"box"``: a cube of side
+        ``2 size`` touched on its +x face by finger 0 and on its -x face by
+        fingers 1 and 2 (at ``y = +-size/2``), a quarter of the side below the
+        centre, the thumb opposing two fingers.
+    joints_per_finger:
+        3 (abduction + two flexion joints: ``J_h`` square, Theorem 5.1) or 4
+        (abduction + three flexion joints: one internal motion per finger,
+        Theorem 5.2).
+    mu:
+        Friction coefficient of the point contacts.
+    object_mass:
+        kg; the inertia is the solid ball's ``2/5 m r^2`` or the cube's ``m s^2 / 6``.
+    size:
+        Ball radius or half the cube's side, m.
+    height:
+        Height of the object's centre above the palm, m.
+    palm_radius:
+        Distance of the finger bases from the palm's centre line, m.
+    link_mass:
+        kg per link (slender rods).
+
+    >>> h = three_finger_spatial()
+    >>> h.hand.m, [c.mu for c in h.contacts], h.q_nominal.shape
+    (9, [0.8, 0.8, 0.8], (9,))
+    >>> g = Grasp.from_hand(h.hand, h.obj, h.contacts, h.q_nominal)
+    >>> g.G.shape, g.J_h.shape, bool(g.is_force_closure())
+    ((6, 9), (9, 9), True)
+    """
+    from .surfaces import Sphere
+
+    if shape not in ("sphere", "box"):
+        raise ValidationError("shape", f"must be 'sphere' or 'box', got {shape!r}", value=shape)
+    if joints_per_finger not in (3, 4):
+        raise ValidationError("joints_per_finger", f"must be 3 or 4, got {joints_per_finger!r}",
+                              value=joints_per_finger)
+    for name, v in (("mu", mu), ("object_mass", object_mass), ("size", size),
+                    ("height", height), ("palm_radius", palm_radius), ("link_mass", link_mass)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValidationError(name, f"must be a finite number > 0, got {v!r}", value=v)
+    r = float(size)
+    if shape == "sphere":
+        beta = math.radians(-20.0)
+        az = [0.0, 2.0 * math.pi / 3.0, 4.0 * math.pi / 3.0]
+        normals = [np.array([math.cos(beta) * math.cos(a), math.cos(beta) * math.sin(a),
+                             math.sin(beta)]) for a in az]
+        points = [r * n for n in normals]
+        radial = [np.array([math.cos(a), math.sin(a), 0.0]) for a in az]
+        bases = [palm_radius * u for u in radial]
+        surface = Sphere(r)
+        inertia = 0.4 * object_mass * r * r * np.eye(3)
+    else:
+        z = -0.5 * r
+        points = [np.array([r, 0.0, z]), np.array([-r, 0.5 * r, z]), np.array([-r, -0.5 * r, z])]
+        normals = [np.array([1.0, 0.0, 0.0]), np.array([-1.0, 0.0, 0.0]),
+                   np.array([-1.0, 0.0, 0.0])]
+        radial = [n.copy() for n in normals]
+        bases = [np.array([palm_radius, 0.0, 0.0]), np.array([-palm_radius, 0.5 * r, 0.0]),
+                 np.array([-palm_radius, -0.5 * r, 0.0])]
+        surface = None
+        inertia = object_mass * (2.0 * r) ** 2 / 6.0 * np.eye(3)
+    h0 = 0.02
+    # link lengths: reach ~1.4x the base-to-contact distance, elbows well bent
+    reach = max(float(np.linalg.norm(p + np.array([0, 0, height]) - b - np.array([0, 0, h0])))
+                for p, b in zip(points, bases, strict=True))
+    lengths = ([0.75 * reach, 0.65 * reach] if joints_per_finger == 3
+               else [0.55 * reach, 0.5 * reach, 0.4 * reach])
+    fingers = tuple(Finger(_flexion_finger(b, u, lengths, h0, link_mass))
+                    for b, u in zip(bases, radial, strict=True))
+    hand = Hand(fingers)
+    pose = lie.transform(None, [0.0, 0.0, float(height)])
+    obj = Object(surface, float(object_mass), inertia, pose)
+    contacts = tuple(Contact("point", mu=float(mu), point=p, normal=n)
+                     for p, n in zip(points, normals, strict=True))
+    q = np.concatenate([_flexion_ik(p + pose[:3, 3], b, u, lengths, h0)
+                        for p, b, u in zip(points, bases, radial, strict=True)])
+    return ThreeFingerSpatial(hand, obj, contacts, q, shape, joints_per_finger)
+
+
+def _flexion_ik(target: np.ndarray, base: np.ndarray, u: np.ndarray, lengths: Sequence[float],
+                h0: float) -> np.ndarray:
+    """Joint angles of a :func:`_flexion_finger` putting its tip at ``target`` (3,), m.
+
+    The abduction angle turns the finger's plane onto the target; in that
+    plane (X along ``u`` after the turn, Y up) the flexion joints solve a
+    planar 2-link problem (3 flexion joints: the first two links keep a fixed
+    relative bend of 0.5 rad), elbow bent outward.  Positive flexion tilts a
+    link towards +X.
+    """
+    d = target - base
+    ang = math.atan2(d[1], d[0]) - math.atan2(u[1], u[0])
+    # the finger plane contains the target with X = +-horizontal distance
+    a1 = (ang + math.pi) % (2.0 * math.pi) - math.pi
+    X = math.hypot(d[0], d[1])
+    if abs(a1) > math.pi / 2:                    # the target is behind: reach over with X < 0
+        a1 = (a1 + math.pi + math.pi) % (2.0 * math.pi) - math.pi
+        X = -X
+    Y = d[2] - h0
+    if len(lengths) == 2:
+        l1, l2 = lengths
+        bend = 1.0 if X < 0 else -1.0            # elbow outward (away from the object)
+        phi, t2 = two_link_ik(np.array([X, Y]), l1, l2, bend=bend, index=None)
+        # planar angle from +X is pi/2 - theta for a link tilted by theta
+        th1 = math.pi / 2 - phi
+        th2 = -bend * t2
+        return np.array([a1, th1, th2])
+    l1, l2, l3 = lengths
+    rel = 0.5 if X < 0 else -0.5
+    # links 1-2 with a fixed bend act as one virtual link from joint 2 to joint 4
+    c = math.hypot(l1 + l2 * math.cos(rel), l2 * math.sin(rel))
+    off = math.atan2(l2 * math.sin(rel), l1 + l2 * math.cos(rel))
+    bend = 1.0 if X < 0 else -1.0
+    phi, t2 = two_link_ik(np.array([X, Y]), c, l3, bend=bend, index=None)
+    th1 = math.pi / 2 - phi + off
+    th2 = -rel
+    th3 = -bend * t2 - off + rel
+    return np.array([a1, th1, th2, th3])
