@@ -2,11 +2,23 @@
 
 from __future__ import annotations
 
+from .disturbance import WrenchPulse
 from .errors import SimulationDiverged, SimulationError, SingularConstraints, TrajectoryRejected
+from .events import AllocationEvent, SlipEvent, contact_status
 from .integrator import METHODS, rkmk_step
+from .noise import MeasurementNoise
 from .plant import Accelerations, Plant, PlantState
+from .result import SimResult
+from .simulate import simulate
 
 __all__ = [
+    "simulate",
+    "SimResult",
+    "SlipEvent",
+    "AllocationEvent",
+    "contact_status",
+    "WrenchPulse",
+    "MeasurementNoise",
     "METHODS",
     "Accelerations",
     "Plant",

@@ -202,10 +202,19 @@ def simulate(
         return to_body_wrench(w, g)
 
     def dynamics(t: float, st: PlantState) -> Accelerations:
+        if not st.is_finite():
+            raise SimulationDiverged("the state is no longer finite (q, dq, pose or twist)", t=t)
         try:
-            return plant.accelerations(st, tau, wrench_at(t, st.g))
+            with np.errstate(all="ignore"):
+                acc = plant.accelerations(st, tau, wrench_at(t, st.g))
         except SingularConstraints as e:
             raise SingularConstraints(str(e), t=t, q=st.q.copy()) from None
+        except (ValueError, FloatingPointError, OverflowError, np.linalg.LinAlgError) as e:
+            raise SimulationDiverged(f"the dynamics could not be evaluated ({e}); the state "
+                                     f"has left any physical range", t=t) from None
+        if not (np.all(np.isfinite(acc.ddq)) and np.all(np.isfinite(acc.dV))):
+            raise SimulationDiverged("the accelerations are no longer finite", t=t)
+        return acc
 
     def rhs(t: float, y: tuple) -> tuple:
         st = PlantState(*y)
@@ -276,8 +285,9 @@ def simulate(
             if detector.observe(ts, acc.x, dt) and stop_on_slip:
                 stop = True
                 break
-            y = rkmk_step(rhs, ts, (s.q, s.dq, s.g, s.V), dt, method,
-                          k1=(s.dq, acc.ddq, s.V, acc.dV))
+            with np.errstate(all="ignore"):
+                y = rkmk_step(rhs, ts, (s.q, s.dq, s.g, s.V), dt, method,
+                              k1=(s.dq, acc.ddq, s.V, acc.dV))
             s = PlantState(*y)
             if not s.is_finite():
                 raise SimulationDiverged("the state is no longer finite (q, dq, pose or twist)",
