@@ -75,8 +75,6 @@ def planar_mjcf(system: Any, state0: Any, *, timestep: float = 1e-4,
     if not system.planar:
         raise ValidationError("system", "planar_mjcf writes planar systems only")
     q0 = np.asarray(state0.q, dtype=float)
-    qs = system.hand.split(q0)
-    tips = system.fingertip_points(q0)
     grasp = system.grasp(q0, state0.pose)
     g = np.array([float(v) for v in system.gravity])
     lines = [
@@ -109,9 +107,11 @@ def planar_mjcf(system: Any, state0: Any, *, timestep: float = 1e-4,
             I = R @ Ic @ R.T
             lines.append("  " * (depth + 3) + f'<joint name="f{i}_j{j}" type="hinge" '
                          f'axis="{_fmt(w)}" damping="0" armature="0" limited="false"/>')
+            full = _fmt([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])
             lines.append("  " * (depth + 3) + f'<inertial pos="{_fmt(com)}" mass="{m:.17g}" '
-                         f'fullinertia="{_fmt([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])}"/>')
-            act.append(f'    <motor name="m{i}_{j}" joint="f{i}_j{j}" gear="1" ctrllimited="false"/>')
+                         f'fullinertia="{full}"/>')
+            act.append(f'    <motor name="m{i}_{j}" joint="f{i}_j{j}" gear="1" '
+                       'ctrllimited="false"/>')
             prev = pt
             depth += 1
         # the fingertip point, in the last body's frame at home: home @ tip point - joint point
@@ -138,5 +138,4 @@ def planar_mjcf(system: Any, state0: Any, *, timestep: float = 1e-4,
         lines.append(f'    <connect site1="tip{i}" site2="c{i}" solref="{_fmt(solref)}" '
                      f'solimp="{_fmt(solimp)}"/>')
     lines += ['  </equality>', '  <actuator>'] + act + ['  </actuator>', '</mujoco>']
-    del tips, qs
     return "\n".join(lines) + "\n"
