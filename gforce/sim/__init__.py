@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from .disturbance import WrenchPulse
-from .errors import SimulationDiverged, SimulationError, SingularConstraints, TrajectoryRejected
+from .errors import SimulationDiverged, SimulationError, SingularConstraints
 from .events import AllocationEvent, SlipEvent, contact_status
 from .integrator import METHODS, rkmk_step
 from .noise import MeasurementNoise
@@ -26,6 +26,5 @@ __all__ = [
     "SimulationDiverged",
     "SimulationError",
     "SingularConstraints",
-    "TrajectoryRejected",
     "rkmk_step",
 ]

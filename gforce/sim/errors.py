@@ -14,7 +14,7 @@ from typing import Any
 
 from ..errors import GforceError
 
-__all__ = ["SimulationError", "SimulationDiverged", "SingularConstraints", "TrajectoryRejected"]
+__all__ = ["SimulationError", "SimulationDiverged", "SingularConstraints"]
 
 
 class SimulationError(GforceError):
@@ -36,8 +36,3 @@ class SingularConstraints(SimulationError):
     """The contact constraints became dependent (a finger at a singularity): the
     contact forces are not determined.  ``q`` holds the joint configuration."""
 
-
-class TrajectoryRejected(SimulationError):
-    """The grasp is not stable and manipulable somewhere along the trajectory
-    (checked before the run); ``t`` is the first failing time and ``condition``
-    the failing condition."""

@@ -107,6 +107,7 @@ def simulate(
     drift_omega: float = 50.0,
     measure_forces: bool = True,
     record_energy: bool = True,
+    check: bool = True,
 ) -> SimResult:
     """Simulate ``controller`` on ``system`` for ``t_final`` s; returns a :class:`SimResult`.
 
@@ -150,6 +151,12 @@ def simulate(
         Pass the contact forces to the controller (``state.contact_forces``).
     record_energy:
         Record the mechanical energy each tick.
+    check:
+        Before the run, check with :func:`gforce.control.check_trajectory` that
+        the grasp stays stable and manipulable (for the controller's ``law``
+        and orientation parametrisation) along ``trajectory`` from ``state0``;
+        a failure raises its :class:`~gforce.control.errors.GraspConditionError`
+        with the first failing time and condition, before anything is simulated.
     """
     if method not in METHODS:
         raise ValidationError("method", f"unknown integration method {method!r}; known: "
@@ -165,6 +172,13 @@ def simulate(
                               f"residual {res0[0]:.3g} m, velocity residual {res0[1]:.3g} m/s)",
                               value=res0)
     lim = _limits(torque_limit, plant.m)
+    if check and trajectory is not None:
+        from ..control.check import check_trajectory
+        from ..control.trajectory import Trajectory
+
+        if isinstance(trajectory, Trajectory):
+            check_trajectory(system, trajectory, t_final, law=getattr(controller, "law", "thm5.1"),
+                             orientation=getattr(controller, "param", "rpy"), q0=s.q)
     if noise is not None:
         noise.reset()
     if hasattr(controller, "reset"):
