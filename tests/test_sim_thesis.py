@@ -95,3 +95,17 @@ def test_a_trajectory_out_of_reach_is_rejected_before_the_run(setup):
         simulate(system, spy, far, T_FINAL, DT, state0=s0)
     assert info.value.t is not None and 0.0 < info.value.t <= T_FINAL
     assert calls == []                           # reported before anything ran
+
+
+def test_controller_output_is_the_same_in_a_hand_written_loop(setup):
+    """The simulator only feeds states to the controller: replaying the recorded
+    states through a fresh controller in a plain loop gives the same torques."""
+    system, traj, gains, s0 = setup
+    from gforce.control import HandObjectState
+
+    ctl = CoordinatedController(system, traj, gains, allocation="socp", squeeze=5.0)
+    r = simulate(system, ctl, traj, 0.1, DT, state0=s0, measure_forces=False)
+    mine = CoordinatedController(system, traj, gains, allocation="socp", squeeze=5.0)
+    for j, t in enumerate(r.t):
+        state = HandObjectState(q=r.q[j], dq=r.dq[j], pose=r.pose[j], twist=r.twist[j], t=t)
+        np.testing.assert_array_equal(mine(t, state), r.tau[j])
