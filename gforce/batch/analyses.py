@@ -254,11 +254,18 @@ def run_plan_grasp(model: Model, a: PlanGraspAnalysis, name: str, ctx: Context
                           {"value": plan.value, **metrics["optimum"]})
 
 
+def _run_simulate(model: Model, a: Any, name: str, ctx: Context) -> AnalysisResult:
+    from .simulate import run_simulate
+
+    return run_simulate(model, a, name, ctx)
+
+
 RUNNERS: dict[str, Callable[..., AnalysisResult]] = {
     "force_closure": run_force_closure,
     "allocate": run_allocate,
     "quality": run_quality,
     "plan_grasp": run_plan_grasp,
+    "simulate": _run_simulate,
 }
 
 

@@ -11,7 +11,9 @@
 * ``plan_grasp`` -- Algorithm 4.1: PM (or ``mu_t``, ``mu_w``) maximised over the
   grasps obtained by varying numeric fields of this very file (``parameters``:
   dotted paths such as ``object.pose.position[1]``, each with ``bounds``); the
-  hand's configuration follows by inverse kinematics.
+  hand's configuration follows by inverse kinematics;
+* ``simulate`` -- a closed-loop run of a named controller along a named trajectory
+  (:mod:`gforce.spec.simulation`).
 """
 
 from __future__ import annotations
@@ -20,11 +22,13 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
+from .simulation import SimulationSpec
 from .tasks import WrenchTrajectory
 from .types import NonNegative, Positive, Spec, model_validator
 
 __all__ = ["ForceClosureAnalysis", "AllocateAnalysis", "EpsilonOptions", "QualityAnalysis",
-           "PlanParameter", "PlanGraspAnalysis", "Analysis", "ANALYSIS_TYPES"]
+           "PlanParameter", "PlanGraspAnalysis", "SimulateAnalysis", "Analysis",
+           "ANALYSIS_TYPES"]
 
 Limit = float | list[float]
 
@@ -126,10 +130,22 @@ class PlanGraspAnalysis(Spec):
     rtol: Annotated[float, Field(gt=0, lt=1)] = 1e-2
 
 
+class SimulateAnalysis(Spec):
+    """A closed-loop simulation (§5.3.3): the named ``trajectory`` and ``controller``,
+    run with ``simulation`` (default: the file's ``simulation`` section)."""
+
+    type: Literal["simulate"]
+    name: str | None = None
+    trajectory: str
+    controller: str
+    simulation: SimulationSpec | None = None
+
+
 Analysis = Annotated[
-    ForceClosureAnalysis | AllocateAnalysis | QualityAnalysis | PlanGraspAnalysis,
+    ForceClosureAnalysis | AllocateAnalysis | QualityAnalysis | PlanGraspAnalysis
+    | SimulateAnalysis,
     Field(discriminator="type"),
 ]
 
 #: the ``type`` names the schema knows
-ANALYSIS_TYPES = ("force_closure", "allocate", "quality", "plan_grasp")
+ANALYSIS_TYPES = ("force_closure", "allocate", "quality", "plan_grasp", "simulate")

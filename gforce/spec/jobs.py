@@ -136,14 +136,15 @@ def _apply(data: dict[str, Any], overrides: dict[str, Any], where: str
 
 
 def _relocate(exc: SpecErrors, doc: Document, touched: dict[str, str], index: int,
-              overrides: dict[str, Any], param_index: dict[str, int]) -> list[SpecIssue]:
+              overrides: dict[str, Any], params: dict[str, tuple[str | int, ...]]
+              ) -> list[SpecIssue]:
     out = []
     for issue in exc.issues:
         hit = next((src for c, src in touched.items()
                     if issue.field == c or issue.field.startswith((c + ".", c + "["))), None)
         point = ", ".join(f"{k} = {v!r}" for k, v in overrides.items())
-        if hit is not None and hit in param_index:
-            line, col = doc.value_mark(("sweep", "parameters", param_index[hit]))
+        if hit is not None and hit in params:
+            line, col = doc.value_mark(params[hit])
             out.append(SpecIssue(doc.file, line, col, issue.field,
                                  f"{issue.message} (sweep job {index}: {point})"))
         else:
@@ -169,8 +170,13 @@ def load_problem(path: str, *, overrides: dict[str, Any] | None = None, build: b
     safe = "".join(ch if ch.isalnum() or ch in "._-" else "_" for ch in name) or "problem"
     base = {k: v for k, v in data.items() if k != "sweep"}
     points = [{}] if problem.sweep is None else combinations(problem.sweep)
-    params = {} if problem.sweep is None else {
-        par.path: j for j, par in enumerate(problem.sweep.parameters)}
+    params: dict[str, tuple[str | int, ...]] = {}
+    if problem.sweep is not None:
+        for k, case in enumerate(problem.sweep.cases or []):
+            for key in case:
+                params.setdefault(key, ("sweep", "cases", k, key))
+        for j, par in enumerate(problem.sweep.parameters):
+            params[par.path] = ("sweep", "parameters", j)
     issues: list[SpecIssue] = []
     jobs: list[Job] = []
     for k, point in enumerate(points):

@@ -22,12 +22,19 @@ from typing import Annotated, Any, Literal
 from pydantic import Field
 from pydantic import ValidationError as PydanticValidationError
 
-from .analyses import AllocateAnalysis, Analysis, PlanGraspAnalysis, QualityAnalysis
+from .analyses import (
+    AllocateAnalysis,
+    Analysis,
+    PlanGraspAnalysis,
+    QualityAnalysis,
+    SimulateAnalysis,
+)
 from .body import Configuration, ContactSpec, ObjectSpec
 from .hand import HandSpec
 from .issues import SpecErrors, SpecIssue, format_path
 from .loader import Document
 from .paths import PathError, expand_path, get_value, parse_path
+from .simulation import ControllerSpec, SimulationSpec, Trajectory
 from .sweep import Sweep
 from .tasks import TaskSpec
 from .types import Spec
@@ -57,6 +64,9 @@ class Problem(Spec):
     contacts: Annotated[list[ContactSpec], Field(min_length=1)]
     configuration: Configuration = Field(default_factory=Configuration)
     tasks: dict[str, TaskSpec] = Field(default_factory=dict)
+    trajectories: dict[str, Trajectory] = Field(default_factory=dict)
+    controllers: dict[str, ControllerSpec] = Field(default_factory=dict)
+    simulation: SimulationSpec | None = None
     analyses: Annotated[list[Analysis], Field(min_length=1)]
     sweep: Sweep | None = None
     outputs: Outputs = Field(default_factory=Outputs)
@@ -243,22 +253,68 @@ def relation_issues(p: Problem, data: dict[str, Any]) -> list[tuple[Path_, str]]
         if isinstance(a, AllocateAnalysis) and a.wrench.dim != p.d:
             out.append((base + ("wrench",), f"the wrench has {a.wrench.dim} components; this "
                         f"{'planar' if p.planar else 'spatial'} problem needs {p.d}"))
+        if isinstance(a, SimulateAnalysis):
+            out.extend(_simulate_issues(p, a, base))
         if isinstance(a, PlanGraspAnalysis):
             for j, par in enumerate(a.parameters):
                 out.extend(_numeric_path_issues(data, par.path, base + ("parameters", j,
                                                                           "path")))
     if p.sweep is not None:
-        for j, par in enumerate(p.sweep.parameters):
-            where = ("sweep", "parameters", j, "path")
+        named: list[tuple[Path_, str]] = [(("sweep", "parameters", j, "path"), par.path)
+                                          for j, par in enumerate(p.sweep.parameters)]
+        for k, case in enumerate(p.sweep.cases or []):
+            named.extend((("sweep", "cases", k, key), key) for key in case)
+        for where, path in named:
             try:
-                concrete = expand_path(data, parse_path(par.path))
+                concrete = expand_path(data, parse_path(path), create=True)
             except PathError as exc:
                 out.append((where, str(exc)))
                 continue
             if not concrete:
-                out.append((where, f"{par.path!r} names nothing in the file"))
-            if par.path.startswith("sweep"):
+                out.append((where, f"{path!r} names nothing in the file"))
+            if path.startswith("sweep"):
                 out.append((where, "a sweep cannot vary itself"))
+    return out
+
+
+def _simulate_issues(p: Problem, a: SimulateAnalysis, base: Path_
+                     ) -> list[tuple[Path_, str]]:
+    out: list[tuple[Path_, str]] = []
+    kind = "planar" if p.planar else "spatial"
+    for key, section, table in (("trajectory", "trajectories", p.trajectories),
+                                ("controller", "controllers", p.controllers)):
+        ref = getattr(a, key)
+        if ref not in table:
+            known = ", ".join(sorted(table)) or "none defined"
+            out.append((base + (key,), f"no {key} named {ref!r} in {section} ({known})"))
+    if a.simulation is None and p.simulation is None:
+        out.append((base + ("simulation",), "a simulation needs its settings (t_final, dt): "
+                    "here or in the file's simulation section"))
+    if p.hand is None:
+        out.append((base, "a simulation needs a hand"))
+    t = p.trajectories.get(a.trajectory)
+    if t is not None:
+        where: Path_ = ("trajectories", a.trajectory)
+        if t.type == "circle" and not p.planar:
+            out.append((where, "the circle of §5.3.3 is planar; use spatial_circle"))
+        if t.type == "spatial_circle" and p.planar:
+            out.append((where, "a spatial_circle needs a spatial problem; use circle"))
+        n = {"sinusoid": len(getattr(t, "offset", [])),
+             "waypoints": len(t.points[0]) if t.type == "waypoints" else 0}.get(t.type)
+        if n and n != (3 if p.planar else 6):
+            out.append((where, f"a {kind} trajectory has {3 if p.planar else 6} coordinates, "
+                        f"got {n}"))
+    sim = a.simulation or p.simulation
+    if sim is not None:
+        g = sim.gravity
+        if p.planar and abs(g[2]) > 0:
+            where = base + ("simulation",) if a.simulation else ("simulation",)
+            out.append((where + ("gravity",), "a planar problem needs gravity in the xy-plane "
+                        f"(g_z = 0), got {g}"))
+        if sim.start_offset is not None and len(sim.start_offset) != (2 if p.planar else 3):
+            where = base + ("simulation",) if a.simulation else ("simulation",)
+            out.append((where + ("start_offset",), f"a {kind} offset has "
+                        f"{2 if p.planar else 3} coordinates"))
     return out
 
 

@@ -6,7 +6,10 @@ A sweep varies fields of the file named by dotted paths (:mod:`gforce.spec.paths
 * ``mode: grid`` (default) -- every combination of the parameters' ``values`` (or
   ``linspace: [start, stop, num]``);
 * ``mode: random`` -- ``samples`` draws with the ``seed``, each parameter
-  ``uniform: [lo, hi]``, ``loguniform: [lo, hi]`` or ``choice: [...]`` (or ``values``).
+  ``uniform: [lo, hi]``, ``loguniform: [lo, hi]`` or ``choice: [...]`` (or ``values``);
+* ``cases`` -- a list of ``{path: value, ...}`` mappings set together (fields that go
+  together, such as a controller's allocation and its margin); with parameters, every
+  case is combined with every grid point or random draw.
 
 Each combination is one job: the file's data with those fields replaced, validated
 like a file of its own.
@@ -93,19 +96,25 @@ class Sweep(Spec):
     """A grid or a seeded random sweep over fields of the file (module docstring)."""
 
     mode: Literal["grid", "random"] = "grid"
-    parameters: Annotated[list[SweepParameter], Field(min_length=1)]
+    parameters: list[SweepParameter] = Field(default_factory=list)
+    cases: Annotated[list[dict[str, Any]], Field(min_length=1)] | None = None
     samples: Annotated[int, Field(ge=1, le=MAX_JOBS)] | None = None
     seed: int | None = None
 
     @model_validator(mode="after")
     def _mode(self) -> Sweep:
+        if not self.parameters and self.cases is None:
+            raise ValueError("a sweep needs parameters, cases, or both")
+        if self.cases is not None and any(not c for c in self.cases):
+            raise ValueError("every case sets at least one path")
         if self.mode == "grid":
             if self.samples is not None or self.seed is not None:
                 raise ValueError("samples and seed belong to mode: random")
             for p in self.parameters:
                 if p.values is None and p.linspace is None:
                     raise ValueError(f"a grid parameter ({p.path}) takes values or linspace")
-            total = math.prod(len(p.grid_values()) for p in self.parameters)
+            total = math.prod(len(p.grid_values()) for p in self.parameters) * len(
+                self.cases or [{}])
             if total > MAX_JOBS:
                 raise ValueError(f"the grid has {total} combinations (at most {MAX_JOBS})")
         else:
@@ -119,11 +128,15 @@ class Sweep(Spec):
 
 
 def combinations(sweep: Sweep) -> list[dict[str, Any]]:
-    """Every job's ``{path: value}`` in order (grid: the last parameter varies fastest)."""
+    """Every job's ``{path: value}`` in order: cases outermost, then the grid (the last
+    parameter varying fastest) or the random draws."""
     if sweep.mode == "grid":
         axes = [p.grid_values() for p in sweep.parameters]
-        return [{p.path: v for p, v in zip(sweep.parameters, combo, strict=True)}
-                for combo in itertools.product(*axes)]
-    rng = np.random.default_rng(sweep.seed)
-    assert sweep.samples is not None
-    return [{p.path: p.draw(rng) for p in sweep.parameters} for _ in range(sweep.samples)]
+        points = [{p.path: v for p, v in zip(sweep.parameters, combo, strict=True)}
+                  for combo in itertools.product(*axes)]
+    else:
+        rng = np.random.default_rng(sweep.seed)
+        assert sweep.samples is not None
+        points = [{p.path: p.draw(rng) for p in sweep.parameters}
+                  for _ in range(sweep.samples)]
+    return [{**case, **pt} for case in (sweep.cases or [{}]) for pt in points]
