@@ -137,9 +137,14 @@ def _cmd_schema(args: argparse.Namespace, out: TextIO) -> int:
     return EXIT_OK
 
 
+def _short(v: Any, width: int = 40) -> str:
+    text = str(v)
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
 def _print_job(result: dict[str, Any], folder: str, out: TextIO, quiet: bool) -> None:
     job = result["job"]
-    point = ", ".join(f"{k} = {v}" for k, v in (job.get("overrides") or {}).items())
+    point = ", ".join(f"{k} = {_short(v)}" for k, v in (job.get("overrides") or {}).items())
     if not quiet:
         print(f"{job['name']} [{job['id']}]{' ' + point if point else ''}: {result['status']}",
               file=out)

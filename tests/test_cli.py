@@ -43,6 +43,9 @@ def short_horizon(data: dict[str, Any]) -> list[str]:
             sets.append(f"analyses[{i}].wrench.t_final={20 * a['wrench']['dt']}")
         if a.get("type") == "plan_grasp":
             sets += [f"analyses[{i}].n_sweep=7", f"analyses[{i}].refine=false"]
+    if data.get("simulation"):
+        dt = data["simulation"]["dt"]
+        sets += [f"simulation.t_final={10 * dt}", "simulation.frames=3"]
     for j, p in enumerate((data.get("sweep") or {}).get("parameters", [])):
         if "linspace" in p:
             a, b, _ = p["linspace"]
@@ -90,11 +93,15 @@ def test_the_readme_command_runs_as_a_console_script(tmp_path):
     exe = Path(sys.executable).with_name("gforce")
     assert exe.exists(), "the gforce console script is not installed"
     proc = subprocess.run([str(exe), "run", "problems/two_finger_planar.yaml", "--out",
-                           str(tmp_path), "--set", "analyses[1].wrench.t_final=0.05"],
+                           str(tmp_path), "--set", "simulation.t_final=0.02",
+                           "--set", "simulation.frames=2"],
                           cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "Traceback" not in proc.stderr
-    assert "smallest cone margin" in proc.stdout and "files:" in proc.stdout
+    for what in ("tracking error", "smallest cone margin", "slip events", "per control tick",
+                 "files:", "track.gif", "track.csv"):
+        assert what in proc.stdout, what
+    assert proc.stdout.count(": ok\n") == 4
 
 
 def test_schema_is_json_and_names_the_sections(tmp_path):

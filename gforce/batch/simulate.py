@@ -135,6 +135,9 @@ def animate_spatial(res: Any, system: Any, path: str | Path, *, frames: int = 40
     for e in res.slips:
         slipping[res.t >= e.t - 1e-12, e.contact] = True
     slipping &= res.margins < 0
+    surf = system.obj.surface
+    axes = (surf.a, surf.b, surf.c) if all(hasattr(surf, k) for k in "abc") else None
+    U, V = np.meshgrid(np.linspace(0.0, 2.0 * np.pi, 17), np.linspace(0.0, np.pi, 9))
     fig = Figure(figsize=(5.5, 5.0))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(111, projection="3d")
@@ -146,8 +149,12 @@ def animate_spatial(res: Any, system: Any, path: str | Path, *, frames: int = 40
             for k in range(3):
                 getattr(ax, "set_" + "xyz"[k] + "lim")(centre[k] - 0.6 * span,
                                                        centre[k] + 0.6 * span)
-            ax.set_title(title or f"t = {res.t[j]:.2f} s")
+            ax.set_title(f"{title}  t = {res.t[j]:.2f} s".strip())
             g = res.pose[j]
+            if axes is not None:            # the ellipsoid or sphere, as a wireframe
+                W = np.stack([axes[0] * np.cos(U) * np.sin(V), axes[1] * np.sin(U) * np.sin(V),
+                              axes[2] * np.cos(V)], axis=-1) @ g[:3, :3].T + g[:3, 3]
+                ax.plot_wireframe(W[..., 0], W[..., 1], W[..., 2], color="0.6", lw=0.4)
             for f, qi in zip(system.hand.fingers, system.hand.split(res.q[j]), strict=True):
                 jp = joint_points(f, qi)
                 ax.plot(jp[:, 0], jp[:, 1], jp[:, 2], "-o", color="tab:blue", lw=2, ms=3)

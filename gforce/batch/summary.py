@@ -71,7 +71,7 @@ def format_table(rows: Sequence[dict[str, Any]], max_rows: int | None = None) ->
     """The rows as aligned text (the first ``max_rows`` and a count of the rest)."""
     cols = _columns(rows)
     shown = list(rows if max_rows is None else rows[:max_rows])
-    cells = [[c for c in cols]] + [[_cell(r.get(c)) for c in cols] for r in shown]
+    cells = [[c for c in cols]] + [[_cell(r.get(c))[:60] for c in cols] for r in shown]
     widths = [max(len(row[j]) for row in cells) for j in range(len(cols))]
     lines = ["  ".join(row[j].ljust(widths[j]) for j in range(len(cols))).rstrip()
              for row in cells]
