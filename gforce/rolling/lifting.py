@@ -143,8 +143,8 @@ def lift_curve(
             raise SurfaceError(
                 "p", f"the lift leaves the charts at t = {t:.6g} s: p = {x.tolist()}", value=x
             )
-        f1 = forms_value(pair.surface1, ctx[0], x[0:2])
-        f2 = forms_value(pair.surface2, ctx[1], x[2:4])
+        f1 = forms_value(pair.surface1, ctx[0], x[0:2])[0]
+        f2 = forms_value(pair.surface2, ctx[1], x[2:4])[0]
         d_other, dpsi = lift_rates(f1, f2, float(x[4]), du, on)
         return np.array([d_other[0], d_other[1], dpsi])
 
@@ -209,7 +209,7 @@ def curvature_integral(
             if not ch.contains(u):
                 raise SurfaceError("radius", f"the region leaves chart {ch.name!r} at u = "
                                    f"{u.tolist()}", value=u)
-            g = forms_value(surface, ch, u)
+            g = forms_value(surface, ch, u)[0]
             inner += wq * float(np.linalg.det(g.K) * abs(np.linalg.det(g.M))) * q
         total += 0.5 * r * inner
     return total * (2 * math.pi / th.size)

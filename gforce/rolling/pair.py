@@ -50,11 +50,11 @@ from .. import contact as _contact
 from .._validate import as_vector
 from ..contact import ContactCoordinates
 from ..errors import ShapeError, SingularContactGeometry, SurfaceError, ValidationError
-from ..surfaces import Chart, Surface, gauss_frame, outward_normal
+from ..surfaces import Chart, Surface
 from . import jets as jt
 from .brackets import DriftlessSystem
 from .jets import Jet
-from .surface_jets import Forms, forms, forms_value
+from .surface_jets import Forms, forms, forms_value, plain_stack
 
 __all__ = [
     "RollingPair",
@@ -85,7 +85,7 @@ def rolling_fields(f1: Forms, f2: Forms, psi: Jet | float) -> tuple[Any, Any]:
     """
     jet = isinstance(psi, Jet)
     c, s = (jt.cos(psi), jt.sin(psi)) if jet else (math.cos(psi), math.sin(psi))
-    stack = jt.stack if jet else np.stack
+    stack = jt.stack if jet else plain_stack
     p, q, r = f2.K[..., 0, 0], f2.K[..., 0, 1], f2.K[..., 1, 1]
     cc, ss, cs = c * c, s * s, c * s
     a11 = f1.K[..., 0, 0] + cc * p - 2.0 * cs * q + ss * r
@@ -250,7 +250,10 @@ class RollingPair(DriftlessSystem):
 
     @staticmethod
     def _check_krel(K: np.ndarray, x0: np.ndarray) -> None:
-        ev = np.linalg.eigvalsh(K.reshape(-1, 2, 2))
+        K = K.reshape(-1, 2, 2)
+        h = 0.5 * (K[:, 0, 0] + K[:, 1, 1])
+        g = np.sqrt(0.25 * (K[:, 0, 0] - K[:, 1, 1]) ** 2 + K[:, 0, 1] ** 2)
+        ev = np.stack([h - g, h + g], axis=1)  # eigenvalues of the symmetric 2x2
         big = np.abs(ev).max(axis=1)
         small = np.abs(ev).min(axis=1)
         bad = ~(small > np.maximum(1e-10 * big, 1e-9))
@@ -266,11 +269,16 @@ class RollingPair(DriftlessSystem):
     def fields_value(self, x: np.ndarray, ctx: tuple[Chart, Chart]) -> np.ndarray:
         """``X(p)`` (5, 2) at one configuration ``x`` (5,) on the charts ``ctx``:
         the plain-array fast path of the integrators (no chart-domain check)."""
-        f1 = forms_value(self.surface1, ctx[0], x[0:2])
-        f2 = forms_value(self.surface2, ctx[1], x[2:4])
+        return self.fields_and_frame(x, ctx)[0]
+
+    def fields_and_frame(self, x: np.ndarray, ctx: tuple[Chart, Chart]) -> tuple[np.ndarray,
+                                                                               np.ndarray]:
+        """``(X (5, 2), obj1's contact frame (3, 3))`` at ``x`` (5,): the fast path."""
+        f1, frame = forms_value(self.surface1, ctx[0], x[0:2])
+        f2, _ = forms_value(self.surface2, ctx[1], x[2:4])
         X, Krel = rolling_fields(f1, f2, float(x[4]))
         self._check_krel(Krel, x)
-        return X
+        return X, frame
 
     def fields_batch(self, P: np.ndarray, charts: tuple[str, str] | None = None) -> np.ndarray:
         """``X(p)`` for a batch of configurations ``P`` (*batch, 5) on one pair of
@@ -402,17 +410,12 @@ class RollingPair(DriftlessSystem):
         return RollingTrajectory(np.concatenate(ts), np.vstack(ps), tuple(chs), tuple(sw))
 
     def _rhs(self, control, ctx, body: bool):
-        s1 = self.surface1
-        c1 = ctx[0]
-
         def rhs(t: float, x: np.ndarray) -> np.ndarray:
-            X = self.fields_value(x, ctx)
+            X, fr = self.fields_and_frame(x, ctx)
             w = np.asarray(control(t), dtype=float)
             if body:
                 if w.shape != (3,):
                     raise ShapeError("control", f"expected (3,) with body=True, got {w.shape}")
-                df = np.asarray(s1._evaluate(c1, x[0:2])[1], dtype=float)
-                fr = gauss_frame(df, outward_normal(df, c1.orientation))
                 wc = fr.T @ w
                 out = X @ wc[:2]
                 out[4] += wc[2]

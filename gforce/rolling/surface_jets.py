@@ -32,29 +32,24 @@ True
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..surfaces import (
-    Chart,
-    Cylinder,
-    Ellipsoid,
-    ParametricSurface,
-    Plane,
-    Surface,
-    curvature_form,
-    gauss_frame,
-    metric_tensor,
-    outward_normal,
-    second_fundamental_form,
-    torsion_form,
-)
+from ..surfaces import Chart, Cylinder, Ellipsoid, ParametricSurface, Plane, Surface
 from . import jets as jt
 from .errors import MissingDerivatives
 from .jets import Jet
 
-__all__ = ["Forms", "chart_jet", "forms", "forms_from_chart", "forms_value"]
+__all__ = [
+    "Forms",
+    "chart_jet",
+    "forms",
+    "forms_from_chart",
+    "forms_from_derivatives",
+    "forms_value",
+    "plain_stack",
+]
 
 
 class Forms(NamedTuple):
@@ -111,27 +106,53 @@ def forms_from_chart(F: Jet, orientation: int, order: int) -> Forms:
     order ``order + 2`` (eqs. 3.5–3.7, Def. 3.6)."""
     E1, E2 = F.derivative(0), F.derivative(1)
     F11, F12, F22 = E1.derivative(0), E1.derivative(1), E2.derivative(1)
-    E1, E2 = E1.truncate(order), E2.truncate(order)
-    Nv = jt.cross(E1, E2) * float(orientation)
-    n = Nv * jt.power(jt.dot(Nv, Nv), -0.5)[..., None]
-    inv_e1 = jt.power(jt.dot(E1, E1), -0.5)
+    return forms_from_derivatives(
+        E1.truncate(order), E2.truncate(order), F11, F12, F22, orientation
+    )[0]
+
+
+def plain_stack(items: list[Any], axis: int = 0) -> np.ndarray:
+    """``np.stack`` for the plain-array paths, with a fast case for scalars."""
+    if np.ndim(items[0]) == 0:
+        return np.array(items, dtype=float)
+    return np.stack(items, axis=axis)
+
+
+def _cross(a: Any, b: Any, stack: Any) -> Any:
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def forms_from_derivatives(
+    E1: Any, E2: Any, F11: Any, F12: Any, F22: Any, orientation: int
+) -> tuple[Forms, Any]:
+    """``(Forms, frame)`` from the chart's derivatives ``f_u1, f_u2, f_u1u1,
+    f_u1u2, f_u2u2`` (*batch, 3), all jets of one order or all plain arrays
+    (eqs. 3.5–3.7, Def. 3.6, general charts); ``frame`` is the Gauss frame as
+    the triple ``(x, y, z)`` of (*batch, 3)."""
+    jet = isinstance(E1, Jet)
+    stack = jt.stack if jet else plain_stack
+    Nv = _cross(E1, E2, stack) * float(orientation)
+    n = Nv * ((Nv * Nv).sum(axis=-1) ** -0.5)[..., None]
+    inv_e1 = (E1 * E1).sum(axis=-1) ** -0.5
     x = E1 * inv_e1[..., None]
-    y = jt.cross(n, x)
-    m11, m12, m22 = jt.dot(x, E1), jt.dot(x, E2), jt.dot(y, E2)
-    ii11, ii12, ii22 = -jt.dot(n, F11), -jt.dot(n, F12), -jt.dot(n, F22)
+    y = _cross(n, x, stack)
+    m11, m12, m22 = (x * E1).sum(axis=-1), (x * E2).sum(axis=-1), (y * E2).sum(axis=-1)
+    ii11, ii12, ii22 = -(n * F11).sum(axis=-1), -(n * F12).sum(axis=-1), -(n * F22).sum(axis=-1)
     a, d = 1.0 / m11, 1.0 / m22
     b = -m12 * a * d  # M^-1 = [[a, b], [0, d]]
     r1 = ii11 * b + ii12 * d
     K11 = a * a * ii11
     K12 = a * r1
     K22 = b * r1 + d * (ii12 * b + ii22 * d)
-    t1 = jt.dot(y, F11) * inv_e1
-    t2 = jt.dot(y, F12) * inv_e1
-    zero = jt.constant(np.zeros(m11.shape), m11.space)
-    M = jt.stack([jt.stack([m11, m12], -1), jt.stack([zero, m22], -1)], -2)
-    K = jt.stack([jt.stack([K11, K12], -1), jt.stack([K12, K22], -1)], -2)
-    T = jt.stack([t1 * a, t1 * b + t2 * d], -1)
-    return Forms(M, K, T)
+    t1 = (y * F11).sum(axis=-1) * inv_e1
+    t2 = (y * F12).sum(axis=-1) * inv_e1
+    zero = jt.constant(np.zeros(m11.shape), m11.space) if jet else np.zeros_like(m11)
+    M = stack([stack([m11, m12], -1), stack([zero, m22], -1)], -2)
+    K = stack([stack([K11, K12], -1), stack([K12, K22], -1)], -2)
+    T = stack([t1 * a, t1 * b + t2 * d], -1)
+    return Forms(M, K, T), (x, y, n)
 
 
 def forms(surface: Surface, chart: str | Chart | None, u0: np.ndarray, order: int) -> Forms:
@@ -176,15 +197,14 @@ def _forms_by_geometry(surface: Surface, c: Chart, u0: np.ndarray) -> Forms:
     )
 
 
-def forms_value(surface: Surface, chart: Chart, u: np.ndarray) -> Forms:
-    """``M, K, T`` at one point as plain arrays (2, 2), (2, 2), (2,), from the
-    surface's own derivatives and the pure functions of :mod:`gforce.surfaces`
-    (no input checks: the fast path of the integrators)."""
+def forms_value(surface: Surface, chart: Chart, u: np.ndarray) -> tuple[Forms, np.ndarray]:
+    """``(Forms, frame)`` at one point as plain arrays: ``M`` (2, 2), ``K`` (2, 2),
+    ``T`` (2,) and the Gauss frame (3, 3) (columns x, y, z), from the surface's
+    own derivatives (no input checks: the fast path of the integrators)."""
     _, df, ddf = surface._evaluate(chart, u)
     df = np.asarray(df, dtype=float)
-    n = outward_normal(df, chart.orientation)
-    frame = gauss_frame(df, n)
-    M = metric_tensor(frame, df)
-    K = curvature_form(M, second_fundamental_form(n, ddf))
-    T = torsion_form(frame, M, df, ddf)[0]
-    return Forms(M, K, T)
+    ddf = np.asarray(ddf, dtype=float)
+    f, frame = forms_from_derivatives(
+        df[:, 0], df[:, 1], ddf[:, 0, 0], ddf[:, 0, 1], ddf[:, 1, 1], chart.orientation
+    )
+    return f, np.column_stack(frame)
