@@ -54,7 +54,7 @@ from ..surfaces import Chart, Surface
 from . import jets as jt
 from .brackets import DriftlessSystem
 from .jets import Jet
-from .surface_jets import Forms, forms, forms_value, plain_stack
+from .surface_jets import Forms, forms, forms_batch, forms_value, plain_stack
 
 __all__ = [
     "RollingPair",
@@ -84,7 +84,7 @@ def rolling_fields(f1: Forms, f2: Forms, psi: Jet | float) -> tuple[Any, Any]:
     ``psi`` (rad) or, for a float ``psi``, plain arrays (the fast path).
     """
     jet = isinstance(psi, Jet)
-    c, s = (jt.cos(psi), jt.sin(psi)) if jet else (math.cos(psi), math.sin(psi))
+    c, s = (jt.cos(psi), jt.sin(psi)) if jet else (np.cos(psi), np.sin(psi))
     stack = jt.stack if jet else plain_stack
     p, q, r = f2.K[..., 0, 0], f2.K[..., 0, 1], f2.K[..., 1, 1]
     cc, ss, cs = c * c, s * s, c * s
@@ -244,7 +244,8 @@ class RollingPair(DriftlessSystem):
         N = P.order
         f1 = _embed(forms(self.surface1, c1, x0[..., 0:2], N), N, 0)
         f2 = _embed(forms(self.surface2, c2, x0[..., 2:4], N), N, 2)
-        X, Krel = rolling_fields(f1, f2, P[..., 4])
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            X, Krel = rolling_fields(f1, f2, P[..., 4])
         self._check_krel(Krel.value, x0)
         return X, Krel
 
@@ -276,16 +277,21 @@ class RollingPair(DriftlessSystem):
         """``(X (5, 2), obj1's contact frame (3, 3))`` at ``x`` (5,): the fast path."""
         f1, frame = forms_value(self.surface1, ctx[0], x[0:2])
         f2, _ = forms_value(self.surface2, ctx[1], x[2:4])
-        X, Krel = rolling_fields(f1, f2, float(x[4]))
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            X, Krel = rolling_fields(f1, f2, float(x[4]))
         self._check_krel(Krel, x)
         return X, frame
 
-    def fields_batch(self, P: np.ndarray, charts: tuple[str, str] | None = None) -> np.ndarray:
-        """``X(p)`` for a batch of configurations ``P`` (*batch, 5) on one pair of
-        charts: shape (*batch, 5, 2).  No chart-domain check (the caller's job)."""
-        ctx = (self.surface1.chart(charts[0] if charts else None),
-               self.surface2.chart(charts[1] if charts else None))
-        return self.fields_jet(jt.variables(np.asarray(P, dtype=float), 0), ctx).value
+    def fields_batch(self, P: np.ndarray, ctx: tuple[Chart, Chart]) -> np.ndarray:
+        """``X(p)`` for a batch of configurations ``P`` (B, 5) on the charts
+        ``ctx``: shape (B, 5, 2), plain arrays (no chart-domain check)."""
+        P = np.asarray(P, dtype=float)
+        f1 = forms_batch(self.surface1, ctx[0], P[:, 0:2])
+        f2 = forms_batch(self.surface2, ctx[1], P[:, 2:4])
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            X, Krel = rolling_fields(f1, f2, P[:, 4])
+        self._check_krel(Krel, P)
+        return X
 
     def relative_curvature(self, p: Any) -> np.ndarray:
         """``K1 + R_psi K2 R_psi`` (2, 2) 1/m at ``p``."""
@@ -346,6 +352,7 @@ class RollingPair(DriftlessSystem):
         atol: float = 1e-12,
         max_step: float = math.inf,
         switch_margin: float = 0.2,
+        max_evaluations: int = 200_000,
     ) -> RollingTrajectory:
         """Integrate ``p_dot = X1 w_x + X2 w_y`` from ``p0`` over ``t_span`` (s).
 
@@ -356,7 +363,9 @@ class RollingPair(DriftlessSystem):
         in obj1's body frame, (3,) rad/s -- chart-free, so charts are switched
         (:meth:`rechart`) whenever a coordinate comes within ``switch_margin`` of
         its chart's boundary.  A normal component of the body angular velocity is
-        spin (``psi_dot += w_z``, Def. 3.9).
+        spin (``psi_dot += w_z``, Def. 3.9).  A motion that runs into the end
+        of a chart it cannot leave, or needs more than ``max_evaluations`` field
+        evaluations, raises :class:`~gforce.errors.SurfaceError`.
         """
         c = self.as_coordinates(p0)
         t0, t1 = (float(t_span[0]), float(t_span[1]))
@@ -373,7 +382,7 @@ class RollingPair(DriftlessSystem):
                     x0, ctx = self._base(c)
                     charts = (ctx[0].name, ctx[1].name)
                     sw.append(ts[-1][-1])
-            rhs = self._rhs(control, ctx, body)
+            rhs = self._rhs(control, ctx, body, max_evaluations)
             events = []
             if body:
                 ev = self._margin_event(ctx, switch_margin / 2)
@@ -409,8 +418,19 @@ class RollingPair(DriftlessSystem):
             break
         return RollingTrajectory(np.concatenate(ts), np.vstack(ps), tuple(chs), tuple(sw))
 
-    def _rhs(self, control, ctx, body: bool):
+    def _rhs(self, control, ctx, body: bool, budget: int):
+        count = [0]
+
         def rhs(t: float, x: np.ndarray) -> np.ndarray:
+            count[0] += 1
+            if count[0] > budget:
+                raise SurfaceError(
+                    "p", f"the motion needs more than {budget} evaluations by t = {t:.6g} s "
+                    f"(it approaches the end of a chart or a singularity at p = {x.tolist()})",
+                    value=x)
+            if not body and not (ctx[0].contains(x[0:2]) and ctx[1].contains(x[2:4])):
+                raise SurfaceError("p", f"the motion leaves the charts {ctx[0].name!r}, "
+                                   f"{ctx[1].name!r} at t = {t:.6g} s: p = {x.tolist()}", value=x)
             X, fr = self.fields_and_frame(x, ctx)
             w = np.asarray(control(t), dtype=float)
             if body:

@@ -48,6 +48,7 @@ __all__ = [
     "forms_from_chart",
     "forms_from_derivatives",
     "forms_value",
+    "forms_batch",
     "plain_stack",
 ]
 
@@ -208,3 +209,15 @@ def forms_value(surface: Surface, chart: Chart, u: np.ndarray) -> tuple[Forms, n
         df[:, 0], df[:, 1], ddf[:, 0, 0], ddf[:, 0, 1], ddf[:, 1, 1], chart.orientation
     )
     return f, np.column_stack(frame)
+
+
+def forms_batch(surface: Surface, chart: Chart, U: np.ndarray) -> Forms:
+    """``M, K, T`` at the points ``U`` (B, 2) as plain arrays (B, 2, 2), (B, 2, 2),
+    (B, 2): one derivative call per point, the algebra vectorised."""
+    d = [surface._evaluate(chart, u) for u in U]
+    df = np.array([x[1] for x in d], dtype=float)
+    ddf = np.array([x[2] for x in d], dtype=float)
+    return forms_from_derivatives(
+        df[:, :, 0], df[:, :, 1], ddf[:, :, 0, 0], ddf[:, :, 0, 1], ddf[:, :, 1, 1],
+        chart.orientation,
+    )[0]
