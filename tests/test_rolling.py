@@ -185,7 +185,8 @@ def test_example_4_5_determinant_as_printed_and_brackets_corrected():
             X4 = [0, 0, be * (2 * be - 1) * c, -be * (2 * be - 1) * s / c2,
                   be * (2 * be - 1) * s * t2]
             alpha = (be**2 * (1 - be) * c1**2 - 2 * (1 - be) ** 3) * s1 * c2
-            X55 = ((be**3 * c * c1**3 - 2 * be * (1 - be) ** 2 * c * c1) * s2 - alpha) / (c1**3 * c2)
+            X55 = ((be**3 * c * c1**3 - 2 * be * (1 - be) ** 2 * c * c1) * s2 - alpha) / (
+                c1**3 * c2)
             assert np.allclose(B[:, 2], X3, rtol=1e-10, atol=1e-12)
             assert np.allclose(B[:, 3], X4, rtol=1e-10, atol=1e-12)
             assert B[4, 4] == pytest.approx(X55, rel=1e-10, abs=1e-12)

@@ -337,7 +337,8 @@ class RollingPair(DriftlessSystem):
         gp = _contact.contact_pose(s1, s2, cp)
         gq = _contact.contact_pose(s1, s2, cq)
         dR = gp[:3, :3].T @ gq[:3, :3]
-        ang = float(np.arccos(np.clip((np.trace(dR) - 1.0) / 2.0, -1.0, 1.0)))
+        sk = 0.5 * np.array([dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]])
+        ang = math.atan2(float(np.linalg.norm(sk)), 0.5 * (float(np.trace(dR)) - 1.0))
         return max(d1, d2, ang)
 
     # -- following a rolling motion -----------------------------------------------

@@ -158,9 +158,12 @@ def ball_state(pair: RollingPair, p: Any) -> tuple[np.ndarray, np.ndarray]:
     return g[:2, 3].copy(), g[:3, :3].copy()
 
 
-def ball_configuration(pair: RollingPair, c: np.ndarray, R: np.ndarray) -> ContactCoordinates:
+def ball_configuration(
+    pair: RollingPair, c: np.ndarray, R: np.ndarray, chart: str | None = None
+) -> ContactCoordinates:
     """The contact coordinates of the sphere at plane point ``c`` (2,) with
-    orientation ``R`` (3, 3), on the sphere chart farthest from its boundary."""
+    orientation ``R`` (3, 3), on the sphere chart ``chart`` if it holds the
+    contact point, else on the chart farthest from its boundary."""
     sphere = pair.surface1
     q = R.T @ (-_EZ)
     cand = []
@@ -169,8 +172,9 @@ def ball_configuration(pair: RollingPair, c: np.ndarray, R: np.ndarray) -> Conta
             u = np.array([math.asin(max(-1.0, min(1.0, q[2]))), math.atan2(-q[1], q[0])])
         else:
             u = np.array([math.asin(max(-1.0, min(1.0, q[1]))), math.atan2(q[2], -q[0])])
-        cand.append((ch.margin(u), ch, u))
-    _, ch, u = max(cand, key=lambda t: t[0])
+        pref = 1.0 if (ch.name == chart and ch.contains(u)) else 0.0
+        cand.append((pref, ch.margin(u), ch, u))
+    _, _, ch, u = max(cand, key=lambda t: (t[0], t[1]))
     frame_f = R @ sphere.geometry(u, ch).frame
     psi = angle_of_contact(frame_f, np.eye(3))
     return ContactCoordinates(u, c, psi, ch.name, "f")
@@ -317,7 +321,7 @@ def plan_sphere_on_plane(p0: Any, pf: Any, radius: float = 1.0) -> SpherePlan:
     xs: list[float] = []
     for _ in range(4):
         q = R @ b_f  # where the target point is now, plane frame
-        dist = math.acos(max(-1.0, min(1.0, float(-q[2]))))
+        dist = math.atan2(math.hypot(q[0], q[1]), float(-q[2]))  # accurate near 0 and pi
         if dist < 1e-13:
             break
         x = math.pi / 2 if dist >= math.pi / 2 else solve_lemma_4_1(dist)
@@ -331,7 +335,7 @@ def plan_sphere_on_plane(p0: Any, pf: Any, radius: float = 1.0) -> SpherePlan:
                             0.0, r, t)
         c = cf.copy()
     # Step 3: two latitude loops turn psi by delta with both curves closed
-    psi_now = ball_configuration(pair, c, R).psi
+    psi_now = ball_configuration(pair, c, R, target.chart_f).psi  # psi on the target's chart
     delta = float(wrap_angle(target.psi - psi_now))
     if abs(delta) > 1e-13:
         tau = -0.5 * delta  # plane turning of each loop; each changes psi by -tau
@@ -343,5 +347,5 @@ def plan_sphere_on_plane(p0: Any, pf: Any, radius: float = 1.0) -> SpherePlan:
         c, R, t = _roll(segs, "3", c, R, h0, length, kappa, r, t)
         c, R, t = _roll(segs, "3", c, R, h0 + math.pi, length, kappa, r, t)
         c = cf.copy()
-    predicted = ball_configuration(pair, c, R)
+    predicted = ball_configuration(pair, c, R, target.chart_f)
     return SpherePlan(pair, start, target, tuple(segs), predicted, tuple(xs), delta)
