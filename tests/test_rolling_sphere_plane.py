@@ -30,7 +30,7 @@ def test_the_kite_moves_the_contact_by_f_of_x(x):
     assert legs[0] == (0.0, x) and legs[1][1] == pytest.approx(math.pi / 2)
     assert sum(L * np.array([math.cos(h), math.sin(h)]) for h, L in legs) == pytest.approx(
         np.zeros(2), abs=1e-14)  # closed in the plane
-    m = _figure_holonomy(legs, 1.0).T @ DOWN
+    m = _figure_holonomy(legs).T @ DOWN
     assert math.acos(-m[2]) == pytest.approx(lemma_4_1_f(x), abs=1e-13)
     assert abs(m[1]) < 1e-13 and m[0] > 0  # along the first leg's direction
 

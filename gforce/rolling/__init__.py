@@ -10,12 +10,17 @@ and motion planning (thesis §4.4).
   :mod:`gforce.rolling.jets`).
 * :func:`lift_curve` (Prop. 4.3, Cor. 4.1), :func:`curvature_integral`
   (Prop. 4.4).
+* :func:`plan_sphere_on_plane` (Algorithm 4.3) and :func:`plan_rolling` (a
+  general numerical planner that refuses unreachable targets with the
+  reachable dimension, :class:`NotReachable`).
 """
 
 from .brackets import Accessibility, DriftlessSystem, VectorFieldSystem, hall_basis
 from .errors import MissingDerivatives, NotReachable, PlanningError
 from .lifting import circle_loop, curvature_integral, lift_curve, lift_rates, rolling_velocity
 from .pair import RollingDisk, RollingPair, RollingTrajectory, rolling_fields, wrap_angle
+from .planner import FourierControl, RollingPlan, plan_rolling
+from .sphere_plane import SpherePlan, plan_sphere_on_plane
 
 __all__ = [
     "Accessibility",
@@ -35,4 +40,9 @@ __all__ = [
     "rolling_velocity",
     "circle_loop",
     "curvature_integral",
+    "FourierControl",
+    "RollingPlan",
+    "plan_rolling",
+    "SpherePlan",
+    "plan_sphere_on_plane",
 ]

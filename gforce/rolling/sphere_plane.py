@@ -280,13 +280,13 @@ def _roll(segments: list, step: str, c, R, heading, length, curvature, radius, t
     return c2, R2, t + seg.duration
 
 
-def _figure_holonomy(legs: list[tuple[float, float]], r: float) -> np.ndarray:
-    """The rotation ``H`` (R_end = H R_start) of rolling the closed polygon ``legs``."""
+def _figure_holonomy(legs: list[tuple[float, float]]) -> np.ndarray:
+    """The rotation ``H`` (``R_end = H R_start``) of rolling the polygon ``legs``
+    (headings, lengths in units of the sphere's radius)."""
     H = np.eye(3)
     for h, L in legs:
         a = np.array([-math.sin(h), math.cos(h), 0.0])
         H = lie.exp_so3(a * L) @ H  # length L in radians of the unit-scaled figure
-    del r
     return H
 
 
@@ -326,7 +326,7 @@ def plan_sphere_on_plane(p0: Any, pf: Any, radius: float = 1.0) -> SpherePlan:
             break
         x = math.pi / 2 if dist >= math.pi / 2 else solve_lemma_4_1(dist)
         legs = kite(x)
-        H0 = _figure_holonomy(legs, r)
+        H0 = _figure_holonomy(legs)
         m = H0.T @ (-_EZ)  # where the canonical figure moves the contact point
         phi = math.atan2(q[1], q[0]) - math.atan2(m[1], m[0]) if dist < math.pi - 1e-12 else 0.0
         xs.append(x)
