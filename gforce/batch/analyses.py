@@ -13,7 +13,9 @@ time series and PNG plots, drawn after the computation) and a few summary lines.
   :func:`~gforce.quality.performance_measure`, :func:`~gforce.quality.epsilon`;
 * ``plan_grasp`` -- :func:`gforce.planning.plan_grasp` over the family of this
   file's grasps with the planning parameters set (the fingers follow by inverse
-  kinematics, continued from the last feasible point).
+  kinematics, continued from the last feasible point);
+* ``simulate`` (:mod:`.simulate`), ``chow`` and ``rolling_plan`` (:mod:`.rolling`),
+  imported when first run.
 """
 
 from __future__ import annotations
@@ -260,12 +262,26 @@ def _run_simulate(model: Model, a: Any, name: str, ctx: Context) -> AnalysisResu
     return run_simulate(model, a, name, ctx)
 
 
+def _run_chow(model: Model, a: Any, name: str, ctx: Context) -> AnalysisResult:
+    from .rolling import run_chow
+
+    return run_chow(model, a, name, ctx)
+
+
+def _run_rolling_plan(model: Model, a: Any, name: str, ctx: Context) -> AnalysisResult:
+    from .rolling import run_rolling_plan
+
+    return run_rolling_plan(model, a, name, ctx)
+
+
 RUNNERS: dict[str, Callable[..., AnalysisResult]] = {
     "force_closure": run_force_closure,
     "allocate": run_allocate,
     "quality": run_quality,
     "plan_grasp": run_plan_grasp,
     "simulate": _run_simulate,
+    "chow": _run_chow,
+    "rolling_plan": _run_rolling_plan,
 }
 
 

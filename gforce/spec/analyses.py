@@ -13,7 +13,10 @@
   dotted paths such as ``object.pose.position[1]``, each with ``bounds``); the
   hand's configuration follows by inverse kinematics;
 * ``simulate`` -- a closed-loop run of a named controller along a named trajectory
-  (:mod:`gforce.spec.simulation`).
+  (:mod:`gforce.spec.simulation`);
+* ``chow``, ``rolling_plan`` -- the Chow test (Alg. 4.2) and rolling motions (Alg.
+  4.3) of the object rolling on the ``rolling`` section's surface
+  (:mod:`gforce.spec.rolling`).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
+from .rolling import ChowAnalysis, RollingPlanAnalysis
 from .simulation import SimulationSpec
 from .tasks import WrenchTrajectory
 from .types import NonNegative, Positive, Spec, model_validator
@@ -143,9 +147,10 @@ class SimulateAnalysis(Spec):
 
 Analysis = Annotated[
     ForceClosureAnalysis | AllocateAnalysis | QualityAnalysis | PlanGraspAnalysis
-    | SimulateAnalysis,
+    | SimulateAnalysis | ChowAnalysis | RollingPlanAnalysis,
     Field(discriminator="type"),
 ]
 
 #: the ``type`` names the schema knows
-ANALYSIS_TYPES = ("force_closure", "allocate", "quality", "plan_grasp", "simulate")
+ANALYSIS_TYPES = ("force_closure", "allocate", "quality", "plan_grasp", "simulate", "chow",
+                  "rolling_plan")

@@ -34,6 +34,7 @@ from .hand import HandSpec
 from .issues import SpecErrors, SpecIssue, format_path
 from .loader import Document
 from .paths import PathError, expand_path, get_value, parse_path
+from .rolling import ChowAnalysis, RollingPlanAnalysis, RollingSpec
 from .simulation import ControllerSpec, SimulationSpec, Trajectory
 from .sweep import Sweep
 from .tasks import TaskSpec
@@ -67,6 +68,7 @@ class Problem(Spec):
     trajectories: dict[str, Trajectory] = Field(default_factory=dict)
     controllers: dict[str, ControllerSpec] = Field(default_factory=dict)
     simulation: SimulationSpec | None = None
+    rolling: RollingSpec | None = None
     analyses: Annotated[list[Analysis], Field(min_length=1)]
     sweep: Sweep | None = None
     outputs: Outputs = Field(default_factory=Outputs)
@@ -255,6 +257,18 @@ def relation_issues(p: Problem, data: dict[str, Any]) -> list[tuple[Path_, str]]
                         f"{'planar' if p.planar else 'spatial'} problem needs {p.d}"))
         if isinstance(a, SimulateAnalysis):
             out.extend(_simulate_issues(p, a, base))
+        if isinstance(a, (ChowAnalysis, RollingPlanAnalysis)):
+            if p.rolling is None:
+                out.append((base, "a rolling analysis needs the rolling section (what the "
+                            "object rolls on)"))
+            if p.planar or p.object.shape.type not in ("sphere", "ellipsoid", "cylinder"):
+                out.append((("object", "shape"), "a rolling analysis needs a spatial object "
+                            "with a curved surface (sphere, ellipsoid or cylinder)"))
+            if isinstance(a, RollingPlanAnalysis) and a.method == "algorithm_4_3" and (
+                    p.object.shape.type != "sphere" or p.rolling is None
+                    or p.rolling.surface.type != "plane"):
+                out.append((base + ("method",), "Algorithm 4.3 plans a sphere on a plane; "
+                            "use method: numerical for other pairs"))
         if isinstance(a, PlanGraspAnalysis):
             for j, par in enumerate(a.parameters):
                 out.extend(_numeric_path_issues(data, par.path, base + ("parameters", j,
