@@ -16,8 +16,9 @@ a :class:`~gforce.control.errors.GraspConditionError`:
 ``"manipulable"``
     ``R(J_h)`` does not contain ``R(G^T)`` (Prop. 3.2(2));
 ``"J_h"``
-    a finger's block of ``J_h`` is singular (Hadamard ratio below
-    ``singular_tol``; ``J_i J_i^T`` for Theorem 5.2) -- the law would divide by it;
+    a finger's block of ``J_h`` is singular (its normalised determinant,
+    :func:`~gforce.control.dynamics.jacobian_measure`, below ``singular_tol``)
+    -- the law would divide by it;
 ``"force"`` (with ``forces=True``)
     the wrench the desired motion needs, ``M_o V'_d + C_o + N_o``, cannot be
     produced inside the friction cones with the given margin, safety factor
@@ -29,7 +30,7 @@ configurations and the worst margins met.
 >>> from gforce.control import HandObjectSystem, thesis_circle
 >>> sys = HandObjectSystem.two_finger_planar()
 >>> rep = check_trajectory(sys, thesis_circle(0.2, 1.2, 0.2), 6.3, samples=64)
->>> rep.ok, rep.q.shape, bool(rep.min_hadamard > 0.1)
+>>> rep.ok, rep.q.shape, bool(rep.min_jacobian_measure > 0.1)
 (True, (64, 4), True)
 """
 
@@ -42,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InfeasibleWrench, ValidationError
-from .dynamics import object_bias
+from .dynamics import jacobian_measure, object_bias
 from .errors import GraspConditionError, OrientationSingularity
 from .orientation import parametrisation
 from .system import HandObjectSystem
@@ -61,9 +62,9 @@ class TrajectoryCheck:
         (N,) sample times, s.
     q:
         (N, m) the fingers' configurations (inverse kinematics), rad.
-    hadamard:
-        (N,) the smallest finger-block Hadamard ratio of ``J_h`` at each sample.
-    min_hadamard:
+    jacobian_measure:
+        (N,) the smallest finger-block normalised determinant of ``J_h`` at each sample.
+    min_jacobian_measure:
         Its minimum over the samples.
     cone_margin:
         (N,) the smallest cone margin (N) of the allocated forces at each sample
@@ -74,29 +75,18 @@ class TrajectoryCheck:
 
     times: np.ndarray
     q: np.ndarray
-    hadamard: np.ndarray
-    min_hadamard: float
+    jacobian_measure: np.ndarray
+    min_jacobian_measure: float
     cone_margin: np.ndarray | None
     ok: bool = True
-
-
-def _hadamard(B: np.ndarray, square: bool) -> float:
-    if square:
-        num = abs(float(np.linalg.det(B)))
-        den = float(np.prod(np.linalg.norm(B, axis=1)))
-    else:
-        Gm = B @ B.T
-        num = abs(float(np.linalg.det(Gm)))
-        den = float(np.prod(np.diag(Gm)))
-    return num / den if den > 0 else 0.0
 
 
 def check_trajectory(system: HandObjectSystem, trajectory: Trajectory, t_final: float, *,
                      samples: int = 200, law: str = "thm5.1", orientation: str = "rpy",
                      q0: Any = None, singular_tol: float = 1e-6, forces: bool = False,
                      squeeze: float = 0.0, margin: float = 0.0, safety: float = 1.0,
-                     torque_limit: float | None = None, backend: str | None = None
-                     ) -> TrajectoryCheck:
+                     torque_limit: float | None = None, f_max: float | None = None,
+                     backend: str | None = None) -> TrajectoryCheck:
     """Check the grasp along ``trajectory`` on ``[0, t_final]`` (s) at ``samples`` times.
 
     ``law`` (``"thm5.1"``: finger blocks of ``J_h`` square and invertible;
@@ -105,8 +95,10 @@ def check_trajectory(system: HandObjectSystem, trajectory: Trajectory, t_final: 
     configuration at ``t = 0`` (default: inverse kinematics from the system's
     ``q_nominal``).  ``forces=True`` also allocates, at each sample, the wrench
     of the desired motion (objective ``track`` with the desired ``squeeze``
-    along the normals, ``margin``, ``safety``, ``torque_limit`` on the
-    torques that hold it, ``backend``).  Raises
+    along the normals, ``margin``, ``safety``, ``torque_limit`` (N m) on the
+    torques that hold it, ``f_max`` (N) on the normal forces, ``backend``).
+    The orientation is checked over all samples first (it does not depend on
+    the hand); then, sample by sample, the other conditions.  Raises
     :class:`~gforce.control.errors.GraspConditionError` at the first failure.
     """
     if not isinstance(system, HandObjectSystem):
@@ -140,19 +132,21 @@ def check_trajectory(system: HandObjectSystem, trajectory: Trajectory, t_final: 
         lim = None if torque_limit is None else float(torque_limit)
         problem = ForceProblem.from_grasp(g0, "track", squeeze=squeeze, margin=margin,
                                           safety=safety, tau_min=None if lim is None else -lim,
-                                          tau_max=lim, range_constraint=False)
+                                          tau_max=lim, f_max=f_max, range_constraint=False)
         alloc = ForceAllocator(problem, backend or DEFAULT_BACKEND)
     q_prev = None if q0 is None else np.asarray(q0, dtype=float)
     Q = np.zeros((samples, system.m))
-    had = np.zeros(samples)
+    measure = np.zeros(samples)
     margins = np.zeros(samples) if forces else None
-    for s, t in enumerate(times):
-        ref = trajectory.at(float(t))
+    refs = [trajectory.at(float(t)) for t in times]
+    for t, ref in zip(times, refs, strict=True):
         try:
             param.check_pose(ref.pose, float(t), "trajectory")
         except OrientationSingularity as exc:
             raise GraspConditionError("trajectory", str(exc), t=float(t),
                                       condition="orientation", value=exc.value) from None
+    for s, t in enumerate(times):
+        ref = refs[s]
         try:
             q = system.inverse_kinematics(ref.pose, q_prev)
         except ValidationError as exc:
@@ -174,14 +168,14 @@ def check_trajectory(system: HandObjectSystem, trajectory: Trajectory, t_final: 
                                           f"Theorem 5.1 needs J_h square (use thm5.2)",
                                           t=float(t), condition="J_h", index=i,
                                           value=B.shape)
-            r = _hadamard(B, square)
+            r = float(jacobian_measure(B))
             if not r >= singular_tol:
                 raise GraspConditionError("trajectory", f"t = {t:.6g} s: finger {i}'s block "
-                                          f"of J_h is singular (Hadamard ratio {r:.3g} < "
+                                          f"of J_h is singular (normalised determinant {r:.3g} < "
                                           f"{singular_tol:g})", t=float(t), condition="J_h",
                                           index=i, value=r)
             worst = min(worst, r)
-        had[s] = worst
+        measure[s] = worst
         if alloc is not None:
             obj = system.obj
             w = dyn.M_o @ ref.accel + object_bias(obj.mass, obj.inertia, ref.twist,
@@ -199,4 +193,4 @@ def check_trajectory(system: HandObjectSystem, trajectory: Trajectory, t_final: 
             margins[s] = sol.min_margin
         Q[s] = q
         q_prev = q
-    return TrajectoryCheck(times, Q, had, float(had.min()), margins)
+    return TrajectoryCheck(times, Q, measure, float(measure.min()), margins)

@@ -43,6 +43,7 @@ from .. import lie
 from .._validate import as_vector
 from ..chain import GRAVITY, Chain
 from ..errors import ShapeError, ValidationError
+from .dynamics import jacobian_measure
 from .errors import SingularHandJacobian
 from .gains import Gains
 from .orientation import Parametrisation, parametrisation
@@ -126,7 +127,8 @@ class CartesianControl(_ChainController):
     ``trajectory``: a :class:`Trajectory` (pose task; planar for a planar chain)
     or a :class:`Path` of the tool origin (position task, k = 3, or 2 for a
     planar chain); ``orientation``: ``"rpy"`` or ``"so3"`` (pose task).
-    ``singular_tol``: the least Hadamard ratio of the task Jacobian accepted.
+    ``singular_tol``: the least normalised determinant of the task Jacobian accepted
+    (:func:`~gforce.control.dynamics.jacobian_measure`).
     """
 
     def __init__(self, chain: Chain, trajectory: Trajectory | Path, gains: Gains, *,
@@ -158,14 +160,12 @@ class CartesianControl(_ChainController):
         self._rows = [0, 1, 5] if pl else slice(0, 6)
 
     def _check(self, J: np.ndarray, t: float) -> None:
-        num = abs(float(np.linalg.det(J)))
-        den = float(np.prod(np.linalg.norm(J, axis=1)))
-        ratio = num / den if den > 0 else 0.0
+        ratio = float(jacobian_measure(J))
         if not ratio >= self.singular_tol:
             raise SingularHandJacobian(f"t = {t:.6g} s: the chain's task Jacobian is singular "
-                                       f"(Hadamard ratio {ratio:.3g} < {self.singular_tol:g}); "
-                                       f"eq. 5.11 needs it invertible", t=float(t),
-                                       measure=ratio)
+                                       f"(normalised determinant {ratio:.3g} < "
+                                       f"{self.singular_tol:g}); eq. 5.11 needs it invertible",
+                                       t=float(t), measure=ratio)
 
     def __call__(self, t: float, state: Any) -> np.ndarray:
         """Joint torques (n,) N m at ``t`` (s) for ``state.q``, ``state.dq`` (n,)."""

@@ -75,7 +75,7 @@ import numpy as np
 
 from ..errors import InfeasibleWrench, ShapeError, ValidationError
 from ..grasp import null_basis
-from .dynamics import HandObjectDynamics
+from .dynamics import HandObjectDynamics, jacobian_measure
 from .errors import AllocationInfeasible, GraspConditionError, SingularHandJacobian
 from .gains import Gains, check_force_gain
 from .orientation import Parametrisation, parametrisation
@@ -138,8 +138,8 @@ class CoordinatedController:
         ``thm5.2`` only: ``(K_np, K_nv)`` (1/s^2, 1/s) of the posture term
         towards ``q_rest`` (default the system's ``q_nominal``), or None.
     singular_tol:
-        The least Hadamard ratio of a finger's block of ``J_h`` (of ``J_i J_i^T``
-        for ``thm5.2``) accepted; below it the tick raises
+        The least :func:`~gforce.control.dynamics.jacobian_measure` of a
+        finger's block of ``J_h`` accepted; below it the tick raises
         :class:`~gforce.control.errors.SingularHandJacobian`.
     """
 
@@ -215,8 +215,14 @@ class CoordinatedController:
             qr = system.q_nominal if q_rest is None else _state_vector(q_rest, "q_rest", m)
             self._null = (kp, kv, np.array(qr, dtype=float))
 
-        # finger blocks for the singularity test
+        # finger blocks for the singularity test (one gather when they all have one shape)
         self._blocks = [(dyn.finger_rows[i], dyn.finger_cols[i]) for i in range(system.k)]
+        shapes = {(r.stop - r.start, c.stop - c.start) for r, c in self._blocks}
+        self._uniform_blocks = None
+        if len(shapes) == 1:
+            self._uniform_blocks = np.array(
+                [[[rr * m + cc for cc in range(c.start, c.stop)] for rr in range(r.start, r.stop)]
+                 for r, c in self._blocks])
 
         # the allocator: built once
         self.allocator = None
@@ -390,23 +396,20 @@ class CoordinatedController:
 
     def _check_singular(self, J: np.ndarray, t: float) -> None:
         tol = self.singular_tol
-        square = self.law == "thm5.1"
-        for i, (r, c) in enumerate(self._blocks):
-            B = J[r, c]
-            if square:
-                num = abs(float(np.linalg.det(B)))
-                den = float(np.prod(np.sqrt(np.einsum("ij,ij->i", B, B))))
-            else:
-                Gm = B @ B.T
-                num = abs(float(np.linalg.det(Gm)))
-                den = float(np.prod(np.diag(Gm)))
-            ratio = num / den if den > 0 else 0.0
-            if not ratio >= tol:
+        if self._uniform_blocks is not None:
+            mu = jacobian_measure(J.ravel()[self._uniform_blocks])
+            if mu.min() >= tol:
+                return
+            measures = [float(v) for v in mu]
+        else:
+            measures = [float(jacobian_measure(J[r, c])) for r, c in self._blocks]
+        for i, v in enumerate(measures):
+            if not v >= tol:
                 raise SingularHandJacobian(
-                    f"t = {t:.6g} s: finger {i}'s block of J_h is singular (Hadamard ratio "
-                    f"{ratio:.3g} < {tol:g}); the law needs J_h "
-                    f"{'invertible' if square else 'onto'} (Assumption 5.2)",
-                    t=float(t), index=i, measure=ratio)
+                    f"t = {t:.6g} s: finger {i}'s block of J_h is singular (normalised "
+                    f"determinant {v:.3g} < {tol:g}); the law needs J_h "
+                    f"{'invertible' if self.law == 'thm5.1' else 'onto'} (Assumption 5.2)",
+                    t=float(t), index=i, measure=v)
 
     def _saturated_forces(self, x_ref: np.ndarray) -> np.ndarray:
         """Each contact's reference projected onto its cone (safety-scaled, margin-shifted)."""

@@ -67,6 +67,7 @@ __all__ = [
     "ReducedDynamics",
     "object_inertia",
     "object_bias",
+    "jacobian_measure",
 ]
 
 _EYE3 = np.eye(3)
@@ -122,6 +123,25 @@ def object_bias(mass: float, inertia: np.ndarray | float, V: np.ndarray, R_po: n
                      mass * (w[0] * v[1] - w[1] * v[0] - gb[2]),
                      w[1] * Iw[2] - w[2] * Iw[1], w[2] * Iw[0] - w[0] * Iw[2],
                      w[0] * Iw[1] - w[1] * Iw[0]])
+
+
+def jacobian_measure(B: np.ndarray) -> np.ndarray:
+    """How far a Jacobian block ``B`` (..., r, c), ``r <= c``, is from losing rank: in [0, 1].
+
+    ``sqrt(det(B B^T)) / (|B|_F^2 / r)^(r/2)`` -- the product of the singular
+    values over their root-mean-square to the power ``r``: 1 when they are all
+    equal, 0 exactly when ``B`` is not of full row rank, invariant to scaling
+    ``B``; about ``sqrt(r) sigma_min / sigma_max`` when one singular value is small.
+    """
+    r = B.shape[-2]
+    if r == B.shape[-1]:
+        num = np.abs(np.linalg.det(B))
+    else:
+        num = np.sqrt(np.abs(np.linalg.det(B @ B.swapaxes(-1, -2))))
+    f2 = np.einsum("...ij,...ij->...", B, B) / r
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = num / f2 ** (0.5 * r)
+    return np.where(f2 > 0, out, 0.0)
 
 
 def _hat(a: np.ndarray) -> np.ndarray:

@@ -81,7 +81,7 @@ class SingularHandJacobian(ControlError, ValueError):
     """``J_h`` is (numerically) singular at the measured configuration.
 
     ``index`` is the finger whose block lost rank, ``measure`` the block's
-    Hadamard ratio ``det(J_i J_i^T) / prod(diag(J_i J_i^T))`` in [0, 1].
+    normalised determinant in [0, 1] (:func:`gforce.control.dynamics.jacobian_measure`).
     """
 
     def __init__(self, message: str, *, t: float | None = None, index: int | None = None,
