@@ -75,7 +75,7 @@ import numpy as np
 
 from ..errors import InfeasibleWrench, ShapeError, ValidationError
 from ..grasp import null_basis
-from .dynamics import HandObjectDynamics, jacobian_measure
+from .dynamics import HandObjectDynamics
 from .errors import AllocationInfeasible, GraspConditionError, SingularHandJacobian
 from .gains import Gains, check_force_gain
 from .orientation import Parametrisation, parametrisation
@@ -215,14 +215,6 @@ class CoordinatedController:
             qr = system.q_nominal if q_rest is None else _state_vector(q_rest, "q_rest", m)
             self._null = (kp, kv, np.array(qr, dtype=float))
 
-        # finger blocks for the singularity test (one gather when they all have one shape)
-        self._blocks = [(dyn.finger_rows[i], dyn.finger_cols[i]) for i in range(system.k)]
-        shapes = {(r.stop - r.start, c.stop - c.start) for r, c in self._blocks}
-        self._uniform_blocks = None
-        if len(shapes) == 1:
-            self._uniform_blocks = np.array(
-                [[[rr * m + cc for cc in range(c.start, c.stop)] for rr in range(r.start, r.stop)]
-                 for r, c in self._blocks])
 
         # the allocator: built once
         self.allocator = None
@@ -325,7 +317,7 @@ class CoordinatedController:
         dyn = self.dynamics
         terms = dyn.update(q, dq, g, V)              # kinematics, dynamics, grasp update
         J, G = terms.J_h, terms.G
-        self._check_singular(J, t)
+        self._check_singular(terms.measure, t)
         ref = self.trajectory.at(t)
         Kp, Kv = self.gains.Kp, self.gains.Kv
         Vdot, e_p, e_v = self.param.reference(g, V, ref[0], ref[1], ref[2], Kp, Kv, t)
@@ -394,16 +386,11 @@ class CoordinatedController:
         qdd += z
         return qdd
 
-    def _check_singular(self, J: np.ndarray, t: float) -> None:
+    def _check_singular(self, measure: np.ndarray, t: float) -> None:
         tol = self.singular_tol
-        if self._uniform_blocks is not None:
-            mu = jacobian_measure(J.ravel()[self._uniform_blocks])
-            if mu.min() >= tol:
-                return
-            measures = [float(v) for v in mu]
-        else:
-            measures = [float(jacobian_measure(J[r, c])) for r, c in self._blocks]
-        for i, v in enumerate(measures):
+        if measure.min() >= tol:
+            return
+        for i, v in enumerate(measure.tolist()):
             if not v >= tol:
                 raise SingularHandJacobian(
                     f"t = {t:.6g} s: finger {i}'s block of J_h is singular (normalised "

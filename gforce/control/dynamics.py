@@ -54,6 +54,7 @@ True
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -173,6 +174,8 @@ class DynamicsTerms:
         (d,) ``C_o + N_o`` of the object (eq. 5.17), N, N m.
     G, M_o:
         (d, n) grip Jacobian and (d, d) object inertia (constant).
+    measure:
+        (k,) each finger's block of ``J_h``: its :func:`jacobian_measure` (0: singular).
     """
 
     M: np.ndarray
@@ -182,6 +185,7 @@ class DynamicsTerms:
     b_o: np.ndarray
     G: np.ndarray
     M_o: np.ndarray
+    measure: np.ndarray
 
     def reduced(self) -> ReducedDynamics:
         """The dynamics reduced to the object (Remark 5.2), see :class:`ReducedDynamics`."""
@@ -213,12 +217,15 @@ class HandObjectDynamics:
 
     ``update(q, dq, pose, twist)`` returns the :class:`DynamicsTerms` (its own
     preallocated arrays).  Also exposes the constants ``G`` (d, n), its
-    pseudo-inverse ``G_pinv`` (n, d), ``M_o`` (d, d), the finger-block layout
-    (``finger_rows``, ``finger_cols``: slices of ``J_h`` per finger) and, after
-    an update, the fingertips' spatial tool twists ``tip_twists`` (k, 6).
+    pseudo-inverse ``G_pinv`` (n, d), ``M_o`` (d, d) and the finger-block
+    layout (``finger_rows``, ``finger_cols``: slices of ``J_h`` per finger).
+
+    ``compiled``: evaluate with the compiled kernel of :mod:`gforce.control.kernel`
+    (``True``: required; ``None``, the default: when a C compiler is available,
+    else NumPy; ``False``: NumPy).  :attr:`compiled` says which one runs.
     """
 
-    def __init__(self, system: HandObjectSystem) -> None:
+    def __init__(self, system: HandObjectSystem, compiled: bool | None = None) -> None:
         self.system = system
         hand = system.hand
         k, m = hand.k, hand.m
@@ -307,12 +314,14 @@ class HandObjectDynamics:
         planar_rows = np.array([0, 1, 5])
         jsrc, jdst, csrc = [], [], []
         frows = []
+        sels = []
         r0 = 0
         for i, cone in enumerate(grasp.cones):
             Bw = wrench_basis(cone.model)
             sel = np.argmax(np.abs(Bw), axis=0)                 # B is a selection matrix
             if self.planar:
                 sel = planar_rows[sel]
+            sels.append([int(r) for r in sel])
             frows.append(slice(r0, r0 + len(sel)))
             for a, r in enumerate(sel):
                 csrc.append(i * 6 + int(r))
@@ -347,9 +356,43 @@ class HandObjectDynamics:
         self._N = np.zeros(m)
         self._J = np.zeros((n, m))
         self._ch = np.zeros(n)
-        self.tip_twists = np.zeros((k, 6))
         self.terms = DynamicsTerms(self._M, self._N, self._J, self._ch, np.zeros(d), self.G,
-                                   self.M_o)
+                                   self.M_o, np.zeros(k))
+        self._kernel = None
+        if compiled is not False:
+            self._kernel = self._compile(compiled is True, sels, frows)
+        if self._kernel is not None:
+            kn = self._kernel
+            self.terms = DynamicsTerms(kn.M, kn.N, kn.J, kn.ch, kn.bo, self.G, self.M_o, kn.mu)
+
+    @property
+    def compiled(self) -> bool:
+        """True if the compiled kernel evaluates the terms (else NumPy)."""
+        return self._kernel is not None
+
+    def _compile(self, required: bool, sels: list[list[int]], frows: list[slice]) -> Any:
+        from ..errors import BackendError
+        from .kernel import MAX_JOINTS, HandKernel, pack_structure
+
+        hand = self.system.hand
+        if self.L > MAX_JOINTS:
+            if required:
+                raise BackendError(f"control kernel: at most {MAX_JOINTS} joints per finger")
+            return None
+        types = np.zeros((self.k, self.L), dtype=int)
+        for i, f in enumerate(hand.fingers):
+            types[i, :f.n] = [1 if t == "R" else 0 for t in f.chain.joint_types]
+        ip, dp = pack_structure(
+            self.k, self.m, self.n, self.planar, [f.n for f in hand.fingers],
+            [int(o) for o in hand.joint_offsets[:-1]], [r.start for r in frows], sels, types,
+            self._gravity, self._mo, self._Io, self._R_oc, self._p_oc, self._S,
+            self._Lc[..., :3, :3], self._Lc[..., :3, 3], self._mass, self._Ic)
+        try:
+            return HandKernel(ip, dp, self.m, self.n, self.d, self.k)
+        except BackendError:
+            if required:
+                raise
+            return None
 
     # ------------------------------------------------------------------------------
     def update(self, q: np.ndarray, dq: np.ndarray, pose: np.ndarray, twist: np.ndarray
@@ -358,6 +401,14 @@ class HandObjectDynamics:
 
         No input checks (the per-tick path; callers check shapes once).
         """
+        if self._kernel is not None:
+            self._kernel.run(q, dq, pose, twist)
+            return self.terms
+        return self._update_numpy(q, dq, pose, twist)
+
+    def _update_numpy(self, q: np.ndarray, dq: np.ndarray, pose: np.ndarray,
+                      twist: np.ndarray) -> DynamicsTerms:
+        """:meth:`update` in NumPy (the reference the compiled kernel is tested against)."""
         k, L = self.k, self.L
         Q, DQ = self._Q, self._DQ
         Q.flat[self._qsrc] = q
@@ -386,8 +437,7 @@ class HandObjectDynamics:
         Ac *= DQ[..., None]
         A = VA[..., 1]
         np.cumsum(Ac, axis=1, out=A)
-        tip = self.tip_twists
-        tip[:] = V[:, L - 1]
+        tip = V[:, L - 1]
         abias = A[:, L - 1].copy()                 # J_s' q' of each fingertip (k, 6)
         A[..., :3] -= self._gravity
         # link inertias in palm coordinates at q
@@ -433,6 +483,9 @@ class HandObjectDynamics:
         c6 = _rotate6(c6, Rpc)
         self._ch[:] = c6.ravel()[self._csrc]
         self.terms.b_o = object_bias(self._mo, self._Io, twist, R_po, self._gravity, self.planar)
+        J = self._J
+        self.terms.measure[:] = [jacobian_measure(J[r, c]) for r, c in
+                                 zip(self.finger_rows, self.finger_cols, strict=True)]
         return self.terms
 
     def reduced(self, q: np.ndarray, dq: np.ndarray, pose: np.ndarray, twist: np.ndarray

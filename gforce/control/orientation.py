@@ -59,6 +59,8 @@ __all__ = [
     "rpy_rate_matrix",
     "rpy_rate_matrix_dot",
     "rpy_rates",
+    "rpy_rate_times",
+    "rpy_rate_dot_times",
     "check_rpy",
     "so3_error",
     "wrap_angle",
@@ -121,6 +123,46 @@ def rpy_rate_matrix_dot(phi: Any, dphi: Any) -> np.ndarray:
     return np.array([[-c2 * d2, 0.0, 0.0],
                      [-s2 * s3 * d2 + c2 * c3 * d3, -s3 * d3, 0.0],
                      [-s2 * c3 * d2 - c2 * s3 * d3, -c3 * d3, 0.0]])
+
+
+def rpy_rate_times(phi: Any, x: Any) -> tuple[float, float, float]:
+    """``U(phi) x`` (eq. 5.1) for a 3-vector ``x``, in scalar arithmetic (the per-tick path)."""
+    c2, s2 = math.cos(phi[1]), math.sin(phi[1])
+    c3, s3 = math.cos(phi[2]), math.sin(phi[2])
+    return (-s2 * x[0] + x[2], c2 * s3 * x[0] + c3 * x[1], c2 * c3 * x[0] - s3 * x[1])
+
+
+def rpy_rate_dot_times(phi: Any, dphi: Any) -> tuple[float, float, float]:
+    """``U'(phi, phi') phi'`` (the ``U_hat' x'`` rows of eq. 5.13), scalar arithmetic."""
+    c2, s2 = math.cos(phi[1]), math.sin(phi[1])
+    c3, s3 = math.cos(phi[2]), math.sin(phi[2])
+    d1, d2, d3 = dphi[0], dphi[1], dphi[2]
+    return (-c2 * d2 * d1,
+            (-s2 * s3 * d2 + c2 * c3 * d3) * d1 - s3 * d3 * d2,
+            (-s2 * c3 * d2 - c2 * s3 * d3) * d1 - c3 * d3 * d2)
+
+
+def _rates(phi: Any, w: Any) -> tuple[float, float, float]:
+    c2, s2 = math.cos(phi[1]), math.sin(phi[1])
+    c3, s3 = math.cos(phi[2]), math.sin(phi[2])
+    d1 = (s3 * w[1] + c3 * w[2]) / c2
+    return (d1, c3 * w[1] - s3 * w[2], w[0] + s2 * d1)
+
+
+def _mv(R: Any, x: Any) -> tuple[float, float, float]:
+    return (R[0][0] * x[0] + R[0][1] * x[1] + R[0][2] * x[2],
+            R[1][0] * x[0] + R[1][1] * x[1] + R[1][2] * x[2],
+            R[2][0] * x[0] + R[2][1] * x[1] + R[2][2] * x[2])
+
+
+def _mtv(R: Any, x: Any) -> tuple[float, float, float]:
+    return (R[0][0] * x[0] + R[1][0] * x[1] + R[2][0] * x[2],
+            R[0][1] * x[0] + R[1][1] * x[1] + R[2][1] * x[2],
+            R[0][2] * x[0] + R[1][2] * x[1] + R[2][2] * x[2])
+
+
+def _cross3(a: Any, b: Any) -> tuple[float, float, float]:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
 def check_rpy(phi: Any, tol: float = _SINGULAR_TOL, t: float | None = None,
@@ -202,46 +244,59 @@ class RollPitchYaw(Parametrisation):
         self.singular_tol = float(singular_tol)
 
     def _coordinates(self, g: np.ndarray, V: np.ndarray, t: float | None, argument: str
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        R = g[:3, :3]
-        phi = rpy_from_matrix(R)
-        check_rpy(phi, self.singular_tol, t, argument)
-        dr = R @ V[:3]
-        dphi = rpy_rates(phi, V[3:])
-        return R, phi, dr, dphi, rpy_rate_matrix(phi)
+                     ) -> tuple[list, list, tuple, tuple, tuple]:
+        """``(R rows, V, phi, r', phi')`` in scalar arithmetic; checks the singularity."""
+        G = g.tolist()
+        R = [G[0][:3], G[1][:3], G[2][:3]]
+        v = V.tolist()
+        c2 = math.hypot(R[0][0], R[1][0])
+        p2 = math.atan2(-R[2][0], c2)
+        if c2 < 1e-12:
+            phi = (math.atan2(-R[0][1], R[1][1]), p2, 0.0)
+        else:
+            phi = (math.atan2(R[1][0], R[0][0]), p2, math.atan2(R[2][1], R[2][2]))
+        if abs(math.cos(p2)) < self.singular_tol:
+            check_rpy(phi, self.singular_tol, t, argument)
+        return R, v, phi, _mv(R, v[:3]), _rates(phi, v[3:])
 
-    def _e(self, g: np.ndarray, phi: np.ndarray, g_d: np.ndarray, phi_d: np.ndarray
-           ) -> np.ndarray:
-        e = np.empty(6)
-        e[:3] = g[:3, 3] - g_d[:3, 3]
-        e[3] = wrap_angle(phi[0] - phi_d[0])
-        e[4] = phi[1] - phi_d[1]
-        e[5] = wrap_angle(phi[2] - phi_d[2])
-        return e
+    @staticmethod
+    def _e(g: np.ndarray, phi: tuple, g_d: np.ndarray, phi_d: tuple) -> np.ndarray:
+        p, pd = g[:3, 3], g_d[:3, 3]
+        return np.array([p[0] - pd[0], p[1] - pd[1], p[2] - pd[2], wrap_angle(phi[0] - phi_d[0]),
+                         phi[1] - phi_d[1], wrap_angle(phi[2] - phi_d[2])])
 
     def errors(self, g: np.ndarray, V: np.ndarray, g_d: np.ndarray, V_d: np.ndarray,
                t: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-        _, phi, dr, dphi, _ = self._coordinates(g, V, t, "pose")
-        _, phi_d, dr_d, dphi_d, _ = self._coordinates(g_d, V_d, t, "trajectory")
-        return self._e(g, phi, g_d, phi_d), np.concatenate([dr - dr_d, dphi - dphi_d])
+        _, _, phi, dr, dphi = self._coordinates(g, V, t, "pose")
+        _, _, phi_d, dr_d, dphi_d = self._coordinates(g_d, V_d, t, "trajectory")
+        ev = np.array([dr[0] - dr_d[0], dr[1] - dr_d[1], dr[2] - dr_d[2], dphi[0] - dphi_d[0],
+                       dphi[1] - dphi_d[1], dphi[2] - dphi_d[2]])
+        return self._e(g, phi, g_d, phi_d), ev
 
     def reference(self, g: np.ndarray, V: np.ndarray, g_d: np.ndarray, V_d: np.ndarray,
                   A_d: np.ndarray, Kp: np.ndarray, Kv: np.ndarray, t: float | None = None
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        R, phi, dr, dphi, U = self._coordinates(g, V, t, "pose")
-        R_d, phi_d, dr_d, dphi_d, _ = self._coordinates(g_d, V_d, t, "trajectory")
+        R, v, phi, dr, dphi = self._coordinates(g, V, t, "pose")
+        R_d, v_d, phi_d, dr_d, dphi_d = self._coordinates(g_d, V_d, t, "trajectory")
+        a_d = A_d.tolist()
         # desired x'' from the body acceleration: r'' = R (v' + w x v), phi'' = U^-1 (w' - U' phi')
-        w_d = V_d[3:]
-        ddr_d = R_d @ (A_d[:3] + _cross(w_d, V_d[:3]))
-        ddphi_d = rpy_rates(phi_d, A_d[3:] - rpy_rate_matrix_dot(phi_d, dphi_d) @ dphi_d)
+        cw = _cross3(v_d[3:], v_d[:3])
+        ddr_d = _mv(R_d, (a_d[0] + cw[0], a_d[1] + cw[1], a_d[2] + cw[2]))
+        ud = rpy_rate_dot_times(phi_d, dphi_d)
+        ddphi_d = _rates(phi_d, (a_d[3] - ud[0], a_d[4] - ud[1], a_d[5] - ud[2]))
         e = self._e(g, phi, g_d, phi_d)
-        ev = np.concatenate([dr - dr_d, dphi - dphi_d])
+        ev = np.array([dr[0] - dr_d[0], dr[1] - dr_d[1], dr[2] - dr_d[2], dphi[0] - dphi_d[0],
+                       dphi[1] - dphi_d[1], dphi[2] - dphi_d[2]])
         a = Kv @ ev
         a += Kp @ e
+        al = a.tolist()
         # x''_ref = x''_d - K_v e' - K_p e;  V'_ref = U_hat x''_ref + U_hat' x'  (eq. 5.13)
-        out = np.empty(6)
-        out[:3] = R.T @ (ddr_d - a[:3]) - _cross(V[3:], V[:3])
-        out[3:] = U @ (ddphi_d - a[3:]) + rpy_rate_matrix_dot(phi, dphi) @ dphi
+        lin = _mtv(R, (ddr_d[0] - al[0], ddr_d[1] - al[1], ddr_d[2] - al[2]))
+        wv = _cross3(v[3:], v[:3])
+        ang = rpy_rate_times(phi, (ddphi_d[0] - al[3], ddphi_d[1] - al[4], ddphi_d[2] - al[5]))
+        ub = rpy_rate_dot_times(phi, dphi)
+        out = np.array([lin[0] - wv[0], lin[1] - wv[1], lin[2] - wv[2], ang[0] + ub[0],
+                        ang[1] + ub[1], ang[2] + ub[2]])
         return out, e, ev
 
     def check_pose(self, g: np.ndarray, t: float | None = None,

@@ -46,7 +46,7 @@ import numpy as np
 from .. import lie
 from .._validate import as_array, as_vector
 from ..errors import ShapeError, ValidationError
-from .orientation import rpy_matrix, rpy_rate_matrix, rpy_rate_matrix_dot
+from .orientation import _cross3, _mtv, rpy_matrix, rpy_rate_dot_times, rpy_rate_times
 
 __all__ = [
     "TrajectoryPoint",
@@ -304,15 +304,20 @@ class RPYTrajectory(Trajectory):
 
     def at(self, t: float) -> TrajectoryPoint:
         x, dx, ddx = self.path.evaluate(t)
-        phi, dphi = x[3:], dx[3:]
-        R = rpy_matrix(phi)
-        U = rpy_rate_matrix(phi)
-        v = R.T @ dx[:3]
-        w = U @ dphi
-        g = lie.transform(R, x[:3])
-        acc = np.concatenate([R.T @ ddx[:3] - np.cross(w, v),
-                              U @ ddx[3:] + rpy_rate_matrix_dot(phi, dphi) @ dphi])
-        return TrajectoryPoint(g, np.concatenate([v, w]), acc)
+        xl, dl, al = x.tolist(), dx.tolist(), ddx.tolist()
+        phi, dphi = xl[3:], dl[3:]
+        R = rpy_matrix(phi).tolist()
+        v = _mtv(R, dl)
+        w = rpy_rate_times(phi, dphi)
+        lin = _mtv(R, al)
+        wv = _cross3(w, v)
+        ang = rpy_rate_times(phi, al[3:])
+        ud = rpy_rate_dot_times(phi, dphi)
+        g = np.array([[R[0][0], R[0][1], R[0][2], xl[0]], [R[1][0], R[1][1], R[1][2], xl[1]],
+                      [R[2][0], R[2][1], R[2][2], xl[2]], [0.0, 0.0, 0.0, 1.0]])
+        return TrajectoryPoint(g, np.array([v[0], v[1], v[2], w[0], w[1], w[2]]),
+                               np.array([lin[0] - wv[0], lin[1] - wv[1], lin[2] - wv[2],
+                                         ang[0] + ud[0], ang[1] + ud[1], ang[2] + ud[2]]))
 
 
 def _pose(x: Any, name: str) -> np.ndarray:

@@ -1,0 +1,235 @@
+"""Coordinated control: one full control tick for the spatial 3x3 hand, against a peer stack.
+
+**Row 1: one control tick** of :class:`gforce.control.CoordinatedController`
+(Theorem 5.1, ``allocation="socp"``) for the spatial hand of three 3-joint
+fingers holding a 0.2 kg ball under gravity
+(:meth:`gforce.control.HandObjectSystem.three_finger_spatial`), tracking a
+6-DOF circle (roll-pitch-yaw parametrisation): kinematics, dynamics, the
+grasp update (``J_h``, ``(d/dt J_h) q'``), the position loop, the allocation
+(track ``G^+ w + x_o^d`` with a 2 N squeeze, cones with a 0.1 N margin, joint
+torques within +-0.5 N m) and the torques.  The states are 2000 consistent
+hand-object states along the trajectory, 1 ms apart, with a small tracking
+error (precomputed; only the tick is timed).
+
+Peer (same states, same trajectory, same gains, same problem): the tick built
+from a straightforward stack -- modern_robotics ``FKinSpace``,
+``JacobianSpace``, ``MassMatrix`` and ``InverseDynamics`` per finger, the
+Jacobian rate from ``mr.ad`` products, ``J_h`` and ``c_h`` assembled with
+NumPy, and a CVXPY problem built once with parameters (DPP) and re-solved by
+Clarabel every tick.  The peer reuses gforce's trajectory and roll-pitch-yaw
+error (both stacks pay the same for them).  Its torques are checked against
+ours (the largest difference is printed).
+
+Targets (issue 10): median <= 300 us with the default backend, <= 120 us
+with the fastest; the ratio to the peer is printed.  The garbage collector is
+collected and disabled while a row is timed, for ours and the peer alike.
+
+    python -m bench.control [--ticks 2000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import math
+
+import cvxpy as cp
+import modern_robotics as mr
+import numpy as np
+
+from bench.harness import Timing, measure_sequence, print_table
+from gforce import lie
+from gforce.control import CoordinatedController, Gains, HandObjectState, HandObjectSystem
+from gforce.control.trajectory import spatial_circle
+from gforce.forces import DEFAULT_BACKEND, available_backends
+
+SQUEEZE = 2.0       # N along each normal (projected onto eta(G))
+MARGIN = 0.1        # N
+TORQUE_LIMIT = 0.5  # N m
+DT = 1e-3           # s
+
+
+def setup(ticks: int):
+    """The system, the trajectory, the gains and ``ticks`` consistent states along it."""
+    system = HandObjectSystem.three_finger_spatial()
+    traj = spatial_circle(system.obj.pose[:3, 3], 0.01, tilt=(0.1, 0.1, 0.15), omega=2.0)
+    gains = Gains.from_damping(20.0, 1.0, d=6)
+    rng = np.random.default_rng(0)
+    states = []
+    q = system.q_nominal
+    for i in range(ticks):
+        t = i * DT
+        ref = traj.at(t)
+        off = np.concatenate([0.0005 * np.sin([t, 2 * t, 3 * t]),
+                              0.01 * np.cos([t, 2 * t, 3 * t])])
+        pose = ref.pose @ lie.exp_se3(off)
+        q = system.inverse_kinematics(pose, q)
+        V = ref.twist + 0.01 * rng.standard_normal(6)
+        g = system.grasp(q, pose)
+        dq = g.joint_velocity(V).qdot
+        states.append(HandObjectState(q.copy(), dq, pose, V, t))
+    return system, traj, gains, states
+
+
+# ---------------------------------------------------------------------------
+# The peer: modern_robotics + CVXPY (DPP)
+# ---------------------------------------------------------------------------
+
+class PeerTick:
+    """The same tick from modern_robotics, NumPy and a parametrised CVXPY problem."""
+
+    def __init__(self, system: HandObjectSystem, ctl: CoordinatedController) -> None:
+        self.system, self.ctl = system, ctl
+        self.param, self.traj, self.gains = ctl.param, ctl.trajectory, ctl.gains
+        grasp = system.grasp()
+        self.G = grasp.G
+        self.Gp = np.linalg.pinv(self.G)
+        self.R_oc, self.p_oc = grasp.rotations, grasp.positions
+        self.g = np.asarray(system.gravity)
+        self.fingers = []
+        for f in system.hand.fingers:
+            ch = f.chain
+            S = (lie.adjoint(f.base) @ ch.twists.T)               # (6, n) (v, w)
+            Slist = np.vstack([S[3:], S[:3]])                     # mr: (w, v)
+            home = f.base @ ch.home
+            frames, Glist = [], []
+            for j in range(ch.n):
+                G6 = ch.link_inertias[j]
+                m = G6[0, 0]
+                c = lie.vee(G6[3:, :3]) / m
+                Ic = G6[3:, 3:] + m * lie.hat(c) @ lie.hat(c)
+                L = (f.base @ ch.link_frames[j]).copy()
+                L[:3, 3] = L[:3, :3] @ c + L[:3, 3]
+                frames.append(L)
+                Gm = np.zeros((6, 6))
+                Gm[:3, :3] = Ic
+                Gm[3:, 3:] = m * np.eye(3)
+                Glist.append(Gm)
+            Mlist = [frames[0]] + [mr.TransInv(frames[j - 1]) @ frames[j]
+                                   for j in range(1, ch.n)] + [mr.TransInv(frames[-1]) @ home]
+            self.fingers.append((Slist, home, Mlist, Glist, ch.n))
+        obj = system.obj
+        self.Mo = np.zeros((6, 6))
+        self.Mo[:3, :3] = obj.mass * np.eye(3)
+        self.Mo[3:, 3:] = obj.inertia
+        self.mass, self.Io = obj.mass, obj.inertia
+        n, m = self.G.shape[1], system.m
+        self.x = cp.Variable(n)
+        self.w = cp.Parameter(6)
+        self.xref = cp.Parameter(n)
+        self.JT = cp.Parameter((m, n))
+        self.tau0 = cp.Parameter(m)
+        cons = [self.G @ self.x == self.w]
+        for i, cone in enumerate(grasp.cones):
+            xi = self.x[3 * i:3 * i + 3]
+            cons.append(cp.SOC(cone.mu * (xi[2] - MARGIN), xi[:2]))
+        tau = self.JT @ self.x + self.tau0
+        cons += [tau <= TORQUE_LIMIT, tau >= -TORQUE_LIMIT]
+        self.prob = cp.Problem(cp.Minimize(cp.sum_squares(self.x - self.xref)), cons)
+        assert self.prob.is_dpp()
+        e = np.zeros(n)
+        for i, cone in enumerate(grasp.cones):
+            e[3 * i + cone.normal_index] = SQUEEZE
+        E = ctl.internal_force_basis
+        self.xod = E @ (E.T @ e)
+
+    def __call__(self, t: float, s: HandObjectState) -> np.ndarray:
+        m = self.system.m
+        M = np.zeros((m, m))
+        N = np.zeros(m)
+        J = np.zeros((9, m))
+        ch = np.zeros(9)
+        R_po, p_po = s.pose[:3, :3], s.pose[:3, 3]
+        wo = R_po @ s.twist[3:]
+        o = 0
+        for i, (Slist, home, Mlist, Glist, nj) in enumerate(self.fingers):
+            q, dq = s.q[o:o + nj], s.dq[o:o + nj]
+            mr.FKinSpace(home, Slist, q)
+            Js = mr.JacobianSpace(Slist, q)                        # (w, v) rows
+            M[o:o + nj, o:o + nj] = mr.MassMatrix(q, Mlist, Glist, Slist)
+            N[o:o + nj] = mr.InverseDynamics(q, dq, np.zeros(nj), self.g, np.zeros(6),
+                                             Mlist, Glist, Slist)
+            V = np.zeros(6)
+            A = np.zeros(6)
+            for j in range(nj):                                    # J_s' q' = sum ad_V xi dq
+                V = V + Js[:, j] * dq[j]
+                A = A + mr.ad(V) @ Js[:, j] * dq[j]
+            Jw, Jv = Js[:3], Js[3:]
+            R = R_po @ self.R_oc[i]
+            p = R_po @ self.p_oc[i] + p_po
+            J[3 * i:3 * i + 3, o:o + nj] = R.T @ (Jv - mr.VecToso3(p) @ Jw)
+            wt, vt = V[:3], V[3:]
+            pdot = vt + np.cross(wt, p)
+            acc = A[3:] + np.cross(A[:3], p) + np.cross(wt - wo, pdot)
+            ch[3 * i:3 * i + 3] = R.T @ acc
+            o += nj
+        ref = self.traj.at(t)
+        dV, _, _ = self.param.reference(s.pose, s.twist, ref.pose, ref.twist, ref.accel,
+                                        self.gains.Kp, self.gains.Kv, t)
+        v, w_ = s.twist[:3], s.twist[3:]
+        bo = np.concatenate([self.mass * (np.cross(w_, v) - R_po.T @ self.g),
+                             np.cross(w_, self.Io @ w_)])
+        wrench = self.Mo @ dV + bo
+        qdd = np.linalg.solve(J, self.G.T @ dV - ch)
+        tau0 = M @ qdd + N
+        self.w.value = wrench
+        self.xref.value = self.Gp @ wrench + self.xod
+        self.JT.value = J.T
+        self.tau0.value = tau0
+        self.prob.solve(solver=cp.CLARABEL)
+        return tau0 + J.T @ self.x.value
+
+
+def time_row(name: str, fn, states, ticks: int) -> tuple[Timing, list[np.ndarray]]:
+    taus: list[np.ndarray] = []
+
+    def tick(i: int) -> None:
+        s = states[i % len(states)]
+        taus.append(fn(s.t, s))
+
+    gc.collect()
+    gc.disable()
+    try:
+        timing = measure_sequence(name, tick, ticks, warmup=20)
+    finally:
+        gc.enable()
+    return timing, taus[20:]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--ticks", type=int, default=2000)
+    args = ap.parse_args()
+    system, traj, gains, states = setup(args.ticks)
+    opts = dict(allocation="socp", squeeze=SQUEEZE, margin=MARGIN, torque_limit=TORQUE_LIMIT)
+    backends = [b for b in available_backends() if b != "cvxpy"]
+    ours = {}
+    for be in backends:
+        ctl = CoordinatedController(system, traj, gains, backend=be, **opts)
+        ours[be] = time_row(f"tick socp {be}", ctl, states, args.ticks)
+    an = CoordinatedController(system, traj, gains, squeeze=SQUEEZE)
+    analytic = time_row("tick analytic (no allocation)", an, states, args.ticks)[0]
+    peer_ctl = CoordinatedController(system, traj, gains, backend=DEFAULT_BACKEND, **opts)
+    peer, peer_taus = time_row("mr + CVXPY DPP", PeerTick(system, peer_ctl), states,
+                               args.ticks)
+    default = ours[DEFAULT_BACKEND][0]
+    fastest_be = min(ours, key=lambda b: ours[b][0].median)
+    fastest = ours[fastest_be][0]
+    print(f"system: {system.name} (m = {system.m}, n = {system.hand.k * 3}), "
+          f"kernel compiled: {an.dynamics.compiled}, {args.ticks} ticks")
+    print_table("one control tick, 3x3 spatial hand (Theorem 5.1, socp allocation)",
+                [(ours[b][0], peer) for b in backends] + [(analytic, None)])
+    dmax = max(float(np.abs(a - b).max()) for a, b in zip(ours[DEFAULT_BACKEND][1], peer_taus,
+                                                          strict=False))
+    print(f"largest |tau_ours - tau_peer| over the run: {dmax:.2e} N m")
+    print(f"default backend ({DEFAULT_BACKEND}): median {default.median * 1e6:.1f} us "
+          f"(target <= 300 us) -> {'met' if default.median <= 300e-6 else 'MISSED'}; "
+          f"{default.ratio_to(peer):.3g}x the peer")
+    print(f"fastest backend ({fastest_be}): median {fastest.median * 1e6:.1f} us "
+          f"(target <= 120 us) -> {'met' if fastest.median <= 120e-6 else 'MISSED'}; "
+          f"{fastest.ratio_to(peer):.3g}x the peer")
+    assert math.isfinite(dmax)
+
+
+if __name__ == "__main__":
+    main()
