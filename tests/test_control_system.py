@@ -100,3 +100,15 @@ def test_model_validation():
     with pytest.raises(ValidationError, match="mu"):
         three_finger_spatial(mu=-1.0)
     assert math.isclose(SECTION_5_3_3["link_gyration"][0] ** 2, 1.0 / 12.0)
+
+
+def test_grasp_state_is_the_per_tick_grasp():
+    s = HandObjectSystem.three_finger_spatial()
+    st = s.grasp_state()
+    rng = np.random.default_rng(2)
+    pose = s.obj.pose @ lie.exp_se3(np.concatenate([0.003 * rng.standard_normal(3),
+                                                    0.03 * rng.standard_normal(3)]))
+    q = s.inverse_kinematics(pose)
+    st.update(q, pose, touch_tol=None)
+    assert np.allclose(st.J_h, s.grasp(q, pose).J_h, atol=1e-14)
+    assert np.allclose(s.grasp_state(q, pose).J_h, st.J_h)

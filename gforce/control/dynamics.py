@@ -16,9 +16,12 @@ For a hand holding an object with fixed contacts (palm frame, SI units):
 joint exponentials' coefficients, link masses, centres of mass and inertias
 are stacked into arrays padded to the longest finger, and the contact frames
 and ``G`` taken from the system's grasp -- and :meth:`HandObjectDynamics.update`
-evaluates all fingers at once (one vectorised forward pass: the product of
-exponentials, the spatial Jacobians, a recursive Newton-Euler pass for ``N``,
-composite rigid bodies for ``M``) into preallocated :class:`DynamicsTerms`.
+evaluates all fingers at once into preallocated :class:`DynamicsTerms`: by
+default with the compiled kernel of :mod:`gforce.control.kernel` (one C call
+for the forward pass, ``J_h``, ``c_h``, a recursive Newton-Euler pass for
+``N`` and composite rigid bodies for ``M``), else in NumPy (the same forward
+pass vectorised over fingers, ``J_h`` from the grasp's per-tick
+:class:`~gforce.grasp.GraspState`).
 
 ``c_h`` is the contact-frame acceleration the fingertips have at ``q'' = 0``
 minus what the rotating contact frame accounts for: per contact, with
@@ -312,7 +315,7 @@ class HandObjectDynamics:
                 p_oc[i] = grasp.positions[i]
         self._R_oc, self._p_oc = R_oc, p_oc
         planar_rows = np.array([0, 1, 5])
-        jsrc, jdst, csrc = [], [], []
+        csrc = []
         frows = []
         sels = []
         r0 = 0
@@ -323,14 +326,12 @@ class HandObjectDynamics:
                 sel = planar_rows[sel]
             sels.append([int(r) for r in sel])
             frows.append(slice(r0, r0 + len(sel)))
-            for a, r in enumerate(sel):
-                csrc.append(i * 6 + int(r))
-                for j in np.flatnonzero(valid[i]):
-                    jsrc.append((i * L + j) * 6 + int(r))
-                    jdst.append((r0 + a) * m + gidx[i, j])
+            csrc.extend(i * 6 + int(r) for r in sel)
             r0 += len(sel)
         self.finger_rows = frows
-        self._jsrc, self._jdst, self._csrc = np.array(jsrc), np.array(jdst), np.array(csrc)
+        self._csrc = np.array(csrc)
+        # J_h per tick (NumPy path): the grasp's own per-tick state (GraspState.update)
+        self._grasp_state = grasp.state()
         self.G_pinv = np.linalg.pinv(self.G)
         self.G_pinv.setflags(write=False)
         obj = system.obj
@@ -351,10 +352,9 @@ class HandObjectDynamics:
         self._Jsr = np.zeros((k, L, 6))
         self._VA = np.zeros((k, L, 6, 2))
         self._Gs = np.zeros((k, L, 6, 6))
-        self._S6 = np.zeros((k, L, 6))
         self._M = np.zeros((m, m))
         self._N = np.zeros(m)
-        self._J = np.zeros((n, m))
+        self._J = self._grasp_state.J_h                   # written in place by its update
         self._ch = np.zeros(n)
         self.terms = DynamicsTerms(self._M, self._N, self._J, self._ch, np.zeros(d), self.G,
                                    self.M_o, np.zeros(k))
@@ -465,11 +465,7 @@ class HandObjectDynamics:
         R_po = pose[:3, :3]
         Rpc = R_po @ self._R_oc                                 # (k, 3, 3)
         pc = self._p_oc @ R_po.T + pose[:3, 3]                  # (k, 3)
-        Jw = Jsr[..., 3:]
-        S6 = self._S6
-        np.matmul(Jsr[..., :3] + _cross(Jw, pc[:, None, :]), Rpc, out=S6[..., :3])
-        np.matmul(Jw, Rpc, out=S6[..., 3:])
-        self._J.flat[self._jdst] = S6.ravel()[self._jsrc]
+        self._grasp_state.update(q, pose, touch_tol=None)   # J_h (eq. 3.48), in place
         if self.planar:
             wo = R_po[:, 2] * twist[2]
         else:

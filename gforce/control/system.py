@@ -42,7 +42,7 @@ from .. import lie
 from .._validate import as_vector
 from ..cones import ContactModel
 from ..errors import ContactError, ShapeError, ValidationError
-from ..grasp import Contact, Grasp, Hand, Object
+from ..grasp import Contact, Grasp, GraspState, Hand, Object
 from .state import HandObjectState
 
 __all__ = ["HandObjectSystem"]
@@ -167,8 +167,9 @@ class HandObjectSystem:
 
         Built once by :meth:`gforce.grasp.Grasp.from_hand` at the first call
         (which checks that the fingertips touch the contacts, within 1e-6 m);
-        later calls use its per-tick :meth:`~gforce.grasp.Grasp.update` (no
-        touch check; see :meth:`contact_gaps`).
+        later calls use :meth:`~gforce.grasp.Grasp.update` (no touch check; see
+        :meth:`contact_gaps`), which returns a new :class:`~gforce.grasp.Grasp`
+        -- for a loop keep a :meth:`grasp_state` instead.
         """
         qq = self.q_nominal if q is None else q
         base = self._cache.get("grasp")
@@ -182,6 +183,19 @@ class HandObjectSystem:
             self._cache["grasp"] = base
             return base
         return base.update(qq, pose, touch_tol=None)
+
+    def grasp_state(self, q: Any = None, pose: Any = None) -> GraspState:
+        """A new per-tick :class:`~gforce.grasp.GraspState` of the grasp at ``q``, ``pose``.
+
+        Keep it and call its ``update(q, pose, touch_tol=None)`` every tick: it
+        rewrites ``J_h`` in place (``G`` is fixed); the controllers' own per-tick
+        terms come from :class:`~gforce.control.dynamics.HandObjectDynamics`.
+        """
+        st = self.grasp().state()
+        if q is not None or pose is not None:
+            st.update(self.q_nominal if q is None else q,
+                      self.obj.pose if pose is None else pose, touch_tol=None)
+        return st
 
     def contact_points(self, pose: Any = None) -> np.ndarray:
         """(k, 3) the contact points on the object in the palm frame at ``pose``, m."""
