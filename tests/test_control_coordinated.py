@@ -96,23 +96,28 @@ def test_law_linearises_and_realises_its_forces(name, allocation, orientation):
     assert (tick.solution is None) == (allocation == "analytic")
 
 
-def test_thm51_torque_is_eq_5_26_term_by_term():
-    """tau of the analytic law equals eq. 5.26 assembled from its printed terms."""
-    system = system_of("sphere3")
-    s = consistent_state(system, np.random.default_rng(2))
+def _law_at(name, law, seed, t):
+    """A controller's torque at a random state and the terms to assemble it by hand."""
+    system = system_of(name)
+    s = consistent_state(system, np.random.default_rng(seed))
     gains = Gains.from_damping(4.0, 1.0, d=6)
     traj = trajectory_for(system)
-    ctl = CoordinatedController(system, traj, gains, squeeze=1.5)
-    tau = ctl(0.2, s)
+    ctl = CoordinatedController(system, traj, gains, law=law, squeeze=1.5)
+    tau = ctl(t, s)
     T = ctl.dynamics.update(s.q, s.dq, s.pose, s.twist)
-    J, G, M = T.J_h, T.G, T.M
-    Gp = G.T @ np.linalg.inv(G @ G.T)
-    Jinv = np.linalg.inv(J)
-    Mh = M @ Jinv @ G.T + J.T @ Gp @ T.M_o                       # eq. 5.27
-    ref = traj.at(0.2)
+    ref = traj.at(t)
     dV_ref, _, _ = ctl.param.reference(s.pose, s.twist, ref.pose, ref.twist, ref.accel,
                                        gains.Kp, gains.Kv)
-    xod = ctl.desired_internal_force(0.2)
+    Gp = T.G.T @ np.linalg.inv(T.G @ T.G.T)
+    return tau, T, Gp, dV_ref, ctl.desired_internal_force(t)
+
+
+def test_thm51_torque_is_eq_5_26_term_by_term():
+    """tau of the analytic law equals eq. 5.26 assembled from its printed terms."""
+    tau, T, Gp, dV_ref, xod = _law_at("sphere3", "thm5.1", 2, 0.2)
+    J, G, M = T.J_h, T.G, T.M
+    Jinv = np.linalg.inv(J)
+    Mh = M @ Jinv @ G.T + J.T @ Gp @ T.M_o                       # eq. 5.27
     # eq. 5.26 (with gravity in the object's terms): tau_1 + tau_2 + tau_3, where
     # M_h (U_hat x''_ref + U_hat' x') = M_h dV_ref
     tau_thesis = T.N + J.T @ Gp @ T.b_o - M @ Jinv @ T.c_h + J.T @ xod + Mh @ dV_ref
@@ -121,22 +126,11 @@ def test_thm51_torque_is_eq_5_26_term_by_term():
 
 def test_thm52_torque_is_eq_5_39():
     """tau of the redundant law equals eq. 5.39 (M_hat_h of eq. 5.40 in both places)."""
-    system = system_of("box4")
-    s = consistent_state(system, np.random.default_rng(4))
-    gains = Gains.from_damping(4.0, 1.0, d=6)
-    traj = trajectory_for(system)
-    ctl = CoordinatedController(system, traj, gains, law="thm5.2", squeeze=1.0)
-    tau = ctl(0.1, s)
-    T = ctl.dynamics.update(s.q, s.dq, s.pose, s.twist)
+    tau, T, Gp, dV_ref, xod = _law_at("box4", "thm5.2", 4, 0.1)
     J, G, M = T.J_h, T.G, T.M
-    Gp = G.T @ np.linalg.inv(G @ G.T)
     Jp = J.T @ np.linalg.inv(J @ J.T)
     A = J @ np.linalg.solve(M, J.T)
     Mhat = np.linalg.inv(A) @ G.T + Gp @ T.M_o                   # eq. 5.40
-    ref = traj.at(0.1)
-    dV_ref, _, _ = ctl.param.reference(s.pose, s.twist, ref.pose, ref.twist, ref.accel,
-                                       gains.Kp, gains.Kv)
-    xod = ctl.desired_internal_force(0.1)
     tau_thesis = (T.N + J.T @ Gp @ T.b_o - M @ Jp @ T.c_h + M @ Jp @ A @ xod
                   + M @ Jp @ A @ Mhat @ dV_ref)
     assert np.allclose(tau, tau_thesis, rtol=1e-8, atol=1e-12)

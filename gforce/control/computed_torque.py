@@ -33,7 +33,6 @@ True
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Any
 
@@ -47,21 +46,10 @@ from .dynamics import jacobian_measure
 from .errors import SingularHandJacobian
 from .gains import Gains
 from .orientation import Parametrisation, parametrisation
-from .state import ControlTick
+from .state import ControlTick, state_vector
 from .trajectory import Path, Trajectory
 
 __all__ = ["ComputedTorque", "CartesianControl"]
-
-
-def _vec(x: Any, name: str, n: int) -> np.ndarray:
-    a = x if type(x) is np.ndarray and x.dtype == np.float64 else np.asarray(x, dtype=float)
-    if a.shape != (n,):
-        raise ShapeError(name, f"expected shape ({n},), got {a.shape}")
-    if not math.isfinite(a @ a):
-        from .._validate import check_finite
-
-        check_finite(a, name)
-    return a
 
 
 class _ChainController:
@@ -111,7 +99,7 @@ class ComputedTorque(_ChainController):
         """Joint torques (n,) N m at ``t`` (s) for ``state.q``, ``state.dq`` (n,)."""
         t0 = time.perf_counter()
         n = self.chain.n
-        q, dq = _vec(state.q, "q", n), _vec(state.dq, "dq", n)
+        q, dq = state_vector(state.q, "q", n), state_vector(state.dq, "dq", n)
         qd, dqd, ddqd = self.reference.evaluate(t)
         e, ev = q - qd, dq - dqd
         a = ddqd - self.gains.Kv @ ev - self.gains.Kp @ e
@@ -172,7 +160,7 @@ class CartesianControl(_ChainController):
         t0 = time.perf_counter()
         ch = self.chain
         n = ch.n
-        q, dq = _vec(state.q, "q", n), _vec(state.dq, "dq", n)
+        q, dq = state_vector(state.q, "q", n), state_vector(state.dq, "dq", n)
         Kp, Kv = self.gains.Kp, self.gains.Kv
         if self.task == "pose":
             J = ch.jacobian(q, "body")[self._rows]

@@ -74,12 +74,12 @@ from typing import Any
 import numpy as np
 
 from ..errors import InfeasibleWrench, ShapeError, ValidationError
-from ..grasp import null_basis
+from ..subspaces import null_basis
 from .dynamics import HandObjectDynamics
 from .errors import AllocationInfeasible, GraspConditionError, SingularHandJacobian
 from .gains import Gains, check_force_gain
 from .orientation import Parametrisation, parametrisation
-from .state import ControlTick, HandObjectState
+from .state import ControlTick, HandObjectState, state_vector
 from .system import HandObjectSystem
 from .trajectory import Trajectory
 
@@ -89,17 +89,6 @@ __all__ = ["CoordinatedController", "LAWS", "ALLOCATIONS"]
 LAWS = ("thm5.1", "thm5.2")
 #: The contact-force choices.
 ALLOCATIONS = ("analytic", "socp")
-
-
-def _state_vector(x: Any, name: str, n: int) -> np.ndarray:
-    a = x if type(x) is np.ndarray and x.dtype == np.float64 else np.asarray(x, dtype=float)
-    if a.shape != (n,):
-        raise ShapeError(name, f"expected shape ({n},), got {a.shape}")
-    if not math.isfinite(a @ a):
-        from .._validate import check_finite
-
-        check_finite(a, name)
-    return a
 
 
 class CoordinatedController:
@@ -212,7 +201,7 @@ class CoordinatedController:
             if not (math.isfinite(kp) and math.isfinite(kv) and kp >= 0 and kv >= 0):
                 raise ValidationError("null_space", f"gains must be finite and >= 0, got "
                                       f"{null_space!r}", value=null_space)
-            qr = system.q_nominal if q_rest is None else _state_vector(q_rest, "q_rest", m)
+            qr = system.q_nominal if q_rest is None else state_vector(q_rest, "q_rest", m)
             self._null = (kp, kv, np.array(qr, dtype=float))
 
 
@@ -221,7 +210,7 @@ class CoordinatedController:
         self._limits = None
         if torque_limit is not None:
             tl = np.asarray(torque_limit, dtype=float)
-            tl = np.full(m, float(tl)) if tl.ndim == 0 else _state_vector(tl, "torque_limit", m)
+            tl = np.full(m, float(tl)) if tl.ndim == 0 else state_vector(tl, "torque_limit", m)
             if np.any(tl <= 0):
                 i = int(np.argmin(tl))
                 raise ValidationError("torque_limit", f"must be > 0 N m, got {tl[i]}", index=i,
@@ -273,7 +262,7 @@ class CoordinatedController:
             for i, c in enumerate(grasp.cones):
                 x[o[i] + c.normal_index] = s
         else:
-            x = _state_vector(squeeze, "squeeze", n).copy()
+            x = state_vector(squeeze, "squeeze", n).copy()
         return self._P_eta @ x
 
     def reset(self) -> None:
@@ -298,7 +287,7 @@ class CoordinatedController:
         """``x_o^d(t)`` (n,) N, projected onto ``eta(G)``."""
         if self._squeeze_fn is None:
             return self._xod.copy()
-        return self._P_eta @ _state_vector(self._squeeze_fn(t), "squeeze", self.n)
+        return self._P_eta @ state_vector(self._squeeze_fn(t), "squeeze", self.n)
 
     # -- the tick ---------------------------------------------------------------------
     def __call__(self, t: float, state: HandObjectState) -> np.ndarray:
@@ -306,9 +295,9 @@ class CoordinatedController:
         clock = time.perf_counter
         t_start = clock()
         m, d = self.m, self.d
-        q = _state_vector(state.q, "q", m)
-        dq = _state_vector(state.dq, "dq", m)
-        V = _state_vector(state.twist, "twist", d)
+        q = state_vector(state.q, "q", m)
+        dq = state_vector(state.dq, "dq", m)
+        V = state_vector(state.twist, "twist", d)
         g = state.pose
         if type(g) is not np.ndarray or g.shape != (4, 4):
             g = np.asarray(g, dtype=float)
@@ -355,13 +344,13 @@ class CoordinatedController:
         e_f = None
         x = x_target
         if state.contact_forces is not None and self._KI is not None:
-            xm = _state_vector(state.contact_forces, "contact_forces", self.n)
+            xm = state_vector(state.contact_forces, "contact_forces", self.n)
             e_f = self._P_eta @ (xm - x_target)
             if self._t_prev is not None:
                 self._integral += e_f * (t - self._t_prev)
             x = x_target - self._KI @ self._integral
         elif state.contact_forces is not None:
-            xm = _state_vector(state.contact_forces, "contact_forces", self.n)
+            xm = state_vector(state.contact_forces, "contact_forces", self.n)
             e_f = self._P_eta @ (xm - x_target)
         self._t_prev = t
         tau = J.T @ x

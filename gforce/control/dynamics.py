@@ -61,6 +61,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import chain as _chain
 from .. import lie
 from ..cones import wrench_basis
 from .system import HandObjectSystem
@@ -75,23 +76,8 @@ __all__ = [
 ]
 
 _EYE3 = np.eye(3)
-# hat(c) = reshape(c @ _HAT9, (3, 3))
-_HAT9 = np.zeros((3, 9))
-for _k, (_i, _j, _s) in enumerate([(1, 2, -1.0), (2, 1, 1.0), (2, 0, -1.0), (0, 2, 1.0),
-                                   (0, 1, -1.0), (1, 0, 1.0)]):
-    _HAT9[_k // 2, 3 * _i + _j] = _s
-# ad_xi = reshape(xi @ _AD36, (6, 6)), xi = (v, w): [[hat w, hat v], [0, hat w]]
-_AD36 = np.zeros((6, 36))
-for _k in range(3):
-    _h = _HAT9[_k].reshape(3, 3)
-    _b = np.zeros((6, 6))
-    _b[:3, 3:] = _h
-    _AD36[_k] = _b.ravel()
-    _b = np.zeros((6, 6))
-    _b[:3, :3] = _h
-    _b[3:, 3:] = _h
-    _AD36[3 + _k] = _b.ravel()
-del _k, _i, _j, _s, _h, _b
+# hat(c) = reshape(c @ _HAT9, (3, 3)); ad_xi = reshape(xi @ _AD36, (6, 6)): the chain's tables
+_HAT9, _AD36 = _chain._HAT9, _chain._AD36
 
 
 def object_inertia(mass: float, inertia: np.ndarray | float, planar: bool) -> np.ndarray:

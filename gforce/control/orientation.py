@@ -310,32 +310,36 @@ class ExponentialSO3(Parametrisation):
     name = "so3"
     d = 6
 
-    def errors(self, g: np.ndarray, V: np.ndarray, g_d: np.ndarray, V_d: np.ndarray,
-               t: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    @staticmethod
+    def _errors(g: np.ndarray, V: np.ndarray, g_d: np.ndarray, V_d: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(e, e_v, R_e, R_e^T w_d)``."""
         R, R_d = g[:3, :3], g_d[:3, :3]
         Re = R_d.T @ R
-        e = np.concatenate([g[:3, 3] - g_d[:3, 3], lie.log_so3(Re)])
-        ev = np.concatenate([R @ V[:3] - R_d @ V_d[:3], V[3:] - Re.T @ V_d[3:]])
-        return e, ev
-
-    def reference(self, g: np.ndarray, V: np.ndarray, g_d: np.ndarray, V_d: np.ndarray,
-                  A_d: np.ndarray, Kp: np.ndarray, Kv: np.ndarray, t: float | None = None
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        R, R_d = g[:3, :3], g_d[:3, :3]
-        Re = R_d.T @ R
-        v, w = V[:3], V[3:]
         Rw_d = Re.T @ V_d[3:]
         e = np.empty(6)
         e[:3] = g[:3, 3] - g_d[:3, 3]
         e[3:] = lie.log_so3(Re)
         ev = np.empty(6)
-        ev[:3] = R @ v - R_d @ V_d[:3]
-        ev[3:] = w - Rw_d
+        ev[:3] = R @ V[:3] - R_d @ V_d[:3]
+        ev[3:] = V[3:] - Rw_d
+        return e, ev, Re, Rw_d
+
+    def errors(self, g: np.ndarray, V: np.ndarray, g_d: np.ndarray, V_d: np.ndarray,
+               t: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        e, ev, _, _ = self._errors(g, V, g_d, V_d)
+        return e, ev
+
+    def reference(self, g: np.ndarray, V: np.ndarray, g_d: np.ndarray, V_d: np.ndarray,
+                  A_d: np.ndarray, Kp: np.ndarray, Kv: np.ndarray, t: float | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        e, ev, Re, Rw_d = self._errors(g, V, g_d, V_d)
         a = Kv @ ev
         a += Kp @ e
+        R_d = g_d[:3, :3]
         ddr_d = R_d @ (A_d[:3] + _cross(V_d[3:], V_d[:3]))
         out = np.empty(6)
-        out[:3] = R.T @ (ddr_d - a[:3]) - _cross(w, v)
+        out[:3] = g[:3, :3].T @ (ddr_d - a[:3]) - _cross(V[3:], V[:3])
         out[3:] = Re.T @ A_d[3:] - _cross(ev[3:], Rw_d) - a[3:]
         return out, e, ev
 

@@ -35,12 +35,31 @@ defaults, so code written against the first version is unaffected.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["HandObjectState", "ControlTick", "Controller"]
+from .._validate import check_finite
+from ..errors import ShapeError
+
+__all__ = ["HandObjectState", "ControlTick", "Controller", "state_vector"]
+
+
+def state_vector(x: Any, name: str, n: int) -> np.ndarray:
+    """``x`` as a finite float (n,) array, cheaply (the controllers' per-tick input check).
+
+    A float64 ndarray of the right shape is returned as is (no copy); one dot
+    product tests finiteness.  Raises :class:`~gforce.errors.ShapeError` /
+    :class:`~gforce.errors.NonFiniteError` naming ``name``.
+    """
+    a = x if type(x) is np.ndarray and x.dtype == np.float64 else np.asarray(x, dtype=float)
+    if a.shape != (n,):
+        raise ShapeError(name, f"expected shape ({n},), got {a.shape}")
+    if not math.isfinite(a @ a):
+        check_finite(a, name)
+    return a
 
 
 @dataclass

@@ -90,6 +90,19 @@ def minimum_jerk(tau: float) -> tuple[float, float, float]:
             60.0 * tau * (1.0 - 3.0 * tau + 2.0 * t2))
 
 
+def _waypoint_times(times: Any, count: int, what: str) -> np.ndarray:
+    """Strictly increasing waypoint times (N,) s, one per ``what`` (``count`` given, N >= 2)."""
+    ts = as_vector(times, "times")
+    if count != ts.shape[0] or ts.shape[0] < 2:
+        raise ShapeError(what, f"expected one waypoint per time (>= 2), got {count} {what} "
+                         f"and {ts.shape[0]} times")
+    bad = np.nonzero(np.diff(ts) <= 0)[0]
+    if bad.size:
+        i = int(bad[0]) + 1
+        raise ValidationError("times", "must increase strictly", index=i, value=float(ts[i]))
+    return ts.copy()
+
+
 def _duration(x: Any, name: str) -> float:
     if not (isinstance(x, (int, float, np.floating, np.integer)) and math.isfinite(x) and x > 0):
         raise ValidationError(name, f"must be a finite number > 0 s, got {x!r}", value=x)
@@ -186,20 +199,12 @@ class WaypointPath(Path):
     """
 
     def __init__(self, times: Any, points: Any, mode: str = "stop") -> None:
-        ts = as_vector(times, "times")
         P = as_array(points, "points", (None, None))
-        if P.shape[0] != ts.shape[0] or ts.shape[0] < 2:
-            raise ShapeError("points", f"expected one waypoint per time (>= 2), got "
-                             f"{P.shape[0]} points and {ts.shape[0]} times")
-        bad = np.nonzero(np.diff(ts) <= 0)[0]
-        if bad.size:
-            i = int(bad[0]) + 1
-            raise ValidationError("times", "must increase strictly", index=i,
-                                  value=float(ts[i]))
+        ts = _waypoint_times(times, P.shape[0], "points")
         if mode not in ("stop", "spline"):
             raise ValidationError("mode", f"must be 'stop' or 'spline', got {mode!r}",
                                   value=mode)
-        self.times, self.points, self.mode = ts.copy(), P.copy(), mode
+        self.times, self.points, self.mode = ts, P.copy(), mode
         self.k = P.shape[1]
         self.duration = float(ts[-1])
         if mode == "spline":
@@ -364,17 +369,9 @@ class GeodesicWaypoints(Trajectory):
     planar = False
 
     def __init__(self, times: Any, poses: Any) -> None:
-        ts = as_vector(times, "times")
         Ps = as_array(poses, "poses", (None, 4, 4))
-        if Ps.shape[0] != ts.shape[0] or ts.shape[0] < 2:
-            raise ShapeError("poses", f"expected one pose per time (>= 2), got {Ps.shape[0]} "
-                             f"poses and {ts.shape[0]} times")
-        bad = np.nonzero(np.diff(ts) <= 0)[0]
-        if bad.size:
-            i = int(bad[0]) + 1
-            raise ValidationError("times", "must increase strictly", index=i,
-                                  value=float(ts[i]))
-        self.times = ts.copy()
+        ts = _waypoint_times(times, Ps.shape[0], "poses")
+        self.times = ts
         self.duration = float(ts[-1])
         self._segments = [GeodesicMinimumJerk(Ps[i], Ps[i + 1], ts[i + 1] - ts[i], ts[i])
                           for i in range(len(ts) - 1)]
