@@ -96,13 +96,13 @@ def test_law_linearises_and_realises_its_forces(name, allocation, orientation):
     assert (tick.solution is None) == (allocation == "analytic")
 
 
-def _law_at(name, law, seed, t):
+def _law_at(name, law, seed, t, **options):
     """A controller's torque at a random state and the terms to assemble it by hand."""
     system = system_of(name)
     s = consistent_state(system, np.random.default_rng(seed))
     gains = Gains.from_damping(4.0, 1.0, d=6)
     traj = trajectory_for(system)
-    ctl = CoordinatedController(system, traj, gains, law=law, squeeze=1.5)
+    ctl = CoordinatedController(system, traj, gains, law=law, squeeze=1.5, **options)
     tau = ctl(t, s)
     T = ctl.dynamics.update(s.q, s.dq, s.pose, s.twist)
     ref = traj.at(t)
@@ -126,7 +126,7 @@ def test_thm51_torque_is_eq_5_26_term_by_term():
 
 def test_thm52_torque_is_eq_5_39():
     """tau of the redundant law equals eq. 5.39 (M_hat_h of eq. 5.40 in both places)."""
-    tau, T, Gp, dV_ref, xod = _law_at("box4", "thm5.2", 4, 0.1)
+    tau, T, Gp, dV_ref, xod = _law_at("box4", "thm5.2", 4, 0.1, null_space="thesis")
     J, G, M = T.J_h, T.G, T.M
     Jp = J.T @ np.linalg.inv(J @ J.T)
     A = J @ np.linalg.solve(M, J.T)
@@ -136,14 +136,16 @@ def test_thm52_torque_is_eq_5_39():
     assert np.allclose(tau, tau_thesis, rtol=1e-8, atol=1e-12)
 
 
-def test_null_space_posture_moves_fingers_not_the_object():
+@pytest.mark.parametrize("other", ["thesis", (50.0, 10.0)])
+def test_internal_motion_moves_fingers_not_the_object(other):
     system = system_of("sphere4")
     s = consistent_state(system, np.random.default_rng(6))
     gains = Gains.from_damping(4.0, 1.0, d=6)
     traj = trajectory_for(system)
     a = CoordinatedController(system, traj, gains, law="thm5.2", squeeze=1.0)
     b = CoordinatedController(system, traj, gains, law="thm5.2", squeeze=1.0,
-                              null_space=(50.0, 10.0), q_rest=system.q_nominal + 0.1)
+                              null_space=other, q_rest=None if other == "thesis"
+                              else system.q_nominal + 0.1)
     ta, tb = a(0.0, s), b(0.0, s)
     assert not np.allclose(ta, tb)
     ddqa, dVa, xa = respond(system, s.q, s.dq, s.pose, s.twist, ta)
@@ -152,6 +154,22 @@ def test_null_space_posture_moves_fingers_not_the_object():
     J = system.grasp(s.q, s.pose).J_h
     assert np.allclose(J @ (ddqa - ddqb), 0.0, atol=1e-6)      # an internal motion (eq. 3.64)
     assert not np.allclose(ddqa, ddqb)
+
+
+def test_the_thesis_internal_motion_is_violent_the_posture_term_is_not():
+    """Holding still, eq. 5.39's internal motion accelerates light fingers by ~1e3 rad/s^2."""
+    system = system_of("sphere4")
+    s = system.initial_state()
+    gains = Gains.from_damping(4.0, 1.0, d=6)
+    J = system.grasp(s.q, s.pose).J_h
+    P = np.eye(system.m) - np.linalg.pinv(J) @ J
+    internal = {}
+    for ns in ("thesis", None):
+        ctl = CoordinatedController(system, hold(s.pose), gains, law="thm5.2", squeeze=1.0,
+                                    null_space=ns)
+        ddq, _, _ = respond(system, s.q, s.dq, s.pose, s.twist, ctl(0.0, s))
+        internal[ns] = float(np.abs(P @ ddq).max())
+    assert internal["thesis"] > 100.0 and internal[None] < 1e-6
 
 
 def test_socp_keeps_forces_in_the_cones_where_the_analytic_law_leaves():
@@ -308,6 +326,8 @@ def test_construction_errors():
         CoordinatedController(planar, thesis_circle(0.2, 1.2, 0.2), g3, margin=1.0)
     with pytest.raises(ValidationError, match="null_space"):
         CoordinatedController(planar, thesis_circle(0.2, 1.2, 0.2), g3, null_space=(1, 1))
+    with pytest.raises(ValidationError, match="null_space"):
+        CoordinatedController(box4, traj, g6, law="thm5.2", null_space="posture")
     with pytest.raises(ValidationError, match="KI"):
         CoordinatedController(planar, thesis_circle(0.2, 1.2, 0.2),
                               Gains.from_damping(4.0, 1.0, d=3, ki=np.diag([1.0, 2, 3, 4])))

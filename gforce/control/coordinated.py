@@ -20,13 +20,19 @@ the position loop in the chosen orientation parametrisation
   e_f``, (*) **is** eq. 5.26 term by term (``M_h`` of eq. 5.27 collects the
   ``V'_ref`` terms).
 * ``law="thm5.2"`` (eq. 5.39; redundant fingers, ``J_h`` onto):
-  ``q''_ref = J_h^+ (G^T V'_ref - c_h) + (I - J_h^+ J_h) z`` with the internal
-  motion ``z = -M^-1 J_h^T (G^+ M_o V'_ref + x_o)`` -- which makes (*) equal
-  to eq. 5.39 (read with ``M_hat_h`` of eq. 5.40 in both places; the printed
-  ``M_h`` in the ``U_hat'`` term needs ``J_h^-1``, which a redundant hand has
-  not) -- plus, optionally, a posture term ``-K_nv q' - K_np (q - q_rest)``
-  in the same null space (``null_space=(K_np, K_nv)``), which moves the
-  fingers' internal motions (eq. 3.64) without touching the object.
+  ``q''_ref = J_h^+ (G^T V'_ref - c_h) + (I - J_h^+ J_h) z``: any internal
+  motion ``z`` (eq. 5.16's ``theta''_o`` in ``eta(J_h)``) leaves the object
+  and the contact forces alone.  ``null_space="thesis"`` takes the one
+  eq. 5.39 implies, ``z = -M^-1 J_h^T (G^+ M_o V'_ref + x_o)``, which makes
+  (*) equal to eq. 5.39 term by term (read with ``M_hat_h`` of eq. 5.40 in
+  both places; the printed ``M_h`` in the ``U_hat'`` term needs ``J_h^-1``,
+  which a redundant hand has not).  That choice accelerates the internal
+  motions with the contact forces (for light fingers: thousands of rad/s^2
+  while holding still) and the theorem does not bound them; the default
+  ``null_space=(K_np, K_nv)`` = (25 1/s^2, 10 1/s) instead steers them to a
+  posture, ``z = -K_nv q' - K_np (q - q_rest)`` (``q_rest`` default the
+  system's ``q_nominal``), which moves the fingers' internal motions
+  (eq. 3.64) without touching the object.
 
 Contact forces, from the same dynamics terms:
 
@@ -124,8 +130,9 @@ class CoordinatedController:
     on_infeasible:
         ``"raise"`` or ``"saturate"``.
     null_space:
-        ``thm5.2`` only: ``(K_np, K_nv)`` (1/s^2, 1/s) of the posture term
-        towards ``q_rest`` (default the system's ``q_nominal``), or None.
+        ``thm5.2`` only: the internal motion, ``(K_np, K_nv)`` (1/s^2, 1/s) of a
+        posture term towards ``q_rest`` (default the system's ``q_nominal``;
+        default gains (25, 10)) or ``"thesis"`` (eq. 5.39's own, unbounded).
     singular_tol:
         The least :func:`~gforce.control.dynamics.jacobian_measure` of a
         finger's block of ``J_h`` accepted; below it the tick raises
@@ -139,7 +146,7 @@ class CoordinatedController:
                  backend: str | None = None, backend_options: dict | None = None,
                  margin: float = 0.0, safety: float = 1.0, torque_limit: Any = None,
                  f_max: Any = None, on_infeasible: str = "raise",
-                 null_space: tuple[float, float] | None = None, q_rest: Any = None,
+                 null_space: tuple[float, float] | str | None = None, q_rest: Any = None,
                  singular_tol: float = 1e-6) -> None:
         if not isinstance(system, HandObjectSystem):
             raise ValidationError("system", f"expected a HandObjectSystem, got "
@@ -192,12 +199,17 @@ class CoordinatedController:
         self._KI = None if gains.KI is None else check_force_gain(gains.KI, E)
 
         # thm5.2's posture term
-        self._null = None
-        if null_space is not None:
-            if law != "thm5.2":
-                raise ValidationError("null_space", "a posture term applies to law='thm5.2' "
-                                      "(redundant fingers) only")
-            kp, kv = (float(v) for v in null_space)
+        self._null: tuple[float, float, np.ndarray] | None = None     # None: "thesis"
+        if (null_space is not None or q_rest is not None) and law != "thm5.2":
+            raise ValidationError("null_space", "the internal motion applies to law='thm5.2' "
+                                  "(redundant fingers) only")
+        if null_space != "thesis" and law == "thm5.2":
+            try:
+                kp, kv = (float(v) for v in ((25.0, 10.0) if null_space is None
+                                             else null_space))
+            except (TypeError, ValueError):
+                raise ValidationError("null_space", f"expected (K_np, K_nv) or 'thesis', got "
+                                      f"{null_space!r}", value=null_space) from None
             if not (math.isfinite(kp) and math.isfinite(kv) and kp >= 0 and kv >= 0):
                 raise ValidationError("null_space", f"gains must be finite and >= 0, got "
                                       f"{null_space!r}", value=null_space)
@@ -321,7 +333,7 @@ class CoordinatedController:
             qdd = np.linalg.solve(J, rhs)
         else:
             y = x_ref - dyn.G_pinv @ terms.b_o       # G^+ M_o V'_ref + x_o (eq. 5.39)
-            if self._KI is not None:
+            if self._KI is not None and self._null is None:
                 y -= self._KI @ self._integral
             qdd = self._redundant_acceleration(terms, J, rhs, y, q, dq)
         tau0 = terms.M @ qdd
@@ -363,13 +375,14 @@ class CoordinatedController:
 
     def _redundant_acceleration(self, terms: Any, J: np.ndarray, rhs: np.ndarray,
                                 y: np.ndarray, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """``J^+ rhs + (I - J^+ J) z``, ``z = -M^-1 J^T y`` (eq. 5.39) plus the posture term."""
+        """``J^+ rhs + (I - J^+ J) z``: the posture term, or eq. 5.39's ``z = -M^-1 J^T y``."""
         JJt = J @ J.T
         qdd = J.T @ np.linalg.solve(JJt, rhs)
-        z = -np.linalg.solve(terms.M, J.T @ y)
-        if self._null is not None:
+        if self._null is None:
+            z = -np.linalg.solve(terms.M, J.T @ y)
+        else:
             kp, kv, qr = self._null
-            z -= kv * dq
+            z = -kv * dq
             z -= kp * (q - qr)
         z -= J.T @ np.linalg.solve(JJt, J @ z)
         qdd += z
