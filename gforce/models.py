@@ -286,8 +286,10 @@ def two_link_dynamics(phi: Any, dphi: Any, masses: Sequence[float],
              +m2 l1 h2 dphi1^2 sin(phi2 - phi1) + m2 h2 g cos phi2]
 
     ``M`` is as printed; the printed ``N`` has ``dphi2^2`` and a plus sign in
-    both rows and the gravity terms ``m1 g l1 sin phi1``, ``m2 g h2 sin phi2``
-    (docs/thesis-errata.md); the form above follows from the Lagrangian.
+    both rows and the gravity terms ``m1 g l1 sin``, ``m2 g h2 sin`` (errata
+    E27, E28 in docs/thesis-errata.md; the printed sines measure the angles from
+    the direction of gravity, the cosines here from +x with gravity along -y);
+    the form above follows from the Lagrangian.
     ``masses`` (kg), ``lengths``, ``com`` (joint to CoM ``h_j``), ``gyration``
     (``d_j``), m.  Returns ``M`` (2, 2) kg m^2 and ``N`` (2,) N m.  The joint
     torques of the chain follow as ``T^T tau_phi`` with ``dphi = T dtheta``.

@@ -78,6 +78,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from scipy.linalg.lapack import dgesv as _dgesv
 
 from ..errors import InfeasibleWrench, ShapeError, ValidationError
 from ..subspaces import null_basis
@@ -303,7 +304,15 @@ class CoordinatedController:
 
     # -- the tick ---------------------------------------------------------------------
     def __call__(self, t: float, state: HandObjectState) -> np.ndarray:
-        """Joint torques (m,) N m at time ``t`` (s) for the measured ``state``."""
+        """Joint torques (m,) N m at time ``t`` (s) for the measured ``state``.
+
+        Checks the state's shapes and finiteness (cheaply; ``pose`` is not checked
+        to be a rigid motion), then runs the law; the :class:`ControlTick` is in
+        :attr:`last`.  Raises :class:`~gforce.control.errors.SingularHandJacobian`,
+        :class:`~gforce.control.errors.OrientationSingularity` or (policy
+        ``"raise"``) :class:`~gforce.control.errors.AllocationInfeasible`, each
+        with ``t``.
+        """
         clock = time.perf_counter
         t_start = clock()
         m, d = self.m, self.d
@@ -330,7 +339,10 @@ class CoordinatedController:
         x_ref = dyn.G_pinv @ w
         x_ref += xod
         if self.law == "thm5.1":
-            qdd = np.linalg.solve(J, rhs)
+            qdd, info = _dgesv(J, rhs)[2:]
+            if info != 0:                            # exactly singular (the measure passed)
+                raise SingularHandJacobian(f"t = {t:.6g} s: J_h is singular (LU pivot {info})",
+                                           t=float(t), measure=0.0)
         else:
             y = x_ref - dyn.G_pinv @ terms.b_o       # G^+ M_o V'_ref + x_o (eq. 5.39)
             if self._KI is not None and self._null is None:
@@ -369,7 +381,7 @@ class CoordinatedController:
         tau += tau0
         if saturated and self._limits is not None:
             np.clip(tau, -self._limits, self._limits, out=tau)
-        self._last = ControlTick(t, tau, x.copy() if x is x_ref else x, solution, e_p, e_v,
+        self._last = ControlTick(t, tau, x, solution, e_p, e_v,
                                  e_f, clock() - t_start, saturated, infeasible)
         return tau
 
