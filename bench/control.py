@@ -21,10 +21,13 @@ error (both stacks pay the same for them).  Its torques are checked against
 ours (the largest difference is printed).
 
 Targets (issue 10): median <= 300 us with the default backend, <= 120 us
-with the fastest; the ratio to the peer is printed.  The garbage collector is
-collected and disabled while a row is timed, for ours and the peer alike.
+with the fastest; the ratio to the peer is printed.  The machine is shared,
+so every row is timed in ``--rounds`` interleaved rounds (ours over all
+``--ticks`` states, the peer over ``--peer-ticks`` of them) and the round with
+the median median is reported (p99 from that round).  The garbage collector
+is collected and disabled while a round is timed, for ours and the peer alike.
 
-    python -m bench.control [--ticks 2000]
+    python -m bench.control [--ticks 2000] [--rounds 5] [--peer-ticks 200]
 """
 
 from __future__ import annotations
@@ -180,7 +183,8 @@ class PeerTick:
         return tau0 + J.T @ self.x.value
 
 
-def time_row(name: str, fn, states, ticks: int) -> tuple[Timing, list[np.ndarray]]:
+def time_round(name: str, fn, states, ticks: int) -> tuple[Timing, list[np.ndarray]]:
+    """One timed pass of ``fn(t, state)`` over ``ticks`` states (after 20 untimed ones)."""
     taus: list[np.ndarray] = []
 
     def tick(i: int) -> None:
@@ -196,32 +200,53 @@ def time_row(name: str, fn, states, ticks: int) -> tuple[Timing, list[np.ndarray
     return timing, taus[20:]
 
 
+def median_round(rounds: list[Timing]) -> Timing:
+    """The round whose median is the median of the rounds' medians."""
+    return sorted(rounds, key=lambda r: r.median)[len(rounds) // 2]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--ticks", type=int, default=2000)
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--peer-ticks", type=int, default=200)
     args = ap.parse_args()
     system, traj, gains, states = setup(args.ticks)
     opts = dict(allocation="socp", squeeze=SQUEEZE, margin=MARGIN, torque_limit=TORQUE_LIMIT)
     backends = [b for b in available_backends() if b != "cvxpy"]
-    ours = {}
-    for be in backends:
-        ctl = CoordinatedController(system, traj, gains, backend=be, **opts)
-        ours[be] = time_row(f"tick socp {be}", ctl, states, args.ticks)
+    rows = {f"tick socp {be}": CoordinatedController(system, traj, gains, backend=be, **opts)
+            for be in backends}
     an = CoordinatedController(system, traj, gains, squeeze=SQUEEZE)
-    analytic = time_row("tick analytic (no allocation)", an, states, args.ticks)[0]
+    rows["tick analytic (no allocation)"] = an
     peer_ctl = CoordinatedController(system, traj, gains, backend=DEFAULT_BACKEND, **opts)
-    peer, peer_taus = time_row("mr + CVXPY DPP", PeerTick(system, peer_ctl), states,
-                               args.ticks)
-    default = ours[DEFAULT_BACKEND][0]
-    fastest_be = min(ours, key=lambda b: ours[b][0].median)
-    fastest = ours[fastest_be][0]
-    print(f"system: {system.name} (m = {system.m}, n = {system.hand.k * 3}), "
-          f"kernel compiled: {an.dynamics.compiled}, {args.ticks} ticks")
+    peer_fn = PeerTick(system, peer_ctl)
+    timings: dict[str, list[Timing]] = {name: [] for name in rows}
+    peer_rounds: list[Timing] = []
+    ours_taus: list[np.ndarray] = []
+    peer_taus: list[np.ndarray] = []
+    for r in range(args.rounds):
+        for name, ctl in rows.items():
+            tm, taus = time_round(name, ctl, states, args.ticks)
+            timings[name].append(tm)
+            if r == 0 and name == f"tick socp {DEFAULT_BACKEND}":
+                ours_taus = taus
+        tm, taus = time_round("mr + CVXPY DPP", peer_fn, states, args.peer_ticks)
+        peer_rounds.append(tm)
+        if r == 0:
+            peer_taus = taus
+    best = {name: median_round(ts) for name, ts in timings.items()}
+    peer = median_round(peer_rounds)
+    default = best[f"tick socp {DEFAULT_BACKEND}"]
+    fastest_be = min(backends, key=lambda b: best[f"tick socp {b}"].median)
+    fastest = best[f"tick socp {fastest_be}"]
+    print(f"system: {system.name} (m = {system.m}, n = {system.hand.k * 3}), compiled "
+          f"kernel: {an.dynamics.compiled}; {args.rounds} interleaved rounds of {args.ticks} "
+          f"ticks (peer: {args.peer_ticks})")
     print_table("one control tick, 3x3 spatial hand (Theorem 5.1, socp allocation)",
-                [(ours[b][0], peer) for b in backends] + [(analytic, None)])
-    dmax = max(float(np.abs(a - b).max()) for a, b in zip(ours[DEFAULT_BACKEND][1], peer_taus,
-                                                          strict=False))
-    print(f"largest |tau_ours - tau_peer| over the run: {dmax:.2e} N m")
+                [(best[f"tick socp {b}"], peer) for b in backends]
+                + [(best["tick analytic (no allocation)"], None)])
+    dmax = max(float(np.abs(a - b).max()) for a, b in zip(ours_taus, peer_taus, strict=False))
+    print(f"largest |tau_ours - tau_peer| over {len(peer_taus)} ticks: {dmax:.2e} N m")
     print(f"default backend ({DEFAULT_BACKEND}): median {default.median * 1e6:.1f} us "
           f"(target <= 300 us) -> {'met' if default.median <= 300e-6 else 'MISSED'}; "
           f"{default.ratio_to(peer):.3g}x the peer")

@@ -102,3 +102,30 @@ def test_object_bias_planar_and_spatial_agree():
     spatial = object_bias(2.0, np.diag([0.3, 0.4, 0.5]), np.array([0.2, -0.1, 0, 0, 0, 0.7]),
                           R, g, False)
     assert np.allclose(planar, spatial[[0, 1, 5]])
+
+
+def test_finger_bases_change_nothing_physical():
+    """The same hand with each chain written in its own base frame (Finger.base) has the
+    same dynamics terms, compiled and in NumPy."""
+    from gforce import lie
+    from gforce.chain import Chain
+    from gforce.grasp import Finger, Hand
+
+    system = HandObjectSystem.three_finger_spatial()
+    fingers = []
+    for i, f in enumerate(system.hand.fingers):
+        B = lie.exp_se3(np.array([0.01 * i, -0.02, 0.005, 0.3, -0.2 * i, 0.5 + i]))
+        Bi = lie.inverse(B)
+        ch = f.chain
+        c2 = Chain((lie.adjoint(Bi) @ ch.twists.T).T, Bi @ ch.home,
+                   link_frames=Bi @ ch.link_frames, link_inertias=ch.link_inertias)
+        fingers.append(Finger(c2, base=B))
+    moved = HandObjectSystem(Hand(fingers), system.obj, system.contacts, system.gravity,
+                             system.q_nominal)
+    s = consistent_state(system, np.random.default_rng(5))
+    ref = HandObjectDynamics(system, compiled=False).update(s.q, s.dq, s.pose, s.twist)
+    for compiled in (True, False):
+        t = HandObjectDynamics(moved, compiled=compiled).update(s.q, s.dq, s.pose, s.twist)
+        for field in ("M", "N", "J_h", "c_h", "b_o", "measure"):
+            assert np.allclose(getattr(t, field), getattr(ref, field), rtol=1e-9, atol=1e-12), \
+                (compiled, field)
