@@ -33,7 +33,6 @@ True
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Any
 
@@ -43,24 +42,14 @@ from .. import lie
 from .._validate import as_vector
 from ..chain import GRAVITY, Chain
 from ..errors import ShapeError, ValidationError
+from .dynamics import jacobian_measure
 from .errors import SingularHandJacobian
 from .gains import Gains
 from .orientation import Parametrisation, parametrisation
-from .state import ControlTick
+from .state import ControlTick, state_vector
 from .trajectory import Path, Trajectory
 
 __all__ = ["ComputedTorque", "CartesianControl"]
-
-
-def _vec(x: Any, name: str, n: int) -> np.ndarray:
-    a = x if type(x) is np.ndarray and x.dtype == np.float64 else np.asarray(x, dtype=float)
-    if a.shape != (n,):
-        raise ShapeError(name, f"expected shape ({n},), got {a.shape}")
-    if not math.isfinite(a @ a):
-        from .._validate import check_finite
-
-        check_finite(a, name)
-    return a
 
 
 class _ChainController:
@@ -110,7 +99,7 @@ class ComputedTorque(_ChainController):
         """Joint torques (n,) N m at ``t`` (s) for ``state.q``, ``state.dq`` (n,)."""
         t0 = time.perf_counter()
         n = self.chain.n
-        q, dq = _vec(state.q, "q", n), _vec(state.dq, "dq", n)
+        q, dq = state_vector(state.q, "q", n), state_vector(state.dq, "dq", n)
         qd, dqd, ddqd = self.reference.evaluate(t)
         e, ev = q - qd, dq - dqd
         a = ddqd - self.gains.Kv @ ev - self.gains.Kp @ e
@@ -126,7 +115,8 @@ class CartesianControl(_ChainController):
     ``trajectory``: a :class:`Trajectory` (pose task; planar for a planar chain)
     or a :class:`Path` of the tool origin (position task, k = 3, or 2 for a
     planar chain); ``orientation``: ``"rpy"`` or ``"so3"`` (pose task).
-    ``singular_tol``: the least Hadamard ratio of the task Jacobian accepted.
+    ``singular_tol``: the least normalised determinant of the task Jacobian accepted
+    (:func:`~gforce.control.dynamics.jacobian_measure`).
     """
 
     def __init__(self, chain: Chain, trajectory: Trajectory | Path, gains: Gains, *,
@@ -158,21 +148,19 @@ class CartesianControl(_ChainController):
         self._rows = [0, 1, 5] if pl else slice(0, 6)
 
     def _check(self, J: np.ndarray, t: float) -> None:
-        num = abs(float(np.linalg.det(J)))
-        den = float(np.prod(np.linalg.norm(J, axis=1)))
-        ratio = num / den if den > 0 else 0.0
+        ratio = float(jacobian_measure(J))
         if not ratio >= self.singular_tol:
             raise SingularHandJacobian(f"t = {t:.6g} s: the chain's task Jacobian is singular "
-                                       f"(Hadamard ratio {ratio:.3g} < {self.singular_tol:g}); "
-                                       f"eq. 5.11 needs it invertible", t=float(t),
-                                       measure=ratio)
+                                       f"(normalised determinant {ratio:.3g} < "
+                                       f"{self.singular_tol:g}); eq. 5.11 needs it invertible",
+                                       t=float(t), measure=ratio)
 
     def __call__(self, t: float, state: Any) -> np.ndarray:
         """Joint torques (n,) N m at ``t`` (s) for ``state.q``, ``state.dq`` (n,)."""
         t0 = time.perf_counter()
         ch = self.chain
         n = ch.n
-        q, dq = _vec(state.q, "q", n), _vec(state.dq, "dq", n)
+        q, dq = state_vector(state.q, "q", n), state_vector(state.dq, "dq", n)
         Kp, Kv = self.gains.Kp, self.gains.Kv
         if self.task == "pose":
             J = ch.jacobian(q, "body")[self._rows]

@@ -20,13 +20,19 @@ the position loop in the chosen orientation parametrisation
   e_f``, (*) **is** eq. 5.26 term by term (``M_h`` of eq. 5.27 collects the
   ``V'_ref`` terms).
 * ``law="thm5.2"`` (eq. 5.39; redundant fingers, ``J_h`` onto):
-  ``q''_ref = J_h^+ (G^T V'_ref - c_h) + (I - J_h^+ J_h) z`` with the internal
-  motion ``z = -M^-1 J_h^T (G^+ M_o V'_ref + x_o)`` -- which makes (*) equal
-  to eq. 5.39 (read with ``M_hat_h`` of eq. 5.40 in both places; the printed
-  ``M_h`` in the ``U_hat'`` term needs ``J_h^-1``, which a redundant hand has
-  not) -- plus, optionally, a posture term ``-K_nv q' - K_np (q - q_rest)``
-  in the same null space (``null_space=(K_np, K_nv)``), which moves the
-  fingers' internal motions (eq. 3.64) without touching the object.
+  ``q''_ref = J_h^+ (G^T V'_ref - c_h) + (I - J_h^+ J_h) z``: any internal
+  motion ``z`` (eq. 5.16's ``theta''_o`` in ``eta(J_h)``) leaves the object
+  and the contact forces alone.  ``null_space="thesis"`` takes the one
+  eq. 5.39 implies, ``z = -M^-1 J_h^T (G^+ M_o V'_ref + x_o)``, which makes
+  (*) equal to eq. 5.39 term by term (read with ``M_hat_h`` of eq. 5.40 in
+  both places; the printed ``M_h`` in the ``U_hat'`` term needs ``J_h^-1``,
+  which a redundant hand has not).  That choice accelerates the internal
+  motions with the contact forces (for light fingers: thousands of rad/s^2
+  while holding still) and the theorem does not bound them; the default
+  ``null_space=(K_np, K_nv)`` = (25 1/s^2, 10 1/s) instead steers them to a
+  posture, ``z = -K_nv q' - K_np (q - q_rest)`` (``q_rest`` default the
+  system's ``q_nominal``), which moves the fingers' internal motions
+  (eq. 3.64) without touching the object.
 
 Contact forces, from the same dynamics terms:
 
@@ -72,14 +78,15 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from scipy.linalg.lapack import dgesv as _dgesv
 
 from ..errors import InfeasibleWrench, ShapeError, ValidationError
-from ..grasp import null_basis
+from ..subspaces import null_basis
 from .dynamics import HandObjectDynamics
 from .errors import AllocationInfeasible, GraspConditionError, SingularHandJacobian
 from .gains import Gains, check_force_gain
 from .orientation import Parametrisation, parametrisation
-from .state import ControlTick, HandObjectState
+from .state import ControlTick, HandObjectState, state_vector
 from .system import HandObjectSystem
 from .trajectory import Trajectory
 
@@ -89,17 +96,6 @@ __all__ = ["CoordinatedController", "LAWS", "ALLOCATIONS"]
 LAWS = ("thm5.1", "thm5.2")
 #: The contact-force choices.
 ALLOCATIONS = ("analytic", "socp")
-
-
-def _state_vector(x: Any, name: str, n: int) -> np.ndarray:
-    a = x if type(x) is np.ndarray and x.dtype == np.float64 else np.asarray(x, dtype=float)
-    if a.shape != (n,):
-        raise ShapeError(name, f"expected shape ({n},), got {a.shape}")
-    if not math.isfinite(a @ a):
-        from .._validate import check_finite
-
-        check_finite(a, name)
-    return a
 
 
 class CoordinatedController:
@@ -135,11 +131,12 @@ class CoordinatedController:
     on_infeasible:
         ``"raise"`` or ``"saturate"``.
     null_space:
-        ``thm5.2`` only: ``(K_np, K_nv)`` (1/s^2, 1/s) of the posture term
-        towards ``q_rest`` (default the system's ``q_nominal``), or None.
+        ``thm5.2`` only: the internal motion, ``(K_np, K_nv)`` (1/s^2, 1/s) of a
+        posture term towards ``q_rest`` (default the system's ``q_nominal``;
+        default gains (25, 10)) or ``"thesis"`` (eq. 5.39's own, unbounded).
     singular_tol:
-        The least Hadamard ratio of a finger's block of ``J_h`` (of ``J_i J_i^T``
-        for ``thm5.2``) accepted; below it the tick raises
+        The least :func:`~gforce.control.dynamics.jacobian_measure` of a
+        finger's block of ``J_h`` accepted; below it the tick raises
         :class:`~gforce.control.errors.SingularHandJacobian`.
     """
 
@@ -150,7 +147,7 @@ class CoordinatedController:
                  backend: str | None = None, backend_options: dict | None = None,
                  margin: float = 0.0, safety: float = 1.0, torque_limit: Any = None,
                  f_max: Any = None, on_infeasible: str = "raise",
-                 null_space: tuple[float, float] | None = None, q_rest: Any = None,
+                 null_space: tuple[float, float] | str | None = None, q_rest: Any = None,
                  singular_tol: float = 1e-6) -> None:
         if not isinstance(system, HandObjectSystem):
             raise ValidationError("system", f"expected a HandObjectSystem, got "
@@ -203,27 +200,30 @@ class CoordinatedController:
         self._KI = None if gains.KI is None else check_force_gain(gains.KI, E)
 
         # thm5.2's posture term
-        self._null = None
-        if null_space is not None:
-            if law != "thm5.2":
-                raise ValidationError("null_space", "a posture term applies to law='thm5.2' "
-                                      "(redundant fingers) only")
-            kp, kv = (float(v) for v in null_space)
+        self._null: tuple[float, float, np.ndarray] | None = None     # None: "thesis"
+        if (null_space is not None or q_rest is not None) and law != "thm5.2":
+            raise ValidationError("null_space", "the internal motion applies to law='thm5.2' "
+                                  "(redundant fingers) only")
+        if null_space != "thesis" and law == "thm5.2":
+            try:
+                kp, kv = (float(v) for v in ((25.0, 10.0) if null_space is None
+                                             else null_space))
+            except (TypeError, ValueError):
+                raise ValidationError("null_space", f"expected (K_np, K_nv) or 'thesis', got "
+                                      f"{null_space!r}", value=null_space) from None
             if not (math.isfinite(kp) and math.isfinite(kv) and kp >= 0 and kv >= 0):
                 raise ValidationError("null_space", f"gains must be finite and >= 0, got "
                                       f"{null_space!r}", value=null_space)
-            qr = system.q_nominal if q_rest is None else _state_vector(q_rest, "q_rest", m)
+            qr = system.q_nominal if q_rest is None else state_vector(q_rest, "q_rest", m)
             self._null = (kp, kv, np.array(qr, dtype=float))
 
-        # finger blocks for the singularity test
-        self._blocks = [(dyn.finger_rows[i], dyn.finger_cols[i]) for i in range(system.k)]
 
         # the allocator: built once
         self.allocator = None
         self._limits = None
         if torque_limit is not None:
             tl = np.asarray(torque_limit, dtype=float)
-            tl = np.full(m, float(tl)) if tl.ndim == 0 else _state_vector(tl, "torque_limit", m)
+            tl = np.full(m, float(tl)) if tl.ndim == 0 else state_vector(tl, "torque_limit", m)
             if np.any(tl <= 0):
                 i = int(np.argmin(tl))
                 raise ValidationError("torque_limit", f"must be > 0 N m, got {tl[i]}", index=i,
@@ -275,7 +275,7 @@ class CoordinatedController:
             for i, c in enumerate(grasp.cones):
                 x[o[i] + c.normal_index] = s
         else:
-            x = _state_vector(squeeze, "squeeze", n).copy()
+            x = state_vector(squeeze, "squeeze", n).copy()
         return self._P_eta @ x
 
     def reset(self) -> None:
@@ -300,17 +300,25 @@ class CoordinatedController:
         """``x_o^d(t)`` (n,) N, projected onto ``eta(G)``."""
         if self._squeeze_fn is None:
             return self._xod.copy()
-        return self._P_eta @ _state_vector(self._squeeze_fn(t), "squeeze", self.n)
+        return self._P_eta @ state_vector(self._squeeze_fn(t), "squeeze", self.n)
 
     # -- the tick ---------------------------------------------------------------------
     def __call__(self, t: float, state: HandObjectState) -> np.ndarray:
-        """Joint torques (m,) N m at time ``t`` (s) for the measured ``state``."""
+        """Joint torques (m,) N m at time ``t`` (s) for the measured ``state``.
+
+        Checks the state's shapes and finiteness (cheaply; ``pose`` is not checked
+        to be a rigid motion), then runs the law; the :class:`ControlTick` is in
+        :attr:`last`.  Raises :class:`~gforce.control.errors.SingularHandJacobian`,
+        :class:`~gforce.control.errors.OrientationSingularity` or (policy
+        ``"raise"``) :class:`~gforce.control.errors.AllocationInfeasible`, each
+        with ``t``.
+        """
         clock = time.perf_counter
         t_start = clock()
         m, d = self.m, self.d
-        q = _state_vector(state.q, "q", m)
-        dq = _state_vector(state.dq, "dq", m)
-        V = _state_vector(state.twist, "twist", d)
+        q = state_vector(state.q, "q", m)
+        dq = state_vector(state.dq, "dq", m)
+        V = state_vector(state.twist, "twist", d)
         g = state.pose
         if type(g) is not np.ndarray or g.shape != (4, 4):
             g = np.asarray(g, dtype=float)
@@ -319,7 +327,7 @@ class CoordinatedController:
         dyn = self.dynamics
         terms = dyn.update(q, dq, g, V)              # kinematics, dynamics, grasp update
         J, G = terms.J_h, terms.G
-        self._check_singular(J, t)
+        self._check_singular(terms.measure, t)
         ref = self.trajectory.at(t)
         Kp, Kv = self.gains.Kp, self.gains.Kv
         Vdot, e_p, e_v = self.param.reference(g, V, ref[0], ref[1], ref[2], Kp, Kv, t)
@@ -331,10 +339,13 @@ class CoordinatedController:
         x_ref = dyn.G_pinv @ w
         x_ref += xod
         if self.law == "thm5.1":
-            qdd = np.linalg.solve(J, rhs)
+            qdd, info = _dgesv(J, rhs)[2:]
+            if info != 0:                            # exactly singular (the measure passed)
+                raise SingularHandJacobian(f"t = {t:.6g} s: J_h is singular (LU pivot {info})",
+                                           t=float(t), measure=0.0)
         else:
             y = x_ref - dyn.G_pinv @ terms.b_o       # G^+ M_o V'_ref + x_o (eq. 5.39)
-            if self._KI is not None:
+            if self._KI is not None and self._null is None:
                 y -= self._KI @ self._integral
             qdd = self._redundant_acceleration(terms, J, rhs, y, q, dq)
         tau0 = terms.M @ qdd
@@ -357,56 +368,49 @@ class CoordinatedController:
         e_f = None
         x = x_target
         if state.contact_forces is not None and self._KI is not None:
-            xm = _state_vector(state.contact_forces, "contact_forces", self.n)
+            xm = state_vector(state.contact_forces, "contact_forces", self.n)
             e_f = self._P_eta @ (xm - x_target)
             if self._t_prev is not None:
                 self._integral += e_f * (t - self._t_prev)
             x = x_target - self._KI @ self._integral
         elif state.contact_forces is not None:
-            xm = _state_vector(state.contact_forces, "contact_forces", self.n)
+            xm = state_vector(state.contact_forces, "contact_forces", self.n)
             e_f = self._P_eta @ (xm - x_target)
         self._t_prev = t
         tau = J.T @ x
         tau += tau0
         if saturated and self._limits is not None:
             np.clip(tau, -self._limits, self._limits, out=tau)
-        self._last = ControlTick(t, tau, x.copy() if x is x_ref else x, solution, e_p, e_v,
+        self._last = ControlTick(t, tau, x, solution, e_p, e_v,
                                  e_f, clock() - t_start, saturated, infeasible)
         return tau
 
     def _redundant_acceleration(self, terms: Any, J: np.ndarray, rhs: np.ndarray,
                                 y: np.ndarray, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """``J^+ rhs + (I - J^+ J) z``, ``z = -M^-1 J^T y`` (eq. 5.39) plus the posture term."""
+        """``J^+ rhs + (I - J^+ J) z``: the posture term, or eq. 5.39's ``z = -M^-1 J^T y``."""
         JJt = J @ J.T
         qdd = J.T @ np.linalg.solve(JJt, rhs)
-        z = -np.linalg.solve(terms.M, J.T @ y)
-        if self._null is not None:
+        if self._null is None:
+            z = -np.linalg.solve(terms.M, J.T @ y)
+        else:
             kp, kv, qr = self._null
-            z -= kv * dq
+            z = -kv * dq
             z -= kp * (q - qr)
         z -= J.T @ np.linalg.solve(JJt, J @ z)
         qdd += z
         return qdd
 
-    def _check_singular(self, J: np.ndarray, t: float) -> None:
+    def _check_singular(self, measure: np.ndarray, t: float) -> None:
         tol = self.singular_tol
-        square = self.law == "thm5.1"
-        for i, (r, c) in enumerate(self._blocks):
-            B = J[r, c]
-            if square:
-                num = abs(float(np.linalg.det(B)))
-                den = float(np.prod(np.sqrt(np.einsum("ij,ij->i", B, B))))
-            else:
-                Gm = B @ B.T
-                num = abs(float(np.linalg.det(Gm)))
-                den = float(np.prod(np.diag(Gm)))
-            ratio = num / den if den > 0 else 0.0
-            if not ratio >= tol:
+        if measure.min() >= tol:
+            return
+        for i, v in enumerate(measure.tolist()):
+            if not v >= tol:
                 raise SingularHandJacobian(
-                    f"t = {t:.6g} s: finger {i}'s block of J_h is singular (Hadamard ratio "
-                    f"{ratio:.3g} < {tol:g}); the law needs J_h "
-                    f"{'invertible' if square else 'onto'} (Assumption 5.2)",
-                    t=float(t), index=i, measure=ratio)
+                    f"t = {t:.6g} s: finger {i}'s block of J_h is singular (normalised "
+                    f"determinant {v:.3g} < {tol:g}); the law needs J_h "
+                    f"{'invertible' if self.law == 'thm5.1' else 'onto'} (Assumption 5.2)",
+                    t=float(t), index=i, measure=v)
 
     def _saturated_forces(self, x_ref: np.ndarray) -> np.ndarray:
         """Each contact's reference projected onto its cone (safety-scaled, margin-shifted)."""

@@ -16,9 +16,12 @@ For a hand holding an object with fixed contacts (palm frame, SI units):
 joint exponentials' coefficients, link masses, centres of mass and inertias
 are stacked into arrays padded to the longest finger, and the contact frames
 and ``G`` taken from the system's grasp -- and :meth:`HandObjectDynamics.update`
-evaluates all fingers at once (one vectorised forward pass: the product of
-exponentials, the spatial Jacobians, a recursive Newton-Euler pass for ``N``,
-composite rigid bodies for ``M``) into preallocated :class:`DynamicsTerms`.
+evaluates all fingers at once into preallocated :class:`DynamicsTerms`: by
+default with the compiled kernel of :mod:`gforce.control.kernel` (one C call
+for the forward pass, ``J_h``, ``c_h``, a recursive Newton-Euler pass for
+``N`` and composite rigid bodies for ``M``), else in NumPy (the same forward
+pass vectorised over fingers, ``J_h`` from the grasp's per-tick
+:class:`~gforce.grasp.GraspState`).
 
 ``c_h`` is the contact-frame acceleration the fingertips have at ``q'' = 0``
 minus what the rotating contact frame accounts for: per contact, with
@@ -54,9 +57,11 @@ True
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from .. import chain as _chain
 from .. import lie
 from ..cones import wrench_basis
 from .system import HandObjectSystem
@@ -67,26 +72,12 @@ __all__ = [
     "ReducedDynamics",
     "object_inertia",
     "object_bias",
+    "jacobian_measure",
 ]
 
 _EYE3 = np.eye(3)
-# hat(c) = reshape(c @ _HAT9, (3, 3))
-_HAT9 = np.zeros((3, 9))
-for _k, (_i, _j, _s) in enumerate([(1, 2, -1.0), (2, 1, 1.0), (2, 0, -1.0), (0, 2, 1.0),
-                                   (0, 1, -1.0), (1, 0, 1.0)]):
-    _HAT9[_k // 2, 3 * _i + _j] = _s
-# ad_xi = reshape(xi @ _AD36, (6, 6)), xi = (v, w): [[hat w, hat v], [0, hat w]]
-_AD36 = np.zeros((6, 36))
-for _k in range(3):
-    _h = _HAT9[_k].reshape(3, 3)
-    _b = np.zeros((6, 6))
-    _b[:3, 3:] = _h
-    _AD36[_k] = _b.ravel()
-    _b = np.zeros((6, 6))
-    _b[:3, :3] = _h
-    _b[3:, 3:] = _h
-    _AD36[3 + _k] = _b.ravel()
-del _k, _i, _j, _s, _h, _b
+# hat(c) = reshape(c @ _HAT9, (3, 3)); ad_xi = reshape(xi @ _AD36, (6, 6)): the chain's tables
+_HAT9, _AD36 = _chain._HAT9, _chain._AD36
 
 
 def object_inertia(mass: float, inertia: np.ndarray | float, planar: bool) -> np.ndarray:
@@ -124,6 +115,25 @@ def object_bias(mass: float, inertia: np.ndarray | float, V: np.ndarray, R_po: n
                      w[0] * Iw[1] - w[1] * Iw[0]])
 
 
+def jacobian_measure(B: np.ndarray) -> np.ndarray:
+    """How far a Jacobian block ``B`` (..., r, c), ``r <= c``, is from losing rank: in [0, 1].
+
+    ``sqrt(det(B B^T)) / (|B|_F^2 / r)^(r/2)`` -- the product of the singular
+    values over their root-mean-square to the power ``r``: 1 when they are all
+    equal, 0 exactly when ``B`` is not of full row rank, invariant to scaling
+    ``B``; about ``sqrt(r) sigma_min / sigma_max`` when one singular value is small.
+    """
+    r = B.shape[-2]
+    if r == B.shape[-1]:
+        num = np.abs(np.linalg.det(B))
+    else:
+        num = np.sqrt(np.abs(np.linalg.det(B @ B.swapaxes(-1, -2))))
+    f2 = np.einsum("...ij,...ij->...", B, B) / r
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = num / f2 ** (0.5 * r)
+    return np.where(f2 > 0, out, 0.0)
+
+
 def _hat(a: np.ndarray) -> np.ndarray:
     """``hat(a)`` (..., 3, 3) of (..., 3) vectors."""
     return (a @ _HAT9).reshape(a.shape[:-1] + (3, 3))
@@ -153,6 +163,8 @@ class DynamicsTerms:
         (d,) ``C_o + N_o`` of the object (eq. 5.17), N, N m.
     G, M_o:
         (d, n) grip Jacobian and (d, d) object inertia (constant).
+    measure:
+        (k,) each finger's block of ``J_h``: its :func:`jacobian_measure` (0: singular).
     """
 
     M: np.ndarray
@@ -162,6 +174,7 @@ class DynamicsTerms:
     b_o: np.ndarray
     G: np.ndarray
     M_o: np.ndarray
+    measure: np.ndarray
 
     def reduced(self) -> ReducedDynamics:
         """The dynamics reduced to the object (Remark 5.2), see :class:`ReducedDynamics`."""
@@ -193,12 +206,15 @@ class HandObjectDynamics:
 
     ``update(q, dq, pose, twist)`` returns the :class:`DynamicsTerms` (its own
     preallocated arrays).  Also exposes the constants ``G`` (d, n), its
-    pseudo-inverse ``G_pinv`` (n, d), ``M_o`` (d, d), the finger-block layout
-    (``finger_rows``, ``finger_cols``: slices of ``J_h`` per finger) and, after
-    an update, the fingertips' spatial tool twists ``tip_twists`` (k, 6).
+    pseudo-inverse ``G_pinv`` (n, d), ``M_o`` (d, d) and the finger-block
+    layout (``finger_rows``, ``finger_cols``: slices of ``J_h`` per finger).
+
+    ``compiled``: evaluate with the compiled kernel of :mod:`gforce.control.kernel`
+    (``True``: required; ``None``, the default: when a C compiler is available,
+    else NumPy; ``False``: NumPy).  :attr:`compiled` says which one runs.
     """
 
-    def __init__(self, system: HandObjectSystem) -> None:
+    def __init__(self, system: HandObjectSystem, compiled: bool | None = None) -> None:
         self.system = system
         hand = system.hand
         k, m = hand.k, hand.m
@@ -285,23 +301,23 @@ class HandObjectDynamics:
                 p_oc[i] = grasp.positions[i]
         self._R_oc, self._p_oc = R_oc, p_oc
         planar_rows = np.array([0, 1, 5])
-        jsrc, jdst, csrc = [], [], []
+        csrc = []
         frows = []
+        sels = []
         r0 = 0
         for i, cone in enumerate(grasp.cones):
             Bw = wrench_basis(cone.model)
             sel = np.argmax(np.abs(Bw), axis=0)                 # B is a selection matrix
             if self.planar:
                 sel = planar_rows[sel]
+            sels.append([int(r) for r in sel])
             frows.append(slice(r0, r0 + len(sel)))
-            for a, r in enumerate(sel):
-                csrc.append(i * 6 + int(r))
-                for j in np.flatnonzero(valid[i]):
-                    jsrc.append((i * L + j) * 6 + int(r))
-                    jdst.append((r0 + a) * m + gidx[i, j])
+            csrc.extend(i * 6 + int(r) for r in sel)
             r0 += len(sel)
         self.finger_rows = frows
-        self._jsrc, self._jdst, self._csrc = np.array(jsrc), np.array(jdst), np.array(csrc)
+        self._csrc = np.array(csrc)
+        # J_h per tick (NumPy path): the grasp's own per-tick state (GraspState.update)
+        self._grasp_state = grasp.state()
         self.G_pinv = np.linalg.pinv(self.G)
         self.G_pinv.setflags(write=False)
         obj = system.obj
@@ -322,14 +338,47 @@ class HandObjectDynamics:
         self._Jsr = np.zeros((k, L, 6))
         self._VA = np.zeros((k, L, 6, 2))
         self._Gs = np.zeros((k, L, 6, 6))
-        self._S6 = np.zeros((k, L, 6))
         self._M = np.zeros((m, m))
         self._N = np.zeros(m)
-        self._J = np.zeros((n, m))
+        self._J = self._grasp_state.J_h                   # written in place by its update
         self._ch = np.zeros(n)
-        self.tip_twists = np.zeros((k, 6))
         self.terms = DynamicsTerms(self._M, self._N, self._J, self._ch, np.zeros(d), self.G,
-                                   self.M_o)
+                                   self.M_o, np.zeros(k))
+        self._kernel = None
+        if compiled is not False:
+            self._kernel = self._compile(compiled is True, sels, frows)
+        if self._kernel is not None:
+            kn = self._kernel
+            self.terms = DynamicsTerms(kn.M, kn.N, kn.J, kn.ch, kn.bo, self.G, self.M_o, kn.mu)
+
+    @property
+    def compiled(self) -> bool:
+        """True if the compiled kernel evaluates the terms (else NumPy)."""
+        return self._kernel is not None
+
+    def _compile(self, required: bool, sels: list[list[int]], frows: list[slice]) -> Any:
+        from ..errors import BackendError
+        from .kernel import MAX_JOINTS, HandKernel, pack_structure
+
+        hand = self.system.hand
+        if self.L > MAX_JOINTS:
+            if required:
+                raise BackendError(f"control kernel: at most {MAX_JOINTS} joints per finger")
+            return None
+        types = np.zeros((self.k, self.L), dtype=int)
+        for i, f in enumerate(hand.fingers):
+            types[i, :f.n] = [1 if t == "R" else 0 for t in f.chain.joint_types]
+        ip, dp = pack_structure(
+            self.k, self.m, self.n, self.planar, [f.n for f in hand.fingers],
+            [int(o) for o in hand.joint_offsets[:-1]], [r.start for r in frows], sels, types,
+            self._gravity, self._mo, self._Io, self._R_oc, self._p_oc, self._S,
+            self._Lc[..., :3, :3], self._Lc[..., :3, 3], self._mass, self._Ic)
+        try:
+            return HandKernel(ip, dp, self.m, self.n, self.d, self.k)
+        except BackendError:
+            if required:
+                raise
+            return None
 
     # ------------------------------------------------------------------------------
     def update(self, q: np.ndarray, dq: np.ndarray, pose: np.ndarray, twist: np.ndarray
@@ -338,6 +387,14 @@ class HandObjectDynamics:
 
         No input checks (the per-tick path; callers check shapes once).
         """
+        if self._kernel is not None:
+            self._kernel.run(q, dq, pose, twist)
+            return self.terms
+        return self._update_numpy(q, dq, pose, twist)
+
+    def _update_numpy(self, q: np.ndarray, dq: np.ndarray, pose: np.ndarray,
+                      twist: np.ndarray) -> DynamicsTerms:
+        """:meth:`update` in NumPy (the reference the compiled kernel is tested against)."""
         k, L = self.k, self.L
         Q, DQ = self._Q, self._DQ
         Q.flat[self._qsrc] = q
@@ -366,8 +423,7 @@ class HandObjectDynamics:
         Ac *= DQ[..., None]
         A = VA[..., 1]
         np.cumsum(Ac, axis=1, out=A)
-        tip = self.tip_twists
-        tip[:] = V[:, L - 1]
+        tip = V[:, L - 1]
         abias = A[:, L - 1].copy()                 # J_s' q' of each fingertip (k, 6)
         A[..., :3] -= self._gravity
         # link inertias in palm coordinates at q
@@ -395,11 +451,7 @@ class HandObjectDynamics:
         R_po = pose[:3, :3]
         Rpc = R_po @ self._R_oc                                 # (k, 3, 3)
         pc = self._p_oc @ R_po.T + pose[:3, 3]                  # (k, 3)
-        Jw = Jsr[..., 3:]
-        S6 = self._S6
-        np.matmul(Jsr[..., :3] + _cross(Jw, pc[:, None, :]), Rpc, out=S6[..., :3])
-        np.matmul(Jw, Rpc, out=S6[..., 3:])
-        self._J.flat[self._jdst] = S6.ravel()[self._jsrc]
+        self._grasp_state.update(q, pose, touch_tol=None)   # J_h (eq. 3.48), in place
         if self.planar:
             wo = R_po[:, 2] * twist[2]
         else:
@@ -413,6 +465,9 @@ class HandObjectDynamics:
         c6 = _rotate6(c6, Rpc)
         self._ch[:] = c6.ravel()[self._csrc]
         self.terms.b_o = object_bias(self._mo, self._Io, twist, R_po, self._gravity, self.planar)
+        J = self._J
+        self.terms.measure[:] = [jacobian_measure(J[r, c]) for r, c in
+                                 zip(self.finger_rows, self.finger_cols, strict=True)]
         return self.terms
 
     def reduced(self, q: np.ndarray, dq: np.ndarray, pose: np.ndarray, twist: np.ndarray

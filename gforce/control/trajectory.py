@@ -46,7 +46,7 @@ import numpy as np
 from .. import lie
 from .._validate import as_array, as_vector
 from ..errors import ShapeError, ValidationError
-from .orientation import rpy_matrix, rpy_rate_matrix, rpy_rate_matrix_dot
+from .orientation import _cross3, _mtv, rpy_matrix, rpy_rate_dot_times, rpy_rate_times
 
 __all__ = [
     "TrajectoryPoint",
@@ -88,6 +88,19 @@ def minimum_jerk(tau: float) -> tuple[float, float, float]:
     return (t2 * tau * (10.0 - 15.0 * tau + 6.0 * t2),
             30.0 * t2 * (1.0 - 2.0 * tau + t2),
             60.0 * tau * (1.0 - 3.0 * tau + 2.0 * t2))
+
+
+def _waypoint_times(times: Any, count: int, what: str) -> np.ndarray:
+    """Strictly increasing waypoint times (N,) s, one per ``what`` (``count`` given, N >= 2)."""
+    ts = as_vector(times, "times")
+    if count != ts.shape[0] or ts.shape[0] < 2:
+        raise ShapeError(what, f"expected one waypoint per time (>= 2), got {count} {what} "
+                         f"and {ts.shape[0]} times")
+    bad = np.nonzero(np.diff(ts) <= 0)[0]
+    if bad.size:
+        i = int(bad[0]) + 1
+        raise ValidationError("times", "must increase strictly", index=i, value=float(ts[i]))
+    return ts.copy()
 
 
 def _duration(x: Any, name: str) -> float:
@@ -186,20 +199,12 @@ class WaypointPath(Path):
     """
 
     def __init__(self, times: Any, points: Any, mode: str = "stop") -> None:
-        ts = as_vector(times, "times")
         P = as_array(points, "points", (None, None))
-        if P.shape[0] != ts.shape[0] or ts.shape[0] < 2:
-            raise ShapeError("points", f"expected one waypoint per time (>= 2), got "
-                             f"{P.shape[0]} points and {ts.shape[0]} times")
-        bad = np.nonzero(np.diff(ts) <= 0)[0]
-        if bad.size:
-            i = int(bad[0]) + 1
-            raise ValidationError("times", "must increase strictly", index=i,
-                                  value=float(ts[i]))
+        ts = _waypoint_times(times, P.shape[0], "points")
         if mode not in ("stop", "spline"):
             raise ValidationError("mode", f"must be 'stop' or 'spline', got {mode!r}",
                                   value=mode)
-        self.times, self.points, self.mode = ts.copy(), P.copy(), mode
+        self.times, self.points, self.mode = ts, P.copy(), mode
         self.k = P.shape[1]
         self.duration = float(ts[-1])
         if mode == "spline":
@@ -304,15 +309,20 @@ class RPYTrajectory(Trajectory):
 
     def at(self, t: float) -> TrajectoryPoint:
         x, dx, ddx = self.path.evaluate(t)
-        phi, dphi = x[3:], dx[3:]
-        R = rpy_matrix(phi)
-        U = rpy_rate_matrix(phi)
-        v = R.T @ dx[:3]
-        w = U @ dphi
-        g = lie.transform(R, x[:3])
-        acc = np.concatenate([R.T @ ddx[:3] - np.cross(w, v),
-                              U @ ddx[3:] + rpy_rate_matrix_dot(phi, dphi) @ dphi])
-        return TrajectoryPoint(g, np.concatenate([v, w]), acc)
+        xl, dl, al = x.tolist(), dx.tolist(), ddx.tolist()
+        phi, dphi = xl[3:], dl[3:]
+        R = rpy_matrix(phi).tolist()
+        v = _mtv(R, dl)
+        w = rpy_rate_times(phi, dphi)
+        lin = _mtv(R, al)
+        wv = _cross3(w, v)
+        ang = rpy_rate_times(phi, al[3:])
+        ud = rpy_rate_dot_times(phi, dphi)
+        g = np.array([[R[0][0], R[0][1], R[0][2], xl[0]], [R[1][0], R[1][1], R[1][2], xl[1]],
+                      [R[2][0], R[2][1], R[2][2], xl[2]], [0.0, 0.0, 0.0, 1.0]])
+        return TrajectoryPoint(g, np.array([v[0], v[1], v[2], w[0], w[1], w[2]]),
+                               np.array([lin[0] - wv[0], lin[1] - wv[1], lin[2] - wv[2],
+                                         ang[0] + ud[0], ang[1] + ud[1], ang[2] + ud[2]]))
 
 
 def _pose(x: Any, name: str) -> np.ndarray:
@@ -359,17 +369,9 @@ class GeodesicWaypoints(Trajectory):
     planar = False
 
     def __init__(self, times: Any, poses: Any) -> None:
-        ts = as_vector(times, "times")
         Ps = as_array(poses, "poses", (None, 4, 4))
-        if Ps.shape[0] != ts.shape[0] or ts.shape[0] < 2:
-            raise ShapeError("poses", f"expected one pose per time (>= 2), got {Ps.shape[0]} "
-                             f"poses and {ts.shape[0]} times")
-        bad = np.nonzero(np.diff(ts) <= 0)[0]
-        if bad.size:
-            i = int(bad[0]) + 1
-            raise ValidationError("times", "must increase strictly", index=i,
-                                  value=float(ts[i]))
-        self.times = ts.copy()
+        ts = _waypoint_times(times, Ps.shape[0], "poses")
+        self.times = ts
         self.duration = float(ts[-1])
         self._segments = [GeodesicMinimumJerk(Ps[i], Ps[i + 1], ts[i + 1] - ts[i], ts[i])
                           for i in range(len(ts) - 1)]
