@@ -102,8 +102,7 @@ def make_controller(model: Model, system: Any, trajectory: Any, spec: Controller
         backend=spec.backend, margin=spec.margin, safety=spec.safety,
         torque_limit=arr(spec.torque_limit), f_max=arr(spec.f_max),
         on_infeasible=spec.on_infeasible,
-        null_space=None if spec.null_space is None else tuple(spec.null_space),
-        q_rest=model.q)
+        null_space=None if spec.null_space is None else tuple(spec.null_space))
 
 
 def _files_from(folder: Path) -> dict[str, bytes]:

@@ -18,7 +18,8 @@
 LQR design ``lqr: {q, r}``; ``ki`` the internal-force integral gain), the internal
 force ``squeeze`` (N), the ``allocation`` (``analytic``, eq. 5.19, or ``socp`` per
 tick with a ``backend``, ``margin``, ``safety``, ``torque_limit``, ``f_max``,
-``on_infeasible``) and the orientation parametrisation.
+``on_infeasible``), the orientation parametrisation and, for Theorem 5.2, the
+posture gains ``null_space: [K_np, K_nv]`` towards the file's configuration.
 
 ``simulation`` holds the run's settings: ``t_final``, ``dt``, ``control_dt`` (s),
 ``gravity`` (palm frame, m/s^2), ``start_offset`` (m, added to the trajectory's
@@ -173,6 +174,9 @@ class ControllerSpec(Spec):
 
     @model_validator(mode="after")
     def _socp_only(self) -> ControllerSpec:
+        if self.null_space is not None and self.law != "thm5.2":
+            raise ValueError("null_space (the posture term in the fingers' internal motions) "
+                             "applies to law: thm5.2 (redundant fingers) only")
         if self.allocation == "analytic":
             given = [k for k, v in (("margin", self.margin != 0.0), ("safety", self.safety != 1.0),
                                     ("torque_limit", self.torque_limit is not None),
