@@ -10,7 +10,7 @@ or not at all.
 
 >>> import tempfile, os
 >>> with tempfile.TemporaryDirectory() as d:
-...     o = JobOutput("demo-0123", "ok", {"metrics": {"x": 1.0}}, {"a.csv": b"t\\n0\\n"})
+...     o = JobOutput("demo-0123", "ok", {"status": "ok"}, {"a.csv": b"t\\n0\\n"})
 ...     folder = write_output(d, o)
 ...     sorted(os.listdir(folder)), is_finished(d, "demo-0123")
 (['a.csv', 'result.json'], True)

@@ -58,6 +58,11 @@ class LinkInertia(Spec):
     frame: Pose | None = None
 
 
+def _one_link_per_joint(links: list[LinkInertia] | None, n: int) -> None:
+    if links is not None and len(links) != n:
+        raise ValueError(f"links has {len(links)} entries but the finger has {n} joints")
+
+
 class PlanarFinger(Spec):
     """A planar nR finger: ``lengths`` m; joint i about ``axes[i] * z`` (default +1);
     optional ``masses`` kg, ``com`` (distance from joint i along link i, m; default
@@ -106,9 +111,7 @@ class SpatialFinger(Spec):
 
     @model_validator(mode="after")
     def _links(self) -> SpatialFinger:
-        if self.links is not None and len(self.links) != len(self.joints):
-            raise ValueError(f"links has {len(self.links)} entries but the finger has "
-                             f"{len(self.joints)} joints")
+        _one_link_per_joint(self.links, len(self.joints))
         return self
 
 
@@ -123,9 +126,7 @@ class PoeFinger(Spec):
 
     @model_validator(mode="after")
     def _links(self) -> PoeFinger:
-        if self.links is not None and len(self.links) != len(self.twists):
-            raise ValueError(f"links has {len(self.links)} entries but the finger has "
-                             f"{len(self.twists)} joints")
+        _one_link_per_joint(self.links, len(self.twists))
         return self
 
 
