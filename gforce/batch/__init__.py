@@ -9,7 +9,14 @@ remote Dask clusters, progress, resume) and :mod:`.summary` (the summary table).
 from __future__ import annotations
 
 from .analyses import RUNNERS, AnalysisResult
-from .engine import BatchReport, SchedulerUnreachable, connect, default_workers, run_batch
+from .engine import (
+    BatchError,
+    BatchReport,
+    SchedulerUnreachable,
+    connect,
+    default_workers,
+    run_batch,
+)
 from .outputs import JobOutput, OutputDirError, is_finished, prepare_output_dir, write_output
 from .runner import run_job
 from .summary import format_table, summary_csv, summary_row
@@ -17,6 +24,7 @@ from .summary import format_table, summary_csv, summary_row
 __all__ = [
     "RUNNERS",
     "AnalysisResult",
+    "BatchError",
     "BatchReport",
     "JobOutput",
     "OutputDirError",

@@ -41,7 +41,8 @@ from .outputs import (
 from .runner import run_job
 from .summary import summary_csv, summary_row
 
-__all__ = ["BatchReport", "SchedulerUnreachable", "connect", "run_batch", "default_workers"]
+__all__ = ["BatchReport", "BatchError", "SchedulerUnreachable", "connect", "run_batch",
+           "default_workers", "warm_worker"]
 
 #: what each local worker process's environment gets (one BLAS thread: the workers are
 #: the parallelism)
@@ -49,7 +50,11 @@ WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THRE
               "MPLBACKEND": "Agg"}
 
 
-class SchedulerUnreachable(GforceError):
+class BatchError(GforceError):
+    """The batch engine could not run (a cluster that does not start)."""
+
+
+class SchedulerUnreachable(BatchError):
     """The Dask scheduler given by ``--scheduler`` cannot be reached."""
 
 
@@ -76,6 +81,12 @@ class BatchReport:
         return self.failed == 0
 
 
+def _said(exc: BaseException) -> str:
+    """``Type: first line of the message``."""
+    text = str(exc).strip()
+    return f"{type(exc).__name__}: {text.splitlines()[0]}" if text else type(exc).__name__
+
+
 def default_workers() -> int:
     """One worker per core this process may use."""
     try:
@@ -96,14 +107,39 @@ def connect(scheduler: str | None = None, workers: int | None = None, *,
         except (OSError, TimeoutError, ValueError) as exc:
             raise SchedulerUnreachable(
                 f"cannot reach the Dask scheduler at {scheduler!r} within {connect_timeout:g} "
-                f"s ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
+                f"s ({_said(exc)}); "
                 "check the address (tcp://host:8786) and that the scheduler is running") \
                 from None
+        try:
+            client.wait_for_workers(1, timeout=connect_timeout)
+            client.run(warm_worker)
+        except Exception as exc:  # noqa: BLE001 - a cluster that cannot run gforce jobs
+            client.close()
+            raise BatchError(f"the Dask cluster at {scheduler!r} cannot run gforce jobs "
+                             f"({_said(exc)}); its workers need gforce installed, and at "
+                             "least one worker") from None
         return client, None
     n = default_workers() if workers is None else workers
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR, env=WORKER_ENV)
-    return Client(cluster), cluster
+    try:
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR,
+                               env=WORKER_ENV)
+    except Exception as exc:  # noqa: BLE001 - Dask's start-up errors, said plainly
+        raise BatchError(f"could not start a local Dask cluster of {n} workers "
+                         f"({_said(exc)}); a script that calls run_batch "
+                         "needs the `if __name__ == '__main__':` guard") from None
+    client = Client(cluster)
+    client.run(warm_worker)
+    return client, cluster
+
+
+def warm_worker() -> None:
+    """Import what every job needs (the solvers, the plots), once per worker process,
+    before the first job -- so that jobs' timings are the jobs'."""
+    from ..forces import ForceAllocator  # noqa: F401
+    from . import analyses, figures  # noqa: F401
+
+    figures.new_figure()
 
 
 def _failed(job: Job, exc: BaseException) -> JobOutput:
