@@ -283,3 +283,26 @@ def test_fuzz_malformed_files_never_traceback(tmp_path, monkeypatch):
             if line is not None:
                 assert 1 <= line <= max(n_lines, 1), (ln, n_lines)
     assert invalid >= 500
+
+
+def test_batch_runs_a_folder_of_problem_files(tmp_path):
+    folder = tmp_path / "probs"
+    folder.mkdir()
+    for name in ("peg_in_hole_grasp.yaml", "ball_on_plane.yaml"):
+        (folder / name).write_text((ROOT / "problems" / name).read_text())
+    code, out, err = _run(["batch", str(folder), "--serial", "--no-progress", "--out",
+                           str(tmp_path / "o"), "--set", "outputs.plots=false"])
+    assert code == EXIT_OK, err
+    assert "2 jobs: 2 run, 0 already finished, 0 failed" in out
+    code, out, _ = _run(["batch", str(folder), "--serial", "--no-progress", "--resume",
+                         "--out", str(tmp_path / "o"), "--set", "outputs.plots=false"])
+    assert code == EXIT_OK and "2 jobs: 0 run, 2 already finished" in out
+
+
+def test_a_bad_set_option_is_invalid_input(tmp_path):
+    code, _, err = _run(["validate", str(ROOT / "problems" / "ball_on_plane.yaml"),
+                         "--set", "contacts[5].mu=0.3"])
+    assert code == EXIT_INVALID and "--set:1:1: contacts[5].mu:" in err
+    code, _, err = _run(["validate", str(ROOT / "problems" / "ball_on_plane.yaml"),
+                         "--set", "object.mass=-2"])
+    assert code == EXIT_INVALID and "object.mass: Input should be greater than 0" in err

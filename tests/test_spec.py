@@ -300,3 +300,31 @@ def test_a_bad_urdf_is_reported_at_the_files_field(tmp_path):
     (issue,) = _issues(_write(tmp_path, text))
     assert issue["field"] == "hand.urdf.file" and issue["line"] == 2 and issue["col"] == 16
     assert "URDF line 7" in issue["msg"]
+
+
+def test_random_sweeps_are_seeded_and_within_their_ranges(tmp_path):
+    sweep = ("sweep:\n  mode: random\n  samples: 12\n  seed: 7\n  parameters:\n"
+             "    - {path: 'contacts[*].mu', uniform: [0.2, 0.9]}\n"
+             "    - {path: object.mass, loguniform: [0.1, 10.0]}\n"
+             "    - {path: 'analyses[0].tol', choice: [1.0e-7, 1.0e-6]}\n")
+    f = _write(tmp_path, BASE + sweep)
+    a, b = load_problem(str(f)).jobs, load_problem(str(f)).jobs
+    assert [j.id for j in a] == [j.id for j in b] and len({j.id for j in a}) == 12
+    for j in a:
+        mu = j.overrides["contacts[*].mu"]
+        assert 0.2 <= mu <= 0.9 and all(c.mu == mu for c in j.problem.contacts)
+        assert 0.1 <= j.problem.object.mass <= 10.0
+        assert j.problem.analyses[0].tol in (1e-7, 1e-6)
+    other = load_problem(str(_write(tmp_path, BASE + sweep.replace("seed: 7", "seed: 8"),
+                                    "q.yaml"))).jobs
+    assert [j.id for j in other] != [j.id for j in a]
+
+
+def test_sweep_cases_set_fields_together(tmp_path):
+    sweep = ("sweep:\n  cases:\n    - {'contacts[0].mu': 0.3, 'contacts[1].mu': 0.4}\n"
+             "    - {'contacts[0].mu': 0.6}\n  parameters:\n"
+             "    - {path: object.mass, values: [1.0, 2.0]}\n")
+    jobs = load_problem(str(_write(tmp_path, BASE + sweep))).jobs
+    got = [(j.problem.contacts[0].mu, j.problem.contacts[1].mu, j.problem.object.mass)
+           for j in jobs]
+    assert got == [(0.3, 0.4, 1.0), (0.3, 0.4, 2.0), (0.6, 0.5, 1.0), (0.6, 0.5, 2.0)]
