@@ -4,11 +4,12 @@ Dask cluster of 2 workers against the serial run of the same jobs in the same se
 Run from the repository root: ``python -m bench.batch`` (or ``invoke bench --only batch``).
 
 Printed: the wall time of each engine (median of ``--rounds`` rounds, interleaved), the
-Dask cluster's start-up time (reported apart), the speed-up (target >= 1.6x on 2
-cores, without the start-up), the per-job compute time (median and p99, measured inside
-each job) and the engine's per-job overhead -- wall time x workers minus the jobs' own
-compute time, per job: for the serial engine that is writing the job's folder, for Dask
-also scheduling, pickling and shipping the results back.
+Dask cluster's start-up and shut-down times (reported apart), the speed-up (target >=
+1.6x on 2 cores, without start-up and shut-down, and with them), the per-job compute
+time (median and p99, measured inside each job) and the engine's per-job overhead --
+wall time x workers minus the jobs' own compute time, per job: for the serial engine
+writing the job's folder and the summary, for Dask also scheduling, pickling, shipping
+the results back and the idle tail of the last jobs.
 """
 
 from __future__ import annotations
@@ -32,7 +33,8 @@ TARGET_SPEEDUP = 1.6
 
 
 def _round(jobs, folder: Path, serial: bool, workers: int) -> tuple[float, float, float, list]:
-    """``(wall s, start-up s, summed job compute s, per-job compute s)`` of one batch."""
+    """``(wall s without the cluster's start-up and shut-down, those two s, summed job
+    compute s, per-job compute s)`` of one batch."""
     shutil.rmtree(folder, ignore_errors=True)
     rep = run_batch(jobs, str(folder), serial=serial, workers=workers, progress=False)
     assert rep.ok and rep.ran == len(jobs), "the benchmark batch failed"
@@ -42,7 +44,8 @@ def _round(jobs, folder: Path, serial: bool, workers: int) -> tuple[float, float
     for jid in rep.job_ids:
         r = json.loads((folder / jid / "result.json").read_text())
         per_job.append(float(r["timing"]["total_s"]))
-    return rep.wall_s, rep.startup_s, rep.compute_s, per_job
+    return rep.wall_s - rep.startup_s - rep.shutdown_s, rep.startup_s + rep.shutdown_s, \
+        rep.compute_s, per_job
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -61,9 +64,9 @@ def main(argv: list[str] | None = None) -> None:
             oh_s.append((w - comp) / n)
             per_job += pj
             w, st, comp, _ = _round(jobs, tmp / "dask", False, args.workers)
-            dask.append(w - st)
+            dask.append(w)
             startup.append(st)
-            oh_d.append(((w - st) * args.workers - comp) / n)
+            oh_d.append((w * args.workers - comp) / n)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     ts, td = float(np.median(serial)), float(np.median(dask))
@@ -72,10 +75,10 @@ def main(argv: list[str] | None = None) -> None:
     print(f"\n== batch engine: {SWEEP.name}, {n} jobs, median of {args.rounds} rounds")
     print(f"{'serial (this process)':<36}{ts:9.2f} s")
     print(f"{f'dask local cluster, {args.workers} workers':<36}{td:9.2f} s   "
-          f"(+ {np.median(startup):.2f} s cluster start-up)")
+          f"(+ {np.median(startup):.2f} s cluster start-up and shut-down)")
     speedup = ts / td
     print(f"{'speed-up (dask vs serial)':<36}{speedup:9.2f}x  (target >= {TARGET_SPEEDUP}x; "
-          f"{ts / (td + float(np.median(startup))):.2f}x with the start-up)")
+          f"{ts / (td + float(np.median(startup))):.2f}x with them)")
     print(f"{'job compute, median / p99':<36}{1e3 * job.median:9.1f} ms / "
           f"{1e3 * job.p99:.1f} ms")
     print(f"{'engine overhead per job, serial':<36}{1e3 * np.median(oh_s):9.2f} ms")

@@ -3,9 +3,10 @@
 :func:`run_batch` runs jobs on a local ``dask.distributed`` cluster (one
 single-threaded worker process per core by default), on an existing cluster
 given by its scheduler address (the way past one machine), or serially in this
-process.  Workers compute; this process writes each finished job's folder at
-once and atomically (:func:`~gforce.batch.outputs.write_output`), so a batch
-that is interrupted loses no finished result, and ``resume=True`` skips every
+process.  Each finished job's folder is written at once and atomically
+(:func:`~gforce.batch.outputs.write_output`) -- by the worker itself on a local
+cluster, by this process for a remote one -- so a batch that is interrupted loses
+no finished result, and ``resume=True`` skips every
 job whose successful ``result.json`` is already there (job ids are content
 hashes, so a changed job is a new job).  A failed job records its error and the
 batch goes on.  At the end ``summary.csv`` holds one row per job.
@@ -42,7 +43,7 @@ from .runner import run_job
 from .summary import summary_csv, summary_row
 
 __all__ = ["BatchReport", "BatchError", "SchedulerUnreachable", "connect", "run_batch",
-           "default_workers", "warm_worker"]
+           "run_and_write", "default_workers", "warm_worker"]
 
 #: what each local worker process's environment gets (one BLAS thread: the workers are
 #: the parallelism)
@@ -60,7 +61,8 @@ class SchedulerUnreachable(BatchError):
 
 @dataclass
 class BatchReport:
-    """How a batch went: job counts, the summary rows, the wall and compute time (s)."""
+    """How a batch went: job counts, the summary rows, the wall time and the jobs' summed
+    compute time (s); ``startup`` and ``shutdown`` the Dask cluster's (in the wall time)."""
 
     out_dir: str
     total: int
@@ -73,6 +75,7 @@ class BatchReport:
     engine: str
     workers: int
     startup_s: float = 0.0
+    shutdown_s: float = 0.0
     job_ids: list[str] = field(default_factory=list)
 
     @property
@@ -142,6 +145,14 @@ def warm_worker() -> None:
     figures.new_figure()
 
 
+def run_and_write(job: Job, out_dir: str) -> JobOutput:
+    """:func:`run_job` and :func:`write_output` in one go (a worker sharing the output
+    directory); returns the output without its files."""
+    o = run_job(job)
+    write_output(out_dir, o)
+    return JobOutput(o.job_id, o.status, o.result, {})
+
+
 def _failed(job: Job, exc: BaseException) -> JobOutput:
     result = {"status": "failed",
               "job": {"id": job.id, "name": job.name, "index": job.index, "source": job.source,
@@ -188,11 +199,11 @@ def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
                file=sys.stderr, dynamic_ncols=True)
     compute = 0.0
     failed = 0
-    startup = 0.0
+    startup = shutdown = 0.0
 
-    def finish(o: JobOutput) -> None:
+    def finish(o: JobOutput, written: bool = False) -> None:
         nonlocal compute, failed
-        folder = write_output(out, o)
+        folder = os.path.join(out, o.job_id) if written else write_output(out, o)
         compute += float(o.result.get("timing", {}).get("total_s") or 0.0)
         failed += o.status != "ok"
         bar.update(1)
@@ -215,20 +226,27 @@ def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
                 from dask.distributed import as_completed
 
                 n_workers = len(client.scheduler_info().get("workers", {})) or (workers or 0)
-                futures = client.map(run_job, todo, key=[f"gforce-{j.id}" for j in todo],
-                                     pure=False)
+                # a local cluster shares this file system: its workers write their jobs'
+                # folders themselves (atomically) and send back the result document only;
+                # a remote cluster's workers send the files and this process writes them
+                local = cluster is not None
+                futures = client.map(run_and_write if local else run_job, todo,
+                                     *([[out] * len(todo)] if local else []),
+                                     key=[f"gforce-{j.id}" for j in todo], pure=False)
                 by_key = {f.key: j for f, j in zip(futures, todo, strict=True)}
                 for fut in as_completed(futures):
                     try:
-                        o = fut.result()
+                        o, written = fut.result(), local
                     except Exception as exc:  # noqa: BLE001 - a lost worker fails that job
-                        o = _failed(by_key[fut.key], exc)
-                    finish(o)
+                        o, written = _failed(by_key[fut.key], exc), False
+                    finish(o, written)
                     fut.release()
             finally:
+                t_close = time.perf_counter()
                 client.close()
                 if cluster is not None:
                     cluster.close()
+                shutdown = time.perf_counter() - t_close
     finally:
         bar.close()
     rows = []
@@ -239,4 +257,4 @@ def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
     failed_total = sum(r.get("status") != "ok" for r in rows)
     return BatchReport(out, len(unique), len(todo), skipped, failed_total, rows,
                        time.perf_counter() - t_start, compute, engine, n_workers, startup,
-                       list(unique))
+                       shutdown, list(unique))
