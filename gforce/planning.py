@@ -40,12 +40,12 @@ from .grasp import Grasp
 from .quality import (
     MuWBracket,
     TaskEllipsoid,
-    _gamma,
-    _pm,
+    check_gamma,
     mu_t,
     mu_t_batch,
     mu_w,
     mu_w_batch,
+    pm_from,
 )
 
 __all__ = ["SweepCurves", "GraspPlan", "score_grasps", "plan_grasp"]
@@ -139,7 +139,7 @@ def score_grasps(grasps: Sequence[Grasp], wrench_task: TaskEllipsoid,
     ``cones=True`` ``mu_w`` is the midpoint of each grasp's certified bracket (one at a
     time: the brackets are not vectorised).
     """
-    g = _gamma(gamma)
+    g = check_gamma(gamma)
     if len(grasps) == 0:
         return np.zeros(0), np.zeros(0), np.zeros(0)
     for i, gr in enumerate(grasps):
@@ -160,7 +160,7 @@ def score_grasps(grasps: Sequence[Grasp], wrench_task: TaskEllipsoid,
             res = mu_w(gr, wrench_task, cones=True, rtol=rtol)
             assert isinstance(res, MuWBracket)
             mw[i] = res.value
-    return mt, mw, _pm(mt, mw, g)
+    return mt, mw, pm_from(mt, mw, g)
 
 
 def _bounds(bounds: Any) -> np.ndarray:
@@ -224,7 +224,7 @@ def plan_grasp(family: GraspFamily, bounds: Any, wrench_task: TaskEllipsoid,
     Raises :class:`~gforce.errors.ValidationError` if no sweep point is feasible.
     """
     t0 = time.perf_counter()
-    g = _gamma(gamma)
+    g = check_gamma(gamma)
     if objective not in _OBJECTIVES:
         raise ValidationError("objective", f"expected one of {_OBJECTIVES}, got {objective!r}",
                               value=objective)

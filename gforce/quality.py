@@ -63,6 +63,8 @@ __all__ = [
     "mu_w_batch",
     "performance_measure_batch",
     "max_norm_on_ellipsoid",
+    "check_gamma",
+    "pm_from",
 ]
 
 _SYM_RTOL = 1e-9
@@ -1586,7 +1588,15 @@ def mu_w(grasp: Grasp, wrench_task: TaskEllipsoid, cones: bool | str = False, rt
 # =============================================================================
 
 
-def _gamma(gamma: float) -> float:
+def check_gamma(gamma: float) -> float:
+    """The selection parameter ``gamma`` of eq. 4.15, validated: a float in [0, 1].
+
+    ``gamma > 0.5`` favours dexterity (``mu_t``), ``gamma < 0.5`` power (``mu_w``).
+    Raises :class:`~gforce.errors.ValidationError` (argument ``gamma``) otherwise.
+
+    >>> check_gamma(1)
+    1.0
+    """
     if not (isinstance(gamma, (int, float, np.floating, np.integer)) and math.isfinite(gamma)
             and 0.0 <= gamma <= 1.0):
         raise ValidationError("gamma", f"selection parameter must lie in [0, 1] (eq. 4.15), got "
@@ -1594,8 +1604,17 @@ def _gamma(gamma: float) -> float:
     return float(gamma)
 
 
-def _pm(mt: Any, mw: Any, gamma: float) -> Any:
-    # 0^0 = 1: gamma = 1 gives PM = mu_t even when mu_w = 0 (and vice versa)
+def pm_from(mt: Any, mw: Any, gamma: float) -> Any:
+    """``PM = mu_t^gamma mu_w^(1 - gamma)`` (eq. 4.15) of given measures, elementwise.
+
+    ``mt`` (twist per unit joint velocity) and ``mw`` (wrench per unit joint torque) are
+    scalars or arrays of one shape; ``gamma`` a checked selection parameter
+    (:func:`check_gamma`).  ``0^0 = 1``: ``gamma = 1`` gives ``PM = mu_t`` even where
+    ``mu_w = 0`` (and vice versa).
+
+    >>> float(pm_from(4.0, 1.0, 0.5)), float(pm_from(2.0, 0.0, 1.0))
+    (2.0, 2.0)
+    """
     return np.power(mt, gamma) * np.power(mw, 1.0 - gamma)
 
 
@@ -1631,14 +1650,14 @@ def performance_measure(grasp: Grasp, wrench_task: TaskEllipsoid, twist_task: Ta
     the certified bracket of :func:`mu_w` (then PM is bracketed too, since PM is
     increasing in ``mu_w``).
     """
-    g = _gamma(gamma)
+    g = check_gamma(gamma)
     mt = float(mu_t(grasp, twist_task).value)
     res = mu_w(grasp, wrench_task, cones=cones, rtol=rtol)
     if isinstance(res, MuWBracket):
-        lo, hi = _pm(mt, res.lower, g), _pm(mt, res.upper, g)
-        return PerformanceMeasure(float(_pm(mt, res.value, g)), float(lo), float(hi), mt,
+        lo, hi = pm_from(mt, res.lower, g), pm_from(mt, res.upper, g)
+        return PerformanceMeasure(float(pm_from(mt, res.value, g)), float(lo), float(hi), mt,
                                   res.lower, res.upper, g, True, res.force_closure)
-    v = float(_pm(mt, res.value, g))
+    v = float(pm_from(mt, res.value, g))
     return PerformanceMeasure(v, v, v, mt, res.value, res.value, g, False, res.value > 0)
 
 
@@ -2127,7 +2146,7 @@ def performance_measure_batch(G: Any, J_h: Any, wrench_task: TaskEllipsoid,
     >>> bool(np.allclose(pm, np.sqrt(mt * mw)))
     True
     """
-    g = _gamma(gamma)
+    g = check_gamma(gamma)
     wt = _check_space(wrench_task, "wrench", "wrench_task", wrench_task.dim)
     tt = _check_space(twist_task, "twist", "twist_task", wrench_task.dim)
     Gs, Js = _stack(G, J_h, wt.dim)
@@ -2138,7 +2157,7 @@ def performance_measure_batch(G: Any, J_h: Any, wrench_task: TaskEllipsoid,
     else:
         mt = _mu_t_stack(Gs, Js, tt, blocks)
         mw = _mu_w_stack(Gs, Js, wt, blocks)
-    return mt, mw, _pm(mt, mw, g)
+    return mt, mw, pm_from(mt, mw, g)
 
 
 # =============================================================================
