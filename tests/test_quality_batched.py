@@ -1,0 +1,92 @@
+"""Tests of gforce.quality.batched: the closed forms vectorised over stacks of grasps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from quality_helpers import random_grasp, random_task
+
+from gforce.quality import (
+    TaskEllipsoid,
+    mu_t,
+    mu_t_batch,
+    mu_w,
+    mu_w_batch,
+    performance_measure,
+    performance_measure_batch,
+)
+
+
+def test_batched_closed_forms_equal_single():
+    rng = np.random.default_rng(2)
+    grasps = [random_grasp(rng, planar=False, models=["point"] * 4, k=4) for _ in range(30)]
+    Gs = np.stack([g.G for g in grasps])
+    fingers = np.zeros((30, 12, 12))                  # four 3-joint fingers (eq. 3.48)
+    for f in range(4):
+        fingers[:, 3 * f:3 * f + 3, 3 * f:3 * f + 3] = rng.normal(size=(30, 3, 3))
+    uneven = np.zeros((30, 12, 12))                   # fingers of 2, 4 and 6 joints
+    for a, b in ((0, 2), (2, 6), (6, 12)):
+        uneven[:, a:b, a:b] = rng.normal(size=(30, b - a, b - a))
+    for J in (rng.normal(size=(30, 12, 12)), rng.normal(size=(30, 12, 14)), fingers, uneven,
+              None):
+        wt, tt = random_task(rng, 6), random_task(rng, 6, space="twist")
+        mt_b, mw_b, pm_b = performance_measure_batch(Gs, J, wt, tt, gamma=0.3)
+        for i, g in enumerate(grasps):
+            gi = g if J is None else g.with_hand_jacobian(J[i])
+            pm = performance_measure(gi, wt, tt, 0.3)
+            assert mt_b[i] == pytest.approx(pm.mu_t, rel=1e-10)
+            assert mw_b[i] == pytest.approx(pm.mu_w_lower, rel=1e-10)
+            assert pm_b[i] == pytest.approx(pm.value, rel=1e-10)
+    # a task with a centre falls back to the exact per-grasp formula
+    wc = random_task(rng, 6, centre=True)
+    np.testing.assert_allclose(mu_w_batch(Gs, None, wc),
+                               [mu_w(g, wc).value for g in grasps], rtol=1e-10)
+    tc = random_task(rng, 6, centre=True, space="twist")
+    np.testing.assert_allclose(mu_t_batch(Gs, None, tc),
+                               [mu_t(g, tc).value for g in grasps], rtol=1e-10)
+
+
+def test_batched_closed_forms_degenerate_finger_blocks():
+    """Repeated singular values (scaled rotations), a singular finger, chunk boundaries."""
+    from gforce.quality import batched as q
+
+    rng = np.random.default_rng(21)
+    grasps = [random_grasp(rng, planar=False, models=["point"] * 4, k=4) for _ in range(12)]
+    N = q._CHUNK + 7                                  # more than one chunk
+    idx = rng.integers(0, 12, size=N)
+    Gs = np.stack([grasps[i].G for i in idx])
+    J = np.zeros((N, 12, 12))
+    for f in range(4):                                # blocks 2 R: sigma = (2, 2, 2)
+        J[:, 3 * f:3 * f + 3, 3 * f:3 * f + 3] = 2.0 * np.linalg.qr(
+            rng.normal(size=(N, 3, 3)))[0]
+    J[5, 0:3, 0:3] = np.diag([1.0, 1.0, 0.0])         # a singular finger: pseudo-inverse path
+    wt, tt = random_task(rng, 6), TaskEllipsoid(np.eye(6), space="twist")
+    mt, mw, _ = performance_measure_batch(Gs, J, wt, tt)
+    for i in list(range(8)) + [N - 3, N - 1]:
+        gi = grasps[idx[i]].with_hand_jacobian(J[i])
+        assert mt[i] == pytest.approx(mu_t(gi, tt).value, rel=1e-10, abs=1e-300)
+        assert mw[i] == pytest.approx(mu_w(gi, wt).value, rel=1e-10)
+    assert mt[5] == pytest.approx(mu_t(grasps[idx[5]].with_hand_jacobian(J[5]), tt).value,
+                                  rel=1e-10, abs=1e-14)
+
+
+def test_extreme_eigenvalue_kernel_matches_lapack():
+    from gforce.quality.batched import _eig_extreme
+
+    rng = np.random.default_rng(22)
+    mats = []
+    for p in (2, 3, 6, 12):
+        X = rng.normal(size=(300, p, p + 3))
+        mats.append(X @ np.swapaxes(X, 1, 2))               # random SPD
+        Q = np.linalg.qr(rng.normal(size=(300, p, p)))[0]
+        lam = np.sort(rng.choice([0.0, 1e-9, 1.0, 1.0, 3.0, 3.0], size=(300, p)), axis=1)
+        mats.append((Q * lam[:, None, :]) @ np.swapaxes(Q, 1, 2))   # repeated, singular
+        mats.append(np.tile(np.diag(np.linspace(1, 2, p)), (5, 1, 1)))  # already diagonal
+        mats.append(np.tile(np.eye(p), (5, 1, 1)))
+    for S in mats:
+        ref = np.linalg.eigvalsh(S)
+        scale = np.linalg.norm(S, axis=(1, 2))
+        for largest, col in ((True, -1), (False, 0)):
+            got = _eig_extreme(S, largest)
+            assert np.all(np.abs(got - ref[:, col]) <= 1e-13 * scale + 1e-300)
+
