@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 from quality_helpers import random_grasp, random_task
 
+from gforce.errors import ValidationError
 from gforce.grasp import Grasp
-from gforce.quality import TaskEllipsoid, max_norm_on_ellipsoid, mu_t, mu_w
+from gforce.quality import TaskEllipsoid, max_norm_on_ellipsoid, mu_t, mu_w, mu_w_batch
 
 
 def test_closed_forms_match_eqs_4_12_and_4_13():
@@ -85,3 +86,23 @@ def test_mu_t_rank_deficient_hand_jacobian():
     tc = TaskEllipsoid(np.eye(3), centre=[0.1, 0.0, 0.0], space="twist")
     assert 0 < mu_t(g, tc).value < mu_t(g, tw).value
 
+
+
+def test_zero_hand_jacobian_is_one_error_everywhere():
+    """mu_w divides by sigma_max(J_h): closed form, bracket and both batched paths refuse 0."""
+    g = Grasp.from_contacts([[1, 0], [-1, 0]], [[1, 0], [-1, 0]], "point", 0.5, planar=True)
+    w = TaskEllipsoid(np.eye(3))
+    flat = g.with_hand_jacobian(np.zeros((4, 4)))
+    for cones in (False, True):
+        with pytest.raises(ValidationError, match="hand Jacobian is zero") as info:
+            mu_w(flat, w, cones=cones)
+        assert info.value.argument == "grasp.J_h" and info.value.index is None
+    G = np.stack([g.G] * 5)
+    fingers = np.stack([np.eye(4)] * 5)               # two 2-joint fingers: the fast path
+    fingers[3] = 0.0
+    dense = np.stack([np.eye(4) + 0.1] * 5)           # one block: the general path
+    dense[2] = 0.0
+    for J, bad in ((fingers, 3), (dense, 2)):
+        with pytest.raises(ValidationError, match="hand Jacobian is zero") as info:
+            mu_w_batch(G, J, w)
+        assert info.value.argument == "J_h" and info.value.index == bad

@@ -11,8 +11,7 @@ from typing import Any
 import numpy as np
 
 from .._validate import as_array
-from ..errors import ValidationError
-from .closed_forms import _measure_in_image
+from .closed_forms import _measure_in_image, _nonzero_sigma_max
 from .ellipsoids import TaskEllipsoid, _check_space
 from .performance import check_gamma, pm_from
 
@@ -345,11 +344,7 @@ def _fast_closed(Gs: np.ndarray, Js: np.ndarray | None, blocks: Blocks,
             M = wt.A_inv @ Gc
             lw = _eig_extreme(M @ np.swapaxes(M, 1, 2), largest=False)
             s2 = _eig_extreme(_gram(Jb.reshape(c * k, p, p)), largest=True).reshape(c, k)
-            s = np.sqrt(np.maximum(s2.max(axis=1), 0.0))
-            bad = np.flatnonzero(s == 0)
-            if bad.size:
-                raise ValidationError("J_h", "hand Jacobian is zero: mu_w (eq. 4.11) divides "
-                                      "by sigma_max(J_h)", index=int(i + bad[0]))
+            s = _nonzero_sigma_max(np.sqrt(np.maximum(s2.max(axis=1), 0.0)), "J_h", i)
             mw[sl] = np.sqrt(np.maximum(lw, 0.0)) / s
         if tt is not None:
             T = np.swapaxes(Gc, 1, 2) @ tt.A                  # G^T B, (c, n, d)
@@ -385,11 +380,7 @@ def _sigma_max_stack(Js: np.ndarray | None, N: int, blocks: Blocks) -> np.ndarra
         n, m = Jb.shape[1:]
         S = _gram(Jb) if m <= n else _gram(np.swapaxes(Jb, 1, 2))
         s = np.maximum(s, np.sqrt(np.maximum(_eigmax_sym(S), 0.0)))
-    bad = np.flatnonzero(s == 0)
-    if bad.size:
-        raise ValidationError("J_h", "hand Jacobian is zero: mu_w (eq. 4.11) divides by "
-                              "sigma_max(J_h)", index=int(bad[0]))
-    return s
+    return _nonzero_sigma_max(s, "J_h")
 
 
 def _mu_w_stack(Gs: np.ndarray, Js: np.ndarray | None, task: TaskEllipsoid,

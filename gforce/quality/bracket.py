@@ -17,7 +17,7 @@ import numpy as np
 from ..cones import ContactModel
 from ..errors import GforceError, SolverError, ValidationError
 from ..grasp import Grasp
-from .closed_forms import ClosedFormMeasure, _mu_w_closed
+from .closed_forms import ClosedFormMeasure, _mu_w_closed, _sigma_max_jh
 from .ellipsoids import TaskEllipsoid, _check_space
 from .hull import _close, _safe_hull
 from .reachable import _OK, _clarabel, _closure, _ReachableSet, _settings
@@ -442,14 +442,6 @@ def _rtol(rtol: float) -> float:
         raise ValidationError("rtol", f"relative tolerance must lie in (0, 1), got {rtol!r}",
                               value=rtol)
     return float(rtol)
-
-
-def _sigma_max_jh(grasp: Grasp) -> float:
-    s = float(np.linalg.norm(grasp.J_h, 2))
-    if s == 0:
-        raise ValidationError("grasp.J_h", "hand Jacobian is zero: mu_w (eq. 4.11) divides by "
-                              "sigma_max(J_h)")
-    return s
 
 
 def mu_w(grasp: Grasp, wrench_task: TaskEllipsoid, cones: bool | str = False, rtol: float = 1e-2,

@@ -188,10 +188,24 @@ def mu_t(grasp: Grasp, twist_task: TaskEllipsoid) -> ClosedFormMeasure:
                              task.weights, "mu_t", 1.0)
 
 
+def _nonzero_sigma_max(s: Any, argument: str, first_index: int = 0) -> Any:
+    """``sigma_max(J_h)`` (a float, or (N,) for a stack) checked non-zero: the divisor of
+    ``mu_w`` (eqs. 4.11, 4.13).  Raises :class:`~gforce.errors.ValidationError` naming
+    ``argument`` (and, for a stack, the first zero grasp's index plus ``first_index``)."""
+    bad = np.flatnonzero(np.asarray(s) == 0)
+    if bad.size:
+        raise ValidationError(argument, "hand Jacobian is zero: mu_w (eq. 4.11) divides by "
+                              "sigma_max(J_h)",
+                              index=None if np.ndim(s) == 0 else first_index + int(bad[0]))
+    return s
+
+
+def _sigma_max_jh(grasp: Grasp) -> float:
+    """``sigma_max(J_h)`` of a grasp, > 0 (else :class:`~gforce.errors.ValidationError`)."""
+    return _nonzero_sigma_max(float(np.linalg.norm(grasp.J_h, 2)), "grasp.J_h")
+
+
 def _mu_w_closed(grasp: Grasp, task: TaskEllipsoid) -> ClosedFormMeasure:
-    smax = float(np.linalg.norm(grasp.J_h, 2))
-    if smax == 0:
-        raise ValidationError("grasp.J_h", "hand Jacobian is zero: mu_w (eq. 4.11) divides by "
-                              "sigma_max(J_h)")
+    smax = _sigma_max_jh(grasp)
     return _measure_in_image(grasp.G, task.A, task.centre, task.directions, task.weights,
                              "mu_w", 1.0 / smax)
