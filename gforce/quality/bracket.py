@@ -19,7 +19,7 @@ from ..errors import GforceError, SolverError, ValidationError
 from ..grasp import Grasp
 from .closed_forms import ClosedFormMeasure, _mu_w_closed, _sigma_max_jh
 from .ellipsoids import TaskEllipsoid, _check_space
-from .hull import _close, _safe_hull
+from .hull import _close, _facet_equations, _safe_hull
 from .reachable import _OK, _clarabel, _closure, _ReachableSet, _settings
 
 __all__ = ["MuWBracket", "mu_w"]
@@ -254,9 +254,7 @@ def _bracket(W: _ReachableSet, A: np.ndarray, c: np.ndarray, rtol: float, max_ev
         while True:
             # qhull's facet offsets carry rounding; allow for it in the lower bound
             slack = 1e-12 * float(np.max(np.abs(hull.points)))
-            planes = getattr(hull, "_gforce_planes", None)
-            eq = hull.equations if planes is None else \
-                np.column_stack([planes[:, :-1], -planes[:, -1]])
+            eq = _facet_equations(hull)
             n_facets = int(eq.shape[0])
             off = -eq[:, -1]
             low = max(float(off.min()) - slack, low_ball, low_sdp)

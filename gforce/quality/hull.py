@@ -54,6 +54,15 @@ def _safe_hull(P: np.ndarray, rng: np.random.Generator, *, incremental: bool = F
     return None
 
 
+def _facet_equations(hull: Any) -> np.ndarray:
+    """Facet planes ``[n, -b]`` (F, d+1) (``n . x <= b``) of a hull from :func:`_safe_hull`:
+    qhull's, or for a joggled hull those through its unjoggled vertices."""
+    planes = getattr(hull, "_gforce_planes", None)
+    if planes is None:
+        return hull.equations
+    return np.column_stack([planes[:, :-1], -planes[:, -1]])
+
+
 def _planes_from_vertices(hull: Any, P: np.ndarray) -> np.ndarray | None:
     """Facet planes ``(n, b)`` (F, d+1) of a joggled ('QJ') hull, recomputed through each
     facet simplex's *given* (unjoggled) vertices, so the joggle cannot move a facet out.
@@ -96,9 +105,7 @@ def _hull_epsilon(P: np.ndarray, d: int) -> tuple[float, bool, bool, np.ndarray]
         raise SolverError("epsilon: qhull could not build the pyramid wrench space's hull "
                           "(even with pulled-in and joggled points); use cones='exact'",
                           solver="qhull", status="degenerate")
-    planes = getattr(hull, "_gforce_planes", None)
-    eq = hull.equations if planes is None else \
-        np.column_stack([planes[:, :-1], -planes[:, -1]])
+    eq = _facet_equations(hull)
     _close(hull)
     dist = -eq[:, -1]
     j = int(np.argmin(dist))
