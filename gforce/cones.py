@@ -35,11 +35,14 @@ True
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
+from functools import cached_property, partial
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._validate import as_vector
 from .errors import ContactError
@@ -47,6 +50,17 @@ from .errors import ContactError
 __all__ = [
     "ContactModel",
     "ContactCone",
+    "ConeStack",
+    "gauge_point",
+    "gauge_ray",
+    "gauge_soft",
+    "project_frictionless",
+    "project_point",
+    "project_soft_elliptic",
+    "project_soft_product",
+    "section_frictionless",
+    "section_point",
+    "section_soft",
     "ConicForm",
     "wrench_basis",
     "conic_form",
@@ -158,6 +172,258 @@ def wrench_basis(model: ContactModel) -> np.ndarray:
     return B
 
 
+# ---------------------------------------------------------------------------
+# Vectorised kernels: stacks X (..., dim) of the forces of contacts of one kind
+# ---------------------------------------------------------------------------
+#
+# Every kernel is a pure function of a stack ``X`` (..., dim) -- any leading shape: one
+# contact (dim,), j contacts (j, dim), N rows of j contacts (N, j, dim) -- and of the
+# coefficients ``mu`` (dimensionless) and ``gamma`` (m), scalars or arrays broadcasting
+# against the leading shape (one value per contact).  Forces in N, ``m_n`` in N m.
+# :class:`ContactCone` (one contact) and :class:`ConeStack` (a product of cones) both
+# compute through them.
+
+
+_F64 = np.dtype(np.float64)
+
+
+def _tangent_norm(X: np.ndarray) -> np.ndarray:
+    """``|f_t|`` (...,) of point-contact forces X (..., 2) ``(f_t, f_n)`` or (..., 3)."""
+    if X.shape[-1] == 2:
+        return np.abs(X[..., 0])
+    return np.hypot(X[..., 0], X[..., 1])
+
+
+def gauge_point(X: np.ndarray, mu: ArrayLike) -> np.ndarray:
+    """Gauge ``h = |f_t| / mu`` (N) of point contacts with friction ``mu > 0`` (eq. 3.51).
+
+    ``X`` (..., 3) ``(f_t1, f_t2, f_n)`` or (..., 2) planar ``(f_t, f_n)``; returns (...).
+    A ``mu = 0`` contact is a ray: :func:`gauge_ray`.
+
+    >>> gauge_point(np.array([[0.3, 0.4, 1.0], [0.0, 0.0, 2.0]]), 0.5).tolist()
+    [1.0, 0.0]
+    """
+    h = np.abs(X[..., 0]) if X.shape[-1] == 2 else np.hypot(X[..., 0], X[..., 1])
+    h /= mu
+    return h
+
+
+def gauge_ray(X: np.ndarray) -> np.ndarray:
+    """Gauge (N) of frictionless point contacts modelled with ``mu = 0``: the cone is the
+    ray ``f_t = 0, f_n >= 0``, so ``h = 0`` for ``f_t = 0`` and ``inf`` otherwise.
+
+    ``X`` (..., 3) or (..., 2) as for :func:`gauge_point`; returns (...).
+    """
+    return np.where(_tangent_norm(X) == 0, 0.0, np.inf)
+
+
+def gauge_soft(X: np.ndarray, mu: ArrayLike, gamma: ArrayLike, elliptic: bool) -> np.ndarray:
+    """Gauge ``h`` (N) of soft-finger forces X (..., 4) ``(f_t1, f_t2, f_n, m_n)``: (...).
+
+    Elliptic: ``h = |(|f_t| / mu, m_n / gamma)|``; product: ``max(|f_t| / mu, |m_n| /
+    gamma)`` (``mu > 0``, ``gamma > 0`` in m).
+    """
+    a = np.hypot(X[..., 0], X[..., 1]) / mu
+    b = np.abs(X[..., 3]) / gamma
+    return np.hypot(a, b) if elliptic else np.maximum(a, b)
+
+
+def project_frictionless(X: np.ndarray) -> np.ndarray:
+    """Euclidean projection of ``(f_n)`` stacks X (..., 1) onto ``f_n >= 0``."""
+    return np.maximum(X, 0.0)
+
+
+def project_point(X: np.ndarray, mu: ArrayLike) -> np.ndarray:
+    """Euclidean projection onto the Lorentz cone ``|f_t| <= mu f_n`` (``mu >= 0``).
+
+    ``X`` (..., 3) ``(f_t1, f_t2, f_n)`` or (..., 2) planar; returns the same shape.  In
+    closed form: ``x`` itself inside, 0 in the polar cone ``mu |f_t| <= -f_n``, else the
+    nearest point ``s (mu u, 1)``, ``s = (mu |f_t| + f_n) / (1 + mu^2)``, ``u = f_t/|f_t|``,
+    of the boundary ray through ``f_t``.
+
+    >>> project_point(np.array([2.0, 0.0, 1.0]), 0.5).tolist()
+    [0.8, 0.0, 1.6]
+    """
+    X = np.asarray(X, dtype=float)
+    n = X[..., -1]
+    r = _tangent_norm(X)
+    mu_r = mu * r
+    inside = (r <= mu * n) & (n >= 0.0)
+    polar = mu_r <= -n
+    s = (mu_r + n) / (1.0 + mu * mu)
+    f = np.divide(mu * s, r, out=np.zeros(np.shape(s)), where=r > 0)
+    out = np.empty(np.shape(s) + X.shape[-1:])
+    out[..., :-1] = X[..., :-1] * f[..., None]
+    out[..., -1] = s
+    out = np.where(inside[..., None], X, out)
+    return np.where(polar[..., None], 0.0, out)
+
+
+def project_soft_elliptic(X: np.ndarray, mu: ArrayLike, gamma: ArrayLike) -> np.ndarray:
+    """Euclidean projection of X (..., 4) ``(f_t1, f_t2, f_n, m_n)`` onto the elliptic
+    soft-finger cone ``|(f_t / mu, m_n / gamma)| <= f_n``; returns (..., 4).
+
+    KKT: ``z = z0 / (1 + lam / (a^2 n))``, ``n = n0 + lam`` with ``z = (f_t, m_n)``,
+    ``a = (mu, mu, gamma)``; ``|z/a| / n`` decreases in ``lam``, so ``lam`` is found by
+    bisection (vectorised, to rounding level).
+    """
+    X = np.asarray(X, dtype=float)
+    z0 = X[..., [0, 1, 3]]
+    n0 = X[..., 2]
+    mu_b, gam_b = np.broadcast_arrays(np.asarray(mu, dtype=float),
+                                      np.asarray(gamma, dtype=float))
+    a = np.stack([mu_b, mu_b, gam_b], axis=-1)
+    inside = np.linalg.norm(z0 / a, axis=-1) <= n0
+    polar = np.linalg.norm(z0 * a, axis=-1) <= -n0
+    lo = np.maximum(0.0, -n0)
+    hi = np.maximum(1.0, np.abs(n0)) + np.linalg.norm(z0 / a, axis=-1)
+
+    def f_minus_1(lam: np.ndarray) -> np.ndarray:
+        n = n0 + lam
+        den = a * a * n[..., None] + lam[..., None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.linalg.norm(a * z0 / den, axis=-1) - 1.0
+
+    for _ in range(110):
+        mid = 0.5 * (lo + hi)
+        pos = f_minus_1(mid) > 0
+        lo = np.where(pos, mid, lo)
+        hi = np.where(pos, hi, mid)
+    lam = hi
+    n = n0 + lam
+    z = z0 * (a * a * n[..., None]) / (a * a * n[..., None] + lam[..., None])
+    out = np.stack([z[..., 0], z[..., 1], n, z[..., 2]], axis=-1)
+    out = np.where(inside[..., None], X, out)
+    return np.where(polar[..., None], 0.0, out)
+
+
+def project_soft_product(X: np.ndarray, mu: ArrayLike, gamma: ArrayLike) -> np.ndarray:
+    """Euclidean projection of X (..., 4) onto ``{|f_t| <= mu f_n, |m_n| <= gamma f_n}``.
+
+    Exact: by symmetry in ``f_t`` the problem reduces to ``v = (r, n, m)``, ``r = |f_t|``,
+    and the polyhedral cone ``{r <= mu n, |m| <= gamma n}``; its projection is the closest
+    of the projections onto the spans of its faces that lies in the cone (face
+    enumeration).  Returns (..., 4).
+    """
+    X = np.asarray(X, dtype=float)
+    t = X[..., :2]
+    r = np.linalg.norm(t, axis=-1)
+    v = np.stack([r, X[..., 2], X[..., 3]], axis=-1)             # (..., 3)
+    mu_b, gam_b = np.broadcast_arrays(np.asarray(mu, dtype=float),
+                                      np.asarray(gamma, dtype=float))
+    one, zero = np.ones_like(mu_b), np.zeros_like(mu_b)
+    a = np.stack([np.stack([one, -mu_b, zero], -1), np.stack([zero, -gam_b, one], -1),
+                  np.stack([zero, -gam_b, -one], -1)], axis=-2)  # (..., 3 faces, 3)
+    cands = [v, np.zeros_like(v)]
+    for f in range(3):
+        af = a[..., f, :]
+        cands.append(v - (np.sum(v * af, -1) / np.sum(af * af, -1))[..., None] * af)
+    for f, g in ((0, 1), (0, 2), (1, 2)):
+        e = np.cross(a[..., f, :], a[..., g, :])
+        cands.append((np.sum(v * e, -1) / np.sum(e * e, -1))[..., None] * e)
+    C = np.stack(np.broadcast_arrays(*cands), axis=-2)          # (..., 8, 3)
+    viol = np.sum(C[..., :, None, :] * a[..., None, :, :], axis=-1).max(axis=-1)  # (..., 8)
+    scale = 1e-12 * (1.0 + np.linalg.norm(v, axis=-1))[..., None]
+    dist = np.linalg.norm(C - v[..., None, :], axis=-1)
+    dist = np.where(viol <= scale, dist, np.inf)
+    best = np.take_along_axis(C, np.argmin(dist, axis=-1)[..., None, None], axis=-2)[..., 0, :]
+    rp = np.maximum(best[..., 0], 0.0)
+    f = np.divide(rp, r, out=np.zeros_like(r), where=r > 0)
+    out = np.empty(best.shape[:-1] + (4,))
+    out[..., :2] = t * f[..., None]
+    out[..., 2] = best[..., 1]
+    out[..., 3] = best[..., 2]
+    return out
+
+
+def section_frictionless(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Support ``max {g . x : x in K, f_n = 1}`` of frictionless contacts: ``(g_n, 1)``.
+
+    ``X`` (..., 1) rows ``g``; returns the values (...) and the maximisers (..., 1).
+    """
+    return X[..., 0].copy(), np.ones_like(X)
+
+
+def section_point(X: np.ndarray, mu: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """Support ``max {g . x : x in K, f_n = 1} = g_n + mu |g_t|`` of point contacts.
+
+    ``X`` (..., 3) or (..., 2) rows ``g`` (units of ``g``: per N); returns the values
+    (...) and maximisers ``x = (mu g_t / |g_t|, 1)`` (..., dim) (``f_t = 0`` where
+    ``g_t = 0``).
+    """
+    X = np.asarray(X, dtype=float)
+    r = _tangent_norm(X)
+    mu_b = np.broadcast_to(np.asarray(mu, dtype=float), r.shape)
+    P = np.empty(X.shape)
+    P[..., :-1] = X[..., :-1] * np.divide(mu_b, r, out=np.zeros_like(r), where=r > 0)[..., None]
+    P[..., -1] = 1.0
+    return X[..., -1] + mu_b * r, P
+
+
+def section_soft(X: np.ndarray, mu: ArrayLike, gamma: ArrayLike, elliptic: bool
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Support ``max {g . x : x in K, f_n = 1}`` of soft fingers, rows X (..., 4).
+
+    Elliptic: ``g_n + |(mu |g_t|, gamma g_m)|``; product: ``g_n + mu |g_t| + gamma |g_m|``.
+    Returns the values (...) and the maximisers (..., 4) (``f_n = 1``).
+    """
+    X = np.asarray(X, dtype=float)
+    gt, gm = X[..., :2], X[..., 3]
+    rt = np.linalg.norm(gt, axis=-1)
+    mu_b, gam_b = np.broadcast_arrays(np.asarray(mu, dtype=float),
+                                      np.asarray(gamma, dtype=float), rt)[:2]
+    P = np.empty(X.shape)
+    P[..., 2] = 1.0
+    if elliptic:
+        nrm = np.hypot(mu_b * rt, gam_b * gm)
+        inv = np.divide(1.0, nrm, out=np.zeros_like(nrm), where=nrm > 0)
+        P[..., :2] = (mu_b * mu_b * inv)[..., None] * gt
+        P[..., 3] = gam_b * gam_b * inv * gm
+        return X[..., 2] + nrm, P
+    inv = np.divide(1.0, rt, out=np.zeros_like(rt), where=rt > 0)
+    P[..., :2] = (mu_b * inv)[..., None] * gt
+    P[..., 3] = gam_b * np.sign(gm)
+    return X[..., 2] + mu_b * rt + gam_b * np.abs(gm), P
+
+
+def _gauge_zero(X: np.ndarray) -> np.ndarray:
+    return np.zeros(X.shape[:-1])
+
+
+@dataclass(frozen=True)
+class _Kernels:
+    """The kernels of one kind of cone with its coefficients bound: callables of ``X``."""
+
+    gauge: Callable[[np.ndarray], np.ndarray]
+    project: Callable[[np.ndarray], np.ndarray]
+    section: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+def _kernels(kind: str, mu: Any, gamma: Any) -> _Kernels:
+    """The kernels of a :attr:`ContactCone.kind`, with ``mu`` and ``gamma`` (scalars or
+    per-contact arrays) bound."""
+    if kind == "frictionless":
+        return _Kernels(_gauge_zero, project_frictionless, section_frictionless)
+    if kind in ("point", "ray"):
+        return _Kernels(gauge_ray if kind == "ray" else partial(gauge_point, mu=mu),
+                        partial(project_point, mu=mu), partial(section_point, mu=mu))
+    ell = kind == "soft_elliptic"
+    return _Kernels(partial(gauge_soft, mu=mu, gamma=gamma, elliptic=ell),
+                    partial(project_soft_elliptic if ell else project_soft_product, mu=mu,
+                            gamma=gamma),
+                    partial(section_soft, mu=mu, gamma=gamma, elliptic=ell))
+
+
+def _within(margin: np.ndarray, distance: Callable[[], np.ndarray], tol: float) -> np.ndarray:
+    """Membership within ``tol`` (N): ``margin >= -tol`` or, failing that, ``distance <=
+    tol`` (the margin bounds the distance: ``distance <= -margin``; the distance matters
+    where the margin is ``-inf``, e.g. round-off ``f_t`` on a ``mu = 0`` contact)."""
+    ok = np.asarray(margin >= -tol)
+    if ok.all():
+        return ok
+    return ok | (distance() <= tol)
+
+
 @dataclass(frozen=True)
 class ContactCone:
     """The force cone ``K_i`` of one contact.
@@ -230,7 +496,35 @@ class ContactCone:
                            None if self.gamma is None else self.gamma * s,
                            self.elliptic, self.index)
 
-    # -- geometry --------------------------------------------------------
+    @property
+    def kind(self) -> str:
+        """The cone's kind, which selects its kernels: ``"frictionless"``, ``"point"``
+        (``mu > 0``, spatial or planar), ``"ray"`` (a point contact with ``mu = 0``:
+        ``f_t = 0, f_n >= 0``), ``"soft_elliptic"`` or ``"soft_product"``."""
+        m = self.model
+        if m in (ContactModel.FRICTIONLESS, ContactModel.PLANAR_FRICTIONLESS):
+            return "frictionless"
+        if m is ContactModel.SOFT_FINGER:
+            return "soft_elliptic" if self.elliptic else "soft_product"
+        return "point" if self.mu > 0 else "ray"
+
+    @property
+    def margin_lipschitz(self) -> float:
+        """Lipschitz constant of :meth:`margin` in the Euclidean norm of ``x``:
+        ``|margin(x) - margin(y)| <= L |x - y|`` (``inf`` for a ``mu = 0`` point contact).
+
+        ``sqrt(1 + 1/mu^2)`` for a point contact, ``sqrt(1 + max(1/mu, 1/gamma)^2)`` for a
+        soft finger (``gamma`` in m: a bound in mixed units N and N m), 1 frictionless.
+        """
+        kind = self.kind
+        if kind == "frictionless":
+            return 1.0
+        if kind == "ray":
+            return math.inf
+        kap = 1.0 / self.mu if kind == "point" else max(1.0 / self.mu, 1.0 / self.gamma)
+        return math.sqrt(1.0 + kap * kap)
+
+    # -- geometry (through the kernels above) ----------------------------
     def _check(self, x: Sequence[float]) -> np.ndarray:
         return as_vector(x, "x" if self.index is None else f"x (contact {self.index})", self.dim)
 
@@ -239,19 +533,12 @@ class ContactCone:
         x = self._check(x)
         return self._gauge(x)
 
+    @cached_property
+    def _kernels(self) -> _Kernels:
+        return _kernels(self.kind, self.mu, self.gamma)
+
     def _gauge(self, x: np.ndarray) -> float:
-        m = self.model
-        if m in (ContactModel.FRICTIONLESS, ContactModel.PLANAR_FRICTIONLESS):
-            return 0.0
-        if m is ContactModel.PLANAR_POINT_WITH_FRICTION:
-            t = abs(x[0])
-            return 0.0 if t == 0 else (math.inf if self.mu == 0 else t / self.mu)
-        t = math.hypot(x[0], x[1])
-        ht = 0.0 if t == 0 else (math.inf if self.mu == 0 else t / self.mu)
-        if m is ContactModel.POINT_WITH_FRICTION:
-            return ht
-        hm = abs(x[3]) / self.gamma
-        return math.hypot(ht, hm) if self.elliptic else max(ht, hm)
+        return float(self._kernels.gauge(x))
 
     def margin(self, x: Sequence[float]) -> float:
         """``f_n - h(x)`` in N: positive inside, 0 on the boundary, negative outside."""
@@ -267,25 +554,14 @@ class ContactCone:
         round-off ``f_t = 1e-15`` is in the cone to within ``tol``.
         """
         x = self._check(x)
-        if float(x[self.normal_index]) - self._gauge(x) >= -tol:
-            return True
-        return self.distance(x) <= tol
+        margin = float(x[self.normal_index]) - self._gauge(x)
+        return bool(_within(np.float64(margin), lambda: np.float64(self.distance(x)), tol))
 
     def project(self, x: Sequence[float]) -> np.ndarray:
-        """Euclidean projection of ``x`` onto the cone (closed form; soft fingers by bisection)."""
-        x = self._check(x).copy()
-        m = self.model
-        k = self.normal_index
-        if m in (ContactModel.FRICTIONLESS, ContactModel.PLANAR_FRICTIONLESS):
-            return np.maximum(x, 0.0)
-        if m is ContactModel.PLANAR_POINT_WITH_FRICTION:
-            return _project_soc(x[:1], x[1], self.mu, planar=True)
-        if m is ContactModel.POINT_WITH_FRICTION:
-            return _project_soc(x[:2], x[2], self.mu)
-        if not self.elliptic:
-            return _project_product(x, self.mu, self.gamma)
-        # elliptic soft cone: scale to a unit Lorentz cone in a weighted norm.
-        return _project_elliptic(x, np.array([self.mu, self.mu, self.gamma]), k)
+        """Euclidean projection of ``x`` onto the cone (closed form; the elliptic soft cone
+        by bisection): :func:`project_point`, :func:`project_soft_elliptic`, ..."""
+        x = self._check(x)
+        return self._kernels.project(x)
 
     def distance(self, x: Sequence[float]) -> float:
         """Euclidean distance from ``x`` to the cone (0 inside)."""
@@ -330,73 +606,139 @@ class ContactCone:
         return np.vstack(rows)
 
 
-def _project_soc(t: np.ndarray, n: float, mu: float, planar: bool = False) -> np.ndarray:
-    """Project ``(t, n)`` on ``{||t|| <= mu n}``; returns ``(t, n)`` concatenated."""
-    r = float(np.linalg.norm(t))
-    if r <= mu * n and n >= 0.0:        # (n >= 0: with mu = 0, r = 0 <= 0 also for n < 0)
-        return np.concatenate([t, [n]])
-    if mu * r <= -n:
-        return np.zeros(t.size + 1)
-    # onto the boundary ray (mu u, 1)/sqrt(1 + mu^2), u = t/|t|
-    s = (mu * r + n) / (1.0 + mu * mu)
-    u = t / r if r > 0 else np.zeros_like(t)
-    return np.concatenate([mu * s * u, [s]])
+@dataclass(frozen=True, eq=False)
+class _Group:
+    """The contacts of one kind and dimension in a :class:`ConeStack`."""
+
+    kernels: _Kernels
+    contacts: slice | np.ndarray   # their indices (j,) (a slice when contiguous)
+    columns: np.ndarray            # (j, dim) their components in the stacked force
+    normal: int                    # index of f_n within a contact's components
+    view: tuple[int, int, int, int] | None   # (start, stop, j, stride): evenly spaced
 
 
-def _project_product(x: np.ndarray, mu: float, gamma: float) -> np.ndarray:
-    """Project onto ``{||f_t|| <= mu f_n, |m_n| <= gamma f_n}`` by Dykstra's algorithm."""
-    y = x.copy()
-    p = np.zeros(4)
-    q = np.zeros(4)
-    for _ in range(500):
-        z = y + p
-        a = z.copy()
-        a[:3] = _project_soc(z[:2], z[2], mu)
-        p = z - a
-        z = a + q
-        b = z.copy()
-        b[[3, 2]] = _project_soc(z[3:4], z[2], gamma, planar=True)
-        q = z - b
-        if np.max(np.abs(b - y)) < 1e-14 * (1 + np.max(np.abs(x))):
-            y = b
-            break
-        y = b
-    return y
+def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
+    """A slice for an evenly spaced index run (a view, not a gather), else the indices."""
+    if idx.size > 1:
+        step = int(idx[1] - idx[0])
+        if step > 0 and np.array_equal(idx, idx[0] + step * np.arange(idx.size)):
+            return slice(int(idx[0]), int(idx[-1]) + 1, step)
+    return slice(int(idx[0]), int(idx[0]) + 1) if idx.size == 1 else idx
 
 
-def _project_elliptic(x: np.ndarray, a: np.ndarray, k: int) -> np.ndarray:
-    """Project ``x = (f_t1, f_t2, f_n, m_n)`` onto ``{||z / a|| <= f_n}``, ``z = (f_t, m_n)``.
+class ConeStack:
+    """The product cone ``K = K_1 x ... x K_k`` of a stack of contacts, built once.
 
-    KKT: ``z_j = z0_j / (1 + lam / (a_j^2 n))``, ``n = n0 + lam``; ``lam`` by bisection.
+    Works on stacked contact forces ``X`` (..., n), ``n = sum_i dim_i`` (contact i at
+    ``offsets[i]:offsets[i + 1]``), any leading shape, one kernel call per kind of cone:
+    margins, projections, distances, membership and cone-section supports.  Forces in N
+    (``m_n`` in N m).
+
+    >>> stack = ConeStack([ContactCone(ContactModel.POINT_WITH_FRICTION, mu=0.5),
+    ...                    ContactCone(ContactModel.FRICTIONLESS)])
+    >>> x = np.array([0.3, 0.0, 1.0, -2.0])
+    >>> stack.margins(x).tolist(), stack.contains(x).tolist(), stack.project(x).tolist()
+    ([0.4, -2.0], [True, False], [0.3, 0.0, 1.0, 0.0])
     """
-    z0 = np.array([x[0], x[1], x[3]])
-    n0 = float(x[k])
-    if float(np.linalg.norm(z0 / a)) <= n0:
-        return x
-    # polar cone {||a z|| <= -n}: projection is 0
-    if float(np.linalg.norm(a * z0)) <= -n0:
-        return np.zeros(4)
 
-    def resid(lam: float) -> float:
-        n = n0 + lam
-        z = z0 * (a * a * n) / (a * a * n + lam)
-        return float(np.linalg.norm(z / a)) - n
+    def __init__(self, cones: Sequence[ContactCone]) -> None:
+        self.cones = tuple(cones)
+        self.k = len(self.cones)
+        dims = [c.dim for c in self.cones]
+        #: (k + 1,) first component of every contact in the stacked force
+        self.offsets = np.concatenate([[0], np.cumsum(dims)]).astype(int)
+        self.n = int(self.offsets[-1])
+        #: (k,) index of every contact's f_n in the stacked force
+        self.normals = np.array([int(self.offsets[i]) + c.normal_index
+                                 for i, c in enumerate(self.cones)], dtype=int)
+        #: (k,) Lipschitz constants of the margins (:attr:`ContactCone.margin_lipschitz`)
+        self.margin_lipschitz = np.array([c.margin_lipschitz for c in self.cones])
+        #: (n,) the contact every force component belongs to
+        self.owner = np.repeat(np.arange(self.k), dims)
+        members: dict[tuple[str, int], list[int]] = {}
+        for i, c in enumerate(self.cones):
+            members.setdefault((c.kind, c.dim), []).append(i)
+        groups = []
+        for (kind, dim), idx in members.items():
+            mu = np.array([self.cones[i].mu for i in idx])
+            gam = np.array([self.cones[i].gamma or 1.0 for i in idx])
+            starts = self.offsets[idx]
+            run = _as_slice(starts)
+            view = None
+            if isinstance(run, slice):
+                stride = dim if len(idx) == 1 else run.step
+                if starts[0] + stride * len(idx) <= self.n:
+                    view = (int(starts[0]), int(starts[0] + stride * len(idx)), len(idx), stride)
+            # (per-contact arrays: numpy broadcasts them faster than Python floats)
+            groups.append(_Group(
+                _kernels(kind, mu, gam),
+                _as_slice(np.array(idx)), starts[:, None] + np.arange(dim),
+                self.cones[idx[0]].normal_index, view))
+        self.groups = tuple(groups)
+        # a single kind: the stacked force reshapes to (..., k, dim) without a copy
+        self._whole = self.groups[0] if len(self.groups) == 1 else None
+        self._shape = self.groups[0].columns.shape if self.groups else (0, 0)
 
-    lo, hi = max(0.0, -n0), max(1.0, abs(n0)) + float(np.linalg.norm(z0 / a))
-    while resid(hi) > 0:
-        hi *= 2.0
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if resid(mid) > 0:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo <= 1e-15 * max(1.0, hi):
-            break
-    lam = 0.5 * (lo + hi)
-    n = n0 + lam
-    z = z0 * (a * a * n) / (a * a * n + lam)
-    return np.array([z[0], z[1], n, z[2]])
+    @staticmethod
+    def _blocks(X: np.ndarray, g: _Group) -> np.ndarray:
+        """The group's forces (..., j, dim), a view where the contacts are evenly spaced."""
+        if g.view is None:
+            return X[..., g.columns]
+        start, stop, j, stride = g.view
+        Y = X[..., start:stop].reshape(X.shape[:-1] + (j, stride))
+        dim = g.columns.shape[1]
+        return Y if stride == dim else Y[..., :dim]
+
+    def margins(self, X: ArrayLike) -> np.ndarray:
+        """Cone margins ``f_n - h(x_i)`` (..., k), N, of stacked forces X (..., n)."""
+        if type(X) is not np.ndarray or X.dtype is not _F64:
+            X = np.asarray(X, dtype=float)
+        g = self._whole
+        if g is not None:                        # the per-tick case: no gathers
+            Y = X.reshape(self._shape) if X.ndim == 1 else X.reshape(X.shape[:-1] + self._shape)
+            h = g.kernels.gauge(Y)
+            return np.subtract(Y[..., g.normal], h, out=h)
+        out = np.empty(X.shape[:-1] + (self.k,))
+        for g in self.groups:
+            Y = self._blocks(X, g)
+            h = g.kernels.gauge(Y)
+            out[..., g.contacts] = np.subtract(Y[..., g.normal], h, out=h)
+        return out
+
+    def project(self, X: ArrayLike) -> np.ndarray:
+        """Euclidean projection (..., n) of stacked forces X (..., n) onto ``K`` (blockwise)."""
+        X = np.asarray(X, dtype=float)
+        g = self._whole
+        if g is not None:
+            return g.kernels.project(self._blocks(X, g)).reshape(X.shape)
+        out = np.empty(X.shape)
+        for g in self.groups:
+            out[..., g.columns] = g.kernels.project(self._blocks(X, g))
+        return out
+
+    def distances(self, X: ArrayLike) -> np.ndarray:
+        """Euclidean distance (..., k), N, of every contact's force to its cone (0 inside)."""
+        X = np.asarray(X, dtype=float)
+        D = X - self.project(X)
+        return np.sqrt(np.add.reduceat(D * D, self.offsets[:-1], axis=-1))
+
+    def contains(self, X: ArrayLike, tol: float = 1e-9) -> np.ndarray:
+        """(..., k) True where contact i's force lies within ``tol`` (N) of ``K_i``: the
+        rule of :meth:`ContactCone.contains`."""
+        X = np.asarray(X, dtype=float)
+        return _within(self.margins(X), lambda: self.distances(X), tol)
+
+    def section_support(self, X: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """``max {g_i . x_i : x_i in K_i, f_n = 1}`` (..., k) for rows ``g`` X (..., n), and
+        the maximisers (..., n) (:func:`section_point`, :func:`section_soft`, ...)."""
+        X = np.asarray(X, dtype=float)
+        vals = np.empty(X.shape[:-1] + (self.k,))
+        P = np.empty(X.shape)
+        for g in self.groups:
+            v, Pg = g.kernels.section(self._blocks(X, g))
+            vals[..., g.contacts] = v
+            P[..., g.columns] = Pg
+        return vals, P
 
 
 @dataclass(frozen=True)

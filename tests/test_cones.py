@@ -12,7 +12,14 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
-from gforce.cones import ContactCone, ContactModel, conic_form, pyramid_form, wrench_basis
+from gforce.cones import (
+    ConeStack,
+    ContactCone,
+    ContactModel,
+    conic_form,
+    pyramid_form,
+    wrench_basis,
+)
 from gforce.errors import ContactError, GforceError, NonFiniteError, ShapeError
 
 CM = ContactModel
@@ -359,3 +366,129 @@ def test_bad_cone_inputs():
         ContactModel.parse(CM.PLANAR_POINT_WITH_FRICTION, planar=False)
     with pytest.raises(GforceError):
         ContactModel.parse(3.0)
+
+
+# ---------------------------------------------------------------------------
+# vectorised kernels and ConeStack: against the scalar methods and CVXPY
+# ---------------------------------------------------------------------------
+
+SPATIAL = [c for _, c in CONES if not c.model.planar]
+PLANAR = [c for _, c in CONES if c.model.planar]
+STACKS = {
+    "spatial_mixed": SPATIAL,
+    "planar_mixed": PLANAR,
+    "points": [ContactCone(CM.POINT_WITH_FRICTION, mu) for mu in (0.6, 0.3, 0.9, 0.6)],
+    "planar_points": [ContactCone(CM.PLANAR_POINT_WITH_FRICTION, 0.4)] * 3,
+    "interleaved": SPATIAL[::-1] + SPATIAL + [ContactCone(CM.FRICTIONLESS)],
+    "everything": [c for _, c in CONES],
+}
+
+
+def stacked_points(cones, rng, rows: int) -> np.ndarray:
+    """Rows (rows, n) of stacked forces: inside, outside, polar and near the boundary."""
+    out = []
+    for _ in range(rows):
+        parts = []
+        for c in cones:
+            pool = np.vstack([random_points(c, rng, 3), _near_cone(c, rng, 2)])
+            parts.append(pool[rng.integers(len(pool))])
+        out.append(np.concatenate(parts))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("name", sorted(STACKS))
+def test_cone_stack_matches_the_scalar_cone_methods(name):
+    cones = STACKS[name]
+    stack = ConeStack(cones)
+    o = stack.offsets
+    assert stack.k == len(cones) and stack.n == sum(c.dim for c in cones)
+    assert np.array_equal(stack.normals, o[:-1] + [c.normal_index for c in cones])
+    assert np.array_equal(stack.owner, np.repeat(np.arange(len(cones)), np.diff(o)))
+    rng = np.random.default_rng(10)
+    X = stacked_points(cones, rng, 60)
+    M, P = stack.margins(X), stack.project(X)
+    D, C = stack.distances(X), stack.contains(X, 1e-9)
+    assert M.shape == D.shape == C.shape == (60, len(cones)) and P.shape == X.shape
+    for r, x in enumerate(X):
+        for i, c in enumerate(cones):
+            xi = x[o[i]:o[i + 1]]
+            np.testing.assert_allclose(M[r, i], c.margin(xi), rtol=1e-15, atol=0)
+            np.testing.assert_allclose(P[r, o[i]:o[i + 1]], c.project(xi), rtol=0, atol=1e-12)
+            assert D[r, i] == pytest.approx(c.distance(xi), abs=1e-12)
+            assert C[r, i] == c.contains(xi, 1e-9)
+    # any leading shape: one row, and the rows as a (3, 20) batch, give the same numbers
+    np.testing.assert_allclose(stack.margins(X[7]), M[7], rtol=1e-15, atol=0)
+    np.testing.assert_allclose(stack.project(X[7]), P[7], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(stack.margins(X.reshape(3, 20, -1)).reshape(M.shape), M,
+                               rtol=1e-15, atol=0)
+    np.testing.assert_allclose(stack.project(X.reshape(3, 20, -1)).reshape(P.shape), P,
+                               rtol=0, atol=1e-15)
+    assert stack.margins(X.tolist()).shape == M.shape          # lists are accepted
+
+
+def test_vectorised_projection_against_cvxpy():
+    """All contact models in one stack, several rows at once, against CVXPY per contact."""
+    cones = STACKS["everything"]
+    stack = ConeStack(cones)
+    o = stack.offsets
+    X = stacked_points(cones, np.random.default_rng(11), 5)
+    P = stack.project(X)
+    for x, p in zip(X, P, strict=True):
+        for i, c in enumerate(cones):
+            xi, pi = x[o[i]:o[i + 1]], p[o[i]:o[i + 1]]
+            ref = cvx_project(c, xi)
+            assert by_definition(c, pi, tol=1e-9)
+            assert np.linalg.norm(pi - xi) <= np.linalg.norm(ref - xi) + 1e-8
+            assert np.allclose(pi, ref, atol=1e-5)
+
+
+@pytest.mark.parametrize("label,cone", CONES, ids=IDS)
+def test_section_support_against_cvxpy(label, cone):
+    """max {g . x : x in K, f_n = 1} in closed form, and its maximiser, against CVXPY."""
+    rng = np.random.default_rng(12)
+    Gs = rng.normal(size=(6, cone.dim))
+    Gs[0, :] = 0.0
+    Gs[0, cone.normal_index] = 1.0                   # no tangential part: f_t = 0
+    vals, Xs = ConeStack([cone]).section_support(Gs)
+    z = cp.Variable(cone.dim)
+    g = cp.Parameter(cone.dim)
+    prob = cp.Problem(cp.Maximize(g @ z), cvx_membership(cone, z) + [z[cone.normal_index] == 1])
+    for gi, v, x in zip(Gs, vals[:, 0], Xs, strict=True):
+        g.value = gi
+        prob.solve(solver=cp.CLARABEL)
+        assert v == pytest.approx(prob.value, abs=1e-6)
+        assert x[cone.normal_index] == 1.0 and by_definition(cone, x, tol=1e-12)
+        assert gi @ x == pytest.approx(v, rel=1e-12, abs=1e-12)
+
+
+@pytest.mark.parametrize("label,cone", [c for c in CONES if c[1].kind != "ray"],
+                         ids=[c[0] for c in CONES if c[1].kind != "ray"])
+def test_margin_lipschitz_constant(label, cone):
+    """|margin(x) - margin(y)| <= L |x - y|, and L is the largest gradient norm."""
+    L = cone.margin_lipschitz
+    rng = np.random.default_rng(13)
+    X, Y = random_points(cone, rng, 300), random_points(cone, rng, 300)
+    for x, y in zip(X, Y, strict=True):
+        assert abs(cone.margin(x) - cone.margin(y)) <= L * np.linalg.norm(x - y) * (1 + 1e-12)
+    h, best = 1e-7, 0.0
+    for x in random_points(cone, rng, 400):
+        grad = [(cone.margin(x + h * e) - cone.margin(x - h * e)) / (2 * h)
+                for e in np.eye(cone.dim)]
+        best = max(best, float(np.linalg.norm(grad)))
+    assert 0.8 * L <= best <= L * (1 + 1e-6)
+
+
+def test_kinds_and_mu_zero_rays():
+    kinds = {label: cone.kind for label, cone in CONES}
+    assert kinds == {"frictionless": "frictionless", "point": "point", "point_mu0": "ray",
+                     "soft_elliptic": "soft_elliptic", "soft_product": "soft_product",
+                     "planar_frictionless": "frictionless", "planar_point": "point",
+                     "planar_point_mu0": "ray"}
+    ray = ContactCone(CM.POINT_WITH_FRICTION, 0.0)
+    assert ray.margin_lipschitz == math.inf
+    stack = ConeStack([ray, ray])
+    X = np.array([[0.0, 0.0, 2.0, 1e-15, 0.0, 1.0]])
+    np.testing.assert_array_equal(stack.margins(X), [[2.0, -math.inf]])
+    # within tol by the distance although the margin is -inf
+    np.testing.assert_array_equal(stack.contains(X, 1e-9), [[True, True]])
+    np.testing.assert_array_equal(stack.contains(X, 0.0), [[True, False]])
