@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..cones import ContactModel
+from ..cones import ConeStack, ContactModel
 from ..errors import GforceError, SolverError, ValidationError
 from ..grasp import Grasp
 from .closed_forms import ClosedFormMeasure, _mu_w_closed, _sigma_max_jh
@@ -416,11 +416,10 @@ class MuWBracket:
         certificate ``y`` with ``h_W(y) >= y . wrench`` reproduces ``upper``, and that
         the bracket is ordered and ``rtol`` is met.  Returns the residuals.
         """
-        offs = grasp.offsets
-        margins = [c.margin(self.forces[offs[i]:offs[i + 1]]) for i, c in enumerate(grasp.cones)]
+        margins = ConeStack(grasp.cones).margins(self.forces)
         out = {"equality": float(np.linalg.norm(grasp.G @ self.forces - self.wrench)),
                "norm_excess": float(np.linalg.norm(self.forces)) - 1.0,
-               "min_margin": float(min(margins)),
+               "min_margin": float(np.min(margins)),
                "gap": 0.0 if self.upper == 0 else (self.upper - self.lower) / self.upper}
         y = self.certificate
         ok = out["equality"] <= tol and out["norm_excess"] <= tol and out["min_margin"] >= -tol
