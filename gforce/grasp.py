@@ -54,7 +54,7 @@ import scipy.sparse as sp
 from . import lie
 from ._validate import as_array, as_matrix, as_vector
 from .chain import Chain
-from .cones import ContactCone, ContactModel, conic_form, wrench_basis
+from .cones import ConeStack, ContactCone, ContactModel, conic_form, wrench_basis
 from .errors import (
     ContactError,
     NonFiniteError,
@@ -595,12 +595,11 @@ class ForceClosure:
             x = self.internal_force
             S = grasp.structural_force_basis()
             res = max(float(np.abs(grasp.G @ x).max()), float(np.abs(S.T @ x).max(initial=0.0)))
-            margins = _cone_margins(grasp, x)
+            cones = ConeStack(grasp.cones)
+            margins = cones.margins(x)
             interior = [i for i, f in enumerate(self.faces) if f == "interior"]
             worst = min((margins[i] for i in interior), default=self.margin)
-            o = grasp.offsets
-            outside = [i for i, c in enumerate(grasp.cones)
-                       if not c.contains(x[o[i]:o[i + 1]], tol)]
+            outside = np.flatnonzero(~cones.contains(x, tol)).tolist()
             if res > tol or worst < self.margin - tol or outside:
                 raise SolverError(f"force-closure internal force fails its check (residual "
                                   f"{res:.3g}, margin {worst:.3g} vs {self.margin:.3g}, "
@@ -628,11 +627,6 @@ class JointVelocity:
     particular: np.ndarray
     internal_basis: np.ndarray
     residual: float
-
-
-def _cone_margins(grasp: Grasp, x: np.ndarray) -> list[float]:
-    o = grasp.offsets
-    return [c.margin(x[o[i]:o[i + 1]]) for i, c in enumerate(grasp.cones)]
 
 
 # ---------------------------------------------------------------------------

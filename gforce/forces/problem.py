@@ -53,7 +53,7 @@ import numpy as np
 from scipy.linalg.lapack import dposv as _dposv
 
 from .._validate import as_vector, check_finite
-from ..cones import ContactCone, ContactModel
+from ..cones import ConeStack, ContactCone, ContactModel
 from ..errors import (
     ContactError,
     ShapeError,
@@ -646,8 +646,8 @@ class ForceProblem:
         """
         ev = self._cache.get("margins")
         if ev is None:
-            ev = self._cache["margins"] = _MarginEvaluator(self.cones, self.offsets)
-        return ev(x)
+            ev = self._cache["margins"] = ConeStack(self.cones)
+        return ev.margins(x)
 
     def objective_value(self, x: np.ndarray, tick: TickData,
                         margins: np.ndarray | None = None) -> float:
@@ -707,63 +707,13 @@ class ForceProblem:
                 f"{lay.n_rows} rows, cones {lay.cones})")
 
 
-class _MarginEvaluator:
-    """Vectorised cone margins for a fixed stack of cones."""
-
-    def __init__(self, cones: Sequence[ContactCone], offsets: np.ndarray) -> None:
-        self.k = len(cones)
-        groups: dict[tuple, list[int]] = {}
-        for i, c in enumerate(cones):
-            groups.setdefault((c.model, c.elliptic), []).append(i)
-        self.groups = []
-        for (model, elliptic), idx in groups.items():
-            idx_a = np.array(idx)
-            o = offsets[idx_a]
-            mu = np.array([cones[i].mu for i in idx])
-            gam = np.array([cones[i].gamma or 1.0 for i in idx])
-            self.groups.append((model, elliptic, idx_a, o, mu, gam))
-        self.single = len(self.groups) == 1
-        # all point contacts (spatial: stride 3, planar: stride 2): strided views of x
-        model0 = self.groups[0][0] if self.single else None
-        self.points = model0 is ContactModel.POINT_WITH_FRICTION
-        self.planar_points = model0 is ContactModel.PLANAR_POINT_WITH_FRICTION
-        if self.points or self.planar_points:
-            self.inv_mu = 1.0 / self.groups[0][4]
-
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        if self.points:
-            h = np.hypot(x[0::3], x[1::3])
-            h *= self.inv_mu
-            return np.subtract(x[2::3], h, out=h)
-        if self.planar_points:
-            h = np.abs(x[0::2])
-            h *= self.inv_mu
-            return np.subtract(x[1::2], h, out=h)
-        out = np.empty(self.k)
-        for model, elliptic, idx, o, mu, gam in self.groups:
-            if model is ContactModel.POINT_WITH_FRICTION:
-                val = x[o + 2] - np.hypot(x[o], x[o + 1]) / mu
-            elif model is ContactModel.PLANAR_POINT_WITH_FRICTION:
-                val = x[o + 1] - np.abs(x[o]) / mu
-            elif model in _FRICTIONLESS:
-                val = x[o]
-            else:
-                ht = np.hypot(x[o], x[o + 1]) / mu
-                hm = np.abs(x[o + 3]) / gam
-                val = x[o + 2] - (np.hypot(ht, hm) if elliptic else np.maximum(ht, hm))
-            if self.single:
-                return val
-            out[idx] = val
-        return out
-
-
 class _Checker:
     """The per-tick check of a claimed solution, with everything structural precomputed."""
 
     def __init__(self, p: ForceProblem) -> None:
         self.n = p.n
         self.shape = (p.n,)
-        self.margins = _MarginEvaluator(p.cones, p.offsets)
+        self.margins = ConeStack(p.cones).margins
         self.delta = p.margin
         normals = p.normals
         # evenly spaced normal components (all contacts of one dimension): a strided view
