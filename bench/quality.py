@@ -13,6 +13,10 @@ Run from the repository root: ``python -m bench.quality`` (or ``invoke bench --o
   four-contact spatial grasps with a hand Jacobian of four 3-joint fingers (block-diagonal
   12 x 12, eq. 3.48) (target: >= 10^5 grasps/s), and with a dense 12 x 12 ``J_h``; the
   peer is the per-grasp NumPy formula;
+* the batched extreme-eigenvalue kernel of those closed forms (Householder
+  tridiagonalisation and Laguerre's iteration, batch-last) against NumPy's batched
+  ``np.linalg.eigvalsh`` in the same run: 10^5 6 x 6 and 4 x 10^5 3 x 3 symmetric
+  matrices, and the closed-form rate with either;
 * the Ferrari–Canny L1 epsilon metric with exact cones (certified, rtol = 1e-3) against
   the qhull pyramid version (GraspIt!/Dex-Net style) with 4, 8 and 16 edges, in the same
   run: time and the pyramid's relative error.
@@ -25,7 +29,7 @@ import time
 import cvxpy as cp
 import numpy as np
 
-from bench.harness import Timing, measure_sequence, print_table
+from bench.harness import Timing, measure, measure_sequence, print_table
 from gforce.grasp import Grasp
 from gforce.quality import TaskEllipsoid, epsilon, mu_w, performance_measure_batch
 
@@ -122,7 +126,9 @@ def bench_mu_w_cube() -> None:
           f"[{last[0].lower:.7f}, {last[0].upper:.7f}] (0.3 sqrt 2 = {0.3 * 2 ** 0.5:.7f})")
 
 
-def bench_closed_forms(n: int = 100_000) -> None:
+def _closed_form_stack(n: int):
+    """``n`` four-contact spatial grasps with four 3-joint fingers, the two tasks, and the
+    random generator (for more data from the same stream)."""
     rng = np.random.default_rng(2)
     base = grasps_4_spatial(64, seed=3)
     G = np.stack([base[i % 64].G for i in range(n)])
@@ -133,6 +139,11 @@ def bench_closed_forms(n: int = 100_000) -> None:
         J[:, 3 * f:3 * f + 3, 3 * f:3 * f + 3] = rng.normal(size=(n, 3, 3)) + 2 * np.eye(3)
     wt = TaskEllipsoid.from_axes(np.eye(6), [1.0, 1.0, 2.0, 0.3, 0.3, 0.2])
     tt = TaskEllipsoid.from_axes(np.eye(6), [0.5, 0.5, 0.5, 2.0, 2.0, 2.0])
+    return G, J, wt, tt, rng
+
+
+def bench_closed_forms(n: int = 100_000) -> None:
+    G, J, wt, tt, rng = _closed_form_stack(n)
 
     def loop_peer(i: int) -> None:
         Gi, Ji = G[i], J[i]
@@ -161,6 +172,53 @@ def bench_closed_forms(n: int = 100_000) -> None:
           f"{'PASS' if rate >= TARGET_RATE else 'FAIL'};  finite: "
           f"{bool(np.all(np.isfinite(mt)) and np.all(np.isfinite(mw)))};  with a dense "
           f"12 x 12 J_h: {rate_dense:,.0f} grasps/s")
+
+
+def _timed(name: str, fn, n_items: int, repeats: int = 7) -> Timing:
+    """Median and worst (as p99) of ``repeats`` calls of ``fn``, per item."""
+    t = measure(name, fn, n=repeats, warmup=1)
+    return Timing(name, t.median / n_items, t.p99 / n_items, repeats)
+
+
+def bench_eigensolver(n: int = 100_000) -> None:
+    from gforce.quality import batched
+
+    rng = np.random.default_rng(5)
+    rows = []
+    errs = []
+    for p, N in ((6, n), (3, 4 * n)):
+        X = rng.normal(size=(N, p, p + 3))
+        S = X @ np.swapaxes(X, 1, 2)                     # Gram matrices, as in eqs. 4.12-4.13
+        ref = np.linalg.eigvalsh(S)
+        scale = np.linalg.norm(S, axis=(1, 2))
+        for largest, col in ((True, -1), (False, 0)):
+            errs.append(float(np.max(np.abs(batched._eig_extreme(S, largest) - ref[:, col])
+                                     / scale)))
+        ours = _timed(f"Laguerre lambda_max, {N} {p}x{p}",
+                      lambda S=S: batched._eig_extreme(S, True), N)
+        peer = _timed("np.linalg.eigvalsh", lambda S=S: np.linalg.eigvalsh(S), N)
+        rows.append((ours, peer))
+    print_table("batched extreme eigenvalues, per matrix", rows)
+    print(f"   max |error| / |S|_F against eigvalsh: {max(errs):.1e}")
+    # the closed forms with either kernel (the same grasps as bench_closed_forms)
+    G, J, wt, tt, _ = _closed_form_stack(n)
+
+    def eigvalsh_extreme(S: np.ndarray, largest: bool = True) -> np.ndarray:
+        return np.linalg.eigvalsh(S)[:, -1 if largest else 0]
+
+    ours = _timed(f"mu_t + mu_w, {n} grasps", lambda: performance_measure_batch(G, J, wt, tt),
+                  n, repeats=5)
+    kernel = batched._eig_extreme
+    batched._eig_extreme = eigvalsh_extreme
+    try:
+        peer = _timed("the same with eigvalsh", lambda: performance_measure_batch(G, J, wt, tt),
+                      n, repeats=5)
+    finally:
+        batched._eig_extreme = kernel
+    print_table("vectorised closed forms with the Laguerre kernel vs with eigvalsh, per grasp",
+                [(ours, peer)])
+    print(f"   {1 / ours.median:,.0f} grasps/s with the kernel, {1 / peer.median:,.0f} with "
+          f"eigvalsh (target >= {TARGET_RATE:,.0f})")
 
 
 def bench_epsilon() -> None:
@@ -203,6 +261,7 @@ def main() -> None:
     bench_mu_w()
     bench_mu_w_cube()
     bench_closed_forms()
+    bench_eigensolver()
     bench_epsilon()
 
 
