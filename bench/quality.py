@@ -79,7 +79,7 @@ def bench_mu_w() -> None:
     res = []
 
     def ours(i: int) -> None:
-        res.append(mu_w(grasps[i % len(grasps)], task, cones=True, rtol=1e-2))
+        res.append(mu_w(grasps[i % len(grasps)], task, with_cones=True, rtol=1e-2))
 
     t_ours = measure_sequence("certified mu_w (rtol 1e-2)", ours, n=len(grasps), warmup=3)
     peers = [_ray_peer(grasps[i], task) for i in range(3)]
@@ -93,7 +93,7 @@ def bench_mu_w() -> None:
           f"{max(gaps):.2e};  support evaluations median {int(np.median(evals))}, "
           f"max {max(evals)}")
     brute = peers[0]()
-    r0 = mu_w(grasps[0], task, cones=True, rtol=1e-2)
+    r0 = mu_w(grasps[0], task, with_cones=True, rtol=1e-2)
     print(f"   grasp 0: bracket [{r0.lower:.5f}, {r0.upper:.5f}], 200-ray brute force "
           f"{brute:.5f} (an upper estimate only)")
 
@@ -115,7 +115,7 @@ def bench_mu_w_cube() -> None:
     res = []
 
     def ours(i: int) -> None:
-        res.append(mu_w(g, tasks[i % 2], cones=True, rtol=1e-2))
+        res.append(mu_w(g, tasks[i % 2], with_cones=True, rtol=1e-2))
 
     t = measure_sequence("certified mu_w, 18-contact cube", ours, n=20, warmup=2)
     print_table("certified mu_w, 18 frictionless contacts on a cube (rtol 1e-2)", [(t, None)])

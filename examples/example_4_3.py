@@ -33,12 +33,12 @@ def main(out: str = "example_4_3.png") -> None:
     sw = plan.sweep
     th = sw.params[:, 0]
     sub = th[::9]
-    brackets = [mu_w(hand.grasp_at(t), wrench, cones=True, rtol=1e-3) for t in sub]
+    brackets = [mu_w(hand.grasp_at(t), wrench, with_cones=True, rtol=1e-3) for t in sub]
     print(f"argmax mu_t = {plan_t.optimum[0]:.4f} rad, argmax PM (gamma = 0.5) = "
           f"{plan.optimum[0]:.4f} rad ({np.degrees(plan.optimum[0]):.1f} deg); thesis 0.475")
     print(f"at the optimum: mu_t = {plan.mu_t:.4f}, mu_w = {plan.mu_w:.4f} (eq. 4.13), "
           f"PM = {plan.pm:.4f}")
-    b = mu_w(plan.grasp, wrench, cones=True, rtol=1e-3)
+    b = mu_w(plan.grasp, wrench, with_cones=True, rtol=1e-3)
     print(f"certified mu_w with the friction cones (mu = 0.5): [{b.lower:.4f}, {b.upper:.4f}]")
 
     import matplotlib

@@ -157,7 +157,7 @@ def score_grasps(grasps: Sequence[Grasp], wrench_task: TaskEllipsoid,
     if mw is None:
         mw = np.empty(len(grasps))
         for i, gr in enumerate(grasps):
-            res = mu_w(gr, wrench_task, cones=True, rtol=rtol)
+            res = mu_w(gr, wrench_task, with_cones=True, rtol=rtol)
             assert isinstance(res, MuWBracket)
             mw[i] = res.value
     return mt, mw, pm_from(mt, mw, g)

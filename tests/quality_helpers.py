@@ -128,9 +128,9 @@ def check_degenerate(name, g):
     tasks = [TaskEllipsoid(np.eye(d)), TaskEllipsoid.from_axes(np.eye(d), np.linspace(0.5, 2, d),
                                                                0.01 * np.ones(d))]
     for task in tasks:
-        for cones in (True, "free"):
+        for with_cones in (True, False):                  # False: the bracket of eq. 4.13
             try:
-                b = mu_w(g, task, cones=cones, rtol=1e-2, max_evals=100)
+                b = mu_w(g, task, with_cones, rtol=1e-2, certified=True, max_evals=100)
             except SolverError as exc:                # documented: the evaluation budget
                 lo, up = exc.status
                 assert 0 <= lo <= up, name
@@ -142,9 +142,9 @@ def check_degenerate(name, g):
             else:
                 assert b.upper - b.lower <= 1e-2 * b.upper * (1 + 1e-9), name
     for nm in ("L1", "Linf"):
-        for cones in ("pyramid", "exact"):
+        for method in ("pyramid", "exact"):
             try:
-                e = epsilon(g, nm, cones, edges=4, rtol=0.05)
+                e = epsilon(g, nm, method, edges=4, rtol=0.05)
             except GforceError:
                 continue
             assert np.isfinite(e.value) and 0 <= e.lower <= e.value <= e.upper, (name, e)

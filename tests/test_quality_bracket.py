@@ -9,7 +9,7 @@ from quality_helpers import RayShooter, random_grasp, random_task, symmetric_pol
 
 from gforce.errors import SolverError, ValidationError
 from gforce.grasp import Grasp
-from gforce.quality import MuWBracket, TaskEllipsoid, mu_w, performance_measure
+from gforce.quality import MuWBracket, TaskEllipsoid, epsilon, mu_w, performance_measure
 
 
 def test_bracket_contains_brute_force_reference_on_random_grasps():
@@ -20,7 +20,7 @@ def test_bracket_contains_brute_force_reference_on_random_grasps():
         trial += 1
         g = random_grasp(rng)
         task = random_task(rng, g.d, centre=bool(rng.random() < 0.3))
-        b = mu_w(g, task, cones=True, rtol=1e-2)
+        b = mu_w(g, task, with_cones=True, rtol=1e-2)
         assert isinstance(b, MuWBracket)
         b.check(g, task)
         assert 0 <= b.lower <= b.upper
@@ -50,7 +50,7 @@ def test_bracket_without_cones_reproduces_eq_4_13():
             J = rng.normal(size=(g.n, g.n))
             g = g.with_hand_jacobian(J)
             task = random_task(rng, g.d, centre=centre)
-            b = mu_w(g, task, cones="free", rtol=3e-3)
+            b = mu_w(g, task, with_cones=False, certified=True, rtol=3e-3)
             closed = mu_w(g, task).value
             assert b.lower <= closed * (1 + 1e-9)
             assert closed <= b.upper * (1 + 1e-9)
@@ -65,7 +65,7 @@ def test_mu_w_non_decreasing_in_mu():
         prev = None
         for mu in (0.2, 0.4, 0.8, 1.6):
             g = Grasp.from_contacts(P, P, "point", mu=mu, planar=planar)
-            b = mu_w(g, task, cones=True, rtol=1e-3)
+            b = mu_w(g, task, with_cones=True, rtol=1e-3)
             if prev is not None:
                 assert prev.lower <= b.upper * (1 + 1e-12)
             prev = b
@@ -74,7 +74,7 @@ def test_mu_w_non_decreasing_in_mu():
 def test_without_force_closure_mu_w_is_zero_with_certificate():
     g = Grasp.from_contacts([[1, 0, 0], [-1, 0, 0]], [[1, 0, 0], [-1, 0, 0]], "frictionless")
     task = TaskEllipsoid(np.eye(6))
-    b = mu_w(g, task, cones=True)
+    b = mu_w(g, task, with_cones=True)
     assert (b.lower, b.upper, b.force_closure) == (0.0, 0.0, False)
     assert not g.is_force_closure()
     # the certificate separates: no admissible force pushes along it
@@ -85,7 +85,7 @@ def test_without_force_closure_mu_w_is_zero_with_certificate():
     g2 = Grasp.from_contacts([[1, 0], [-1, 0]], [[1, 0], [-1, 0]], "point", 0.5, planar=True)
     assert g2.is_force_closure()
     far = TaskEllipsoid(np.eye(3), centre=[0.0, 5.0, 0.0])
-    b2 = mu_w(g2, far, cones=True)
+    b2 = mu_w(g2, far, with_cones=True)
     assert not b2.force_closure and b2.upper == 0.0
     ray = RayShooter(g2, TaskEllipsoid(np.eye(3)))
     # the separating direction: nothing in W reaches the centre's side
@@ -100,15 +100,15 @@ def test_soft_fingers_and_mu_zero_point_contacts():
     task = TaskEllipsoid(np.eye(6))
     soft = Grasp.from_contacts(P, P, "soft", mu=0.6, gamma=0.3)
     point = Grasp.from_contacts(P, P, "point", mu=0.6)
-    bs = mu_w(soft, task, cones=True, rtol=1e-3)
-    bp = mu_w(point, task, cones=True, rtol=1e-3)
+    bs = mu_w(soft, task, with_cones=True, rtol=1e-3)
+    bp = mu_w(point, task, with_cones=True, rtol=1e-3)
     assert bs.force_closure and bs.lower > 0
     assert bp.lower <= bs.upper                 # a soft finger transmits more
     # mu = 0 point contacts are frictionless contacts
     P7 = rng.normal(size=(8, 3))
     P7 /= np.linalg.norm(P7, axis=1, keepdims=True)
-    a = mu_w(Grasp.from_contacts(P7, P7, "point", mu=0.0), task, cones=True, rtol=1e-3)
-    f = mu_w(Grasp.from_contacts(P7, P7, "frictionless"), task, cones=True, rtol=1e-3)
+    a = mu_w(Grasp.from_contacts(P7, P7, "point", mu=0.0), task, with_cones=True, rtol=1e-3)
+    f = mu_w(Grasp.from_contacts(P7, P7, "frictionless"), task, with_cones=True, rtol=1e-3)
     assert a.lower <= f.upper and f.lower <= a.upper
 
 
@@ -119,9 +119,13 @@ def test_bad_arguments():
         with pytest.raises(ValidationError, match="gamma"):
             performance_measure(g, w, t, gamma)
     with pytest.raises(ValidationError, match="rtol"):
-        mu_w(g, w, cones=True, rtol=0.0)
-    with pytest.raises(ValidationError, match="cones"):
-        mu_w(g, w, cones="yes")
+        mu_w(g, w, with_cones=True, rtol=0.0)
+    with pytest.raises(ValidationError, match="with_cones"):
+        mu_w(g, w, with_cones="yes")
+    with pytest.raises(ValidationError, match="certified"):
+        mu_w(g, w, with_cones=True, certified=False)     # no closed form with the cones
+    with pytest.raises(ValidationError, match="certified"):
+        mu_w(g, w, certified="yes")
     with pytest.raises(ValidationError):
         mu_w(g.with_hand_jacobian(np.zeros((4, 4))), w)
 
@@ -132,7 +136,7 @@ def test_symmetric_polyhedral_grasps_reach_rtol_quickly(name):
     rng = np.random.default_rng(30)
     for task in (TaskEllipsoid(np.eye(g.d)),
                  TaskEllipsoid.from_axes(np.eye(g.d), np.linspace(0.5, 2.0, g.d))):
-        b = mu_w(g, task, cones=True, rtol=1e-2, max_evals=200)
+        b = mu_w(g, task, with_cones=True, rtol=1e-2, max_evals=200)
         assert b.force_closure and b.upper - b.lower <= 1e-2 * b.upper
         assert b.n_solves <= 100, b.n_solves
         assert b.elapsed < 2.0
@@ -146,7 +150,7 @@ def test_symmetric_polyhedral_grasps_reach_rtol_quickly(name):
 def test_cube18_bracket_is_tight_around_the_known_value():
     """f = 0.3 sqrt(2) on every pure moment of unit length (by symmetry and by hand)."""
     g = symmetric_polyhedral_grasps()["cube18"]
-    b = mu_w(g, TaskEllipsoid(np.eye(6)), cones=True, rtol=1e-2)
+    b = mu_w(g, TaskEllipsoid(np.eye(6)), with_cones=True, rtol=1e-2)
     exact = 0.3 * np.sqrt(2.0)
     assert b.lower <= exact * (1 + 1e-12) and exact <= b.upper * (1 + 1e-12)
     assert b.upper - b.lower <= 1e-6 * b.upper          # the SDP bound is exact here
@@ -172,7 +176,7 @@ def test_sdp_lower_bound_below_brute_force_on_random_polyhedral_grasps():
         assert res is not None
         ray = RayShooter(g, task)
         U = rng.normal(size=(60, g.d))
-        b = mu_w(g, task, cones=True, rtol=1e-3)
+        b = mu_w(g, task, with_cones=True, rtol=1e-3)
         ref = min(min(ray(u) for u in U), ray(b.worst_direction))
         assert res[0] <= ref * (1 + 1e-6), (res[0], ref)
         assert res[0] >= 0.98 * ref          # and it is tight on these grasps
@@ -184,7 +188,7 @@ def test_time_budget_raises_with_a_certified_bracket():
     g = Grasp.from_contacts(P, P, "soft", mu=0.5, gamma=0.2)     # second-order cones: no SDP
     task = TaskEllipsoid(np.eye(6))
     with pytest.raises(SolverError, match="max_time") as info:
-        mu_w(g, task, cones=True, rtol=1e-3, max_time=0.05)
+        mu_w(g, task, with_cones=True, rtol=1e-3, max_time=0.05)
     lo, up = info.value.status
     assert 0 < lo <= up
     ray = RayShooter(g, task)
@@ -193,5 +197,29 @@ def test_time_budget_raises_with_a_certified_bracket():
     assert lo <= ref * (1 + 1e-6)
     for bad in (0.0, -1.0, float("nan")):
         with pytest.raises(ValidationError, match="max_time"):
-            mu_w(g, task, cones=True, max_time=bad)
+            mu_w(g, task, with_cones=True, max_time=bad)
 
+
+
+def test_renamed_keywords_still_work_with_a_deprecation_warning():
+    """mu_w/performance_measure(cones=bool) is with_cones, cones='free' is certified=True;
+    epsilon(cones=str) is method."""
+    g = Grasp.from_contacts([[1, 0], [-1, 0], [0, 1]], [[1, 0], [-1, 0], [0, 1]], "point",
+                            0.5, planar=True)
+    w, t = TaskEllipsoid(np.eye(3)), TaskEllipsoid(np.eye(3), space="twist")
+    pairs = [(dict(cones=True), dict(with_cones=True)), (dict(cones=False), {}),
+             (dict(cones="free"), dict(certified=True))]
+    for old, new in pairs:
+        with pytest.warns(DeprecationWarning, match="mu_w"):
+            a = mu_w(g, w, rtol=1e-3, **old)
+        b = mu_w(g, w, rtol=1e-3, **new)
+        assert type(a) is type(b) and float(a) == float(b)
+    with pytest.warns(DeprecationWarning), pytest.raises(ValidationError, match="cones"):
+        mu_w(g, w, cones="yes")
+    with pytest.warns(DeprecationWarning, match="performance_measure"):
+        a = performance_measure(g, w, t, 0.5, cones=True, rtol=1e-3)
+    assert a == performance_measure(g, w, t, 0.5, with_cones=True, rtol=1e-3)
+    with pytest.warns(DeprecationWarning, match="epsilon"):
+        a = epsilon(g, "L1", cones="pyramid")
+    b = epsilon(g, "L1", method="pyramid")
+    assert (a.value, a.method) == (b.value, b.method) == (b.value, "pyramid")

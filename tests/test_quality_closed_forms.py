@@ -63,12 +63,12 @@ def test_dual_relation_of_section_4_2_2():
     R = np.linalg.qr(rng.normal(size=(12, 12)))[0]
     base_t = mu_t(g, unit_t).value
     base_w = mu_w(g, unit_w).value
-    base_c = mu_w(g, unit_w, cones=True, rtol=1e-3)
+    base_c = mu_w(g, unit_w, with_cones=True, rtol=1e-3)
     for s in (0.5, 2.0, 7.0):
         gj = g.with_hand_jacobian(s * R)
         assert mu_t(gj, unit_t).value == pytest.approx(s * base_t, rel=1e-9)
         assert mu_w(gj, unit_w).value == pytest.approx(base_w / s, rel=1e-9)
-        bc = mu_w(gj, unit_w, cones=True, rtol=1e-3)
+        bc = mu_w(gj, unit_w, with_cones=True, rtol=1e-3)
         assert bc.lower == pytest.approx(base_c.lower / s, rel=1e-9)
         assert bc.upper == pytest.approx(base_c.upper / s, rel=1e-9)
     # holding J_h and varying G: mu_w ~ sigma_min(G), mu_t ~ 1/sigma_max(G)
@@ -93,9 +93,9 @@ def test_zero_hand_jacobian_is_one_error_everywhere():
     g = Grasp.from_contacts([[1, 0], [-1, 0]], [[1, 0], [-1, 0]], "point", 0.5, planar=True)
     w = TaskEllipsoid(np.eye(3))
     flat = g.with_hand_jacobian(np.zeros((4, 4)))
-    for cones in (False, True):
+    for with_cones in (False, True):
         with pytest.raises(ValidationError, match="hand Jacobian is zero") as info:
-            mu_w(flat, w, cones=cones)
+            mu_w(flat, w, with_cones=with_cones)
         assert info.value.argument == "grasp.J_h" and info.value.index is None
     G = np.stack([g.G] * 5)
     fingers = np.stack([np.eye(4)] * 5)               # two 2-joint fingers: the fast path

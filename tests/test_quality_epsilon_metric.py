@@ -52,8 +52,8 @@ def test_epsilon_polyhedral_cones_agree():
 
 def test_epsilon_degenerate_wrench_spaces():
     g = Grasp.from_contacts([[1, 0, 0], [-1, 0, 0]], [[1, 0, 0], [-1, 0, 0]], "point", mu=0.3)
-    for cones in ("pyramid", "exact"):
-        e = epsilon(g, "L1", cones)
+    for method in ("pyramid", "exact"):
+        e = epsilon(g, "L1", method)
         assert e.value == 0.0 and not e.force_closure
     flat = Grasp.from_contacts([[1, 0, 0], [-1, 0, 0]], [[1, 0, 0], [-1, 0, 0]], "frictionless")
     e = epsilon(flat, "Linf", "pyramid")

@@ -15,12 +15,12 @@ def test_degenerate_hulls_never_crash(name):
     if name not in IN_SUBPROCESS:
         check_degenerate(name, g)
     if name in ("coplanar", "antipodal"):
-        assert not mu_w(g, TaskEllipsoid(np.eye(6)), cones=True).force_closure
+        assert not mu_w(g, TaskEllipsoid(np.eye(6)), with_cones=True).force_closure
         e = epsilon(g, "L1", "pyramid")
         assert (e.value, e.force_closure, e.full_dimensional) == (0.0, False, False)
     if name in ("cube_frictionless", "duplicated", "planar_square"):      # force closure
         assert g.is_force_closure().is_closure
-        b = mu_w(g, TaskEllipsoid(np.eye(g.d)), cones=True, rtol=0.2, max_evals=200)
+        b = mu_w(g, TaskEllipsoid(np.eye(g.d)), with_cones=True, rtol=0.2, max_evals=200)
         assert b.force_closure
         b.check(g, TaskEllipsoid(np.eye(g.d)))
 

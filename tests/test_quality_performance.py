@@ -16,7 +16,7 @@ def test_performance_measure_closed_and_certified():
     wt, tt = random_task(rng, 6), random_task(rng, 6, space="twist")
     pm = performance_measure(g, wt, tt, 0.5)
     assert pm.value == pytest.approx(np.sqrt(pm.mu_t * pm.mu_w_lower))
-    pc = performance_measure(g, wt, tt, 0.5, cones=True, rtol=1e-3)
+    pc = performance_measure(g, wt, tt, 0.5, with_cones=True, rtol=1e-3)
     assert pc.certified and pc.lower <= pc.value <= pc.upper <= pm.value * (1 + 1e-9)
     assert performance_measure(g, wt, tt, 1.0).value == pytest.approx(pm.mu_t)
     assert performance_measure(g, wt, tt, 0.0).value == pytest.approx(pm.mu_w_lower)

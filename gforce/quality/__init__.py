@@ -11,7 +11,7 @@ is scored by
 * ``mu_w`` (Definition 4.2, eq. 4.11): the largest ``alpha`` with ``A_alpha`` inside
   ``W = G(O^n ∩ K)``, divided by ``sigma_max(J_h)`` -- closed form eq. 4.13 when
   ``K = R^n``, and a **certified bracket** with the real cones ``K`` (:func:`mu_w`
-  with ``cones=True``);
+  with ``with_cones=True``);
 * ``PM = mu_t^gamma mu_w^(1 - gamma)`` (eq. 4.15);
 * the Ferrari–Canny epsilon metric (L1 / L-infinity), with linearised cones through qhull
   or with the exact cones.
@@ -25,7 +25,7 @@ per unit joint velocity.
 >>> g = Grasp.from_contacts([[1, 0], [-1, 0]], [[1, 0], [-1, 0]], "point", mu=0.5, planar=True)
 >>> task = TaskEllipsoid.from_axes(np.eye(3), [1.0, 1.0, 0.5])
 >>> closed = mu_w(g, task)                          # eq. 4.13, K = R^n
->>> exact = mu_w(g, task, cones=True, rtol=1e-3)    # eq. 4.11 with the friction cones
+>>> exact = mu_w(g, task, with_cones=True, rtol=1e-3)   # eq. 4.11 with the cones
 >>> bool(exact.lower <= exact.upper <= closed.value + 1e-12)
 True
 >>> round(float(mu_t(g, TaskEllipsoid(np.eye(3)))), 4)     # 1 / sigma_max(G), eq. 4.12

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -433,6 +434,19 @@ class MuWBracket:
         return out
 
 
+def _flag(value: Any, argument: str) -> bool:
+    """A bool argument (NumPy's included), else :class:`ValidationError` naming it."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValidationError(argument, f"expected True or False, got {value!r}", value=value)
+    return bool(value)
+
+
+def _renamed(function: str, old: str, new: str) -> None:
+    """Warn that ``function``'s keyword ``old`` is deprecated in favour of ``new``."""
+    warnings.warn(f"{function}({old}=...) is deprecated; use {new}", DeprecationWarning,
+                  stacklevel=3)
+
+
 def _rtol(rtol: float) -> float:
     if not (isinstance(rtol, (int, float, np.floating)) and math.isfinite(rtol)
             and 0 < rtol < 1):
@@ -441,19 +455,20 @@ def _rtol(rtol: float) -> float:
     return float(rtol)
 
 
-def mu_w(grasp: Grasp, wrench_task: TaskEllipsoid, cones: bool | str = False, rtol: float = 1e-2,
-         *, max_evals: int = 20000, max_time: float | None = None
+def mu_w(grasp: Grasp, wrench_task: TaskEllipsoid, with_cones: bool = False,
+         rtol: float = 1e-2, *, certified: bool | None = None, max_evals: int = 20000,
+         max_time: float | None = None, cones: bool | str | None = None
          ) -> ClosedFormMeasure | MuWBracket:
     """Structured wrench-space quality ``mu_w`` (Definition 4.2, eq. 4.11).
 
     ``mu_w = sup {alpha : G(O^n ∩ K) ⊃ A_alpha} / sigma_max(J_h)``.
 
-    With ``cones=False`` (default): Prop. 4.1's closed form (eq. 4.13, ``K = R^n``),
+    With ``with_cones=False`` (default): Prop. 4.1's closed form (eq. 4.13, ``K = R^n``),
     ``sigma_max^{-1/2}(A^T (G G^T)^{-1} A) / sigma_max(J_h)``, as a
     :class:`ClosedFormMeasure` (a centred task exactly as printed; a task with a centre
     by the trust-region formula of :func:`max_norm_on_ellipsoid`).
 
-    With ``cones=True``: the definition itself with the real force cone ``K`` (unisense
+    With ``with_cones=True``: the definition itself with the real force cone ``K`` (unisense
     contacts, finite friction, soft fingers; planar or spatial; a centre ``c`` such as the
     gravity offset of eq. 4.1), as a certified :class:`MuWBracket` with
     ``upper - lower <= rtol * upper``.
@@ -530,10 +545,15 @@ def mu_w(grasp: Grasp, wrench_task: TaskEllipsoid, cones: bool | str = False, rt
         The grasp ``Omega = (G, K, J_h)``.
     wrench_task:
         The wrench task ellipsoid ``A_alpha``.
-    cones:
-        ``True``: the real cones ``K`` (certified bracket); ``False``: eq. 4.13;
-        ``"free"``: the certified bracket with ``K = R^n`` (a cross-check of eq. 4.13).
+    with_cones:
+        ``True``: the real cones ``K`` (the certified bracket); ``False``: ``K = R^n``.
     rtol:
+        Relative width of the bracket, in (0, 1).
+    certified:
+        The certified bracket (:class:`MuWBracket`) rather than the closed form
+        (:class:`ClosedFormMeasure`); by default ``with_cones``.  ``with_cones=False,
+        certified=True`` brackets eq. 4.13 itself (a cross-check of the closed form);
+        there is no closed form with the cones.
         Relative width of the bracket, in (0, 1).
     max_evals:
         Budget of support evaluations; exceeding it raises :class:`SolverError` (with the
@@ -542,21 +562,33 @@ def mu_w(grasp: Grasp, wrench_task: TaskEllipsoid, cones: bool | str = False, rt
         Wall-clock budget in seconds (None: unlimited), checked once per refinement step;
         exceeding it raises :class:`SolverError` with the certified bracket in ``status``,
         like ``max_evals``.
+    cones:
+        Deprecated (a ``DeprecationWarning``): ``True``/``False`` is ``with_cones``,
+        ``"free"`` is ``with_cones=False, certified=True``.
 
     >>> E = np.eye(3)
     >>> faces = np.vstack([E, -E])
     >>> P = np.vstack([faces, faces + 0.3 * np.roll(faces, 1, axis=1),
     ...                faces - 0.3 * np.roll(faces, 1, axis=1)])
     >>> cube = Grasp.from_contacts(P, np.vstack([faces] * 3), "frictionless")
-    >>> b = mu_w(cube, TaskEllipsoid(np.eye(6)), cones=True, rtol=1e-2)
+    >>> b = mu_w(cube, TaskEllipsoid(np.eye(6)), with_cones=True, rtol=1e-2)
     >>> round(b.upper, 9), bool(b.upper - b.lower <= 1e-6 * b.upper), b.n_solves < 100
     (0.424264069, True, True)
     """
     task = _check_space(wrench_task, "wrench", "wrench_task", grasp.d)
-    if cones not in (True, False, "free"):
-        raise ValidationError("cones", f"expected True, False or 'free', got {cones!r}",
-                              value=cones)
-    if cones is False:
+    if cones is not None:
+        _renamed("mu_w", "cones", "with_cones=True/False, or certified=True for 'free'")
+        if cones not in (True, False, "free"):
+            raise ValidationError("cones", f"expected True, False or 'free', got {cones!r}",
+                                  value=cones)
+        with_cones, certified = (False, True) if cones == "free" else (bool(cones), certified)
+    with_cones = _flag(with_cones, "with_cones")
+    certified = with_cones if certified is None else _flag(certified, "certified")
+    if with_cones and not certified:
+        raise ValidationError("certified", "mu_w with the friction cones has no closed form: "
+                              "it is always the certified bracket (leave certified out)",
+                              value=certified)
+    if not certified:
         return _mu_w_closed(grasp, task)
     rtol = _rtol(rtol)
     if max_time is not None and not (isinstance(max_time, (int, float, np.floating))
@@ -564,7 +596,7 @@ def mu_w(grasp: Grasp, wrench_task: TaskEllipsoid, cones: bool | str = False, rt
         raise ValidationError("max_time", f"time budget must be > 0 s or None, got "
                               f"{max_time!r}", value=max_time)
     smax = _sigma_max_jh(grasp)
-    W = _ReachableSet(grasp, "l2", free=cones == "free")
+    W = _ReachableSet(grasp, "l2", free=not with_cones)
     br = _bracket(W, task.A, task.centre, rtol, max_evals, "mu_w",
                   None if max_time is None else float(max_time))
     return MuWBracket(br.lower / smax, br.upper / smax, br.direction, br.forces, br.n_evals,

@@ -11,7 +11,7 @@ import numpy as np
 from ..cones import ContactCone, ContactModel
 from ..errors import ValidationError
 from ..grasp import Grasp
-from .bracket import _bracket, _rtol
+from .bracket import _bracket, _renamed, _rtol
 from .hull import _hull_epsilon
 from .reachable import _ReachableSet
 
@@ -103,9 +103,9 @@ def _scaled_grasp(grasp: Grasp, torque_scale: float) -> Grasp:
     return Grasp(G, grasp.J_h, grasp.cones, grasp.planar, grasp.positions, grasp.rotations)
 
 
-def epsilon(grasp: Grasp, norm: str = "L1", cones: str = "exact", edges: int = 8,
-            rtol: float = 1e-3, *, torque_scale: float = 1.0, max_points: int = 300000
-            ) -> EpsilonResult:
+def epsilon(grasp: Grasp, norm: str = "L1", method: str = "exact", edges: int = 8,
+            rtol: float = 1e-3, *, torque_scale: float = 1.0, max_points: int = 300000,
+            cones: str | None = None) -> EpsilonResult:
     """The Ferrari–Canny epsilon metric, with linearised or exact friction cones.
 
     Parameters
@@ -114,13 +114,14 @@ def epsilon(grasp: Grasp, norm: str = "L1", cones: str = "exact", edges: int = 8
         The grasp (its ``G`` and cones; ``J_h`` is not used).
     norm:
         ``"L1"`` (sum of normal forces <= 1) or ``"Linf"`` (each normal force <= 1).
-    cones:
-        ``"pyramid"``: every cone replaced by its inscribed ``edges``-sided pyramid and
-        the wrench space built as a polytope for qhull (through scipy), as GraspIt! and
-        Dex-Net do -- L1 the hull of the contact wrenches, L-inf the hull of their
-        Minkowski sum.  ``"exact"``: the real cones, certified to ``rtol`` by the same
-        support-function bracket as :func:`mu_w` (closed-form section supports, no
-        linearisation).  The pyramid is inscribed, so its value never exceeds the exact.
+    method:
+        How the friction cones enter (the result's ``method``).  ``"pyramid"``: every cone
+        replaced by its inscribed ``edges``-sided pyramid and the wrench space built as a
+        polytope for qhull (through scipy), as GraspIt! and Dex-Net do -- L1 the hull of
+        the contact wrenches, L-inf the hull of their Minkowski sum.  ``"exact"``: the real
+        cones, certified to ``rtol`` by the same support-function bracket as :func:`mu_w`
+        (closed-form section supports, no linearisation).  The pyramid is inscribed, so
+        its value never exceeds the exact.
     edges:
         Pyramid edges per point contact (>= 3).
     rtol:
@@ -129,6 +130,8 @@ def epsilon(grasp: Grasp, norm: str = "L1", cones: str = "exact", edges: int = 8
         Moments are divided by this length (m) before the ball is measured.
     max_points:
         Cap on the L-inf Minkowski sum's size (``prod (edges_i + 1)``).
+    cones:
+        Deprecated name of ``method`` (a ``DeprecationWarning``).
 
     A wrench space that is not full-dimensional, or does not contain the origin in its
     interior, gives ``value = 0`` and ``force_closure = False`` (never a qhull error).
@@ -144,10 +147,13 @@ def epsilon(grasp: Grasp, norm: str = "L1", cones: str = "exact", edges: int = 8
     (True, True)
     """
     t0 = time.perf_counter()
+    if cones is not None:
+        _renamed("epsilon", "cones", "method")
+        method = cones
     nm = _norm_name(norm)
     g = _scaled_grasp(grasp, float(torque_scale))
     d = g.d
-    if cones == "pyramid":
+    if method == "pyramid":
         if not isinstance(edges, (int, np.integer)) or edges < 3:
             raise ValidationError("edges", f"a friction pyramid needs >= 3 edges, got {edges!r}",
                                   value=edges)
@@ -165,7 +171,7 @@ def epsilon(grasp: Grasp, norm: str = "L1", cones: str = "exact", edges: int = 8
             if total > max_points:
                 raise ValidationError("edges", f"the L-inf wrench space would have {total} "
                                       f"Minkowski-sum points (> max_points={max_points}); use "
-                                      "fewer edges, the L1 norm, or cones='exact'", value=edges)
+                                      "fewer edges, the L1 norm, or method='exact'", value=edges)
             P = np.zeros((1, d))
             for s_ in sets:
                 S = np.vstack([np.zeros((1, d)), s_])
@@ -174,9 +180,9 @@ def epsilon(grasp: Grasp, norm: str = "L1", cones: str = "exact", edges: int = 8
         eps, closure, full, direction = _hull_epsilon(P, d)
         return EpsilonResult(eps, eps, eps, closure, full, direction, "pyramid", nm, int(edges),
                              int(P.shape[0]), time.perf_counter() - t0)
-    if cones != "exact":
-        raise ValidationError("cones", f"expected 'pyramid' or 'exact', got {cones!r}",
-                              value=cones)
+    if method != "exact":
+        raise ValidationError("method", f"expected 'pyramid' or 'exact', got {method!r}",
+                              value=method)
     W = _ReachableSet(g, "l1" if nm == "L1" else "linf")
     full = W.full_rank
     br = _bracket(W, np.eye(d), np.zeros(d), _rtol(rtol), 20000, "epsilon")

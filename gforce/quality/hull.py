@@ -103,7 +103,7 @@ def _hull_epsilon(P: np.ndarray, d: int) -> tuple[float, bool, bool, np.ndarray]
     hull = _safe_hull(P, np.random.default_rng(0))
     if hull is None:
         raise SolverError("epsilon: qhull could not build the pyramid wrench space's hull "
-                          "(even with pulled-in and joggled points); use cones='exact'",
+                          "(even with pulled-in and joggled points); use method='exact'",
                           solver="qhull", status="degenerate")
     eq = _facet_equations(hull)
     _close(hull)

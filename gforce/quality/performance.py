@@ -10,7 +10,7 @@ import numpy as np
 
 from ..errors import ValidationError
 from ..grasp import Grasp
-from .bracket import MuWBracket, mu_w
+from .bracket import MuWBracket, _renamed, mu_w
 from .closed_forms import mu_t
 from .ellipsoids import TaskEllipsoid
 
@@ -70,18 +70,21 @@ class PerformanceMeasure:
 
 
 def performance_measure(grasp: Grasp, wrench_task: TaskEllipsoid, twist_task: TaskEllipsoid,
-                        gamma: float = 0.5, *, cones: bool = False, rtol: float = 1e-2
-                        ) -> PerformanceMeasure:
+                        gamma: float = 0.5, *, with_cones: bool = False, rtol: float = 1e-2,
+                        cones: bool | None = None) -> PerformanceMeasure:
     """The performance measure ``PM = mu_t^gamma mu_w^(1 - gamma)`` (eq. 4.15).
 
     ``gamma`` in [0, 1] is the selection parameter (> 0.5 dexterity, < 0.5 power).
-    ``mu_t`` is eq. 4.12; ``mu_w`` the closed form eq. 4.13 or, with ``cones=True``,
+    ``mu_t`` is eq. 4.12; ``mu_w`` the closed form eq. 4.13 or, with ``with_cones=True``,
     the certified bracket of :func:`mu_w` (then PM is bracketed too, since PM is
-    increasing in ``mu_w``).
+    increasing in ``mu_w``).  ``cones`` is the deprecated name of ``with_cones``.
     """
     g = check_gamma(gamma)
+    if cones is not None:
+        _renamed("performance_measure", "cones", "with_cones")
+        with_cones = cones
     mt = float(mu_t(grasp, twist_task).value)
-    res = mu_w(grasp, wrench_task, cones=cones, rtol=rtol)
+    res = mu_w(grasp, wrench_task, with_cones, rtol)
     if isinstance(res, MuWBracket):
         lo, hi = pm_from(mt, res.lower, g), pm_from(mt, res.upper, g)
         return PerformanceMeasure(float(pm_from(mt, res.value, g)), float(lo), float(hi), mt,
