@@ -73,6 +73,14 @@ def cvx_project(cone: ContactCone, x: np.ndarray) -> np.ndarray:
     return np.asarray(z.value)
 
 
+def assert_projection_matches_cvxpy(cone: ContactCone, x: np.ndarray, p: np.ndarray) -> None:
+    """``p`` is the projection of ``x``: in the cone, no farther than CVXPY's, the same point."""
+    ref = cvx_project(cone, x)
+    assert by_definition(cone, p, tol=1e-9)
+    assert np.linalg.norm(p - x) <= np.linalg.norm(ref - x) + 1e-8
+    assert np.allclose(p, ref, atol=1e-5)
+
+
 def random_points(cone: ContactCone, rng: np.random.Generator, k: int) -> np.ndarray:
     """A mix of points inside, outside and in the polar cone."""
     X = rng.normal(size=(k, cone.dim)) * 2.0
@@ -116,12 +124,7 @@ def test_margin_is_sup_of_normal_shift(label, cone):
 def test_projection_is_optimal_against_cvxpy(label, cone):
     rng = np.random.default_rng(3)
     for x in random_points(cone, rng, 12):
-        p = cone.project(x)
-        ref = cvx_project(cone, x)
-        assert by_definition(cone, p, tol=1e-9)
-        # optimal: no farther than CVXPY's projection, and the same point
-        assert np.linalg.norm(p - x) <= np.linalg.norm(ref - x) + 1e-8
-        assert np.allclose(p, ref, atol=1e-5)
+        assert_projection_matches_cvxpy(cone, x, cone.project(x))
 
 
 @pytest.mark.parametrize("label,cone", CONES, ids=IDS)
@@ -435,11 +438,7 @@ def test_vectorised_projection_against_cvxpy():
     P = stack.project(X)
     for x, p in zip(X, P, strict=True):
         for i, c in enumerate(cones):
-            xi, pi = x[o[i]:o[i + 1]], p[o[i]:o[i + 1]]
-            ref = cvx_project(c, xi)
-            assert by_definition(c, pi, tol=1e-9)
-            assert np.linalg.norm(pi - xi) <= np.linalg.norm(ref - xi) + 1e-8
-            assert np.allclose(pi, ref, atol=1e-5)
+            assert_projection_matches_cvxpy(c, x[o[i]:o[i + 1]], p[o[i]:o[i + 1]])
 
 
 @pytest.mark.parametrize("label,cone", CONES, ids=IDS)
