@@ -25,6 +25,13 @@ by which the normal force could drop before the contact slips, in N.  It is
 ``>= 0`` exactly inside the cone, and equals ``sup {t : x - t e_n in K}``, so
 maximising it is a second-order cone program.
 
+Every cone computation -- gauge and margin, Euclidean projection, membership, the
+support of the cone's section ``f_n = 1`` -- is implemented once, as a vectorised kernel
+on stacks ``X`` (..., dim) of contacts of one kind (:func:`gauge_point`,
+:func:`project_point`, :func:`section_soft`, ...).  :class:`ContactCone` (one contact)
+and :class:`ConeStack` (the product cone of a stack of contacts, built once, on stacked
+forces (..., n)) both compute through them.
+
 >>> cone = ContactCone(ContactModel.POINT_WITH_FRICTION, mu=0.5)
 >>> cone.dim, cone.contains([0.3, 0.0, 1.0]), round(cone.margin([0.3, 0.0, 1.0]), 3)
 (3, True, 0.4)
@@ -203,6 +210,7 @@ def gauge_point(X: np.ndarray, mu: ArrayLike) -> np.ndarray:
     >>> gauge_point(np.array([[0.3, 0.4, 1.0], [0.0, 0.0, 2.0]]), 0.5).tolist()
     [1.0, 0.0]
     """
+    # (_tangent_norm inlined: this is the per-tick margin of the force allocator)
     h = np.abs(X[..., 0]) if X.shape[-1] == 2 else np.hypot(X[..., 0], X[..., 1])
     h /= mu
     return h
@@ -534,11 +542,11 @@ class ContactCone:
         return self._gauge(x)
 
     @cached_property
-    def _kernels(self) -> _Kernels:
+    def _bound_kernels(self) -> _Kernels:
         return _kernels(self.kind, self.mu, self.gamma)
 
     def _gauge(self, x: np.ndarray) -> float:
-        return float(self._kernels.gauge(x))
+        return float(self._bound_kernels.gauge(x))
 
     def margin(self, x: Sequence[float]) -> float:
         """``f_n - h(x)`` in N: positive inside, 0 on the boundary, negative outside."""
@@ -561,7 +569,7 @@ class ContactCone:
         """Euclidean projection of ``x`` onto the cone (closed form; the elliptic soft cone
         by bisection): :func:`project_point`, :func:`project_soft_elliptic`, ..."""
         x = self._check(x)
-        return self._kernels.project(x)
+        return self._bound_kernels.project(x)
 
     def distance(self, x: Sequence[float]) -> float:
         """Euclidean distance from ``x`` to the cone (0 inside)."""
