@@ -45,7 +45,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
-from functools import cached_property, partial
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -400,26 +400,30 @@ def _gauge_zero(X: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class _Kernels:
-    """The kernels of one kind of cone with its coefficients bound: callables of ``X``."""
+    """The kernels of one kind of cone and the coefficients each takes after ``X``
+    (``gauge(X, *gauge_args)``; plain tuples, not partials: the per-tick margin calls
+    ``gauge`` directly)."""
 
-    gauge: Callable[[np.ndarray], np.ndarray]
-    project: Callable[[np.ndarray], np.ndarray]
-    section: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+    gauge: Callable[..., np.ndarray]
+    gauge_args: tuple
+    project: Callable[..., np.ndarray]
+    project_args: tuple
+    section: Callable[..., tuple[np.ndarray, np.ndarray]]
+    section_args: tuple
 
 
 def _kernels(kind: str, mu: Any, gamma: Any) -> _Kernels:
     """The kernels of a :attr:`ContactCone.kind`, with ``mu`` and ``gamma`` (scalars or
-    per-contact arrays) bound."""
+    per-contact arrays) as their arguments."""
     if kind == "frictionless":
-        return _Kernels(_gauge_zero, project_frictionless, section_frictionless)
+        return _Kernels(_gauge_zero, (), project_frictionless, (), section_frictionless, ())
     if kind in ("point", "ray"):
-        return _Kernels(gauge_ray if kind == "ray" else partial(gauge_point, mu=mu),
-                        partial(project_point, mu=mu), partial(section_point, mu=mu))
+        return _Kernels(*((gauge_ray, ()) if kind == "ray" else (gauge_point, (mu,))),
+                        project_point, (mu,), section_point, (mu,))
     ell = kind == "soft_elliptic"
-    return _Kernels(partial(gauge_soft, mu=mu, gamma=gamma, elliptic=ell),
-                    partial(project_soft_elliptic if ell else project_soft_product, mu=mu,
-                            gamma=gamma),
-                    partial(section_soft, mu=mu, gamma=gamma, elliptic=ell))
+    return _Kernels(gauge_soft, (mu, gamma, ell),
+                    project_soft_elliptic if ell else project_soft_product, (mu, gamma),
+                    section_soft, (mu, gamma, ell))
 
 
 def _within(margin: np.ndarray, distance: Callable[[], np.ndarray], tol: float) -> np.ndarray:
@@ -546,7 +550,8 @@ class ContactCone:
         return _kernels(self.kind, self.mu, self.gamma)
 
     def _gauge(self, x: np.ndarray) -> float:
-        return float(self._bound_kernels.gauge(x))
+        k = self._bound_kernels
+        return float(k.gauge(x, *k.gauge_args))
 
     def margin(self, x: Sequence[float]) -> float:
         """``f_n - h(x)`` in N: positive inside, 0 on the boundary, negative outside."""
@@ -569,7 +574,8 @@ class ContactCone:
         """Euclidean projection of ``x`` onto the cone (closed form; the elliptic soft cone
         by bisection): :func:`project_point`, :func:`project_soft_elliptic`, ..."""
         x = self._check(x)
-        return self._bound_kernels.project(x)
+        k = self._bound_kernels
+        return k.project(x, *k.project_args)
 
     def distance(self, x: Sequence[float]) -> float:
         """Euclidean distance from ``x`` to the cone (0 inside)."""
@@ -686,6 +692,28 @@ class ConeStack:
         # a single kind: the stacked force reshapes to (..., k, dim) without a copy
         self._whole = self.groups[0] if len(self.groups) == 1 else None
         self._shape = self.groups[0].columns.shape if self.groups else (0, 0)
+        #: ``tick_margins(x)``: :meth:`margins` of one stacked force ``x`` (n,), a float64
+        #: array the caller has checked -- the per-tick path (a single kind: one reshape, no
+        #: gathers, no conversions)
+        self.tick_margins: Callable[[np.ndarray], np.ndarray] = self.margins
+        if self._whole is not None:
+            k, normal, shape = self._whole.kernels, self._whole.normal, self._shape
+            gauge, args = k.gauge, k.gauge_args
+
+            if len(args) == 1:                  # point contacts: no *args (0.1 us a tick)
+                mu = args[0]
+
+                def tick_margins(x: np.ndarray) -> np.ndarray:
+                    Y = x.reshape(shape)
+                    h = gauge(Y, mu)
+                    return np.subtract(Y[..., normal], h, out=h)
+            else:
+                def tick_margins(x: np.ndarray) -> np.ndarray:
+                    Y = x.reshape(shape)
+                    h = gauge(Y, *args)
+                    return np.subtract(Y[..., normal], h, out=h)
+
+            self.tick_margins = tick_margins
 
     @staticmethod
     def _blocks(X: np.ndarray, g: _Group) -> np.ndarray:
@@ -702,14 +730,14 @@ class ConeStack:
         if type(X) is not np.ndarray or X.dtype is not _F64:
             X = np.asarray(X, dtype=float)
         g = self._whole
-        if g is not None:                        # the per-tick case: no gathers
-            Y = X.reshape(self._shape) if X.ndim == 1 else X.reshape(X.shape[:-1] + self._shape)
-            h = g.kernels.gauge(Y)
+        if g is not None:                        # a single kind: views, no gathers
+            Y = X.reshape(X.shape[:-1] + self._shape)
+            h = g.kernels.gauge(Y, *g.kernels.gauge_args)
             return np.subtract(Y[..., g.normal], h, out=h)
         out = np.empty(X.shape[:-1] + (self.k,))
         for g in self.groups:
-            Y = self._blocks(X, g)
-            h = g.kernels.gauge(Y)
+            Y, k = self._blocks(X, g), g.kernels
+            h = k.gauge(Y, *k.gauge_args)
             out[..., g.contacts] = np.subtract(Y[..., g.normal], h, out=h)
         return out
 
@@ -718,10 +746,11 @@ class ConeStack:
         X = np.asarray(X, dtype=float)
         g = self._whole
         if g is not None:
-            return g.kernels.project(self._blocks(X, g)).reshape(X.shape)
+            k = g.kernels
+            return k.project(self._blocks(X, g), *k.project_args).reshape(X.shape)
         out = np.empty(X.shape)
         for g in self.groups:
-            out[..., g.columns] = g.kernels.project(self._blocks(X, g))
+            out[..., g.columns] = g.kernels.project(self._blocks(X, g), *g.kernels.project_args)
         return out
 
     def distances(self, X: ArrayLike) -> np.ndarray:
@@ -743,7 +772,7 @@ class ConeStack:
         vals = np.empty(X.shape[:-1] + (self.k,))
         P = np.empty(X.shape)
         for g in self.groups:
-            v, Pg = g.kernels.section(self._blocks(X, g))
+            v, Pg = g.kernels.section(self._blocks(X, g), *g.kernels.section_args)
             vals[..., g.contacts] = v
             P[..., g.columns] = Pg
         return vals, P

@@ -421,6 +421,8 @@ def test_cone_stack_matches_the_scalar_cone_methods(name):
             assert C[r, i] == c.contains(xi, 1e-9)
     # any leading shape: one row, and the rows as a (3, 20) batch, give the same numbers
     np.testing.assert_allclose(stack.margins(X[7]), M[7], rtol=1e-15, atol=0)
+    for r in (0, 7):                                           # the per-tick entry point
+        np.testing.assert_array_equal(stack.tick_margins(X[r].copy()), stack.margins(X[r]))
     np.testing.assert_allclose(stack.project(X[7]), P[7], rtol=0, atol=1e-15)
     np.testing.assert_allclose(stack.margins(X.reshape(3, 20, -1)).reshape(M.shape), M,
                                rtol=1e-15, atol=0)

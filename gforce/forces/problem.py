@@ -713,7 +713,7 @@ class _Checker:
     def __init__(self, p: ForceProblem) -> None:
         self.n = p.n
         self.shape = (p.n,)
-        self.margins = ConeStack(p.cones).margins
+        self.margins = ConeStack(p.cones).tick_margins
         self.delta = p.margin
         normals = p.normals
         # evenly spaced normal components (all contacts of one dimension): a strided view
