@@ -193,9 +193,12 @@ def _eig_extreme(S: np.ndarray, largest: bool = True) -> np.ndarray:
     """Largest (``largest=True``) or smallest eigenvalue of symmetric stacks (N, p, p): (N,).
 
     Equivalent to ``np.linalg.eigvalsh(S)[:, -1]`` (resp. ``[:, 0]``) to rounding, but
-    several times faster on stacks of small matrices: batched Householder
-    tridiagonalisation and Laguerre's iteration on the Sturm recurrence, in chunks of
-    ``_CHUNK`` matrices laid out batch-last (:func:`_tridiag_soa`, :func:`_laguerre_top`).
+    faster on stacks of small matrices: batched Householder tridiagonalisation and
+    Laguerre's iteration on the Sturm recurrence, in chunks of ``_CHUNK`` matrices laid
+    out batch-last (:func:`_tridiag_soa`, :func:`_laguerre_top`).  ``bench/quality.py``
+    measures it against NumPy's batched ``eigvalsh`` in the same run (1.5-2x on 10^5
+    6 x 6 and 4 x 10^5 3 x 3 stacks, 1.2-1.5x on the closed forms end to end): it is kept
+    while that holds.
     """
     N, p = S.shape[:2]
     if p == 1:
