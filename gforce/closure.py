@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ._conic import Program, Support
-from .cones import ContactCone, conic_form
+from .cones import ConeStack, ContactCone, conic_form
 from .errors import SolverError
 from .subspaces import RANK_RTOL, null_basis, numerical_rank
 
@@ -96,18 +96,15 @@ class ForceClosure:
         every cone with margin ``>= margin - tol``.  Not closure: the
         certificate's support, solved again, is ``<= tol``.
         """
-        from .grasp import _cone_margins
-
         if self.closed:
             x = self.internal_force
             S = grasp.structural_force_basis()
             res = max(float(np.abs(grasp.G @ x).max()), float(np.abs(S.T @ x).max(initial=0.0)))
-            margins = _cone_margins(grasp, x)
+            cones = ConeStack(grasp.cones)
+            margins = cones.margins(x)
             interior = [i for i, f in enumerate(self.faces) if f == "interior"]
             worst = min((margins[i] for i in interior), default=self.margin)
-            o = grasp.offsets
-            outside = [i for i, c in enumerate(grasp.cones)
-                       if not c.contains(x[o[i]:o[i + 1]], tol)]
+            outside = np.flatnonzero(~cones.contains(x, tol)).tolist()
             if res > tol or worst < self.margin - tol or outside:
                 raise SolverError(f"force-closure internal force fails its check (residual "
                                   f"{res:.3g}, margin {worst:.3g} vs {self.margin:.3g}, "

@@ -194,11 +194,6 @@ class JointVelocity:
     residual: float
 
 
-def _cone_margins(grasp: Grasp, x: np.ndarray) -> list[float]:
-    o = grasp.offsets
-    return [c.margin(x[o[i]:o[i + 1]]) for i, c in enumerate(grasp.cones)]
-
-
 # ---------------------------------------------------------------------------
 # Structure and per-tick state of a hand grasp
 # ---------------------------------------------------------------------------
