@@ -268,6 +268,54 @@ def test_unavailable_backend_is_reported_not_import_error(monkeypatch):
     assert "ghost" not in available_backends()
 
 
+PLUGIN = """
+import numpy as np
+
+from gforce.forces.backend import OPTIMAL, Backend, RawResult
+
+
+class PinvBackend(Backend):
+    name = "pinv"
+    objectives = frozenset({"min_norm"})
+    defaults = {"scale": 1.0}
+
+    def solve(self, tick, warm_start=True):
+        x = self.options["scale"] * (np.linalg.pinv(tick.G) @ tick.w)
+        return RawResult(OPTIMAL, x=x, solver_status="lstsq")
+
+
+BACKEND = PinvBackend
+"""
+
+
+def test_a_new_backend_is_one_file_and_one_registry_line(monkeypatch, tmp_path):
+    """The base does the option check, the availability check and the objective check."""
+    import gforce.forces.allocator as al
+
+    (tmp_path / "pinv_plugin.py").write_text(PLUGIN)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setitem(al.BACKENDS, "pinv", "pinv_plugin")          # the one line
+    g = Grasp.from_contacts([[1, 0, 0], [-1, 0, 0]], [[1, 0, 0], [-1, 0, 0]], "point", mu=0.5)
+    p = ForceProblem.from_grasp(g, "min_norm")
+    w = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    assert ForceAllocator(p, "pinv").solve(g.G, w).backend == "pinv"
+    assert ForceAllocator(p, "pinv", scale=2.0).backend.options == {"scale": 2.0}
+    with pytest.raises(ValidationError, match="unknown option.*known: scale"):
+        ForceAllocator(p, "pinv", tol=1e-3)
+    with pytest.raises(ValidationError, match="does not solve 'track'"):
+        ForceAllocator(ForceProblem.from_grasp(g, "track"), "pinv")
+
+    class NeedsGhost(Backend):
+        name = "needs-ghost"
+        requires = ("gforce_no_such_solver",)
+
+        def solve(self, tick, warm_start=True):
+            raise AssertionError("never reached")
+
+    with pytest.raises(BackendUnavailable, match="pip install gforce_no_such_solver"):
+        NeedsGhost(p)
+
+
 # ---------------------------------------------------------------------------
 # agreement of the exact backends, and a second solver
 # ---------------------------------------------------------------------------

@@ -6,22 +6,44 @@ module defines a subclass of :class:`Backend` and exposes it as the module
 attribute ``BACKEND``; it is imported only when first asked for, so an
 optional solver that is not installed costs nothing at ``import gforce``.
 
+What the base does
+------------------
+
+The boilerplate every backend needs lives here, so a backend module holds
+only what is its own (its solver, its options' meaning):
+
+* ``requires`` -- the optional packages it imports; the default
+  :meth:`Backend.available` imports each and raises
+  :class:`~gforce.errors.BackendUnavailable` saying what to ``pip install``;
+* ``defaults`` -- the options it accepts and their defaults; the base
+  rejects an unknown option with a :class:`~gforce.errors.ValidationError`
+  listing the known ones and leaves the complete dict in ``self.options``;
+* :meth:`Backend.require` -- the lazy import itself (``self.require("clarabel")``
+  returns the module), never at module top level, so an optional solver that
+  is not installed costs nothing at ``import gforce``;
+* the objective check (``objectives``).
+
+Adding a solver is one module (a subclass with ``name``, ``requires``,
+``defaults``, ``__init__`` building its structure and ``solve``) and one line
+in the registry.
+
 The contract
 ------------
 
 ``Backend.available() -> None`` (classmethod)
     Raise :class:`~gforce.errors.BackendUnavailable` (or
     :class:`~gforce.errors.CompilerUnavailable`) with an actionable message
-    if the solver cannot run here (package missing, no C compiler).  Import
-    optional dependencies *inside* it (or in ``__init__``), never at module
-    top level.
+    if the solver cannot run here (package missing, no C compiler).  The
+    default imports ``requires``; override it for anything else.
 
 ``Backend(problem, **options)``
     Build **all structure once** from the
     :class:`~gforce.forces.problem.ForceProblem`: solver workspaces,
-    sparsity patterns, compiled code.  Raise
-    :class:`~gforce.errors.ValidationError` for an unknown option or an
-    objective the backend cannot solve (the message says which it can).
+    sparsity patterns, compiled code.  ``super().__init__(problem, **options)``
+    first: it raises :class:`~gforce.errors.ValidationError` for an objective
+    the backend cannot solve (the message says which it can) or an unknown
+    option, then checks :meth:`available`, and sets ``self.problem`` and
+    ``self.options`` (``defaults`` updated by ``options``).
     Typical exact-cone backends take ``problem.layout()`` (a
     :class:`~gforce.forces.layout.ConicLayout`: ``P``, ``A`` patterns,
     ``cones``) and keep it.
@@ -55,13 +77,16 @@ numerical trouble); ``RawResult.solver_status`` carries the solver's own.
 
 from __future__ import annotations
 
+import importlib
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
 from dataclasses import dataclass
+from types import ModuleType
 from typing import Any, ClassVar
 
 import numpy as np
 
-from ..errors import ValidationError
+from ..errors import BackendUnavailable, ValidationError
 
 __all__ = ["Backend", "RawResult", "OPTIMAL", "INFEASIBLE", "FAILED"]
 
@@ -117,37 +142,70 @@ class RawResult:
 
 
 class Backend(ABC):
-    """Base class of force-allocation backends (see the module docstring for the contract)."""
+    """Base class of force-allocation backends (see the module docstring for the contract).
+
+    >>> class Nothing(Backend):
+    ...     name = "nothing"
+    ...     requires = ("no_such_solver_package",)
+    ...     def solve(self, tick, warm_start=True):
+    ...         return RawResult(FAILED)
+    >>> try:
+    ...     Nothing.available()
+    ... except BackendUnavailable as e:
+    ...     print(str(e).split(" (")[0])
+    the 'nothing' backend needs the no_such_solver_package package
+    """
 
     name: ClassVar[str] = ""
     exact: ClassVar[bool] = True
     objectives: ClassVar[frozenset[str]] = frozenset(
         {"min_norm", "track", "max_margin", "min_max_normal"})
+    #: Import names of the optional packages the backend needs (all of them).
+    requires: ClassVar[tuple[str, ...]] = ()
+    #: The options the backend accepts, name -> default.
+    defaults: ClassVar[Mapping[str, Any]] = {}
 
     @classmethod
     def available(cls) -> None:
         """Raise :class:`~gforce.errors.BackendUnavailable` if the solver cannot run here.
 
-        The base class needs nothing beyond numpy, so it accepts.
+        The default imports every package in ``requires``.
         """
-        return None
+        for module in cls.requires:
+            cls.require(module)
+
+    @classmethod
+    def require(cls, module: str, advice: str = "") -> ModuleType:
+        """Import the optional dependency ``module`` now (the lazy import of a backend).
+
+        Raises :class:`~gforce.errors.BackendUnavailable` naming the backend,
+        the package and the install command (``advice`` appended).
+        """
+        try:
+            return importlib.import_module(module)
+        except ImportError as exc:
+            raise BackendUnavailable(
+                f"the {cls.name!r} backend needs the {module} package ({exc}); install it "
+                f"with `pip install {module}`{advice}") from None
 
     def __init__(self, problem: Any, **options: Any) -> None:
         if problem.objective not in self.objectives:
             raise ValidationError(
                 "objective", f"the {self.name!r} backend does not solve {problem.objective!r} "
                 f"(it solves {', '.join(sorted(self.objectives))})", value=problem.objective)
+        bad = sorted(set(options) - set(self.defaults))
+        if bad:
+            raise ValidationError(
+                "options", f"unknown option(s) {', '.join(bad)} for the {self.name!r} backend; "
+                f"known: {', '.join(self.defaults) or 'none'}", value=bad)
+        self._check_available()
         self.problem = problem
+        self.options: dict[str, Any] = {**self.defaults, **options}
+
+    def _check_available(self) -> None:
+        """The availability check at construction (default: :meth:`available`)."""
+        self.available()
 
     @abstractmethod
     def solve(self, tick: Any, warm_start: bool = True) -> RawResult:
         """Solve one tick (see the module docstring); never raises for infeasibility."""
-
-    @staticmethod
-    def _reject_options(name: str, options: dict, known: tuple[str, ...]) -> None:
-        """Raise a :class:`~gforce.errors.ValidationError` for unknown backend options."""
-        bad = sorted(set(options) - set(known))
-        if bad:
-            raise ValidationError(
-                "options", f"unknown option(s) {', '.join(bad)} for the {name!r} backend; "
-                f"known: {', '.join(known) or 'none'}", value=bad)

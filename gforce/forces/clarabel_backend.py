@@ -44,12 +44,9 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import BackendUnavailable
 from .backend import FAILED, INFEASIBLE, OPTIMAL, Backend, RawResult
 
 __all__ = ["ClarabelBackend", "BACKEND", "clarabel_settings", "clarabel_cones"]
-
-_OPTIONS = ("tol", "max_iter", "equilibrate", "rebuild", "verbose")
 
 
 def clarabel_cones(cones: tuple[tuple[str, int], ...]) -> list:
@@ -88,28 +85,18 @@ class ClarabelBackend(Backend):
 
     name = "clarabel"
     exact = True
-
-    @classmethod
-    def available(cls) -> None:
-        try:
-            import clarabel  # noqa: F401
-        except ImportError as exc:
-            raise BackendUnavailable(
-                f"the 'clarabel' backend needs the clarabel package ({exc}); "
-                "install it with `pip install clarabel`") from None
+    requires = ("clarabel",)
+    defaults = {"tol": 1e-11, "max_iter": 100, "equilibrate": True, "rebuild": False,
+                "verbose": False}
 
     def __init__(self, problem: Any, **options: Any) -> None:
-        super().__init__(problem)
-        self._reject_options(self.name, options, _OPTIONS)
-        self.available()
-        import clarabel
-
-        self._clarabel = clarabel
+        super().__init__(problem, **options)
+        opts = self.options
+        self._clarabel = clarabel = self.require("clarabel")
         self.layout = problem.layout()
-        self.settings = clarabel_settings(options.get("tol", 1e-11), options.get("max_iter", 100),
-                                          options.get("equilibrate", True),
-                                          options.get("verbose", False))
-        self.rebuild = bool(options.get("rebuild", False))
+        self.settings = clarabel_settings(opts["tol"], opts["max_iter"], opts["equilibrate"],
+                                          opts["verbose"])
+        self.rebuild = bool(opts["rebuild"])
         self._cones = clarabel_cones(self.layout.cones)
         lay = self.layout
         self._A = lay.A.copy()

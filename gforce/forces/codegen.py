@@ -110,7 +110,6 @@ log = logging.getLogger(__name__)
 ABI_VERSION = 1
 
 _FLAGS = ("-std=c99", "-O3", "-fPIC", "-shared", "-fno-math-errno")
-_OPTIONS = ("cache_dir", "solver_tol", "max_iter", "fallback")
 _STATUS = {1: "solved", 2: "primal_infeasible", 3: "max_iterations", 4: "numerical_error"}
 _INFO = 8
 #: Reduced tolerance at which a solve stopped early still counts (``"almost_solved"``).
@@ -1180,6 +1179,7 @@ class CodegenBackend(Backend):
 
     name = "codegen"
     exact = True
+    defaults = {"cache_dir": None, "solver_tol": 1e-12, "max_iter": 50, "fallback": True}
 
     @classmethod
     def available(cls) -> None:
@@ -1187,9 +1187,9 @@ class CodegenBackend(Backend):
         find_compiler()
 
     def __init__(self, problem: Any, **options: Any) -> None:
-        super().__init__(problem)
-        self._reject_options(self.name, options, _OPTIONS)
-        fallback = options.get("fallback", True)
+        super().__init__(problem, **options)
+        options = self.options
+        fallback = options["fallback"]
         if not isinstance(fallback, bool):
             raise ValidationError("fallback", f"must be True or False, got {fallback!r}",
                                   value=fallback)
@@ -1212,9 +1212,9 @@ class CodegenBackend(Backend):
                           else d)
         self._drop = d - r
         self.solver = S = CompiledSolver(lay.n_var, n_eq - self._drop, blocks,
-                                         cache_dir=options.get("cache_dir"),
-                                         tol=options.get("solver_tol", 1e-12),
-                                         max_iter=options.get("max_iter", 50))
+                                         cache_dir=options["cache_dir"],
+                                         tol=options["solver_tol"],
+                                         max_iter=options["max_iter"])
         self.build = S.build
         # constant data, once
         P = lay.P.toarray()

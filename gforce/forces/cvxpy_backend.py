@@ -33,12 +33,11 @@ from typing import Any
 import numpy as np
 
 from ..cones import ContactModel
-from ..errors import BackendUnavailable, ValidationError
+from ..errors import ValidationError
 from .backend import FAILED, INFEASIBLE, OPTIMAL, Backend, RawResult
 
 __all__ = ["CvxpyBackend", "BACKEND", "build_cvxpy_problem"]
 
-_OPTIONS = ("solver", "solver_options")
 _CLARABEL_TOL = {"tol_gap_abs": 1e-11, "tol_gap_rel": 1e-11, "tol_feas": 1e-11}
 
 
@@ -122,29 +121,19 @@ class CvxpyBackend(Backend):
 
     name = "cvxpy"
     exact = True
-
-    @classmethod
-    def available(cls) -> None:
-        try:
-            import cvxpy  # noqa: F401
-        except ImportError as exc:
-            raise BackendUnavailable(f"the 'cvxpy' backend needs cvxpy ({exc}); "
-                                     "`pip install cvxpy`") from None
+    requires = ("cvxpy",)
+    defaults = {"solver": "CLARABEL", "solver_options": None}
 
     def __init__(self, problem: Any, **options: Any) -> None:
-        super().__init__(problem)
-        self._reject_options(self.name, options, _OPTIONS)
-        self.available()
-        import cvxpy as cp
-
-        self._cp = cp
-        solver = str(options.get("solver", "CLARABEL")).upper()
+        super().__init__(problem, **options)
+        self._cp = cp = self.require("cvxpy")
+        solver = str(self.options["solver"]).upper()
         if solver not in cp.installed_solvers():
             raise ValidationError("solver", f"CVXPY solver {solver!r} is not installed; "
                                   f"installed: {', '.join(cp.installed_solvers())}", value=solver)
         self.solver = solver
         opts = dict(_CLARABEL_TOL) if solver == "CLARABEL" else {}
-        opts.update(options.get("solver_options", {}) or {})
+        opts.update(self.options["solver_options"] or {})
         self.solver_options = opts
         self.cvx, self.x, self.aux, self.params = build_cvxpy_problem(problem, problem.edges)
 

@@ -59,24 +59,24 @@ class QPBackend(Backend):
 
     name = "qp"
     exact = False
+    defaults = {"solver": "daqp", "edges": None, "regularization": 1e-7, "warm_start": True,
+                "primal_tol": 1e-9, "solver_options": None}
 
     @classmethod
     def available(cls) -> None:
+        """daqp (the default solver) or qpsolvers (every other) must import."""
         try:
-            import daqp  # noqa: F401
-        except ImportError:
-            try:
-                import qpsolvers  # noqa: F401
-            except ImportError as exc:
-                raise BackendUnavailable(
-                    f"the 'qp' backend needs daqp or qpsolvers ({exc}); "
-                    "`pip install daqp qpsolvers`") from None
+            cls.require("daqp")
+        except BackendUnavailable:
+            cls.require("qpsolvers", " (or `pip install daqp`)")
 
     def __init__(self, problem: Any, **options: Any) -> None:
-        super().__init__(problem)
-        self._reject_options(self.name, options, _OPTIONS)
-        self.solver = str(options.get("solver", "daqp")).lower()
-        edges = options.get("edges", problem.edges if problem.edges is not None else 4)
+        super().__init__(problem, **options)
+        options = self.options
+        self.solver = str(options["solver"]).lower()
+        edges = options["edges"]
+        if edges is None:
+            edges = problem.edges if problem.edges is not None else 4
         if not isinstance(edges, (int, np.integer)) or edges < 3:
             raise ValidationError("edges", f"a friction pyramid needs an integer >= 3 edges, "
                                   f"got {edges!r}", value=edges)
@@ -84,10 +84,10 @@ class QPBackend(Backend):
             raise ValidationError("edges", f"the problem was built with {problem.edges}-edge "
                                   f"pyramids; the qp backend cannot use {edges}", value=edges)
         self.edges = int(edges)
-        self.warm = bool(options.get("warm_start", True))
-        self.solver_options = dict(options.get("solver_options", {}) or {})
-        self.primal_tol = float(options.get("primal_tol", 1e-9))
-        reg = float(options.get("regularization", 1e-7))
+        self.warm = bool(options["warm_start"])
+        self.solver_options = dict(options["solver_options"] or {})
+        self.primal_tol = float(options["primal_tol"])
+        reg = float(options["regularization"])
         self.layout = lay = problem.layout(self.edges)
         if any(kind == "soc" for kind, _ in lay.cones):
             raise ValidationError("edges", "the linearised problem still has second-order "
@@ -110,19 +110,10 @@ class QPBackend(Backend):
                                and not self._reduce)
         self._A_key: bytes | None = None
         if self.solver == "daqp":
-            try:
-                import daqp
-            except ImportError:
-                raise BackendUnavailable("the 'qp' backend's solver 'daqp' is not installed; "
-                                         "`pip install daqp` or pass solver='quadprog'") from None
-            self._daqp = daqp
+            self._daqp = self.require("daqp", " or pass solver='quadprog'")
         else:
-            try:
-                import qpsolvers
-            except ImportError:
-                raise BackendUnavailable("solver names other than 'daqp' go through qpsolvers, "
-                                         "which is not installed; `pip install qpsolvers`"
-                                         ) from None
+            qpsolvers = self.require("qpsolvers", " (solver names other than 'daqp' go "
+                                     "through it)")
             if self.solver not in qpsolvers.available_solvers:
                 raise ValidationError(
                     "solver", f"QP solver {self.solver!r} is not installed; available: "
