@@ -868,6 +868,42 @@ def test_bad_backend_options():
         ForceAllocator(p, "cvxpy", solver="MOSEK_NOT_HERE")
 
 
+@pytest.mark.parametrize("backend", [b for b in AVAILABLE if b != "codegen"])
+def test_one_tolerance_option_in_every_backend(backend):
+    """``tol`` reaches each solver; the old names are rejected naming ``tol``; bad values too."""
+    g = random_grasp(np.random.default_rng(0), "point3")
+    p = ForceProblem.from_grasp(g, "min_norm", **({"edges": 4} if backend == "qp" else {}))
+    a = ForceAllocator(p, backend, tol=1e-7)
+    b = a.backend
+    if backend == "clarabel":
+        st = b.settings
+        assert st.tol_gap_abs == st.tol_gap_rel == st.tol_feas == 1e-7
+    elif backend == "cvxpy":
+        assert b.solver_options == {"tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7, "tol_feas": 1e-7}
+    else:
+        a.solve(g.G, np.zeros(6))
+        assert b.tol == 1e-7 and b._model.settings["primal_tol"] == 1e-7   # daqp's own
+    for old in ("solver_tol", "primal_tol"):
+        with pytest.raises(ValidationError, match=f"{old}: the option is now called 'tol'"):
+            ForceAllocator(p, backend, **{old: 1e-7})
+    for bad in (-1.0, 0.0, 1.5, math.nan, math.inf, "x", True, [1e-7]):
+        with pytest.raises(ValidationError, match="tol: the solver tolerance"):
+            ForceAllocator(p, backend, tol=bad)
+
+
+def test_tolerance_option_maps_to_each_solvers_names():
+    g = random_grasp(np.random.default_rng(0), "point3")
+    p = ForceProblem.from_grasp(g, "min_norm", edges=4)
+    a = ForceAllocator(p, "cvxpy", solver="QOCO", tol=1e-9)
+    assert a.backend.solver_options == {"abstol": 1e-9, "reltol": 1e-9, "feastol": 1e-9}
+    assert a.solve(g.G, np.zeros(6)).status == "optimal"
+    assert ForceAllocator(p, "cvxpy", solver="QOCO").backend.solver_options == {}
+    with pytest.raises(ValidationError, match="tol: applies to the daqp solver"):
+        ForceAllocator(p, "qp", solver="quadprog", tol=1e-9)
+    with pytest.raises(ValidationError, match="max_iter: the iteration limit"):
+        ForceAllocator(p, "clarabel", max_iter=-5)
+
+
 def test_zero_friction_point_contact_is_rejected():
     g = Grasp.from_contacts([[1, 0, 0], [-1, 0, 0]], [[1, 0, 0], [-1, 0, 0]], "point", mu=0.0)
     with pytest.raises(ValidationError, match=r"mu\[0\].*frictionless"):

@@ -398,7 +398,13 @@ def test_bad_options_and_input(cache):
     with pytest.raises(ValidationError, match="unknown option"):
         ForceAllocator(p, "codegen", cache_dir=cache, warm=True)
     with pytest.raises(ValidationError, match="tol"):
-        ForceAllocator(p, "codegen", cache_dir=cache, solver_tol=-1.0)
+        ForceAllocator(p, "codegen", cache_dir=cache, tol=-1.0)
+    with pytest.raises(ValidationError, match=r"tol.*\[1e-15, 1e-3\]"):
+        ForceAllocator(p, "codegen", cache_dir=cache, tol=1e-2)
+    with pytest.raises(ValidationError, match="now called 'tol'"):
+        ForceAllocator(p, "codegen", cache_dir=cache, solver_tol=1e-10)
+    assert ForceAllocator(p, "codegen", cache_dir=cache, tol=1e-9).backend.solver.settings[1] \
+        == 1e-9
     with pytest.raises(ValidationError, match="max_iter"):
         ForceAllocator(p, "codegen", cache_dir=cache, max_iter=0)
     with pytest.raises(ValidationError, match="fallback"):

@@ -23,6 +23,21 @@ only what is its own (its solver, its options' meaning):
   is not installed costs nothing at ``import gforce``;
 * the objective check (``objectives``).
 
+Options every backend spells the same way (the base checks their values):
+
+``tol``
+    The solver's own tolerance -- the one name for it in every backend: the
+    gap and feasibility tolerance of an interior-point solver (``clarabel``,
+    ``codegen``, and ``cvxpy`` mapped onto its solver's names), the primal
+    feasibility tolerance of the active-set ``qp`` solver (daqp).  A finite
+    number in (0, 1); each backend's default is in its ``defaults``.  It is
+    not the allocator's acceptance test of the answer, which is
+    ``ForceAllocator(..., check_tol=...)``.  The former names ``solver_tol``
+    (codegen) and ``primal_tol`` (qp) are rejected with a
+    :class:`~gforce.errors.ValidationError` that names ``tol``.
+``max_iter``
+    The iteration limit, an integer >= 1 (where the solver has one).
+
 Adding a solver is one module (a subclass with ``name``, ``requires``,
 ``defaults``, ``__init__`` building its structure and ``solve``) and one line
 in the registry.
@@ -88,7 +103,10 @@ import numpy as np
 
 from ..errors import BackendUnavailable, ValidationError
 
-__all__ = ["Backend", "RawResult", "OPTIMAL", "INFEASIBLE", "FAILED"]
+__all__ = ["Backend", "RawResult", "OPTIMAL", "INFEASIBLE", "FAILED", "RENAMED_OPTIONS"]
+
+#: Option names that were renamed, old -> new (rejected with a message naming the new one).
+RENAMED_OPTIONS = {"solver_tol": "tol", "primal_tol": "tol"}
 
 #: The solver found a solution it claims optimal (the allocator checks it).
 OPTIMAL = "optimal"
@@ -194,10 +212,19 @@ class Backend(ABC):
                 "objective", f"the {self.name!r} backend does not solve {problem.objective!r} "
                 f"(it solves {', '.join(sorted(self.objectives))})", value=problem.objective)
         bad = sorted(set(options) - set(self.defaults))
+        for old in bad:
+            new = RENAMED_OPTIONS.get(old)
+            if new in self.defaults:
+                raise ValidationError(
+                    old, f"the option is now called {new!r} in every backend; pass "
+                    f"{new}={options[old]!r} to the {self.name!r} backend", value=options[old])
         if bad:
             raise ValidationError(
                 "options", f"unknown option(s) {', '.join(bad)} for the {self.name!r} backend; "
                 f"known: {', '.join(self.defaults) or 'none'}", value=bad)
+        for name, check in _COMMON_OPTIONS.items():
+            if name in options and options[name] is not None:
+                check(name, options[name])
         self._check_available()
         self.problem = problem
         self.options: dict[str, Any] = {**self.defaults, **options}
@@ -209,3 +236,20 @@ class Backend(ABC):
     @abstractmethod
     def solve(self, tick: Any, warm_start: bool = True) -> RawResult:
         """Solve one tick (see the module docstring); never raises for infeasibility."""
+
+
+def _check_tol(name: str, value: Any) -> None:
+    if (isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating))
+            or not 0.0 < float(value) < 1.0):
+        raise ValidationError(name, f"the solver tolerance must be a number in (0, 1), got "
+                              f"{value!r}", value=value)
+
+
+def _check_max_iter(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValidationError(name, f"the iteration limit must be an integer >= 1, got "
+                              f"{value!r}", value=value)
+
+
+#: The options whose values the base checks, for every backend that declares them.
+_COMMON_OPTIONS = {"tol": _check_tol, "max_iter": _check_max_iter}

@@ -50,9 +50,8 @@ Compiler: ``$CC`` if set (it may carry arguments), else ``cc``, ``gcc`` or
 process; without one :class:`~gforce.errors.CompilerUnavailable` says what
 to install.  The first build of a structure takes ~1 s.
 
-Options: ``cache_dir`` (path), ``solver_tol`` (gap and feasibility tolerance,
-relative and absolute, default 1e-12; named so as not to collide with
-:class:`~gforce.forces.ForceAllocator`'s own ``tol``), ``max_iter`` (50),
+Options: ``cache_dir`` (path), ``tol`` (gap and feasibility tolerance,
+relative and absolute, in [1e-15, 1e-3], default 1e-12), ``max_iter`` (50),
 ``fallback`` (True).
 
 >>> import tempfile
@@ -1179,7 +1178,7 @@ class CodegenBackend(Backend):
 
     name = "codegen"
     exact = True
-    defaults = {"cache_dir": None, "solver_tol": 1e-12, "max_iter": 50, "fallback": True}
+    defaults = {"cache_dir": None, "tol": 1e-12, "max_iter": 50, "fallback": True}
 
     @classmethod
     def available(cls) -> None:
@@ -1213,7 +1212,7 @@ class CodegenBackend(Backend):
         self._drop = d - r
         self.solver = S = CompiledSolver(lay.n_var, n_eq - self._drop, blocks,
                                          cache_dir=options["cache_dir"],
-                                         tol=options["solver_tol"],
+                                         tol=options["tol"],
                                          max_iter=options["max_iter"])
         self.build = S.build
         # constant data, once

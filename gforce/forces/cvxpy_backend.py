@@ -8,9 +8,11 @@ that agreement with the direct backends is a real cross-check.  ``G``,
 tick only assigns parameter values and re-solves.
 
 Options: ``solver`` (any installed conic solver by CVXPY name; default
-``"CLARABEL"``), ``solver_options`` (dict passed to ``problem.solve``;
-for Clarabel the default tightens the gap/feasibility tolerances to 1e-11,
-as the direct backend does).
+``"CLARABEL"``), ``tol`` (the solver's gap and feasibility tolerance, written
+under its own option names for CLARABEL, QOCO, ECOS and SCS; default: 1e-11
+for Clarabel, as the direct backend, and the solver's own default for the
+others), ``solver_options`` (dict passed to ``problem.solve``, last: it
+overrides ``tol``).
 
 >>> import numpy as np
 >>> from gforce.grasp import Grasp
@@ -38,7 +40,13 @@ from .backend import FAILED, INFEASIBLE, OPTIMAL, Backend, RawResult
 
 __all__ = ["CvxpyBackend", "BACKEND", "build_cvxpy_problem"]
 
-_CLARABEL_TOL = {"tol_gap_abs": 1e-11, "tol_gap_rel": 1e-11, "tol_feas": 1e-11}
+#: Each solver's names for the gap and feasibility tolerances (the ``tol`` option).
+_TOL_NAMES = {"CLARABEL": ("tol_gap_abs", "tol_gap_rel", "tol_feas"),
+              "QOCO": ("abstol", "reltol", "feastol"),
+              "ECOS": ("abstol", "reltol", "feastol"),
+              "SCS": ("eps_abs", "eps_rel")}
+#: ``tol`` when none is given (Clarabel: as the direct backend).
+_DEFAULT_TOL = {"CLARABEL": 1e-11}
 
 
 def build_cvxpy_problem(problem: Any, edges: int | None = None) -> tuple[Any, Any, Any, dict]:
@@ -122,7 +130,7 @@ class CvxpyBackend(Backend):
     name = "cvxpy"
     exact = True
     requires = ("cvxpy",)
-    defaults = {"solver": "CLARABEL", "solver_options": None}
+    defaults = {"solver": "CLARABEL", "tol": None, "solver_options": None}
 
     def __init__(self, problem: Any, **options: Any) -> None:
         super().__init__(problem, **options)
@@ -132,7 +140,14 @@ class CvxpyBackend(Backend):
             raise ValidationError("solver", f"CVXPY solver {solver!r} is not installed; "
                                   f"installed: {', '.join(cp.installed_solvers())}", value=solver)
         self.solver = solver
-        opts = dict(_CLARABEL_TOL) if solver == "CLARABEL" else {}
+        tol = self.options["tol"]
+        if tol is None:
+            tol = _DEFAULT_TOL.get(solver)
+        elif solver not in _TOL_NAMES:
+            raise ValidationError(
+                "tol", f"the cvxpy backend does not know {solver}'s tolerance options (it "
+                f"knows {', '.join(_TOL_NAMES)}); pass them in solver_options", value=tol)
+        opts = {} if tol is None else dict.fromkeys(_TOL_NAMES[solver], float(tol))
         opts.update(self.options["solver_options"] or {})
         self.solver_options = opts
         self.cvx, self.x, self.aux, self.params = build_cvxpy_problem(problem, problem.edges)

@@ -45,7 +45,6 @@ from .backend import FAILED, INFEASIBLE, OPTIMAL, Backend, RawResult
 
 __all__ = ["QPBackend", "BACKEND"]
 
-_OPTIONS = ("solver", "edges", "regularization", "warm_start", "primal_tol", "solver_options")
 _INF = 1e30
 
 
@@ -54,13 +53,15 @@ class QPBackend(Backend):
 
     Options: ``solver`` (``"daqp"``), ``edges`` (default: the problem's, else 4),
     ``regularization`` (LP objectives, 1e-7), ``warm_start`` (True: reuse the
-    active set), ``primal_tol`` (daqp, 1e-9), ``solver_options`` (dict, passed on).
+    active set), ``tol`` (daqp's primal feasibility tolerance, default 1e-9; other
+    solvers take their own tolerances in ``solver_options``), ``solver_options``
+    (dict, passed on).
     """
 
     name = "qp"
     exact = False
     defaults = {"solver": "daqp", "edges": None, "regularization": 1e-7, "warm_start": True,
-                "primal_tol": 1e-9, "solver_options": None}
+                "tol": None, "solver_options": None}
 
     @classmethod
     def available(cls) -> None:
@@ -86,7 +87,12 @@ class QPBackend(Backend):
         self.edges = int(edges)
         self.warm = bool(options["warm_start"])
         self.solver_options = dict(options["solver_options"] or {})
-        self.primal_tol = float(options["primal_tol"])
+        tol = options["tol"]
+        if tol is not None and self.solver != "daqp":
+            raise ValidationError(
+                "tol", f"applies to the daqp solver; pass {self.solver}'s own tolerances in "
+                f"solver_options", value=tol)
+        self.tol = 1e-9 if tol is None else float(tol)
         reg = float(options["regularization"])
         self.layout = lay = problem.layout(self.edges)
         if any(kind == "soc" for kind, _ in lay.cones):
@@ -193,7 +199,7 @@ class QPBackend(Backend):
                 return RawResult(status, solver_status=f"daqp setup exitflag {flag}",
                                  solve_time=time.perf_counter() - t0)
             settings = model.settings
-            settings["primal_tol"] = self.primal_tol
+            settings["primal_tol"] = self.tol
             settings.update(self.solver_options)
             model.settings = settings
             self._model = model
