@@ -7,6 +7,7 @@ structure is compiled once per session (~1 s each).
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import threading
@@ -29,7 +30,7 @@ from gforce.forces.certificate import support
 from gforce.grasp import Grasp
 
 pytestmark = pytest.mark.skipif(
-    not any(cg.shutil.which(c) for c in ("cc", "gcc", "clang")) and not os.environ.get("CC"),
+    not any(shutil.which(c) for c in ("cc", "gcc", "clang")) and not os.environ.get("CC"),
     reason="no C compiler")
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -72,25 +72,18 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import hashlib
-import json
 import logging
 import os
-import platform
-import shlex
-import shutil
-import subprocess
-import sys
-import tempfile
 import time
-from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..errors import BackendError, CompilerUnavailable, ValidationError
+from .. import _cbuild
+from .._cbuild import BuildInfo, find_compiler
+from ..errors import BackendError, ValidationError
 from .backend import FAILED, INFEASIBLE, OPTIMAL, Backend, RawResult
 from .problem import TickData
 
@@ -111,7 +104,6 @@ log = logging.getLogger(__name__)
 #: Version of the C interface (``gf_dims`` returns it); part of the cache key.
 ABI_VERSION = 1
 
-_FLAGS = ("-std=c99", "-O3", "-fPIC", "-shared", "-fno-math-errno")
 _STATUS = {1: "solved", 2: "primal_infeasible", 3: "max_iterations", 4: "numerical_error"}
 _INFO = 8
 #: Reduced tolerance at which a solve stopped early still counts (``"almost_solved"``).
@@ -161,82 +153,11 @@ def c_source(n: int, n_eq: int, blocks: tuple[tuple[str, int], ...]) -> str:
     return head + _c_body()
 
 
-# -- compiler ---------------------------------------------------------------------------
+# -- build ------------------------------------------------------------------------------
 
-_PROBES: dict[tuple[str, ...], str | None] = {}
+_COMPONENT = "codegen"
+_LIB = "libgforce_codegen.so"
 
-
-def find_compiler() -> list[str]:
-    """The C compiler command: ``$CC`` (split like a shell) or ``cc``/``gcc``/``clang``.
-
-    Raises :class:`~gforce.errors.CompilerUnavailable` if none is found or if it
-    cannot compile and link a probe shared library (checked once per process
-    and command).
-    """
-    env = os.environ.get("CC", "").strip()
-    if env:
-        cmd = shlex.split(env)
-        if shutil.which(cmd[0]) is None:
-            raise CompilerUnavailable(
-                f"the codegen backend needs a C compiler: $CC = {env!r} is not an executable "
-                f"on PATH; set CC to a working compiler (e.g. gcc) or unset it")
-    else:
-        found = next((c for c in ("cc", "gcc", "clang") if shutil.which(c)), None)
-        if found is None:
-            raise CompilerUnavailable(
-                "the codegen backend needs a C compiler, and none of cc, gcc, clang is on "
-                "PATH: install one (Debian/Ubuntu: `apt-get install gcc`) or set CC; "
-                "meanwhile use backend='clarabel'")
-        cmd = [shutil.which(found) or found]
-    key = tuple(cmd)
-    if key not in _PROBES:
-        _PROBES[key] = _probe(cmd)
-    err = _PROBES[key]
-    if err is not None:
-        raise CompilerUnavailable(
-            f"the C compiler {' '.join(cmd)!r} cannot build a shared library here: {err}; "
-            f"install a working compiler (Debian/Ubuntu: `apt-get install gcc`) or set CC")
-    return list(cmd)
-
-
-def _probe(cmd: list[str]) -> str | None:
-    with tempfile.TemporaryDirectory(prefix="gforce-cc-probe-") as tmp:
-        src = Path(tmp, "probe.c")
-        src.write_text("#include <math.h>\ndouble gf_probe(double x) { return sqrt(x); }\n")
-        try:
-            proc = subprocess.run([*cmd, *_FLAGS, "-o", str(Path(tmp, "probe.so")), str(src),
-                                   "-lm"], capture_output=True, text=True, timeout=120)
-        except (OSError, subprocess.SubprocessError) as exc:
-            return str(exc)
-        if proc.returncode != 0 or not Path(tmp, "probe.so").exists():
-            return (proc.stderr or proc.stdout).strip()[:500] or f"exit {proc.returncode}"
-        try:
-            lib = ctypes.CDLL(str(Path(tmp, "probe.so")))
-            lib.gf_probe.restype = ctypes.c_double
-            lib.gf_probe.argtypes = [ctypes.c_double]
-            if lib.gf_probe(4.0) != 2.0:
-                return "the probe library computed a wrong result"
-        except OSError as exc:
-            return f"the probe library does not load ({exc})"
-    return None
-
-
-_VERSIONS: dict[tuple[str, ...], str] = {}
-
-
-def _compiler_version(cmd: list[str]) -> str:
-    key = tuple(cmd)
-    if key not in _VERSIONS:
-        try:
-            out = subprocess.run([*cmd, "--version"], capture_output=True, text=True,
-                                 timeout=60).stdout
-        except (OSError, subprocess.SubprocessError):
-            out = ""
-        _VERSIONS[key] = out.strip().splitlines()[0] if out.strip() else "unknown"
-    return _VERSIONS[key]
-
-
-# -- cache ------------------------------------------------------------------------------
 
 def cache_root(cache_dir: str | os.PathLike | None = None) -> Path:
     """Directory that holds one sub-directory per compiled structure.
@@ -244,131 +165,27 @@ def cache_root(cache_dir: str | os.PathLike | None = None) -> Path:
     ``cache_dir`` if given, else ``$GFORCE_CACHE_DIR/codegen``, else
     ``$XDG_CACHE_HOME/gforce/codegen`` (``~/.cache/gforce/codegen``).
     """
-    if cache_dir is not None:
-        return Path(cache_dir)
-    env = os.environ.get("GFORCE_CACHE_DIR")
-    if env:
-        return Path(env) / "codegen"
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    base = Path(xdg) if xdg else Path.home() / ".cache"
-    return base / "gforce" / "codegen"
+    return _cbuild.cache_root(_COMPONENT, cache_dir)
 
 
 def structure_key(source: str, compiler: list[str]) -> str:
     """The cache key (24 hex digits) of a solver source built with ``compiler``."""
-    from .. import __version__
-
-    h = hashlib.sha256()
-    for part in (f"abi={ABI_VERSION}", f"gforce={__version__}", " ".join(compiler),
-                 _compiler_version(compiler), " ".join(_FLAGS), sys.platform,
-                 platform.machine(), source):
-        h.update(part.encode())
-        h.update(b"\0")
-    return h.hexdigest()[:24]
-
-
-@dataclass(frozen=True)
-class BuildInfo:
-    """Where a compiled solver came from.
-
-    Attributes
-    ----------
-    key:
-        The cache key (:func:`structure_key`).
-    library:
-        Path of the shared library.
-    compiled:
-        True if this process compiled it, False if it was loaded from the cache.
-    compile_time:
-        Seconds the compilation took (when it was built, possibly by another process).
-    compiler:
-        The compiler command and version line.
-    """
-
-    key: str
-    library: Path
-    compiled: bool
-    compile_time: float
-    compiler: str
-
-
-_LIB = "libgforce_codegen.so"
-
-
-def _load(path: Path, dims: tuple[int, ...]) -> ctypes.CDLL:
-    lib = ctypes.CDLL(str(path))
-    out = (ctypes.c_int * 5)()
-    lib.gf_dims.restype = ctypes.c_int
-    lib.gf_dims.argtypes = [ctypes.c_void_p]
-    abi = lib.gf_dims(out)
-    if abi != ABI_VERSION or tuple(out) != dims:
-        raise OSError(f"library {path} has ABI {abi} and dimensions {tuple(out)}, "
-                      f"expected ABI {ABI_VERSION} and {dims}")
-    return lib
+    return _cbuild.cache_key(source, compiler, abi=ABI_VERSION)
 
 
 def _build(source: str, dims: tuple[int, ...], cache_dir: str | os.PathLike | None
            ) -> tuple[ctypes.CDLL, BuildInfo]:
-    cmd = find_compiler()
-    key = structure_key(source, cmd)
-    root = cache_root(cache_dir)
-    final = root / key
-    lib_path = final / _LIB
-    compiler = f"{' '.join(cmd)} ({_compiler_version(cmd)})"
-    if lib_path.exists():
-        try:
-            lib = _load(lib_path, dims)
-            meta = json.loads((final / "build.json").read_text())
-            log.debug("codegen: loaded %s from the cache", lib_path)
-            return lib, BuildInfo(key, lib_path, False, float(meta.get("compile_time", 0.0)),
-                                  compiler)
-        except (OSError, ValueError, KeyError) as exc:
-            log.warning("codegen: cache entry %s is unusable (%s); rebuilding", final, exc)
-            aside = root / f".{key}.broken-{os.getpid()}-{time.monotonic_ns()}"
-            try:
-                os.rename(final, aside)
-                shutil.rmtree(aside, ignore_errors=True)
-            except OSError:
-                pass
-    try:
-        root.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{key}.tmp-", dir=root))
-    except OSError as exc:
-        raise BackendError(f"codegen: cannot create the cache directory {root} ({exc}); "
-                           f"set GFORCE_CACHE_DIR or the cache_dir option to a writable "
-                           f"directory") from None
-    try:
-        src = tmp / "gforce_codegen.c"
-        src.write_text(source)
-        t0 = time.perf_counter()
-        proc = subprocess.run([*cmd, *_FLAGS, "-o", str(tmp / _LIB), str(src), "-lm"],
-                              capture_output=True, text=True, timeout=600)
-        elapsed = time.perf_counter() - t0
-        if proc.returncode != 0:
-            raise BackendError(f"codegen: the C compiler failed on the generated solver "
-                               f"({' '.join(cmd)}, exit {proc.returncode}): "
-                               f"{(proc.stderr or proc.stdout).strip()[:2000]}")
-        (tmp / "build.json").write_text(json.dumps(
-            {"key": key, "compiler": compiler, "flags": list(_FLAGS), "abi": ABI_VERSION,
-             "dims": list(dims), "compile_time": elapsed,
-             "built": time.strftime("%Y-%m-%dT%H:%M:%S")}, indent=1))
-        try:
-            os.rename(tmp, final)
-            log.info("codegen: compiled %s in %.2f s", final, elapsed)
-            compiled = True
-        except OSError:
-            # another process won the race: use its (complete) entry
-            shutil.rmtree(tmp, ignore_errors=True)
-            compiled = False
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    try:
-        lib = _load(lib_path, dims)
-    except OSError as exc:
-        raise BackendError(f"codegen: the compiled solver {lib_path} does not load: {exc}"
-                           ) from None
-    return lib, BuildInfo(key, lib_path, compiled, elapsed, compiler)
+    def check(lib: ctypes.CDLL) -> None:
+        out = (ctypes.c_int * 5)()
+        lib.gf_dims.restype = ctypes.c_int
+        lib.gf_dims.argtypes = [ctypes.c_void_p]
+        abi = lib.gf_dims(out)
+        if abi != ABI_VERSION or tuple(out) != dims:
+            raise OSError(f"the library has ABI {abi} and dimensions {tuple(out)}, "
+                          f"expected ABI {ABI_VERSION} and {dims}")
+
+    return _cbuild.build_library(source, component=_COMPONENT, lib_name=_LIB, abi=ABI_VERSION,
+                                 cache_dir=cache_dir, check=check, meta={"dims": list(dims)})
 
 
 # -- the compiled solver ----------------------------------------------------------------
