@@ -318,7 +318,9 @@ def robustness(T: int, ks: list[int], backends: list[str], objectives: list[str]
                     except SolverError:
                         counts["failed"] += 1
                         continue
-                    counts[status_class(sol.solver_status)] += 1
+                    # a tick another backend solved (codegen's fallback) says so in .backend
+                    counts["fallback" if sol.backend != b
+                           else status_class(sol.solver_status)] += 1
                     its.append(sol.iterations)
                 pct = {c: 100.0 * v / T for c, v in counts.items()}
                 out[(b, obj, k)] = pct

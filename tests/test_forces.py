@@ -40,6 +40,10 @@ from gforce.forces import (
 from gforce.forces.backend import FAILED, Backend, RawResult
 from gforce.grasp import Grasp
 
+# codegen hands a tick it cannot finish to clarabel and warns once per backend (the
+# warning itself is tested in test_forces_codegen.py)
+pytestmark = pytest.mark.filterwarnings("ignore:codegen. the compiled solver gave no verdict")
+
 AVAILABLE = available_backends()
 EXACT = [b for b in AVAILABLE if backend_class(b).exact]
 

@@ -8,15 +8,19 @@ from __future__ import annotations
 
 import os
 import shutil
+import stat
 import subprocess
 import sys
 import threading
+import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from gforce.errors import (
+    BackendError,
     CompilerUnavailable,
     InfeasibleWrench,
     NonFiniteError,
@@ -24,14 +28,18 @@ from gforce.errors import (
     SolverError,
     ValidationError,
 )
-from gforce.forces import ForceAllocator, ForceProblem
+from gforce.forces import ForceAllocator, ForceProblem, available_backends
 from gforce.forces import codegen as cg
 from gforce.forces.certificate import support
 from gforce.grasp import Grasp
 
-pytestmark = pytest.mark.skipif(
-    not any(shutil.which(c) for c in ("cc", "gcc", "clang")) and not os.environ.get("CC"),
-    reason="no C compiler")
+pytestmark = [
+    pytest.mark.skipif(
+        not any(shutil.which(c) for c in ("cc", "gcc", "clang")) and not os.environ.get("CC"),
+        reason="no C compiler"),
+    # a tick handed over to clarabel warns once per backend; asserted where it matters
+    pytest.mark.filterwarnings("ignore:codegen. the compiled solver gave no verdict"),
+]
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -185,14 +193,19 @@ def test_infeasible_wrench_has_a_separating_certificate(cache):
     p = ForceProblem.from_grasp(g, "track", squeeze=1.0, f_max=2.0)
     a = ForceAllocator(p, "codegen", cache_dir=cache)
     w = np.array([0.0, 0.0, -30.0, 0.0, 0.0, 0.0])     # far more than 4 x 2 N can hold
-    with pytest.raises(InfeasibleWrench) as info:
-        a.solve(g.G, w)
+    with warnings.catch_warnings(record=True) as handed_over:
+        warnings.simplefilter("always")
+        with pytest.raises(InfeasibleWrench) as info:
+            a.solve(g.G, w)
     e = info.value
     y = e.certificate
     assert abs(np.linalg.norm(y) - 1) < 1e-9
     sigma, _ = support(p, p.tick(g.G, w), y, None)     # recomputed independently
     assert float(y @ w) > sigma + 1e-6 and abs(sigma - e.support) < 1e-6
-    assert "codegen" in str(e) and e.contacts
+    # the message names the backend that proved it: codegen, or clarabel (with a warning)
+    # when the compiled solver stopped without a verdict and handed the tick over
+    ran = "clarabel" if handed_over else "codegen"
+    assert f"backend {ran!r}" in str(e) and e.contacts
 
 
 def test_unresistible_moment_two_point_contacts(cache):
@@ -289,12 +302,19 @@ def test_a_stop_without_verdict_returns_the_best_iterate(cache):
 # -- failures and fallback -----------------------------------------------------------------
 
 def test_fallback_and_failure(cache):
+    """A tick the compiled solver hands over says so: backend, status, one warning."""
     g = ring_grasp(4)
     p = ForceProblem.from_grasp(g, "track", squeeze=3.0)
-    w = wrenches(1, seed=3)[0]
+    w, w2 = wrenches(2, seed=3)
     a = ForceAllocator(p, "codegen", cache_dir=cache, max_iter=2)
-    sol = a.solve(g.G, w)
+    with pytest.warns(RuntimeWarning, match="the clarabel backend solved it"):
+        sol = a.solve(g.G, w)
     assert sol.solver_status.startswith("codegen max_iterations -> clarabel")
+    assert sol.backend == "clarabel"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                  # once per backend instance
+        assert a.solve(g.G, w2).backend == "clarabel"
+        assert ForceAllocator(p, "codegen", cache_dir=cache).solve(g.G, w).backend == "codegen"
     b = ForceAllocator(p, "codegen", cache_dir=cache, max_iter=2, fallback=False)
     with pytest.raises(SolverError) as info:
         b.solve(g.G, w)
@@ -330,7 +350,7 @@ def test_cache_reused_across_processes(cache):
 
 def test_corrupt_cache_entry_is_rebuilt(tmp_path):
     blocks = (("nonneg", 2),)
-    key = cg.structure_key(cg.c_source(2, 1, blocks), cg.find_compiler())
+    key = cg.structure_key(cg.c_source(2, 1, blocks))
     bad = tmp_path / key
     bad.mkdir()
     (bad / "libgforce_codegen.so").write_bytes(b"not a library")   # e.g. a crashed copy
@@ -429,9 +449,147 @@ def test_no_compiler_on_path(monkeypatch, tmp_path):
 @pytest.mark.parametrize("cc", ["/nonexistent/cc", "false"])
 def test_broken_cc(monkeypatch, tmp_path, cc):
     monkeypatch.setenv("CC", cc)
+    monkeypatch.setenv("GFORCE_CACHE_DIR", str(tmp_path))     # an empty default cache
     with pytest.raises(CompilerUnavailable) as info:
         cg.CodegenBackend.available()
     assert "C compiler" in str(info.value)
+
+
+def _script(path: Path, body: str, mode: int = 0o755) -> Path:
+    """A fake compiler: a shell script."""
+    path.write_text("#!/bin/sh\n" + body)
+    path.chmod(mode)
+    return path
+
+
+def test_a_cached_library_loads_without_a_compiler(cache, monkeypatch, tmp_path):
+    """issue reproducer: a populated cache, no compiler on PATH -> it loads and solves."""
+    g = ring_grasp(3)
+    p = ForceProblem.from_grasp(g, "track", squeeze=2.0)
+    key = ForceAllocator(p, "codegen", cache_dir=cache).backend.build.key   # built or cached
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.setenv("PATH", str(tmp_path))                # an empty directory
+    with pytest.raises(CompilerUnavailable):
+        cg.find_compiler()
+    a = ForceAllocator(p, "codegen", cache_dir=cache)
+    assert not a.backend.build.compiled and a.backend.build.key == key
+    assert a.backend.build.compiler                          # from the entry's build.json
+    s = a.solve(g.G, [0, 0, -1.0, 0, 0, 0])
+    assert s.backend == "codegen" and s.wrench_residual < 1e-9
+    monkeypatch.setenv("CC", str(_script(tmp_path / "cc", "exit 1\n")))   # a broken CC
+    assert not ForceAllocator(p, "codegen", cache_dir=cache).backend.build.compiled
+
+
+def test_available_without_a_compiler_when_the_default_cache_has_structures(
+        cache, monkeypatch, tmp_path):
+    """available() asks for a compiler only when nothing is cached; an entry copied into a
+    fresh default cache (another user's, say) is loaded from there."""
+    g = ring_grasp(3)
+    p = ForceProblem.from_grasp(g, "track", squeeze=2.0)
+    entry = ForceAllocator(p, "codegen", cache_dir=cache).backend.build.library.parent
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.setenv("PATH", str(tmp_path / "bin"))
+    monkeypatch.setenv("GFORCE_CACHE_DIR", str(tmp_path / "shared"))
+    with pytest.raises(CompilerUnavailable, match="apt-get install gcc"):
+        cg.CodegenBackend.available()
+    assert "codegen" not in available_backends()
+    shutil.copytree(entry, tmp_path / "shared" / "codegen" / entry.name)
+    cg.CodegenBackend.available()
+    assert "codegen" in available_backends()
+    a = ForceAllocator(p, "codegen")
+    assert a.backend.build.library.parent == tmp_path / "shared" / "codegen" / entry.name
+    assert a.solve(g.G, [0, 0, -1.0, 0, 0, 0]).status == "optimal"
+    with pytest.raises(CompilerUnavailable):                 # an uncached structure
+        ForceAllocator(ForceProblem.from_grasp(ring_grasp(7), "track"), "codegen")
+
+
+# a structure compiled by no other test, so every build below is a cache miss
+FRESH = (3, 2, (("nonneg", 1), ("soc", 3)))
+
+
+@pytest.mark.parametrize("kind", ["missing", "not_executable", "bad_interpreter", "exit",
+                                  "timeout"])
+def test_every_build_failure_is_a_backend_error(monkeypatch, tmp_path, kind):
+    """issue reproducers: no raw FileNotFoundError / PermissionError / TimeoutExpired; the
+    compiler's stderr tail in the message; no temporary directory left behind."""
+    cc = tmp_path / "fake-cc"
+    timeout = 300.0
+    if kind == "not_executable":
+        _script(cc, "exec cc \"$@\"\n", mode=0o644)
+    elif kind == "bad_interpreter":                         # executable, but exec fails
+        cc.write_text("#!/nonexistent/interpreter\n")
+        cc.chmod(0o755)
+    elif kind == "exit":
+        _script(cc, "i=0; while [ $i -lt 400 ]; do echo \"note: line $i\" >&2; "
+                    "i=$((i+1)); done\necho 'fake-cc: error: the disk is on fire' >&2\n"
+                    "exit 3\n")
+    elif kind == "timeout":
+        _script(cc, "sleep 30\n")
+        timeout = 0.5
+    monkeypatch.setenv("CC", str(cc))
+    root = tmp_path / "cache"
+    t0 = time.perf_counter()
+    with pytest.raises(BackendError) as info:
+        cg.CompiledSolver(*FRESH, cache_dir=root, compile_timeout=timeout)
+    e = info.value
+    if kind in ("missing", "not_executable"):
+        assert isinstance(e, CompilerUnavailable) and "not an executable" in str(e)
+    elif kind == "bad_interpreter":
+        assert isinstance(e, CompilerUnavailable) and "cannot be executed" in str(e)
+    elif kind == "exit":
+        assert isinstance(e, cg.BuildError) and e.reason == "exit" and e.returncode == 3
+        assert str(e).endswith("the disk is on fire") and "note: line 399" in e.stderr
+        assert len(str(e)) < 3000                           # the tail, not all of it
+    else:
+        assert isinstance(e, cg.BuildError) and e.reason == "timeout"
+        assert "did not finish within 0.5 s" in str(e) and time.perf_counter() - t0 < 20
+    assert not [q for q in root.iterdir() if ".tmp-" in q.name] if root.exists() else True
+
+
+def test_a_failed_build_through_the_allocator(monkeypatch, tmp_path):
+    monkeypatch.setenv("CC", str(_script(tmp_path / "cc", "echo 'cc: out of memory' >&2\n"
+                                                          "exit 1\n")))
+    p = ForceProblem.from_grasp(ring_grasp(9), "track")
+    with pytest.raises(cg.BuildError, match="out of memory"):
+        ForceAllocator(p, "codegen", cache_dir=tmp_path / "cache")
+    with pytest.raises(ValidationError, match="compile_timeout"):
+        ForceAllocator(p, "codegen", cache_dir=tmp_path / "cache", compile_timeout=-1)
+
+
+@pytest.mark.parametrize("umask,dmode,fmode", [(0o027, 0o750, 0o640), (0o022, 0o755, 0o644),
+                                               (0o002, 0o775, 0o664)])
+def test_cache_entries_follow_the_umask(tmp_path, umask, dmode, fmode):
+    """Directories 0o777 and files 0o666 less the umask: umask 027 gives a group-readable
+    0o750 / 0o640 entry (not the private 0o700 of a temporary directory)."""
+    old = os.umask(umask)
+    try:
+        S = cg.CompiledSolver(2, 1, (("nonneg", 2),), cache_dir=tmp_path / "c")
+    finally:
+        os.umask(old)
+    entry = S.build.library.parent
+    assert S.build.compiled
+    for d in (tmp_path / "c", entry):
+        assert stat.S_IMODE(d.stat().st_mode) == dmode, d
+    for f in ("build.json", "libgforce_codegen.c"):
+        assert stat.S_IMODE((entry / f).stat().st_mode) == fmode, f
+    assert stat.S_IMODE(S.build.library.stat().st_mode) & 0o777 == dmode   # rwx less umask
+
+
+def test_cache_key_depends_on_what_the_library_depends_on(monkeypatch):
+    from gforce import _cbuild
+
+    monkeypatch.delenv("CC", raising=False)
+    src = cg.c_source(2, 1, (("nonneg", 2),))
+    key = cg.structure_key(src)
+    monkeypatch.setenv("CC", "/opt/another/compiler")        # the compiler: not in the key
+    assert cg.structure_key(src) == key
+    monkeypatch.setenv("CC", "gcc -m32")                     # its flags: in the key
+    assert cg.structure_key(src) != key
+    monkeypatch.delenv("CC")
+    assert cg.structure_key(cg.c_source(2, 1, (("soc", 2),))) != key      # the structure
+    assert _cbuild.cache_key(src, abi=cg.ABI_VERSION + 1) != key           # the C interface
+    assert _cbuild.cache_key(src, abi=cg.ABI_VERSION, flags=("-O0",)) != key
+    assert _cbuild.cache_key(src, abi=cg.ABI_VERSION) == key
 
 
 # -- bad input -------------------------------------------------------------------------------

@@ -54,12 +54,20 @@ DEFAULT_BACKEND = "clarabel"
 
 
 def backend_class(name: str) -> type[Backend]:
-    """The backend class registered as ``name``.
+    """The backend class registered as ``name``, checked :meth:`~Backend.available`.
 
     Raises :class:`~gforce.errors.UnknownBackend` (listing the registered
     names) or :class:`~gforce.errors.BackendUnavailable` (the module or its
     optional dependency is missing; the message says what to install).
     """
+    cls = _registered(name)
+    cls.available()
+    return cls
+
+
+def _registered(name: str) -> type[Backend]:
+    """The class registered as ``name``, imported but not checked for availability
+    (its constructor checks, knowing its options)."""
     if not isinstance(name, str) or name not in BACKENDS:
         raise UnknownBackend(f"unknown force-allocation backend {name!r}; registered: "
                              f"{', '.join(BACKENDS)}")
@@ -72,7 +80,6 @@ def backend_class(name: str) -> type[Backend]:
     cls = getattr(mod, "BACKEND", None)
     if cls is None:
         raise BackendUnavailable(f"module {modname} defines no BACKEND class")
-    cls.available()
     return cls
 
 
@@ -110,7 +117,7 @@ class ForceAllocator:
                  check_tol: float = 1e-6, **options: Any) -> None:
         if not isinstance(problem, ForceProblem):
             raise TypeError(f"problem: expected a ForceProblem, got {type(problem).__name__}")
-        cls = backend_class(backend)
+        cls = _registered(backend)
         self.problem = problem
         self.backend_name = backend
         self.tol = float(check_tol)
@@ -143,15 +150,16 @@ class ForceAllocator:
         t1 = clock()
         status = raw.status
         x = raw.x
+        ran = raw.backend or self.backend_name       # a fallback names the one that ran
         if status == INFEASIBLE:
             self._warm = False
-            raise infeasible_wrench(p, tick, raw, self.backend_name, self.edges)
+            raise infeasible_wrench(p, tick, raw, ran, self.edges)
         if status == FAILED or x is None:
             self._warm = False
             raise SolverError(
-                f"the {self.backend_name!r} backend failed on this tick (solver status "
+                f"the {ran!r} backend failed on this tick (solver status "
                 f"{raw.solver_status!r}, {raw.iterations} iterations)",
-                solver=self.backend_name, status=raw.solver_status)
+                solver=ran, status=raw.solver_status)
         if type(x) is not np.ndarray or x.dtype is not _F64:
             try:
                 x = np.asarray(x, dtype=float)
@@ -163,15 +171,15 @@ class ForceAllocator:
         wl = tick.w.tolist()
         tol = self.tol * (1.0 + max(max(wl), -min(wl)))
         sol = ForceSolution._make(
-            x, margins, res, raw.iterations, t1 - t0, clock() - t_start, self.backend_name,
+            x, margins, res, raw.iterations, t1 - t0, clock() - t_start, ran,
             raw.solver_status, tol, raw.aux, p, tick)
         if not worst <= tol:
             self._warm = False
             sol.check()
             raise SolverError(   # unreachable unless check() and check_point disagree
-                f"the {self.backend_name!r} backend's solution failed the check "
+                f"the {ran!r} backend's solution failed the check "
                 f"(largest violation {worst!r}, tolerance {tol:.3g})",
-                solver=self.backend_name, status=raw.solver_status)
+                solver=ran, status=raw.solver_status)
         self._warm = True
         self.ticks += 1
         return sol

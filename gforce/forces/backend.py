@@ -146,6 +146,10 @@ class RawResult:
         ``sup y . G x`` (None if unknown).
     contact_weights:
         When infeasible: (k,) dual weight of each contact's rows, or None.
+    backend:
+        The registry name of the backend that produced the result when it is
+        not this one (a fallback), else None; the allocator reports it as
+        ``ForceSolution.backend``.
     """
 
     status: str
@@ -157,6 +161,7 @@ class RawResult:
     dual_wrench: np.ndarray | None = None
     dual_bound: float | None = None
     contact_weights: np.ndarray | None = None
+    backend: str | None = None
 
 
 class Backend(ABC):

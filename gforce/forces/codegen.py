@@ -32,28 +32,38 @@ at once (each instance owns its workspace; separate instances are independent).
 
 Failure handling: if the compiled solver stops without a verdict (iteration
 limit, numerical trouble) the tick is re-solved by the ``clarabel`` backend
-(option ``fallback=True``, default; ``solver_status`` then says
-``"codegen ... -> clarabel ..."``), so a hard tick costs time, never a wrong
-answer.  With ``fallback=False`` such a tick is reported as failed.
+(option ``fallback=True``, default), so a hard tick costs time, never a wrong
+answer.  Such a tick says so: its ``ForceSolution.backend`` is ``"clarabel"``
+(``"codegen"`` on every tick the compiled solver answered), its
+``solver_status`` ``"codegen <why> -> clarabel <status>"``, and the first
+one of each backend instance issues a :class:`RuntimeWarning`.  With
+``fallback=False`` such a tick is reported as failed.
 
 Cache: ``$GFORCE_CACHE_DIR/codegen/<key>/`` (default
 ``~/.cache/gforce/codegen/<key>/``, or the option ``cache_dir``) holds the
 generated source, the library and ``build.json``.  ``<key>`` is a SHA-256 of
-exactly what is compiled in -- the generated C source (dimensions, cone
-sizes), the compiler command and its ``--version``, the flags, the platform,
-the ABI and gforce versions -- so problems that share a structure share a
-library (``mu``, ``gamma``, limits and weights are run-time numbers).  Builds
-go to a temporary directory renamed into place, so concurrent builders never
-see a half-written library; a corrupt entry is set aside and rebuilt.
+what the library depends on -- the generated C source (dimensions, cone
+sizes), the ABI version, the compile flags, the platform -- and not of the
+compiler, so problems that share a structure share a library (``mu``,
+``gamma``, limits and weights are run-time numbers) and **a cached library
+loads without a compiler**.  Builds go to a temporary directory renamed
+into place (concurrent builders never see a half-written library); a
+corrupt entry is set aside and rebuilt; directories and files are created
+with the process' umask (``umask 027``: ``0o750`` / ``0o640``, readable by
+the group; ``umask 002`` lets a group share one cache).  See
+:mod:`gforce._cbuild`.
 
-Compiler: ``$CC`` if set (it may carry arguments), else ``cc``, ``gcc`` or
-``clang`` on ``PATH``; a real compile of a probe program is checked once per
-process; without one :class:`~gforce.errors.CompilerUnavailable` says what
-to install.  The first build of a structure takes ~1 s.
+Compiler: looked for only when a structure must be built: ``$CC`` if set (it
+may carry arguments), else ``cc``, ``gcc`` or ``clang`` on ``PATH``.  No
+compiler, or one that cannot be executed, raises
+:class:`~gforce.errors.CompilerUnavailable` (saying what to install); a
+failed, timed-out or unusable build :class:`~gforce.forces.codegen.BuildError`
+with the compiler's stderr tail -- both :class:`~gforce.errors.BackendError`.
+The first build of a structure takes ~1 s.
 
 Options: ``cache_dir`` (path), ``tol`` (gap and feasibility tolerance,
 relative and absolute, in [1e-15, 1e-3], default 1e-12), ``max_iter`` (50),
-``fallback`` (True).
+``fallback`` (True), ``compile_timeout`` (s, 300).
 
 >>> import tempfile
 >>> import numpy as np
@@ -75,6 +85,7 @@ import functools
 import logging
 import os
 import time
+import warnings
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -82,7 +93,7 @@ from typing import Any
 import numpy as np
 
 from .. import _cbuild
-from .._cbuild import BuildInfo, find_compiler
+from .._cbuild import BuildError, BuildInfo, find_compiler
 from ..errors import BackendError, ValidationError
 from .backend import FAILED, INFEASIBLE, OPTIMAL, Backend, RawResult
 from .problem import TickData
@@ -90,6 +101,7 @@ from .problem import TickData
 __all__ = [
     "ABI_VERSION",
     "BACKEND",
+    "BuildError",
     "BuildInfo",
     "CodegenBackend",
     "CompiledSolver",
@@ -168,13 +180,13 @@ def cache_root(cache_dir: str | os.PathLike | None = None) -> Path:
     return _cbuild.cache_root(_COMPONENT, cache_dir)
 
 
-def structure_key(source: str, compiler: list[str]) -> str:
-    """The cache key (24 hex digits) of a solver source built with ``compiler``."""
-    return _cbuild.cache_key(source, compiler, abi=ABI_VERSION)
+def structure_key(source: str) -> str:
+    """The cache key (24 hex digits) of a solver source (:func:`gforce._cbuild.cache_key`)."""
+    return _cbuild.cache_key(source, abi=ABI_VERSION)
 
 
-def _build(source: str, dims: tuple[int, ...], cache_dir: str | os.PathLike | None
-           ) -> tuple[ctypes.CDLL, BuildInfo]:
+def _build(source: str, dims: tuple[int, ...], cache_dir: str | os.PathLike | None,
+           timeout: float) -> tuple[ctypes.CDLL, BuildInfo]:
     def check(lib: ctypes.CDLL) -> None:
         out = (ctypes.c_int * 5)()
         lib.gf_dims.restype = ctypes.c_int
@@ -185,7 +197,8 @@ def _build(source: str, dims: tuple[int, ...], cache_dir: str | os.PathLike | No
                           f"expected ABI {ABI_VERSION} and {dims}")
 
     return _cbuild.build_library(source, component=_COMPONENT, lib_name=_LIB, abi=ABI_VERSION,
-                                 cache_dir=cache_dir, check=check, meta={"dims": list(dims)})
+                                 cache_dir=cache_dir, check=check, meta={"dims": list(dims)},
+                                 timeout=timeout)
 
 
 # -- the compiled solver ----------------------------------------------------------------
@@ -209,14 +222,20 @@ class CompiledSolver:
 
     def __init__(self, n: int, n_eq: int, blocks: tuple[tuple[str, int], ...], *,
                  cache_dir: str | os.PathLike | None = None, tol: float = 1e-12,
-                 max_iter: int = 50) -> None:
+                 max_iter: int = 50, compile_timeout: float = _cbuild.DEFAULT_TIMEOUT
+                 ) -> None:
+        if (isinstance(compile_timeout, bool)
+                or not isinstance(compile_timeout, (int, float, np.integer, np.floating))
+                or not 0 < compile_timeout < float("inf")):
+            raise ValidationError("compile_timeout", f"must be a positive number of seconds, "
+                                  f"got {compile_timeout!r}", value=compile_timeout)
         self.source = c_source(n, n_eq, tuple(blocks))
         self.blocks = tuple((str(k), int(s)) for k, s in blocks)
         m = sum(s for _, s in self.blocks)
         deg = sum(s if k == "nonneg" else 1 for k, s in self.blocks)
         self.n, self.n_eq, self.m = n, n_eq, m
         self.lib, self.build = _build(self.source, (n, n_eq, m, len(self.blocks), deg),
-                                      cache_dir)
+                                      cache_dir, compile_timeout)
         nw = (int(self.lib.gf_work_size()) + 7) // 8
         self._work = np.zeros(nw)
         self._data = np.zeros(n * n + n + n_eq * n + n_eq + m * n + m)
@@ -313,12 +332,22 @@ class CodegenBackend(Backend):
 
     name = "codegen"
     exact = True
-    defaults = {"cache_dir": None, "tol": 1e-12, "max_iter": 50, "fallback": True}
+    defaults = {"cache_dir": None, "tol": 1e-12, "max_iter": 50, "fallback": True,
+                "compile_timeout": _cbuild.DEFAULT_TIMEOUT}
 
     @classmethod
     def available(cls) -> None:
-        """Raise :class:`~gforce.errors.CompilerUnavailable` if no C compiler works here."""
-        find_compiler()
+        """Raise :class:`~gforce.errors.CompilerUnavailable` if the backend cannot run here.
+
+        It can when the default cache holds compiled structures (they load
+        without a compiler) or when a C compiler builds a probe library.
+        """
+        if not _cbuild.cached_entries(_COMPONENT):
+            find_compiler()
+
+    def _check_available(self) -> None:
+        """Nothing before the build: a cached structure needs no compiler, and a build
+        that does reports a missing or broken one itself."""
 
     def __init__(self, problem: Any, **options: Any) -> None:
         super().__init__(problem, **options)
@@ -348,7 +377,8 @@ class CodegenBackend(Backend):
         self.solver = S = CompiledSolver(lay.n_var, n_eq - self._drop, blocks,
                                          cache_dir=options["cache_dir"],
                                          tol=options["tol"],
-                                         max_iter=options["max_iter"])
+                                         max_iter=options["max_iter"],
+                                         compile_timeout=options["compile_timeout"])
         self.build = S.build
         # constant data, once
         P = lay.P.toarray()
@@ -385,6 +415,7 @@ class CodegenBackend(Backend):
         self._b_full = np.zeros(lay.n_rows)
         self._it = S.n + S.n_eq + 2 * S.m + 1      # index of info[1] (iterations) in _out
         self._clarabel: Backend | None = None
+        self._warned = False
         self._check_mapping()
 
     def _row_basis(self, G: np.ndarray) -> None:
@@ -514,6 +545,14 @@ class CodegenBackend(Backend):
         raw = self._clarabel.solve(tick, warm_start)
         log.info("codegen: %s after %d iterations; clarabel says %s", status,
                  iterations, raw.solver_status)
+        if not self._warned:
+            self._warned = True
+            warnings.warn(
+                f"codegen: the compiled solver gave no verdict on a tick ({status}); the "
+                f"clarabel backend solved it instead -- such ticks report "
+                f"ForceSolution.backend == 'clarabel' (warned once per backend instance)",
+                RuntimeWarning, stacklevel=4)
+        raw.backend = "clarabel"
         raw.solver_status = f"codegen {status} -> clarabel {raw.solver_status}"
         raw.iterations += iterations
         raw.solve_time = elapsed + (raw.solve_time or 0.0)

@@ -47,7 +47,8 @@ class ForceSolution:
     total_time:
         Wall-clock time of the whole ``ForceAllocator.solve`` up to the checks, s.
     backend:
-        The backend's registry name.
+        The registry name of the backend that produced ``x``: the allocator's,
+        or ``"clarabel"`` on a tick the ``codegen`` backend handed over.
     solver_status:
         The solver's own status.
     tolerance:
