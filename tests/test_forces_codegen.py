@@ -442,7 +442,7 @@ def test_no_compiler_on_path(monkeypatch, tmp_path):
     monkeypatch.delenv("CC", raising=False)
     monkeypatch.setenv("PATH", str(tmp_path))          # an empty directory
     p = ForceProblem.from_grasp(ring_grasp(3), "track")
-    with pytest.raises(CompilerUnavailable, match="apt-get install gcc"):
+    with pytest.raises(CompilerUnavailable, match="apt-get install gcc.*backend='clarabel'"):
         ForceAllocator(p, "codegen", cache_dir=tmp_path)
 
 

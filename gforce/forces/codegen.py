@@ -94,7 +94,7 @@ import numpy as np
 
 from .. import _cbuild
 from .._cbuild import BuildError, BuildInfo, find_compiler
-from ..errors import BackendError, ValidationError
+from ..errors import BackendError, CompilerUnavailable, ValidationError
 from .backend import FAILED, INFEASIBLE, OPTIMAL, Backend, RawResult
 from .problem import TickData
 
@@ -374,11 +374,16 @@ class CodegenBackend(Backend):
         self._rank = r = (problem.G_rank if d and problem.G_rank < d and wr.start == 0
                           else d)
         self._drop = d - r
-        self.solver = S = CompiledSolver(lay.n_var, n_eq - self._drop, blocks,
-                                         cache_dir=options["cache_dir"],
-                                         tol=options["tol"],
-                                         max_iter=options["max_iter"],
-                                         compile_timeout=options["compile_timeout"])
+        try:
+            self.solver = S = CompiledSolver(lay.n_var, n_eq - self._drop, blocks,
+                                             cache_dir=options["cache_dir"],
+                                             tol=options["tol"],
+                                             max_iter=options["max_iter"],
+                                             compile_timeout=options["compile_timeout"])
+        except CompilerUnavailable as exc:
+            raise CompilerUnavailable(
+                f"codegen: this problem's structure is not in the cache and cannot be built: "
+                f"{exc}; meanwhile use backend='clarabel'") from None
         self.build = S.build
         # constant data, once
         P = lay.P.toarray()
