@@ -68,6 +68,7 @@ from .errors import BackendError, CompilerUnavailable
 
 __all__ = [
     "DEFAULT_FLAGS",
+    "DEFAULT_TIMEOUT",
     "BuildError",
     "BuildInfo",
     "build_library",

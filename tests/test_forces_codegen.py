@@ -575,6 +575,37 @@ def test_cache_entries_follow_the_umask(tmp_path, umask, dmode, fmode):
     assert stat.S_IMODE(S.build.library.stat().st_mode) & 0o777 == dmode   # rwx less umask
 
 
+def test_build_library_for_another_component(tmp_path):
+    """The private build module as a second compiled component would use it: its own cache
+    directory, its own check of the loaded library (a failing check is a BuildError)."""
+    import ctypes
+
+    from gforce import _cbuild
+
+    src = "int gf_answer(void) { return 42; }\n"
+
+    def check(lib):
+        lib.gf_answer.restype = ctypes.c_int
+        if lib.gf_answer() != 42:
+            raise OSError("wrong answer")
+
+    lib, info = _cbuild.build_library(src, component="kinematics", lib_name="libk.so", abi=1,
+                                      cache_dir=tmp_path / "k", check=check, meta={"m": 3})
+    assert info.compiled and lib.gf_answer() == 42
+    assert _cbuild.cached_entries("kinematics", tmp_path / "k") == [info.library.parent]
+    again = _cbuild.build_library(src, component="kinematics", lib_name="libk.so", abi=1,
+                                  cache_dir=tmp_path / "k", check=check)[1]
+    assert not again.compiled and again.key == info.key
+
+    def refuse(lib):
+        raise OSError("not the library I wanted")
+
+    with pytest.raises(_cbuild.BuildError, match="not the library I wanted") as e:
+        _cbuild.build_library(src + "\n", component="kinematics", lib_name="libk.so", abi=1,
+                              cache_dir=tmp_path / "k", check=refuse)
+    assert e.value.reason == "load"
+
+
 def test_cache_key_depends_on_what_the_library_depends_on(monkeypatch):
     from gforce import _cbuild
 
