@@ -45,7 +45,6 @@ from .backend import FAILED, INFEASIBLE, OPTIMAL, Backend, RawResult
 
 __all__ = ["QPBackend", "BACKEND"]
 
-_OPTIONS = ("solver", "edges", "regularization", "warm_start", "primal_tol", "solver_options")
 _INF = 1e30
 
 
@@ -54,29 +53,31 @@ class QPBackend(Backend):
 
     Options: ``solver`` (``"daqp"``), ``edges`` (default: the problem's, else 4),
     ``regularization`` (LP objectives, 1e-7), ``warm_start`` (True: reuse the
-    active set), ``primal_tol`` (daqp, 1e-9), ``solver_options`` (dict, passed on).
+    active set), ``tol`` (daqp's primal feasibility tolerance, default 1e-9; other
+    solvers take their own tolerances in ``solver_options``), ``solver_options``
+    (dict, passed on).
     """
 
     name = "qp"
     exact = False
+    defaults = {"solver": "daqp", "edges": None, "regularization": 1e-7, "warm_start": True,
+                "tol": None, "solver_options": None}
 
     @classmethod
     def available(cls) -> None:
+        """daqp (the default solver) or qpsolvers (every other) must import."""
         try:
-            import daqp  # noqa: F401
-        except ImportError:
-            try:
-                import qpsolvers  # noqa: F401
-            except ImportError as exc:
-                raise BackendUnavailable(
-                    f"the 'qp' backend needs daqp or qpsolvers ({exc}); "
-                    "`pip install daqp qpsolvers`") from None
+            cls.require("daqp")
+        except BackendUnavailable:
+            cls.require("qpsolvers", " (or `pip install daqp`)")
 
     def __init__(self, problem: Any, **options: Any) -> None:
-        super().__init__(problem)
-        self._reject_options(self.name, options, _OPTIONS)
-        self.solver = str(options.get("solver", "daqp")).lower()
-        edges = options.get("edges", problem.edges if problem.edges is not None else 4)
+        super().__init__(problem, **options)
+        options = self.options
+        self.solver = str(options["solver"]).lower()
+        edges = options["edges"]
+        if edges is None:
+            edges = problem.edges if problem.edges is not None else 4
         if not isinstance(edges, (int, np.integer)) or edges < 3:
             raise ValidationError("edges", f"a friction pyramid needs an integer >= 3 edges, "
                                   f"got {edges!r}", value=edges)
@@ -84,10 +85,15 @@ class QPBackend(Backend):
             raise ValidationError("edges", f"the problem was built with {problem.edges}-edge "
                                   f"pyramids; the qp backend cannot use {edges}", value=edges)
         self.edges = int(edges)
-        self.warm = bool(options.get("warm_start", True))
-        self.solver_options = dict(options.get("solver_options", {}) or {})
-        self.primal_tol = float(options.get("primal_tol", 1e-9))
-        reg = float(options.get("regularization", 1e-7))
+        self.warm = bool(options["warm_start"])
+        self.solver_options = dict(options["solver_options"] or {})
+        tol = options["tol"]
+        if tol is not None and self.solver != "daqp":
+            raise ValidationError(
+                "tol", f"applies to the daqp solver; pass {self.solver}'s own tolerances in "
+                f"solver_options", value=tol)
+        self.tol = 1e-9 if tol is None else float(tol)
+        reg = float(options["regularization"])
         self.layout = lay = problem.layout(self.edges)
         if any(kind == "soc" for kind, _ in lay.cones):
             raise ValidationError("edges", "the linearised problem still has second-order "
@@ -110,19 +116,10 @@ class QPBackend(Backend):
                                and not self._reduce)
         self._A_key: bytes | None = None
         if self.solver == "daqp":
-            try:
-                import daqp
-            except ImportError:
-                raise BackendUnavailable("the 'qp' backend's solver 'daqp' is not installed; "
-                                         "`pip install daqp` or pass solver='quadprog'") from None
-            self._daqp = daqp
+            self._daqp = self.require("daqp", " or pass solver='quadprog'")
         else:
-            try:
-                import qpsolvers
-            except ImportError:
-                raise BackendUnavailable("solver names other than 'daqp' go through qpsolvers, "
-                                         "which is not installed; `pip install qpsolvers`"
-                                         ) from None
+            qpsolvers = self.require("qpsolvers", " (solver names other than 'daqp' go "
+                                     "through it)")
             if self.solver not in qpsolvers.available_solvers:
                 raise ValidationError(
                     "solver", f"QP solver {self.solver!r} is not installed; available: "
@@ -202,7 +199,7 @@ class QPBackend(Backend):
                 return RawResult(status, solver_status=f"daqp setup exitflag {flag}",
                                  solve_time=time.perf_counter() - t0)
             settings = model.settings
-            settings["primal_tol"] = self.primal_tol
+            settings["primal_tol"] = self.tol
             settings.update(self.solver_options)
             model.settings = settings
             self._model = model
