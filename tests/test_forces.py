@@ -40,6 +40,10 @@ from gforce.forces import (
 from gforce.forces.backend import FAILED, Backend, RawResult
 from gforce.grasp import Grasp
 
+# codegen hands a tick it cannot finish to clarabel and warns once per backend (the
+# warning itself is tested in test_forces_codegen.py)
+pytestmark = pytest.mark.filterwarnings("ignore:codegen. the compiled solver gave no verdict")
+
 AVAILABLE = available_backends()
 EXACT = [b for b in AVAILABLE if backend_class(b).exact]
 
@@ -266,6 +270,54 @@ def test_unavailable_backend_is_reported_not_import_error(monkeypatch):
     with pytest.raises(BackendUnavailable, match="ghost"):
         backend_class("ghost")
     assert "ghost" not in available_backends()
+
+
+PLUGIN = """
+import numpy as np
+
+from gforce.forces.backend import OPTIMAL, Backend, RawResult
+
+
+class PinvBackend(Backend):
+    name = "pinv"
+    objectives = frozenset({"min_norm"})
+    defaults = {"scale": 1.0}
+
+    def solve(self, tick, warm_start=True):
+        x = self.options["scale"] * (np.linalg.pinv(tick.G) @ tick.w)
+        return RawResult(OPTIMAL, x=x, solver_status="lstsq")
+
+
+BACKEND = PinvBackend
+"""
+
+
+def test_a_new_backend_is_one_file_and_one_registry_line(monkeypatch, tmp_path):
+    """The base does the option check, the availability check and the objective check."""
+    import gforce.forces.allocator as al
+
+    (tmp_path / "pinv_plugin.py").write_text(PLUGIN)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setitem(al.BACKENDS, "pinv", "pinv_plugin")          # the one line
+    g = Grasp.from_contacts([[1, 0, 0], [-1, 0, 0]], [[1, 0, 0], [-1, 0, 0]], "point", mu=0.5)
+    p = ForceProblem.from_grasp(g, "min_norm")
+    w = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    assert ForceAllocator(p, "pinv").solve(g.G, w).backend == "pinv"
+    assert ForceAllocator(p, "pinv", scale=2.0).backend.options == {"scale": 2.0}
+    with pytest.raises(ValidationError, match="unknown option.*known: scale"):
+        ForceAllocator(p, "pinv", tol=1e-3)
+    with pytest.raises(ValidationError, match="does not solve 'track'"):
+        ForceAllocator(ForceProblem.from_grasp(g, "track"), "pinv")
+
+    class NeedsGhost(Backend):
+        name = "needs-ghost"
+        requires = ("gforce_no_such_solver",)
+
+        def solve(self, tick, warm_start=True):
+            raise AssertionError("never reached")
+
+    with pytest.raises(BackendUnavailable, match="pip install gforce_no_such_solver"):
+        NeedsGhost(p)
 
 
 # ---------------------------------------------------------------------------
@@ -819,6 +871,42 @@ def test_bad_backend_options():
         ForceAllocator(p, "qp", solver="gurobi")
     with pytest.raises(ValidationError, match="not installed"):
         ForceAllocator(p, "cvxpy", solver="MOSEK_NOT_HERE")
+
+
+@pytest.mark.parametrize("backend", [b for b in AVAILABLE if b != "codegen"])
+def test_one_tolerance_option_in_every_backend(backend):
+    """``tol`` reaches each solver; the old names are rejected naming ``tol``; bad values too."""
+    g = random_grasp(np.random.default_rng(0), "point3")
+    p = ForceProblem.from_grasp(g, "min_norm", **({"edges": 4} if backend == "qp" else {}))
+    a = ForceAllocator(p, backend, tol=1e-7)
+    b = a.backend
+    if backend == "clarabel":
+        st = b.settings
+        assert st.tol_gap_abs == st.tol_gap_rel == st.tol_feas == 1e-7
+    elif backend == "cvxpy":
+        assert b.solver_options == {"tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7, "tol_feas": 1e-7}
+    else:
+        a.solve(g.G, np.zeros(6))
+        assert b.tol == 1e-7 and b._model.settings["primal_tol"] == 1e-7   # daqp's own
+    for old in ("solver_tol", "primal_tol"):
+        with pytest.raises(ValidationError, match=f"{old}: the option is now called 'tol'"):
+            ForceAllocator(p, backend, **{old: 1e-7})
+    for bad in (-1.0, 0.0, 1.5, math.nan, math.inf, "x", True, [1e-7]):
+        with pytest.raises(ValidationError, match="tol: the solver tolerance"):
+            ForceAllocator(p, backend, tol=bad)
+
+
+def test_tolerance_option_maps_to_each_solvers_names():
+    g = random_grasp(np.random.default_rng(0), "point3")
+    p = ForceProblem.from_grasp(g, "min_norm", edges=4)
+    a = ForceAllocator(p, "cvxpy", solver="QOCO", tol=1e-9)
+    assert a.backend.solver_options == {"abstol": 1e-9, "reltol": 1e-9, "feastol": 1e-9}
+    assert a.solve(g.G, np.zeros(6)).status == "optimal"
+    assert ForceAllocator(p, "cvxpy", solver="QOCO").backend.solver_options == {}
+    with pytest.raises(ValidationError, match="tol: applies to the daqp solver"):
+        ForceAllocator(p, "qp", solver="quadprog", tol=1e-9)
+    with pytest.raises(ValidationError, match="max_iter: the iteration limit"):
+        ForceAllocator(p, "clarabel", max_iter=-5)
 
 
 def test_zero_friction_point_contact_is_rejected():
