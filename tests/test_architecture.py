@@ -78,10 +78,7 @@ RULES = (
 # Imports that break a rule today, each with its reason.  They are left out of
 # the graph (so they do not hide or cause other reports); a separate test fails
 # once one no longer occurs, so the list cannot go stale.
-KNOWN_VIOLATIONS: dict[tuple[str, str], str] = {
-    ("gforce.forces.codegen", FACE):
-        "structure_key() reads gforce.__version__ for its cache key (from .. import __version__)",
-}
+KNOWN_VIOLATIONS: dict[tuple[str, str], str] = {}
 
 
 # --------------------------------------------------------------------------- #

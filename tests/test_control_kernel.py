@@ -46,12 +46,23 @@ def test_measure_detects_a_stretched_finger():
         assert np.all(t.measure < 1e-12)
 
 
-def test_without_a_compiler_numpy_runs(monkeypatch):
+def test_without_a_compiler_numpy_runs(tmp_path, monkeypatch):
+    monkeypatch.setenv("GFORCE_CACHE_DIR", str(tmp_path))      # nothing cached
     monkeypatch.setenv("CC", "/nonexistent/cc")
     system = HandObjectSystem.two_finger_planar()
     assert not HandObjectDynamics(system).compiled
     with pytest.raises(CompilerUnavailable):
         HandObjectDynamics(system, compiled=True)
+
+
+def test_a_cached_kernel_loads_without_a_compiler(tmp_path, monkeypatch):
+    monkeypatch.setenv("GFORCE_CACHE_DIR", str(tmp_path))
+    _, path = load_kernel()                                      # built with the compiler
+    monkeypatch.setenv("CC", "/nonexistent/cc")
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+    lib, path2 = load_kernel()
+    assert path2 == path and lib.gfk_abi() == KERNEL_ABI
+    assert HandObjectDynamics(HandObjectSystem.two_finger_planar()).compiled
 
 
 def test_kernel_is_cached(tmp_path, monkeypatch):

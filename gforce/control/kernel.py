@@ -12,23 +12,16 @@ arrays; every tick only ``(q, q', g_po, V)`` are copied into an input buffer
 and one function is called through :mod:`ctypes`.
 
 The C source is fixed (it does not depend on the hand): it is compiled once
-per machine and compiler with the system C compiler (found as the ``codegen``
-force backend finds it, :func:`gforce.forces.codegen.find_compiler`) and
-cached in ``<cache>/control/<key>/`` next to the ``codegen`` cache
-(``$GFORCE_CACHE_DIR``, default ``~/.cache/gforce``).  Without a compiler,
-:func:`load_kernel` raises :class:`~gforce.errors.CompilerUnavailable` and
-the dynamics fall back to NumPy.
+per machine with the system C compiler and cached by :mod:`gforce._cbuild`
+in ``<cache>/control/<key>/`` (``$GFORCE_CACHE_DIR``, default
+``~/.cache/gforce``); a cached build loads without a compiler.  When a
+build is needed and no compiler works, :func:`load_kernel` raises
+:class:`~gforce.errors.CompilerUnavailable` and the dynamics fall back to NumPy.
 """
 
 from __future__ import annotations
 
 import ctypes
-import json
-import os
-import shutil
-import subprocess
-import tempfile
-import time
 from pathlib import Path
 from typing import Any
 
@@ -309,74 +302,28 @@ def pack_structure(k: int, m: int, n: int, planar: bool, finger_joints: list[int
             np.ascontiguousarray(np.concatenate(dp), dtype=np.float64))
 
 
-def _cache_dir() -> Path:
-    from ..forces.codegen import cache_root
-
-    return cache_root().parent / "control"
-
-
 def load_kernel() -> tuple[ctypes.CDLL, Path]:
     """The compiled kernel (built and cached on first use): ``(library, path)``.
 
-    Raises :class:`~gforce.errors.CompilerUnavailable` without a working C
-    compiler and :class:`~gforce.errors.BackendError` if the build fails.
+    Built and cached by :mod:`gforce._cbuild` (component ``"control"``): a
+    cached build loads without a compiler.  Raises
+    :class:`~gforce.errors.CompilerUnavailable` when a build is needed and there
+    is no working C compiler, and a :class:`~gforce.errors.BackendError` if the
+    build fails.
     """
-    from ..forces.codegen import find_compiler, structure_key
+    from .. import _cbuild
 
-    cmd = find_compiler()
-    key = structure_key(f"kernel-abi={KERNEL_ABI}\n{' '.join(_FLAGS)}\n{C_SOURCE}", cmd)
-    root = _cache_dir()
-    final = root / key
-    lib_path = final / _LIB
-    if lib_path.exists():
-        try:
-            return _open(lib_path), lib_path
-        except OSError:
-            aside = root / f".{key}.broken-{os.getpid()}-{time.monotonic_ns()}"
-            try:
-                os.rename(final, aside)
-                shutil.rmtree(aside, ignore_errors=True)
-            except OSError:
-                pass
-    try:
-        root.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{key}.tmp-", dir=root))
-    except OSError as exc:
-        raise BackendError(f"control kernel: cannot create the cache directory {root} ({exc});"
-                           f" set GFORCE_CACHE_DIR to a writable directory") from None
-    try:
-        src = tmp / "gforce_hand.c"
-        src.write_text(C_SOURCE)
-        t0 = time.perf_counter()
-        proc = subprocess.run([*cmd, *_FLAGS, "-o", str(tmp / _LIB), str(src), "-lm"],
-                              capture_output=True, text=True, timeout=600)
-        if proc.returncode != 0:
-            raise BackendError(f"control kernel: the C compiler failed ({' '.join(cmd)}, exit "
-                               f"{proc.returncode}): {(proc.stderr or proc.stdout)[:2000]}")
-        (tmp / "build.json").write_text(json.dumps(
-            {"key": key, "compiler": cmd, "flags": list(_FLAGS), "abi": KERNEL_ABI,
-             "compile_time": time.perf_counter() - t0}, indent=1))
-        try:
-            os.rename(tmp, final)
-        except OSError:                     # another process won the race: use its entry
-            shutil.rmtree(tmp, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    try:
-        return _open(lib_path), lib_path
-    except OSError as exc:
-        raise BackendError(f"control kernel: {lib_path} does not load: {exc}") from None
+    lib, info = _cbuild.build_library(C_SOURCE, component="control", lib_name=_LIB,
+                                      abi=KERNEL_ABI, flags=_FLAGS, check=_check)
+    return lib, Path(info.library)
 
 
-def _open(path: Path) -> ctypes.CDLL:
-    lib = ctypes.CDLL(str(path))
+def _check(lib: ctypes.CDLL) -> None:
     lib.gfk_abi.restype = ctypes.c_int
     if lib.gfk_abi() != KERNEL_ABI:
-        raise OSError(f"{path} has kernel ABI {lib.gfk_abi()}, expected {KERNEL_ABI}")
+        raise OSError(f"kernel ABI {lib.gfk_abi()}, expected {KERNEL_ABI}")
     lib.gfk_update.restype = ctypes.c_int
     lib.gfk_update.argtypes = [ctypes.c_void_p] * 4
-    return lib
 
 
 class HandKernel:
