@@ -5,7 +5,8 @@ A :class:`Job` is one point of a file's sweep (or the file itself): its data
 :class:`~gforce.spec.problem.Problem`, and an **id from a hash of its content**
 -- the canonical JSON of the data plus the SHA-256 of every file it refers to
 (a URDF) -- so the same job always gets the same id, and ``--resume`` can tell
-what is done.
+what is done.  gforce's own version is not part of the id (each ``result.json``
+records it): after an upgrade, recompute into a new ``--out`` rather than resume.
 
 :func:`load_problem` reports every problem at once (:class:`SpecErrors`): the
 file's own, then those of the sweep's jobs (located at the sweep parameter that
