@@ -99,7 +99,7 @@ class GraspPlan:
         The family's grasp at ``optimum``.
     sweep:
         The :class:`SweepCurves` of the sweep.
-    objective, gamma, cones:
+    objective, gamma, with_cones:
         What was maximised and how.
     refined:
         True if the local optimisation improved on the best sweep point.
@@ -118,7 +118,7 @@ class GraspPlan:
     sweep: SweepCurves
     objective: str
     gamma: float
-    cones: bool
+    with_cones: bool
     refined: bool
     n_evaluations: int
     elapsed: float
@@ -130,13 +130,13 @@ def _stackable(grasps: Sequence[Grasp]) -> bool:
 
 
 def score_grasps(grasps: Sequence[Grasp], wrench_task: TaskEllipsoid,
-                 twist_task: TaskEllipsoid, gamma: float = 0.5, *, cones: bool = False,
+                 twist_task: TaskEllipsoid, gamma: float = 0.5, *, with_cones: bool = False,
                  rtol: float = 1e-2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(mu_t, mu_w, PM)`` of N candidate grasps, each (N,).
 
     Closed forms (eqs. 4.12, 4.13, 4.15), vectorised over the stack when the grasps share
     shapes (:func:`gforce.quality.mu_t_batch`, :func:`~gforce.quality.mu_w_batch`).  With
-    ``cones=True`` ``mu_w`` is the midpoint of each grasp's certified bracket (one at a
+    ``with_cones=True`` ``mu_w`` is the midpoint of each grasp's certified bracket (one at a
     time: the brackets are not vectorised).
     """
     g = check_gamma(gamma)
@@ -150,10 +150,10 @@ def score_grasps(grasps: Sequence[Grasp], wrench_task: TaskEllipsoid,
         G = np.stack([gr.G for gr in grasps])
         J = np.stack([gr.J_h for gr in grasps])
         mt = mu_t_batch(G, J, twist_task)
-        mw = None if cones else mu_w_batch(G, J, wrench_task)
+        mw = None if with_cones else mu_w_batch(G, J, wrench_task)
     else:
         mt = np.array([float(mu_t(gr, twist_task).value) for gr in grasps])
-        mw = None if cones else np.array([float(mu_w(gr, wrench_task).value) for gr in grasps])
+        mw = None if with_cones else np.array([float(mu_w(gr, wrench_task).value) for gr in grasps])
     if mw is None:
         mw = np.empty(len(grasps))
         for i, gr in enumerate(grasps):
@@ -191,7 +191,7 @@ def _grid(B: np.ndarray, n_sweep: Any) -> np.ndarray:
 
 def plan_grasp(family: GraspFamily, bounds: Any, wrench_task: TaskEllipsoid,
                twist_task: TaskEllipsoid, gamma: float = 0.5, *, objective: str = "pm",
-               n_sweep: int | Sequence[int] = 101, refine: bool = True, cones: bool = False,
+               n_sweep: int | Sequence[int] = 101, refine: bool = True, with_cones: bool = False,
                rtol: float = 1e-2, xtol: float = 1e-6) -> GraspPlan:
     """Algorithm 4.1: maximise PM (or ``mu_t``, ``mu_w``) over a family of grasps.
 
@@ -214,10 +214,10 @@ def plan_grasp(family: GraspFamily, bounds: Any, wrench_task: TaskEllipsoid,
     refine:
         Local optimisation (bounded Brent for one parameter, bounded Nelder–Mead
         otherwise) inside the grid cell around the best sweep point.
-    cones:
+    with_cones:
         Score ``mu_w`` by the certified cone-aware bracket (midpoint) instead of eq. 4.13.
     rtol:
-        Bracket tolerance when ``cones``.
+        Bracket tolerance when ``with_cones``.
     xtol:
         Parameter tolerance of the local optimisation.
 
@@ -254,7 +254,7 @@ def plan_grasp(family: GraspFamily, bounds: Any, wrench_task: TaskEllipsoid,
     mt = np.zeros(Q.shape[0])
     mw = np.zeros(Q.shape[0])
     pm = np.zeros(Q.shape[0])
-    mt[ok], mw[ok], pm[ok] = score_grasps(grasps, wrench_task, twist_task, g, cones=cones,
+    mt[ok], mw[ok], pm[ok] = score_grasps(grasps, wrench_task, twist_task, g, with_cones=with_cones,
                                           rtol=rtol)
     sweep = SweepCurves(Q, mt, mw, pm, ok, tuple(reasons))
     vals = sweep._values(objective)
@@ -266,7 +266,7 @@ def plan_grasp(family: GraspFamily, bounds: Any, wrench_task: TaskEllipsoid,
             gr = family(np.asarray(q, dtype=float).copy())
         except GforceError:
             return 0.0, 0.0, 0.0, None
-        a, b, c = score_grasps([gr], wrench_task, twist_task, g, cones=cones, rtol=rtol)
+        a, b, c = score_grasps([gr], wrench_task, twist_task, g, with_cones=with_cones, rtol=rtol)
         return float(a[0]), float(b[0]), float(c[0]), gr
 
     def obj(q: np.ndarray) -> float:
@@ -301,5 +301,5 @@ def plan_grasp(family: GraspFamily, bounds: Any, wrench_task: TaskEllipsoid,
     if not math.isfinite(value):
         raise ValidationError("family", f"the {objective} at the optimum is not finite",
                               value=best_q.tolist())
-    return GraspPlan(best_q, value, c, a, b, gr, sweep, objective, g, cones, refined, n_eval,
+    return GraspPlan(best_q, value, c, a, b, gr, sweep, objective, g, with_cones, refined, n_eval,
                      time.perf_counter() - t0)

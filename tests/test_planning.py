@@ -43,7 +43,7 @@ def test_example_4_3_mu_w_follows_sigma_max_of_the_hand_jacobian(example_4_3):
         assert mt[i] == pytest.approx(mu_t(grasps[i], twist).value, rel=1e-9)
         assert mw[i] == pytest.approx(mu_w(grasps[i], wrench).value, rel=1e-9)
     # the certified, cone-aware mu_w has the same shape: constant times 1/sigma_max(J_h)
-    _, mwc, _ = score_grasps(grasps[::13], wrench, twist, 0.5, cones=True, rtol=1e-3)
+    _, mwc, _ = score_grasps(grasps[::13], wrench, twist, 0.5, with_cones=True, rtol=1e-3)
     ratio = mwc / mw[::13]
     np.testing.assert_allclose(ratio, ratio[0], rtol=2e-3)
     assert np.all(ratio <= 1 + 1e-9)
@@ -51,9 +51,9 @@ def test_example_4_3_mu_w_follows_sigma_max_of_the_hand_jacobian(example_4_3):
 
 def test_cone_aware_planning_keeps_the_optimum(example_4_3):
     _, wrench, twist, family = example_4_3
-    plan = plan_grasp(family, (0.2, 0.8), wrench, twist, 0.5, n_sweep=13, cones=True)
+    plan = plan_grasp(family, (0.2, 0.8), wrench, twist, 0.5, n_sweep=13, with_cones=True)
     assert plan.optimum[0] == pytest.approx(0.475, abs=0.01)
-    assert plan.cones and plan.mu_w > 0
+    assert plan.with_cones and plan.mu_w > 0
 
 
 def test_workspace_violations_are_flagged_not_nan(example_4_3):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from quality_helpers import random_grasp, random_task
 
-from gforce.errors import ValidationError
+from gforce.errors import ZeroHandJacobian
 from gforce.grasp import Grasp
 from gforce.quality import TaskEllipsoid, max_norm_on_ellipsoid, mu_t, mu_w, mu_w_batch
 
@@ -94,7 +94,7 @@ def test_zero_hand_jacobian_is_one_error_everywhere():
     w = TaskEllipsoid(np.eye(3))
     flat = g.with_hand_jacobian(np.zeros((4, 4)))
     for with_cones in (False, True):
-        with pytest.raises(ValidationError, match="hand Jacobian is zero") as info:
+        with pytest.raises(ZeroHandJacobian, match="hand Jacobian is zero") as info:
             mu_w(flat, w, with_cones=with_cones)
         assert info.value.argument == "grasp.J_h" and info.value.index is None
     G = np.stack([g.G] * 5)
@@ -103,6 +103,6 @@ def test_zero_hand_jacobian_is_one_error_everywhere():
     dense = np.stack([np.eye(4) + 0.1] * 5)           # one block: the general path
     dense[2] = 0.0
     for J, bad in ((fingers, 3), (dense, 2)):
-        with pytest.raises(ValidationError, match="hand Jacobian is zero") as info:
+        with pytest.raises(ZeroHandJacobian, match="hand Jacobian is zero") as info:
             mu_w_batch(G, J, w)
         assert info.value.argument == "J_h" and info.value.index == bad

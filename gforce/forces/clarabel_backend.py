@@ -44,35 +44,10 @@ from typing import Any
 
 import numpy as np
 
+from .. import _conic
 from .backend import FAILED, INFEASIBLE, OPTIMAL, Backend, RawResult
 
-__all__ = ["ClarabelBackend", "BACKEND", "clarabel_settings", "clarabel_cones"]
-
-
-def clarabel_cones(cones: tuple[tuple[str, int], ...]) -> list:
-    """Clarabel cone objects for a layout's ``(kind, size)`` list."""
-    import clarabel
-
-    make = {"zero": clarabel.ZeroConeT, "nonneg": clarabel.NonnegativeConeT,
-            "soc": clarabel.SecondOrderConeT}
-    return [make[kind](size) for kind, size in cones]
-
-
-def clarabel_settings(tol: float = 1e-11, max_iter: int = 100, equilibrate: bool = True,
-                      verbose: bool = False) -> Any:
-    """``clarabel.DefaultSettings`` tuned for per-tick force problems (module docstring)."""
-    import clarabel
-
-    s = clarabel.DefaultSettings()
-    s.verbose = verbose
-    s.presolve_enable = False
-    s.input_sparse_dropzeros = False
-    s.equilibrate_enable = equilibrate
-    s.tol_gap_abs = tol
-    s.tol_gap_rel = tol
-    s.tol_feas = tol
-    s.max_iter = max_iter
-    return s
+__all__ = ["ClarabelBackend", "BACKEND"]
 
 
 class ClarabelBackend(Backend):
@@ -94,10 +69,11 @@ class ClarabelBackend(Backend):
         opts = self.options
         self._clarabel = clarabel = self.require("clarabel")
         self.layout = problem.layout()
-        self.settings = clarabel_settings(opts["tol"], opts["max_iter"], opts["equilibrate"],
-                                          opts["verbose"])
+        self.settings = _conic.settings(opts["tol"], opts["max_iter"],
+                                        equilibrate=opts["equilibrate"],
+                                        verbose=opts["verbose"])
         self.rebuild = bool(opts["rebuild"])
-        self._cones = clarabel_cones(self.layout.cones)
+        self._cones = _conic.cones(self.layout.cones)
         lay = self.layout
         self._A = lay.A.copy()
         self._solver = None

@@ -15,13 +15,14 @@ from typing import Any
 
 import numpy as np
 
+from .. import _conic
 from ..cones import ConeStack, ContactModel
 from ..errors import GforceError, SolverError, ValidationError
 from ..grasp import Grasp
 from .closed_forms import ClosedFormMeasure, _mu_w_closed, _sigma_max_jh
 from .ellipsoids import TaskEllipsoid, _check_space
 from .hull import _close, _facet_equations, _safe_hull
-from .reachable import _OK, _clarabel, _closure, _ReachableSet, _settings
+from .reachable import _CONIC_TOL, _OK, _clarabel, _closure, _ReachableSet
 
 __all__ = ["MuWBracket", "mu_w"]
 
@@ -113,7 +114,7 @@ def _dnn_lower(W: _ReachableSet, A_inv: np.ndarray) -> tuple[float, np.ndarray] 
     q = np.zeros(nv)
     q[0] = -1.0
     cones = [cl.PSDTriangleConeT(nt)] + ([cl.NonnegativeConeT(ii.size)] if ii.size else [])
-    st = _settings(cl)
+    st = _conic.settings(_CONIC_TOL)
     for eta in (1e-8 * hmax, 1e-6 * hmax):
         b = np.concatenate([(H - eta * np.eye(nt))[I, J] * sc, np.zeros(ii.size)])
         try:

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ValidationError
+from ..errors import ZeroHandJacobian
 from ..grasp import Grasp
 from .ellipsoids import TaskEllipsoid, _check_space
 
@@ -190,13 +190,12 @@ def mu_t(grasp: Grasp, twist_task: TaskEllipsoid) -> ClosedFormMeasure:
 
 def _nonzero_sigma_max(s: Any, argument: str, first_index: int = 0) -> Any:
     """``sigma_max(J_h)`` (a float, or (N,) for a stack) checked non-zero: the divisor of
-    ``mu_w`` (eqs. 4.11, 4.13).  Raises :class:`~gforce.errors.ValidationError` naming
+    ``mu_w`` (eqs. 4.11, 4.13).  Raises :class:`~gforce.errors.ZeroHandJacobian` naming
     ``argument`` (and, for a stack, the first zero grasp's index plus ``first_index``)."""
     bad = np.flatnonzero(np.asarray(s) == 0)
     if bad.size:
-        raise ValidationError(argument, "hand Jacobian is zero: mu_w (eq. 4.11) divides by "
-                              "sigma_max(J_h)",
-                              index=None if np.ndim(s) == 0 else first_index + int(bad[0]))
+        raise ZeroHandJacobian(argument,
+                               index=None if np.ndim(s) == 0 else first_index + int(bad[0]))
     return s
 
 

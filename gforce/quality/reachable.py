@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from .. import _conic
 from ..cones import ConeStack, ContactCone, ContactModel, conic_form
 from ..errors import SolverError, ValidationError
 from ..grasp import Grasp
@@ -142,14 +143,8 @@ def _cone_rows(W: _ReachableSet, clarabel) -> tuple[np.ndarray, list]:
     return -W.form.A, cones
 
 
-def _settings(clarabel):
-    st = clarabel.DefaultSettings()
-    st.verbose = False
-    st.tol_gap_abs = 1e-10
-    st.tol_gap_rel = 1e-10
-    st.tol_feas = 1e-10
-    st.presolve_enable = False
-    return st
+#: gap / feasibility tolerance of the quality measures' conic programs
+_CONIC_TOL = 1e-10
 
 
 _OK = ("Solved", "AlmostSolved")
@@ -217,7 +212,7 @@ def _closure(W: _ReachableSet, c: np.ndarray
     q = np.zeros(n + 1)
     q[n] = -1.0
     solver = cl.DefaultSolver(sp.csc_matrix((n + 1, n + 1)), q, sp.csc_matrix(np.vstack(rows)),
-                              np.concatenate(b), cones, _settings(cl))
+                              np.concatenate(b), cones, _conic.settings(_CONIC_TOL))
     sol = solver.solve()
     status = str(sol.status)
     if status not in _OK:
