@@ -345,6 +345,11 @@ class Finger:
             return False
         return True
 
+    @property
+    def base_adjoint(self) -> np.ndarray:
+        """``Ad_base`` (6, 6): maps twists in the chain's base frame to the palm frame (a copy)."""
+        return self._Ad_base.copy()  # type: ignore[attr-defined]
+
     def pose(self, q: Any) -> np.ndarray:
         """Fingertip (tool) frame in the palm frame (4, 4) at ``q`` (m_i,)."""
         return self.base @ self.chain.fk(q)

@@ -294,7 +294,7 @@ class Plant:
             tips[i] = g_pf[:3, :3].T @ (p_c - g_pf[:3, 3])
         self.tip_points = tips                                         # (k, 3) tool frames
         self._joint = hand.joint_offsets
-        self._Ad_base = [f._Ad_base for f in hand.fingers]             # type: ignore[attr-defined]
+        self._Ad_base = [f.base_adjoint for f in hand.fingers]
         # gravity in each chain's base frame (the chains' dynamics use their own base)
         self._g_chain = [f.base[:3, :3].T @ g_vec for f in hand.fingers]
         self._sel = np.array([0, 1, 5]) if self.planar else slice(None)
