@@ -10,6 +10,7 @@ from .noise import MeasurementNoise
 from .plant import Accelerations, Plant, PlantState
 from .result import SimResult
 from .simulate import simulate
+from .stepper import Stepper
 
 __all__ = [
     "simulate",
@@ -23,6 +24,7 @@ __all__ = [
     "Accelerations",
     "Plant",
     "PlantState",
+    "Stepper",
     "SimulationDiverged",
     "SimulationError",
     "SingularConstraints",

@@ -22,9 +22,11 @@ from typing import Any
 
 import numpy as np
 
-from ..cones import ContactCone
+from ..cones import ContactCone, ContactModel
 
 __all__ = ["SlipEvent", "AllocationEvent", "SlipDetector", "contact_status"]
+
+_POINT = (ContactModel.POINT_WITH_FRICTION, ContactModel.PLANAR_POINT_WITH_FRICTION)
 
 
 def contact_status(cone: ContactCone, x: Any, tol: float = 1e-9) -> str:
@@ -102,6 +104,9 @@ class SlipDetector:
     ``cones`` one per contact, ``offsets`` (k + 1,) their slices of ``x``,
     ``tol`` (N) the tolerance of :func:`contact_status`.  ``unsafe_time`` (k,)
     accumulates how long (s) each contact spent slipping or separating.
+
+    Point contacts with friction (the simulator's) are classified for all
+    contacts at once (:meth:`margins`); other cones one by one.
     """
 
     cones: Sequence[ContactCone]
@@ -110,18 +115,50 @@ class SlipDetector:
     events: list[SlipEvent] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        self._state = ["ok"] * len(self.cones)
-        self.unsafe_time = np.zeros(len(self.cones))
+        k = len(self.cones)
+        self._state = ["ok"] * k
+        self._unsafe = False
+        self.unsafe_time = np.zeros(k)
+        dims = {c.dim for c in self.cones}
+        self._dim = dims.pop() if len(dims) == 1 else 0
+        self._fast = self._dim > 0 and all(c.model in _POINT for c in self.cones)
+        if self._fast:
+            mu = np.array([c.mu for c in self.cones], dtype=float)
+            self._zero_mu = bool(np.any(mu == 0.0))
+            with np.errstate(divide="ignore"):
+                self._inv_mu = np.where(mu > 0, 1.0 / np.where(mu > 0, mu, 1.0), np.inf)
 
-    def observe(self, t: float, x: np.ndarray, h: float) -> list[SlipEvent]:
-        """Classify the contact forces ``x`` (n,) at time ``t`` that hold for ``h`` s;
-        returns the events that started now."""
+    def margins(self, x: np.ndarray) -> np.ndarray:
+        """Cone margins ``f_n - h(x)`` (k,) N of the contact forces ``x`` (n,)."""
+        if not self._fast:
+            o = self.offsets
+            return np.array([c.margin(x[o[i]:o[i + 1]]) for i, c in enumerate(self.cones)])
+        X = x.reshape(-1, self._dim)
+        t = np.abs(X[:, 0]) if self._dim == 2 else np.hypot(X[:, 0], X[:, 1])
+        if not self._zero_mu:
+            return X[:, -1] - t * self._inv_mu
+        with np.errstate(invalid="ignore"):
+            h = t * self._inv_mu
+        h[t == 0.0] = 0.0                   # mu = 0 holds a purely normal force
+        return X[:, -1] - h
+
+    def observe(self, t: float, x: np.ndarray, h: float,
+                margins: np.ndarray | None = None) -> list[SlipEvent]:
+        """Classify the contact forces ``x`` (n,) at time ``t`` that hold for ``h`` s
+        (``margins``: :meth:`margins` of ``x`` if already computed); returns the
+        events that started now."""
+        if self._fast and not self._unsafe:
+            mg = self.margins(x) if margins is None else margins
+            if float(mg.min()) >= -self.tol:
+                return []                   # every contact safe, as before
         new = []
         o = self.offsets
+        unsafe = False
         for i, cone in enumerate(self.cones):
             xi = x[o[i]:o[i + 1]]
             st = contact_status(cone, xi, self.tol)
             if st != "ok":
+                unsafe = True
                 self.unsafe_time[i] += h
                 if self._state[i] != st:
                     ev = SlipEvent(float(t), i, st, float(cone.margin(xi)),
@@ -129,4 +166,5 @@ class SlipDetector:
                     self.events.append(ev)
                     new.append(ev)
             self._state[i] = st
+        self._unsafe = unsafe
         return new

@@ -61,7 +61,7 @@ from .._validate import as_vector
 from ..cones import ContactModel
 from ..errors import ValidationError
 from ..grasp import Contact, Grasp, Hand, Object
-from .errors import SingularConstraints
+from .errors import SimulationDiverged, SingularConstraints
 
 __all__ = [
     "Plant",
@@ -72,9 +72,12 @@ __all__ = [
     "object_point_velocity",
     "object_point_acceleration",
     "object_bias_wrench",
+    "raise_status",
 ]
 
 _SUPPORTED = (ContactModel.POINT_WITH_FRICTION, ContactModel.PLANAR_POINT_WITH_FRICTION)
+_SINGULAR = ("the contact constraints are dependent at this configuration (a finger is at a "
+             "kinematic singularity or two contacts coincide)")
 
 
 # --------------------------------------------------------------------------- #
@@ -227,14 +230,22 @@ class Plant:
         Baumgarte stabilisation rate ``omega`` (1/s) of the constraint error
         (critically damped: ``e'' + 2 omega e' + omega^2 e = 0``).
         ``0`` disables it.
+    compiled:
+        Evaluate the dynamics with the compiled kernel
+        (:mod:`gforce.sim.kernel`, the same equations in C, ~100 times
+        faster): ``None`` (default) when a C compiler is available, else the
+        NumPy path; ``True`` requires it (raising
+        :class:`~gforce.errors.CompilerUnavailable` without a compiler);
+        ``False`` always uses NumPy, the chains' own methods.
 
     The structure (contact frames, tip points, index maps, the KKT matrix's
-    buffer) is built here once; :meth:`accelerations` only fills numbers.
+    buffer, the kernel's packed arrays) is built here once;
+    :meth:`accelerations` only fills numbers.
     """
 
     def __init__(self, hand: Hand, obj: Object, contacts: Sequence[Contact], q0: Any,
                  pose0: Any = None, *, gravity: Any = (0.0, 0.0, -9.81),
-                 drift_omega: float = 50.0) -> None:
+                 drift_omega: float = 50.0, compiled: bool | None = None) -> None:
         if obj.inertia is None:
             raise ValidationError("obj", "the object needs an inertia for its dynamics "
                                   "(Object(..., inertia=...))")
@@ -303,6 +314,25 @@ class Plant:
         self._nc = self.k * pd
         self._K = np.zeros((nv + self._nc, nv + self._nc))
         self._K[self.m:nv, self.m:nv] = self.M_o
+        self.kernel = self._bind_kernel(compiled)
+
+    def _bind_kernel(self, compiled: bool | None) -> Any:
+        if compiled is False:
+            return None
+        from ..errors import BackendError
+        from .kernel import PlantKernel
+
+        try:
+            return PlantKernel(self)
+        except BackendError:
+            if compiled:
+                raise
+            return None
+
+    @property
+    def compiled(self) -> bool:
+        """True if the dynamics run in the compiled kernel (:mod:`gforce.sim.kernel`)."""
+        return self.kernel is not None
 
     # -- construction helpers --------------------------------------------------
     @classmethod
@@ -388,10 +418,32 @@ class Plant:
         ``tau`` (m,) N m and an external object wrench ``wrench`` (d,) (body
         frame, N and N m about the centre of mass; None for none).
 
-        Solves the KKT system of the constrained dynamics (module docstring);
-        raises :class:`~gforce.sim.errors.SingularConstraints` when the
-        contact constraints are dependent (a finger at a singularity).
+        Solves the KKT system of the constrained dynamics (module docstring),
+        in the compiled kernel when :attr:`compiled`; raises
+        :class:`~gforce.sim.errors.SingularConstraints` when the contact
+        constraints are dependent (a finger at a singularity).
         """
+        if self.kernel is None:
+            return self._accelerations_numpy(s, tau, wrench)
+        kr = self.kernel
+        kr.q[:], kr.dq[:], kr.g[:], kr.V[:] = s.q, s.dq, s.g, s.V
+        kr.tau[:] = tau
+        if wrench is not None:              # body -> palm axes (the kernel's input)
+            R = s.g[:3, :3]
+            w = np.asarray(wrench, dtype=float)
+            if self.planar:
+                kr.wrench[0] = np.concatenate([R[:2, :2] @ w[:2], w[2:]])
+            else:
+                kr.wrench[0] = np.concatenate([R @ w[:3], R @ w[3:]])
+        status = kr.evaluate(wrench is not None)
+        if status:
+            raise_status(status, s.q)
+        return Accelerations(kr.ddq.copy(), kr.dV.copy(), kr.lam.reshape(self.k, self.pdim).copy(),
+                             kr.x.copy(), kr.contact_wrench.copy())
+
+    def _accelerations_numpy(self, s: PlantState, tau: np.ndarray,
+                             wrench: np.ndarray | None = None) -> Accelerations:
+        """:meth:`accelerations` with the chains' NumPy methods."""
         pd, m, d = self.pdim, self.m, self.d
         nv = self._nv
         K = self._K
@@ -441,9 +493,7 @@ class Plant:
         except np.linalg.LinAlgError:
             ok = False
         if not ok:
-            raise SingularConstraints(
-                "the contact constraints are dependent at this configuration (a finger is at "
-                "a kinematic singularity or two contacts coincide)", q=s.q.copy())
+            raise SingularConstraints(_SINGULAR, q=s.q.copy())
         lam_flat = np.linalg.solve(S, A @ Y[:, self._nc] - rhs[nv:])
         sol = np.concatenate([Y[:, self._nc] - Y[:, :self._nc] @ lam_flat, lam_flat])
         lam = sol[nv:].reshape(self.k, pd)
@@ -496,6 +546,19 @@ class Plant:
         if wrench is not None:
             P += float(wrench @ s.V)
         return P
+
+
+def raise_status(status: int, q: np.ndarray, t: float | None = None) -> None:
+    """Raise the error a non-zero kernel status (:data:`gforce.sim.kernel.STATUS`) stands
+    for: :class:`SingularConstraints` (1) or :class:`SimulationDiverged` (others)."""
+    if status == 1:
+        raise SingularConstraints(_SINGULAR, t=t, q=np.array(q, dtype=float))
+    if status == 2:
+        raise SimulationDiverged("the state or its accelerations are no longer finite", t=t)
+    if status == 3:
+        raise SimulationDiverged("a finger's mass matrix is not positive definite: the state "
+                                 "is no longer finite or has left any physical range", t=t)
+    raise SimulationDiverged(f"the plant kernel rejected its structure (status {status})", t=t)
 
 
 def _embed(p: np.ndarray) -> np.ndarray:

@@ -1,7 +1,10 @@
 """``simulate``: the closed loop of a controller and the plant (thesis §5.3.3).
 
 The plant (:class:`~gforce.sim.plant.Plant`) is integrated with a fixed step
-``dt`` (RKMK on SE(3), :mod:`gforce.sim.integrator`); the controller runs at
+``dt`` (RKMK on SE(3), :mod:`gforce.sim.integrator`) by a
+:class:`~gforce.sim.stepper.Stepper` -- in the compiled plant kernel
+(:mod:`gforce.sim.kernel`) when there is a C compiler, one C call per step on
+preallocated buffers, else with NumPy; the controller runs at
 its own period ``control_dt`` (a multiple of ``dt``) and its torques are held
 in between (zero-order hold).  Each tick the controller gets the measured
 state -- the true state, or a noisy copy (:class:`~gforce.sim.noise.MeasurementNoise`)
@@ -33,13 +36,13 @@ import numpy as np
 
 from .._validate import as_vector
 from ..errors import InfeasibleWrench, ValidationError
-from .disturbance import to_body_wrench
-from .errors import SimulationDiverged, SingularConstraints
+from .errors import SimulationDiverged
 from .events import AllocationEvent, SlipDetector
-from .integrator import METHODS, rkmk_step
+from .integrator import METHODS
 from .noise import MeasurementNoise
-from .plant import Accelerations, Plant, PlantState
+from .plant import Plant
 from .result import SimResult, tracking_error
+from .stepper import Stepper
 
 __all__ = ["simulate", "control_periods"]
 
@@ -82,11 +85,31 @@ def _limits(torque_limit: Any, m: int) -> np.ndarray | None:
     return lim
 
 
-def _make_state(s: PlantState, t: float, x: np.ndarray | None) -> Any:
-    from ..control.state import HandObjectState
+def _torques(out: Any, m: int, lim: np.ndarray | None, t: float) -> np.ndarray:
+    """The controller's output as checked torques (m,), clipped to ``lim``."""
+    try:
+        tau = np.asarray(out, dtype=float)
+    except (TypeError, ValueError):
+        tau = np.full(m, np.nan)
+    if tau.shape != (m,) or not np.isfinite(tau).all():
+        raise SimulationDiverged(f"the controller returned torques {np.ravel(tau)[:8]} "
+                                 f"(expected {m} finite values)", t=t)
+    return tau if lim is None else np.clip(tau, -lim, lim)
 
-    return HandObjectState(q=s.q.copy(), dq=s.dq.copy(), pose=s.g.copy(), twist=s.V.copy(),
-                           t=t, contact_forces=None if x is None else x.copy())
+
+def _record_forces(j: int, stepper: Stepper, tick: Any, X: np.ndarray, XC: np.ndarray,
+                   FI: np.ndarray, MARG: np.ndarray, RES: np.ndarray, EN: np.ndarray,
+                   P_int: np.ndarray, detector: SlipDetector, record_energy: bool) -> None:
+    """Row j's contact forces, margins, residual and energy (just evaluated by the stepper)."""
+    x = stepper.x
+    X[j] = x
+    MARG[j] = detector.margins(x)
+    RES[j] = stepper.residual
+    if record_energy:
+        EN[j] = stepper.energy
+    if tick is not None and tick.x is not None:
+        XC[j] = tick.x
+        FI[j] = P_int @ (x - tick.x)
 
 
 def simulate(
@@ -108,6 +131,7 @@ def simulate(
     measure_forces: bool = True,
     record_energy: bool = True,
     check: bool = True,
+    compiled: bool | None = None,
 ) -> SimResult:
     """Simulate ``controller`` on ``system`` for ``t_final`` s; returns a :class:`SimResult`.
 
@@ -157,6 +181,10 @@ def simulate(
         and orientation parametrisation) along ``trajectory`` from ``state0``;
         a failure raises its :class:`~gforce.control.errors.GraspConditionError`
         with the first failing time and condition, before anything is simulated.
+    compiled:
+        The plant's dynamics in the compiled kernel (:mod:`gforce.sim.kernel`):
+        None (default) when a C compiler is available, True required, False
+        the NumPy path (see :class:`~gforce.sim.plant.Plant`).
     """
     if method not in METHODS:
         raise ValidationError("method", f"unknown integration method {method!r}; known: "
@@ -164,7 +192,7 @@ def simulate(
     ticks, sub = control_periods(t_final, dt, control_dt)
     cdt = dt * sub
     s0 = system.initial_state() if state0 is None else state0
-    plant = Plant.from_system(system, s0, drift_omega=drift_omega)
+    plant = Plant.from_system(system, s0, drift_omega=drift_omega, compiled=compiled)
     s = plant.state(s0.q, s0.dq, s0.pose, s0.twist)
     res0 = plant.constraint_residual(s)
     if res0[0] > 1e-6 or res0[1] > 1e-6 * (1.0 + float(np.abs(s.V).max())):
@@ -198,53 +226,27 @@ def simulate(
     Nint = plant.grasp.internal_force_basis()
     P_int = Nint @ Nint.T
     detector = SlipDetector(plant.grasp.cones, plant.grasp.offsets, slip_tol)
-    cones = plant.grasp.cones
-    off = plant.grasp.offsets
     alloc_events: list[AllocationEvent] = []
     status, failure = "completed", None
     g_init = s.g.copy()
+    stepper = Stepper(plant, s, method, dt, disturbance)
+    clock = time.perf_counter
+    from ..control.state import HandObjectState
 
-    tau = np.zeros(m)
-
-    def wrench_at(t: float, g: np.ndarray) -> np.ndarray | None:
-        if disturbance is None:
-            return None
-        w = np.asarray(disturbance(t), dtype=float)
-        if w.shape != (d,) or not np.all(np.isfinite(w)):
-            raise SimulationDiverged(f"the disturbance returned {w.tolist()} (expected a "
-                                     f"finite ({d},) wrench)", t=t)
-        return to_body_wrench(w, g)
-
-    def dynamics(t: float, st: PlantState) -> Accelerations:
-        if not st.is_finite():
-            raise SimulationDiverged("the state is no longer finite (q, dq, pose or twist)", t=t)
-        try:
-            with np.errstate(all="ignore"):
-                acc = plant.accelerations(st, tau, wrench_at(t, st.g))
-        except SingularConstraints as e:
-            raise SingularConstraints(str(e), t=t, q=st.q.copy()) from None
-        except (ValueError, FloatingPointError, OverflowError, np.linalg.LinAlgError) as e:
-            raise SimulationDiverged(f"the dynamics could not be evaluated ({e}); the state "
-                                     f"has left any physical range", t=t) from None
-        if not (np.all(np.isfinite(acc.ddq)) and np.all(np.isfinite(acc.dV))):
-            raise SimulationDiverged("the accelerations are no longer finite", t=t)
-        return acc
-
-    def rhs(t: float, y: tuple) -> tuple:
-        st = PlantState(*y)
-        acc = dynamics(t, st)
-        return st.dq, acc.ddq, st.V, acc.dV
-
-    wall0 = time.perf_counter()
+    wall0 = clock()
     # the fingertip sensors read the forces of the period before (zero torque at t = 0)
-    x_meas = dynamics(0.0, s).x if measure_forces else None
+    x_meas = None
+    if measure_forces:
+        stepper.evaluate(0.0)
+        x_meas = stepper.x.copy()
     last_row = -1
     for j in range(rows):
         t = j * cdt
-        meas = _make_state(s, t, x_meas)
+        meas = HandObjectState(q=stepper.q.copy(), dq=stepper.dq.copy(), pose=stepper.g.copy(),
+                               twist=stepper.V.copy(), t=t, contact_forces=x_meas)
         if noise is not None:
             meas = noise.sample(meas)
-        c0 = time.perf_counter()
+        c0 = clock()
         try:
             out = controller(t, meas)
         except InfeasibleWrench as e:
@@ -252,60 +254,42 @@ def simulate(
             alloc_events.append(failure)
             status = "infeasible"
             break
-        c1 = time.perf_counter()
-        try:
-            tau_new = np.asarray(out, dtype=float)
-        except (TypeError, ValueError):
-            tau_new = np.full(m, np.nan)
-        if tau_new.shape != (m,) or not np.all(np.isfinite(tau_new)):
-            raise SimulationDiverged(f"the controller returned torques {np.ravel(tau_new)[:8]} "
-                                     f"(expected {m} finite values)", t=t)
-        tau = tau_new if lim is None else np.clip(tau_new, -lim, lim)
+        c1 = clock()
+        tau = _torques(out, m, lim, t)
+        stepper.set_torques(tau)
         tick = getattr(controller, "last", None)
         if tick is not None and getattr(tick, "saturated", False):
             alloc_events.append(AllocationEvent.from_error(t, "saturated", tick.infeasible))
 
-        # record the tick: the contact forces are those under the torques just applied
-        acc = dynamics(t, s)
-        T[j], Q[j], DQ[j], TAU[j] = t, s.q, s.dq, tau
-        POSE[j], TW[j] = s.g, s.V
+        # the row of tick j: the state now, the contact forces under the torques just applied
+        T[j], Q[j], DQ[j], TAU[j] = t, stepper.q, stepper.dq, tau
+        POSE[j], TW[j] = stepper.g, stepper.V
         gd = g_init if trajectory is None else np.asarray(trajectory.at(t)[0], dtype=float)
         POSE_D[j] = gd
-        ERR[j] = tracking_error(s.g, gd, plant.planar)
-        X[j] = acc.x
-        MARG[j] = [cones[i].margin(acc.x[off[i]:off[i + 1]]) for i in range(k)]
+        ERR[j] = tracking_error(stepper.g, gd, plant.planar)
         CT[j] = tick.wall_time if tick is not None else (c1 - c0)
         if tick is not None:
             EP[j], EV[j] = tick.e_p, tick.e_v
             if tick.e_f is not None:
                 EF[j] = tick.e_f
-            if tick.x is not None:
-                XC[j] = tick.x
-                FI[j] = P_int @ (acc.x - tick.x)
-        RES[j] = plant.constraint_residual(s)
-        if record_energy:
-            EN[j] = plant.energy(s)
         last_row = j
-        if measure_forces:
-            x_meas = acc.x
-        if j == ticks:
-            break
-        # integrate one control period with the torques held
         stop = False
-        for i in range(sub):
+        for i in range(sub if j < ticks else 0):
             ts = t + i * dt
-            if i > 0:
-                acc = dynamics(ts, s)
-            if detector.observe(ts, acc.x, dt) and stop_on_slip:
+            stepper.advance(ts)
+            if i == 0:
+                _record_forces(j, stepper, tick, X, XC, FI, MARG, RES, EN, P_int, detector,
+                               record_energy)
+            if detector.observe(ts, stepper.x, dt, MARG[j] if i == 0 else None) \
+                    and stop_on_slip:
                 stop = True
                 break
-            with np.errstate(all="ignore"):
-                y = rkmk_step(rhs, ts, (s.q, s.dq, s.g, s.V), dt, method,
-                              k1=(s.dq, acc.ddq, s.V, acc.dV))
-            s = PlantState(*y)
-            if not s.is_finite():
-                raise SimulationDiverged("the state is no longer finite (q, dq, pose or twist)",
-                                         t=ts + dt)
+        if j == ticks:
+            stepper.evaluate(t)
+            _record_forces(j, stepper, tick, X, XC, FI, MARG, RES, EN, P_int, detector,
+                           record_energy)
+        if measure_forces:
+            x_meas = X[j].copy()
         if stop:
             status = "slip"
             break
@@ -316,6 +300,7 @@ def simulate(
               "drift_omega": drift_omega, "stop_on_slip": stop_on_slip, "slip_tol": slip_tol,
               "torque_limit": None if lim is None else lim.tolist(),
               "disturbance": disturbance is not None, "noise": noise is not None,
+              "compiled": plant.compiled,
               "controller": type(controller).__name__}
     return SimResult(
         planar=plant.planar, t=T[:r], q=Q[:r], dq=DQ[:r], pose=POSE[:r], twist=TW[:r],
