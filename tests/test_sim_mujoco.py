@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 
 from gforce.control.system import HandObjectSystem
-from gforce.sim import simulate
+from gforce.sim import simulate, static_hold
 from gforce.sim.mjcf import object_qpos, planar_mjcf
 
 mujoco = pytest.importorskip("mujoco")
@@ -40,14 +40,7 @@ SIM_DT = 5e-4          # gforce.sim step (its RK4 error over the run: ~1e-10)
 def run():
     system = HandObjectSystem.two_finger_planar()
     s0 = system.initial_state()
-    g = system.grasp(s0.q, s0.pose)
-    N = g.internal_force_basis()
-    Fg = np.r_[system.obj.mass * (s0.pose[:2, :2].T @ system.gravity[:2]), 0.0]
-    x = np.linalg.pinv(g.G) @ (-Fg) + 10.0 * N @ N.T @ np.array([0, 1.0, 0, 1.0])
-    tau_g = np.concatenate([f.chain.gravity_torques(q, system.gravity)
-                            for f, q in zip(system.hand.fingers, system.hand.split(s0.q),
-                                            strict=True)])
-    tau0 = g.J_h.T @ x + tau_g
+    tau0 = static_hold(system.grasp(s0.q, s0.pose), system.hand, s0.q, system.gravity, 10.0)[0]
 
     def wobble(t, state):
         return tau0 + 0.5 * np.sin(2 * np.pi * t) * np.array([1.0, -0.5, 0.5, 1.0])

@@ -1,6 +1,7 @@
 """The simulator's plant: constrained hand + object dynamics (gforce.sim.plant),
 cross-checked against the grasp model (G, J_h) it was written apart from, and
-the RKMK integrator on SE(3)."""
+the RKMK integrator on SE(3).  Every physical test runs on both evaluation
+paths of the plant: the chains' NumPy methods and the compiled kernel."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from gforce.chain import Chain, spatial_inertia
 from gforce.errors import ValidationError
 from gforce.grasp import Contact, Finger, Grasp, Hand, Object
 from gforce.models import two_finger_planar
-from gforce.sim import Plant, PlantState, SingularConstraints, rkmk_step
+from gforce.sim import Plant, PlantState, SingularConstraints, Stepper, static_hold
 from gforce.sim.integrator import dexpinv_left
 from gforce.surfaces import Sphere
 
@@ -58,36 +59,41 @@ def spatial():
     return spatial_hand()
 
 
-def _static_torques(grasp, hand, q, gravity, squeeze):
-    """Joint torques that hold the object still: x = G^+ (-F_gravity) + squeeze."""
-    obj = grasp.obj
-    R = obj.pose[:3, :3]
-    Fg = np.zeros(grasp.d)
-    Fg[:2 if grasp.planar else 3] = (obj.mass * R.T @ np.asarray(gravity))[:2 if grasp.planar
-                                                                           else 3]
-    N = grasp.internal_force_basis()
-    x = np.linalg.pinv(grasp.G) @ (-Fg) + N @ (N.T @ squeeze)
-    tau_g = np.concatenate([f.chain.gravity_torques(qi, gravity)
-                            for f, qi in zip(hand.fingers, hand.split(q), strict=True)])
-    return grasp.J_h.T @ x + tau_g, x
+@pytest.fixture(params=[False, True], ids=["numpy", "compiled"])
+def compiled(request):
+    return request.param
 
 
-def test_static_equilibrium_matches_the_grasp_model_planar(planar):
+def run(plant, s, tau, h, steps, method="rk4", each=None):
+    """Integrate the plant from ``s`` under constant torques with the simulator's
+    stepper; ``each(state)`` is called after every step.  Returns the final state."""
+    st = Stepper(plant, s, method, h)
+    st.set_torques(tau)
+    for i in range(steps):
+        st.advance(i * h)
+        if each is not None:
+            each(st.state())
+    return st.state()
+
+
+def test_static_equilibrium_matches_the_grasp_model_planar(planar, compiled):
     model, q0, pose0 = planar
-    plant = Plant(model.hand, model.obj, model.contacts, q0, pose0, gravity=G_PLANAR)
+    plant = Plant(model.hand, model.obj, model.contacts, q0, pose0, gravity=G_PLANAR,
+                  compiled=compiled)
+    assert plant.compiled == compiled
     grasp = model.grasp(q0, pose0)
-    tau, x = _static_torques(grasp, model.hand, q0, G_PLANAR, np.array([0, 5.0, 0, 5.0]))
+    tau, x = static_hold(grasp, model.hand, q0, G_PLANAR, 5.0)
     acc = plant.accelerations(plant.state(q0, pose=pose0), tau)
     assert np.abs(acc.ddq).max() < 1e-10 and np.abs(acc.dV).max() < 1e-10
     np.testing.assert_allclose(acc.x, x, atol=1e-10)            # multipliers = contact forces
     np.testing.assert_allclose(grasp.G @ acc.x, acc.contact_wrench, atol=1e-12)   # eq. 5.18
 
 
-def test_static_equilibrium_matches_the_grasp_model_spatial(spatial):
+def test_static_equilibrium_matches_the_grasp_model_spatial(spatial, compiled):
     hand, obj, contacts, q0 = spatial
-    plant = Plant(hand, obj, contacts, q0, gravity=G_SPATIAL)
+    plant = Plant(hand, obj, contacts, q0, gravity=G_SPATIAL, compiled=compiled)
     grasp = Grasp.from_hand(hand, obj, contacts, q0)
-    tau, x = _static_torques(grasp, hand, q0, G_SPATIAL, np.tile([0, 0, 1.0], 3))
+    tau, x = static_hold(grasp, hand, q0, G_SPATIAL, 1.0)
     acc = plant.accelerations(plant.state(q0), tau)
     assert np.abs(acc.ddq).max() < 1e-9 and np.abs(acc.dV).max() < 1e-9
     np.testing.assert_allclose(acc.x, x, atol=1e-10)
@@ -110,11 +116,11 @@ def test_joint_rates_satisfy_the_fundamental_constraint(planar, spatial):
     np.testing.assert_allclose(grasp.J_h @ dq, grasp.G.T @ V, atol=1e-12)
 
 
-def test_accelerations_keep_the_contacts_to_second_order(spatial):
+def test_accelerations_keep_the_contacts_to_second_order(spatial, compiled):
     """A short step along the computed accelerations keeps the contact points
     together to O(h^3): the acceleration-level constraint (eq. 5.15) is right."""
     hand, obj, contacts, q0 = spatial
-    plant = Plant(hand, obj, contacts, q0, drift_omega=0.0)
+    plant = Plant(hand, obj, contacts, q0, drift_omega=0.0, compiled=compiled)
     V = np.array([0.02, -0.01, 0.01, 0.3, -0.2, 0.4])
     s = plant.state(q0, twist=V)
     acc = plant.accelerations(s, np.array([0.01, -0.02, 0.03, 0.0, 0.02, -0.01, 0.01, 0, 0]))
@@ -129,80 +135,52 @@ def test_accelerations_keep_the_contacts_to_second_order(spatial):
     assert errs[0] / errs[1] > 6.0     # ~ 8 for an O(h^3) error
 
 
-def test_free_motion_conserves_energy_and_contacts(spatial):
+def test_free_motion_conserves_energy_and_contacts(spatial, compiled):
     hand, obj, contacts, q0 = spatial
-    plant = Plant(hand, obj, contacts, q0, gravity=(0.0, 0.0, 0.0))
+    plant = Plant(hand, obj, contacts, q0, gravity=(0.0, 0.0, 0.0), compiled=compiled)
     s = plant.state(q0, twist=[0.005, -0.01, 0.0025, 0.05, -0.1, 0.15])
     E0 = plant.energy(s)
-    zero = np.zeros(plant.m)
-
-    def f(t, y):
-        st = PlantState(*y)
-        a = plant.accelerations(st, zero)
-        return st.dq, a.ddq, st.V, a.dV
-
-    y = (s.q, s.dq, s.g, s.V)
-    for i in range(300):
-        y = rkmk_step(f, i * 1e-3, y, 1e-3)
-    st = PlantState(*y)
+    st = run(plant, s, np.zeros(plant.m), 1e-3, 300)
     assert abs(plant.energy(st) - E0) <= 1e-9 * E0
     assert max(plant.constraint_residual(st)) < 1e-10
     assert lie.is_transform(st.g, tol=1e-12)
 
 
-def test_energy_balance_under_torques(planar):
+def test_energy_balance_under_torques(planar, compiled):
     """dE/dt = tau . dq: integrate the power alongside and compare."""
     model, q0, pose0 = planar
-    plant = Plant(model.hand, model.obj, model.contacts, q0, pose0, gravity=G_PLANAR)
+    plant = Plant(model.hand, model.obj, model.contacts, q0, pose0, gravity=G_PLANAR,
+                  compiled=compiled)
     grasp = model.grasp(q0, pose0)
-    tau, _ = _static_torques(grasp, model.hand, q0, G_PLANAR, np.array([0, 5.0, 0, 5.0]))
-    tau = tau + np.array([0.3, -0.2, 0.1, 0.25])
+    tau = static_hold(grasp, model.hand, q0, G_PLANAR, 5.0)[0] + np.array([0.3, -0.2, 0.1, 0.25])
     s = plant.state(q0, pose=pose0)
     E0 = plant.energy(s)
-    h, work = 1e-3, 0.0
-
-    def f(t, y):
-        st = PlantState(*y)
-        a = plant.accelerations(st, tau)
-        return st.dq, a.ddq, st.V, a.dV
-
-    y = (s.q, s.dq, s.g, s.V)
-    P_prev = plant.power(s, tau)
-    for i in range(200):
-        y = rkmk_step(f, i * h, y, h)
-        P = plant.power(PlantState(*y), tau)
-        work += 0.5 * h * (P + P_prev)          # trapezoid, O(h^2)
-        P_prev = P
-    E1 = plant.energy(PlantState(*y))
+    h = 1e-3
+    P = [plant.power(s, tau)]
+    E1 = plant.energy(run(plant, s, tau, h, 200, each=lambda st: P.append(plant.power(st, tau))))
+    work = 0.5 * h * (np.sum(P[1:]) + np.sum(P[:-1]))         # trapezoid, O(h^2)
     assert abs(E1 - E0) > 1e-3                  # the torques did work
     assert abs((E1 - E0) - work) < 1e-5 * (1.0 + abs(work))
 
 
-def test_rk4_converges_at_fourth_order(planar):
+def test_rk4_converges_at_fourth_order(planar, compiled):
     model, q0, pose0 = planar
-    plant = Plant(model.hand, model.obj, model.contacts, q0, pose0, gravity=G_PLANAR)
+    plant = Plant(model.hand, model.obj, model.contacts, q0, pose0, gravity=G_PLANAR,
+                  compiled=compiled)
     grasp = model.grasp(q0, pose0)
-    tau, _ = _static_torques(grasp, model.hand, q0, G_PLANAR, np.array([0, 5.0, 0, 5.0]))
-    tau = tau + np.array([0.5, -0.3, 0.2, 0.4])
+    tau = static_hold(grasp, model.hand, q0, G_PLANAR, 5.0)[0] + np.array([0.5, -0.3, 0.2, 0.4])
     s = plant.state(q0, pose=pose0, twist=[0.05, 0.1, -0.2])
 
-    def f(t, y):
-        st = PlantState(*y)
-        a = plant.accelerations(st, tau)
-        return st.dq, a.ddq, st.V, a.dV
+    def final(h, method):
+        y = run(plant, s, tau, h, round(0.2 / h), method)
+        return np.concatenate([y.q, y.g[:2, 3], y.V])
 
-    def run(h, method):
-        y = (s.q, s.dq, s.g, s.V)
-        for i in range(round(0.2 / h)):
-            y = rkmk_step(f, i * h, y, h, method)
-        return np.concatenate([y[0], y[2][:2, 3], y[3]])
-
-    ref = run(1e-3 / 8, "rk4")
-    e1 = np.abs(run(4e-3, "rk4") - ref).max()
-    e2 = np.abs(run(2e-3, "rk4") - ref).max()
+    ref = final(1e-3 / 8, "rk4")
+    e1 = np.abs(final(4e-3, "rk4") - ref).max()
+    e2 = np.abs(final(2e-3, "rk4") - ref).max()
     assert 10.0 < e1 / e2 < 22.0               # 16 for order 4
-    m1 = np.abs(run(4e-3, "midpoint") - ref).max()
-    m2 = np.abs(run(2e-3, "midpoint") - ref).max()
+    m1 = np.abs(final(4e-3, "midpoint") - ref).max()
+    m2 = np.abs(final(2e-3, "midpoint") - ref).max()
     assert 3.0 < m1 / m2 < 5.0                 # 4 for order 2
 
 
@@ -234,7 +212,7 @@ def test_bad_input_is_named(planar, spatial):
         Plant(hand, obj, soft, q)
 
 
-def test_dependent_constraints_are_reported():
+def test_dependent_constraints_are_reported(compiled):
     """Two straight fingers pushing at each other along the line of the contacts:
     a squeeze along that line is felt neither by the joints nor by the object, so
     the constraint forces are not determined."""
@@ -245,12 +223,14 @@ def test_dependent_constraints_are_reported():
     obj = Object(None, mass=1.0, inertia=0.5, planar=True)
     contacts = [Contact("point", mu=0.5, point=[1.0, 0.0], normal=[1.0, 0.0]),
                 Contact("point", mu=0.5, point=[-1.0, 0.0], normal=[-1.0, 0.0])]
-    plant = Plant(Hand([f1, f2]), obj, contacts, np.zeros(4), gravity=G_PLANAR)
+    plant = Plant(Hand([f1, f2]), obj, contacts, np.zeros(4), gravity=G_PLANAR,
+                  compiled=compiled)
     with pytest.raises(SingularConstraints, match="dependent"):
         plant.accelerations(plant.state(np.zeros(4)), np.zeros(4))
     # a fingertip singularity alone is not one: the object still moves the contacts
     model = two_finger_planar(mu=0.5, masses=[1.0, 1.0])
     q = model.inverse_kinematics([0.0, 2.0, 0.0])          # both fingers straight up
-    plant = Plant(model.hand, model.obj, model.contacts, q, [0.0, 2.0, 0.0], gravity=G_PLANAR)
+    plant = Plant(model.hand, model.obj, model.contacts, q, [0.0, 2.0, 0.0], gravity=G_PLANAR,
+                  compiled=compiled)
     acc = plant.accelerations(plant.state(q, np.zeros(4), [0.0, 2.0, 0.0]), np.zeros(4))
     assert np.all(np.isfinite(acc.x))

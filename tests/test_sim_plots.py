@@ -8,7 +8,7 @@ import pytest
 from PIL import Image
 
 from gforce.control.system import HandObjectSystem
-from gforce.sim import WrenchPulse, simulate
+from gforce.sim import WrenchPulse, simulate, static_hold
 from gforce.sim.plots import (
     animate_planar,
     joint_points,
@@ -25,12 +25,7 @@ def run():
     system = HandObjectSystem.two_finger_planar()
     s0 = system.initial_state()
     g = system.grasp(s0.q, s0.pose)
-    N = g.internal_force_basis()
-    Fg = np.r_[system.obj.mass * (s0.pose[:2, :2].T @ system.gravity[:2]), 0.0]
-    x = np.linalg.pinv(g.G) @ (-Fg) + 10.0 * N @ N.T @ np.array([0, 1.0, 0, 1.0])
-    tau = g.J_h.T @ x + np.concatenate([
-        f.chain.gravity_torques(q, system.gravity)
-        for f, q in zip(system.hand.fingers, system.hand.split(s0.q), strict=True)])
+    tau = static_hold(g, system.hand, s0.q, system.gravity, 10.0)[0]
     res = simulate(system, lambda t, s: tau, None, 0.3, 1e-3,
                    disturbance=WrenchPulse(0.1, 0.05, [0.0, -40.0, 0.0]))
     assert res.slips                                   # the pulse makes it slip

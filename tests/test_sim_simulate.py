@@ -16,34 +16,21 @@ from gforce.sim import (
     SimulationDiverged,
     WrenchPulse,
     simulate,
+    static_hold,
 )
 
 
 class Hold:
-    """Hold the object where it is: ``tau = N_g(q) + J_h^T x``, ``x = G^+ (-F_g) +
-    squeeze`` (in eta(G)), a plain callable with a ``last``-less interface."""
+    """Hold the object where it is (:func:`gforce.sim.static_hold` at every tick), a
+    plain callable with a ``last``-less interface."""
 
     def __init__(self, system: HandObjectSystem, squeeze: float) -> None:
-        self.system = system
-        g = system.grasp()
-        N = g.internal_force_basis()
-        n_dir = np.zeros(g.n)
-        for i, c in enumerate(g.cones):
-            n_dir[g.offsets[i] + c.normal_index] = 1.0
-        self.x_int = squeeze * (N @ (N.T @ n_dir)) / max(np.abs(N @ (N.T @ n_dir)).max(), 1e-12)
-        self.Gp = np.linalg.pinv(g.G)
+        self.system, self.squeeze = system, squeeze
 
     def __call__(self, t, state):
         sys = self.system
-        grasp = sys.grasp(state.q, state.pose)
-        pd = 2 if sys.planar else 3
-        Fg = np.zeros(sys.d)
-        Fg[:pd] = sys.obj.mass * (state.pose[:pd, :pd].T @ sys.gravity[:pd])
-        x = self.Gp @ (-Fg) + self.x_int
-        tau_g = np.concatenate([f.chain.gravity_torques(qi, f.base[:3, :3].T @ sys.gravity)
-                                for f, qi in zip(sys.hand.fingers, sys.hand.split(state.q),
-                                                 strict=True)])
-        return tau_g + grasp.J_h.T @ x
+        return static_hold(sys.grasp(state.q, state.pose), sys.hand, state.q, sys.gravity,
+                           self.squeeze)[0]
 
 
 def zero_torque(t, state):
@@ -62,9 +49,10 @@ def free_planar():
 
 @pytest.fixture(scope="module")
 def free_run(free_planar):
-    """10 s of the unforced system (no gravity, no control) from a moving start."""
+    """10 s of the unforced system (no gravity, no control) from a moving start, at the
+    benchmark's settings (RK4, 1 ms, the compiled plant when there is a compiler)."""
     s0 = free_planar.initial_state(twist0=[0.02, -0.03, 0.05])
-    return simulate(free_planar, zero_torque, None, 10.0, 2e-3, state0=s0)
+    return simulate(free_planar, zero_torque, None, 10.0, 1e-3, state0=s0)
 
 
 def test_unforced_energy_is_conserved_over_10_s(free_run):

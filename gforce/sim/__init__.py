@@ -5,6 +5,7 @@ from __future__ import annotations
 from .disturbance import WrenchPulse
 from .errors import SimulationDiverged, SimulationError, SingularConstraints
 from .events import AllocationEvent, SlipEvent, contact_status
+from .hold import static_hold
 from .integrator import METHODS, rkmk_step
 from .noise import MeasurementNoise
 from .plant import Accelerations, Plant, PlantState
@@ -25,6 +26,7 @@ __all__ = [
     "Plant",
     "PlantState",
     "Stepper",
+    "static_hold",
     "SimulationDiverged",
     "SimulationError",
     "SingularConstraints",
