@@ -88,7 +88,8 @@ def test_one_kernel_step_equals_rkmk_step(plants, method):
 
 def test_the_stepper_paths_agree_over_a_disturbed_run(plants):
     """Both stepper paths under the same time-varying wrench (a pulse that starts and
-    ends inside steps, evaluated per Runge-Kutta stage) for 100 steps."""
+    ends inside steps, evaluated per Runge-Kutta stage) for 100 steps; the plant's own
+    evaluations in between do not touch the stepper's state."""
     system, s0, pn, pc = plants
     tau = np.zeros(pn.m)
     d = pn.d
@@ -100,9 +101,11 @@ def test_the_stepper_paths_agree_over_a_disturbed_run(plants):
         st = Stepper(plant, plant.state(s0.q, s0.dq, s0.pose, s0.twist), "rk4", 1e-3, pulse)
         st.set_torques(tau)
         xs = []
+        other = random_state(plant, s0, np.random.default_rng(1))
         for i in range(100):
             st.advance(i * 1e-3)
             xs.append(st.x.copy())
+            plant.accelerations(other, np.ones(plant.m))
         runs.append((st.state(), np.array(xs), st.residual.copy(), st.energy))
     (a, xa, ra, ea), (b, xb, rb, eb) = runs
     for u, v in zip((a.q, a.dq, a.g, a.V), (b.q, b.dq, b.g, b.V), strict=True):

@@ -36,6 +36,7 @@ import numpy as np
 from .disturbance import to_body_wrench
 from .errors import SimulationDiverged, SingularConstraints
 from .integrator import METHODS, rkmk_step
+from .kernel import PlantKernel
 from .plant import Accelerations, Plant, PlantState, raise_status
 
 __all__ = ["Stepper"]
@@ -71,7 +72,8 @@ class Stepper:
         self.dt = float(dt)
         self.disturbance = disturbance
         self._c = METHODS[method][2]
-        self._kr = kr = plant.kernel
+        # buffers of its own (the plant's kernel serves Plant.accelerations)
+        self._kr = kr = None if plant.kernel is None else PlantKernel(plant, plant.kernel.lib)
         if kr is not None:
             kr.q[:], kr.dq[:], kr.g[:], kr.V[:] = state.q, state.dq, state.g, state.V
             kr.tau[:] = 0.0
