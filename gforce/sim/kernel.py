@@ -65,7 +65,8 @@ MAX_STAGES = 4
 _LIB = "libgforce_plant.so"
 _FLAGS = ("-O2", "-shared", "-fPIC", "-std=c99")
 #: The kernel's return codes.
-STATUS = {0: "ok", 1: "singular constraints", 2: "not finite", 3: "mass matrix not positive"}
+STATUS = {0: "ok", 1: "singular constraints", 2: "not finite", 3: "mass matrix not positive",
+          4: "structure beyond the kernel's limits"}
 
 C_SOURCE = r"""
 /* gforce.sim plant kernel (see gforce/sim/kernel.py) */

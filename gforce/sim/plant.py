@@ -59,9 +59,10 @@ import numpy as np
 
 from .._validate import as_vector
 from ..cones import ContactModel
-from ..errors import ValidationError
+from ..errors import BackendError, ValidationError
 from ..grasp import Contact, Grasp, Hand, Object
 from .errors import SimulationDiverged, SingularConstraints
+from .kernel import STATUS, PlantKernel
 
 __all__ = [
     "Plant",
@@ -319,9 +320,6 @@ class Plant:
     def _bind_kernel(self, compiled: bool | None) -> Any:
         if compiled is False:
             return None
-        from ..errors import BackendError
-        from .kernel import PlantKernel
-
         try:
             return PlantKernel(self)
         except BackendError:
@@ -558,7 +556,7 @@ def raise_status(status: int, q: np.ndarray, t: float | None = None) -> None:
     if status == 3:
         raise SimulationDiverged("a finger's mass matrix is not positive definite: the state "
                                  "is no longer finite or has left any physical range", t=t)
-    raise SimulationDiverged(f"the plant kernel rejected its structure (status {status})", t=t)
+    raise SimulationDiverged(f"the plant kernel failed: {STATUS.get(status, status)}", t=t)
 
 
 def _embed(p: np.ndarray) -> np.ndarray:
