@@ -125,6 +125,18 @@ def test_without_a_compiler_the_plant_stays_on_numpy(monkeypatch, tmp_path):
         Plant.from_system(system, s0, compiled=True)
 
 
+def test_a_cached_kernel_loads_without_a_compiler(monkeypatch, tmp_path):
+    monkeypatch.setenv("GFORCE_CACHE_DIR", str(tmp_path))
+    system = HandObjectSystem.two_finger_planar()
+    s0 = system.initial_state()
+    assert Plant.from_system(system, s0, compiled=True).compiled   # built into tmp_path
+    assert (tmp_path / "sim").is_dir()
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
+    plant = Plant.from_system(system, s0, compiled=True)
+    acc = plant.accelerations(plant.state(s0.q, s0.dq, s0.pose, s0.twist), np.zeros(4))
+    assert np.all(np.isfinite(acc.x))
+
+
 def test_structure_limits_are_named(plants):
     system, s0, pn, pc = plants
 

@@ -30,27 +30,23 @@ structure comes from the plant's ``Hand``, ``Object`` and contacts only, and
 tests hold the kernel equal to the NumPy plant to round-off.
 
 The C source is fixed (the structure is data, packed once by
-:func:`pack_structure`); it is compiled once per machine and compiler with
-the system C compiler (found as the ``codegen`` force backend finds it) and
-cached in ``<cache>/sim/<key>/`` (``$GFORCE_CACHE_DIR``, default
-``~/.cache/gforce``).  Without a C compiler :func:`load_kernel` raises
+:func:`pack_structure`); it is compiled once per machine by the project's
+build helper (:func:`gforce._cbuild.build_library`, component ``"sim"``,
+cached under ``$GFORCE_CACHE_DIR/sim``, default ``~/.cache/gforce/sim``; a
+cached build loads without a compiler).  When a build is needed and there is
+no C compiler, :func:`load_kernel` raises
 :class:`~gforce.errors.CompilerUnavailable` and the plant stays on NumPy.
 """
 
 from __future__ import annotations
 
 import ctypes
-import os
-import shutil
-import subprocess
-import tempfile
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .. import lie
-from ..errors import BackendError, ValidationError
+from ..errors import ValidationError
 from .integrator import METHODS
 
 __all__ = ["C_SOURCE", "KERNEL_ABI", "MAX_JOINTS", "MAX_FINGERS", "MAX_STAGES",
@@ -63,7 +59,6 @@ MAX_JOINTS = 16
 MAX_FINGERS = 8
 MAX_STAGES = 4
 _LIB = "libgforce_plant.so"
-_FLAGS = ("-O2", "-shared", "-fPIC", "-std=c99")
 #: The kernel's return codes.
 STATUS = {0: "ok", 1: "singular constraints", 2: "not finite", 3: "mass matrix not positive",
           4: "structure beyond the kernel's limits"}
@@ -642,65 +637,30 @@ def pack_structure(plant: Any) -> tuple[np.ndarray, np.ndarray]:
 
 
 def load_kernel() -> ctypes.CDLL:
-    """The compiled plant kernel (built and cached on first use).
+    """The compiled plant kernel, built and cached on first use.
 
-    Raises :class:`~gforce.errors.CompilerUnavailable` without a working C
-    compiler and another :class:`~gforce.errors.BackendError` if the build fails.
+    Built and cached by :mod:`gforce._cbuild` (component ``"sim"``): a cached
+    build loads without a compiler.  Raises
+    :class:`~gforce.errors.CompilerUnavailable` when a build is needed and
+    there is no working C compiler, and another
+    :class:`~gforce.errors.BackendError` if the build fails.
     """
-    lib = _build()
-    for name in ("gfp_eval", "gfp_step"):
-        fn = getattr(lib, name)
-        fn.restype = ctypes.c_int
-        fn.argtypes = [ctypes.c_void_p] * (6 if name == "gfp_eval" else 7)
+    from .. import _cbuild
+
+    lib, _ = _cbuild.build_library(C_SOURCE, component="sim", lib_name=_LIB, abi=KERNEL_ABI,
+                                   check=_check)
     return lib
 
 
-def _build() -> ctypes.CDLL:
-    """Compile :data:`C_SOURCE` once per compiler into ``<cache>/sim/<key>/`` and load it
-    (the cache next to the ``codegen`` backend's, ``$GFORCE_CACHE_DIR``)."""
-    from ..forces.codegen import cache_root, find_compiler, structure_key
-
-    cmd = find_compiler()
-    key = structure_key(f"plant-kernel-abi={KERNEL_ABI}\n{' '.join(_FLAGS)}\n{C_SOURCE}", cmd)
-    root = cache_root().parent / "sim"
-    lib_path = root / key / _LIB
-    if lib_path.exists():
-        try:
-            return _open(lib_path)
-        except OSError:
-            shutil.rmtree(root / key, ignore_errors=True)
-    try:
-        root.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{key}.tmp-", dir=root))
-    except OSError as exc:
-        raise BackendError(f"plant kernel: cannot create the cache directory {root} ({exc}); "
-                           f"set GFORCE_CACHE_DIR to a writable directory") from None
-    try:
-        (tmp / "gforce_plant.c").write_text(C_SOURCE)
-        proc = subprocess.run([*cmd, *_FLAGS, "-o", str(tmp / _LIB), str(tmp / "gforce_plant.c"),
-                               "-lm"], capture_output=True, text=True, timeout=600)
-        if proc.returncode != 0:
-            raise BackendError(f"plant kernel: the C compiler failed ({' '.join(cmd)}, exit "
-                               f"{proc.returncode}): {(proc.stderr or proc.stdout)[:2000]}")
-        try:
-            os.rename(tmp, root / key)
-        except OSError:                     # another process won the race: use its entry
-            shutil.rmtree(tmp, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    try:
-        return _open(lib_path)
-    except OSError as exc:
-        raise BackendError(f"plant kernel: {lib_path} does not load: {exc}") from None
-
-
-def _open(path: Path) -> ctypes.CDLL:
-    lib = ctypes.CDLL(str(path))
+def _check(lib: ctypes.CDLL) -> None:
+    """Raise :class:`OSError` unless ``lib`` is this kernel; declare its functions."""
     lib.gfp_abi.restype = ctypes.c_int
     if lib.gfp_abi() != KERNEL_ABI:
-        raise OSError(f"{path} has plant kernel ABI {lib.gfp_abi()}, expected {KERNEL_ABI}")
-    return lib
+        raise OSError(f"plant kernel ABI {lib.gfp_abi()}, expected {KERNEL_ABI}")
+    for name, nargs in (("gfp_eval", 6), ("gfp_step", 7)):
+        fn = getattr(lib, name)
+        fn.restype = ctypes.c_int
+        fn.argtypes = [ctypes.c_void_p] * nargs
 
 
 class PlantKernel:
