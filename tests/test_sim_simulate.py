@@ -181,3 +181,20 @@ def test_bad_arguments_are_named(planar):
     s0.dq = s0.dq + 0.1                                 # breaks the contacts
     with pytest.raises(ValidationError, match="state0"):
         simulate(planar, hold, None, 0.1, 1e-3, state0=s0)
+
+
+def test_stacked_tracking_errors_equal_the_single_ones():
+    from gforce import lie
+    from gforce.sim.result import tracking_error, tracking_errors
+
+    rng = np.random.default_rng(5)
+    for planar in (True, False):
+        if planar:      # angles near +-pi, where the difference wraps
+            G = [lie.transform(lie.rot_z(a), [*rng.standard_normal(2), 0.0])
+                 for a in rng.uniform(-np.pi, np.pi, 20) * 0.999 + np.r_[np.pi * 0.998, [0] * 19]]
+        else:
+            G = [lie.exp_se3(rng.standard_normal(6)) for _ in range(20)]
+        Gd = G[::-1]
+        want = np.array([tracking_error(g, gd, planar) for g, gd in zip(G, Gd, strict=True)])
+        np.testing.assert_allclose(tracking_errors(np.array(G), np.array(Gd), planar), want,
+                                   atol=1e-14)

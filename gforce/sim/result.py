@@ -49,7 +49,7 @@ import numpy as np
 from .. import lie
 from .events import AllocationEvent, SlipEvent
 
-__all__ = ["SimResult", "tracking_error", "pose_coordinates"]
+__all__ = ["SimResult", "tracking_error", "tracking_errors", "pose_coordinates"]
 
 
 def tracking_error(g: np.ndarray, g_d: np.ndarray, planar: bool) -> np.ndarray:
@@ -61,6 +61,19 @@ def tracking_error(g: np.ndarray, g_d: np.ndarray, planar: bool) -> np.ndarray:
         da = (da + math.pi) % (2.0 * math.pi) - math.pi
         return np.array([dp[0], dp[1], da])
     return np.concatenate([dp, lie.log_so3(g_d[:3, :3].T @ g[:3, :3])])
+
+
+def tracking_errors(poses: np.ndarray, desired: np.ndarray, planar: bool) -> np.ndarray:
+    """:func:`tracking_error` of stacked poses ``(N, 4, 4)`` against ``desired`` (N, 4, 4):
+    (N, d); the planar case in one vectorised pass."""
+    if not planar:
+        return np.array([tracking_error(g, gd, False) for g, gd in zip(poses, desired,
+                                                                      strict=True)]
+                        ).reshape(len(poses), 6)
+    dp = poses[:, :2, 3] - desired[:, :2, 3]
+    da = np.arctan2(poses[:, 1, 0], poses[:, 0, 0]) - np.arctan2(desired[:, 1, 0],
+                                                                 desired[:, 0, 0])
+    return np.column_stack([dp, (da + math.pi) % (2.0 * math.pi) - math.pi])
 
 
 def pose_coordinates(g: np.ndarray, planar: bool) -> np.ndarray:

@@ -41,7 +41,7 @@ from .events import AllocationEvent, SlipDetector
 from .integrator import METHODS
 from .noise import MeasurementNoise
 from .plant import Plant
-from .result import SimResult, tracking_error
+from .result import SimResult, tracking_errors
 from .stepper import Stepper
 
 __all__ = ["simulate", "control_periods"]
@@ -98,8 +98,8 @@ def _torques(out: Any, m: int, lim: np.ndarray | None, t: float) -> np.ndarray:
 
 
 def _record_forces(j: int, stepper: Stepper, tick: Any, X: np.ndarray, XC: np.ndarray,
-                   FI: np.ndarray, MARG: np.ndarray, RES: np.ndarray, EN: np.ndarray,
-                   P_int: np.ndarray, detector: SlipDetector, record_energy: bool) -> None:
+                   MARG: np.ndarray, RES: np.ndarray, EN: np.ndarray, detector: SlipDetector,
+                   record_energy: bool) -> None:
     """Row j's contact forces, margins, residual and energy (just evaluated by the stepper)."""
     x = stepper.x
     X[j] = x
@@ -109,7 +109,6 @@ def _record_forces(j: int, stepper: Stepper, tick: Any, X: np.ndarray, XC: np.nd
         EN[j] = stepper.energy
     if tick is not None and tick.x is not None:
         XC[j] = tick.x
-        FI[j] = P_int @ (x - tick.x)
 
 
 def simulate(
@@ -217,8 +216,8 @@ def simulate(
     T = np.full(rows, np.nan)
     Q, DQ, TAU = (np.full((rows, m), np.nan) for _ in range(3))
     POSE, POSE_D = np.full((rows, 4, 4), np.nan), np.full((rows, 4, 4), np.nan)
-    TW, ERR, EP, EV = (np.full((rows, d), np.nan) for _ in range(4))
-    EF, X, XC, FI = (np.full((rows, n), np.nan) for _ in range(4))
+    TW, EP, EV = (np.full((rows, d), np.nan) for _ in range(3))
+    EF, X, XC = (np.full((rows, n), np.nan) for _ in range(3))
     MARG = np.full((rows, k), np.nan)
     CT = np.full(rows, np.nan)
     RES = np.full((rows, 2), np.nan)
@@ -266,7 +265,6 @@ def simulate(
         POSE[j], TW[j] = stepper.g, stepper.V
         gd = g_init if trajectory is None else np.asarray(trajectory.at(t)[0], dtype=float)
         POSE_D[j] = gd
-        ERR[j] = tracking_error(stepper.g, gd, plant.planar)
         CT[j] = tick.wall_time if tick is not None else (c1 - c0)
         if tick is not None:
             EP[j], EV[j] = tick.e_p, tick.e_v
@@ -278,7 +276,7 @@ def simulate(
             ts = t + i * dt
             stepper.advance(ts)
             if i == 0:
-                _record_forces(j, stepper, tick, X, XC, FI, MARG, RES, EN, P_int, detector,
+                _record_forces(j, stepper, tick, X, XC, MARG, RES, EN, detector,
                                record_energy)
             if detector.observe(ts, stepper.x, dt, MARG[j] if i == 0 else None) \
                     and stop_on_slip:
@@ -286,7 +284,7 @@ def simulate(
                 break
         if j == ticks:
             stepper.evaluate(t)
-            _record_forces(j, stepper, tick, X, XC, FI, MARG, RES, EN, P_int, detector,
+            _record_forces(j, stepper, tick, X, XC, MARG, RES, EN, detector,
                            record_energy)
         if measure_forces:
             x_meas = X[j].copy()
@@ -304,8 +302,9 @@ def simulate(
               "controller": type(controller).__name__}
     return SimResult(
         planar=plant.planar, t=T[:r], q=Q[:r], dq=DQ[:r], pose=POSE[:r], twist=TW[:r],
-        pose_desired=POSE_D[:r], error=ERR[:r], e_p=EP[:r], e_v=EV[:r], e_f=EF[:r], x=X[:r],
-        x_cmd=XC[:r], internal_force_error=FI[:r], margins=MARG[:r], tau=TAU[:r],
+        pose_desired=POSE_D[:r], error=tracking_errors(POSE[:r], POSE_D[:r], plant.planar),
+        e_p=EP[:r], e_v=EV[:r], e_f=EF[:r], x=X[:r], x_cmd=XC[:r],
+        internal_force_error=(X[:r] - XC[:r]) @ P_int.T, margins=MARG[:r], tau=TAU[:r],
         controller_time=CT[:r], residual=RES[:r], energy=EN[:r], slips=list(detector.events),
         allocation_events=alloc_events, status=status, failure=failure,
         slip_time=detector.unsafe_time.copy(), wall_time=wall, config=config)
