@@ -16,34 +16,21 @@ from gforce.sim import (
     SimulationDiverged,
     WrenchPulse,
     simulate,
+    static_hold,
 )
 
 
 class Hold:
-    """Hold the object where it is: ``tau = N_g(q) + J_h^T x``, ``x = G^+ (-F_g) +
-    squeeze`` (in eta(G)), a plain callable with a ``last``-less interface."""
+    """Hold the object where it is (:func:`gforce.sim.static_hold` at every tick), a
+    plain callable with a ``last``-less interface."""
 
     def __init__(self, system: HandObjectSystem, squeeze: float) -> None:
-        self.system = system
-        g = system.grasp()
-        N = g.internal_force_basis()
-        n_dir = np.zeros(g.n)
-        for i, c in enumerate(g.cones):
-            n_dir[g.offsets[i] + c.normal_index] = 1.0
-        self.x_int = squeeze * (N @ (N.T @ n_dir)) / max(np.abs(N @ (N.T @ n_dir)).max(), 1e-12)
-        self.Gp = np.linalg.pinv(g.G)
+        self.system, self.squeeze = system, squeeze
 
     def __call__(self, t, state):
         sys = self.system
-        grasp = sys.grasp(state.q, state.pose)
-        pd = 2 if sys.planar else 3
-        Fg = np.zeros(sys.d)
-        Fg[:pd] = sys.obj.mass * (state.pose[:pd, :pd].T @ sys.gravity[:pd])
-        x = self.Gp @ (-Fg) + self.x_int
-        tau_g = np.concatenate([f.chain.gravity_torques(qi, f.base[:3, :3].T @ sys.gravity)
-                                for f, qi in zip(sys.hand.fingers, sys.hand.split(state.q),
-                                                 strict=True)])
-        return tau_g + grasp.J_h.T @ x
+        return static_hold(sys.grasp(state.q, state.pose), sys.hand, state.q, sys.gravity,
+                           self.squeeze)[0]
 
 
 def zero_torque(t, state):
@@ -62,9 +49,10 @@ def free_planar():
 
 @pytest.fixture(scope="module")
 def free_run(free_planar):
-    """10 s of the unforced system (no gravity, no control) from a moving start."""
+    """10 s of the unforced system (no gravity, no control) from a moving start, at the
+    benchmark's settings (RK4, 1 ms, the compiled plant when there is a compiler)."""
     s0 = free_planar.initial_state(twist0=[0.02, -0.03, 0.05])
-    return simulate(free_planar, zero_torque, None, 10.0, 2e-3, state0=s0)
+    return simulate(free_planar, zero_torque, None, 10.0, 1e-3, state0=s0)
 
 
 def test_unforced_energy_is_conserved_over_10_s(free_run):
@@ -193,3 +181,20 @@ def test_bad_arguments_are_named(planar):
     s0.dq = s0.dq + 0.1                                 # breaks the contacts
     with pytest.raises(ValidationError, match="state0"):
         simulate(planar, hold, None, 0.1, 1e-3, state0=s0)
+
+
+def test_stacked_tracking_errors_equal_the_single_ones():
+    from gforce import lie
+    from gforce.sim.result import tracking_error, tracking_errors
+
+    rng = np.random.default_rng(5)
+    for planar in (True, False):
+        if planar:      # angles near +-pi, where the difference wraps
+            G = [lie.transform(lie.rot_z(a), [*rng.standard_normal(2), 0.0])
+                 for a in rng.uniform(-np.pi, np.pi, 20) * 0.999 + np.r_[np.pi * 0.998, [0] * 19]]
+        else:
+            G = [lie.exp_se3(rng.standard_normal(6)) for _ in range(20)]
+        Gd = G[::-1]
+        want = np.array([tracking_error(g, gd, planar) for g, gd in zip(G, Gd, strict=True)])
+        np.testing.assert_allclose(tracking_errors(np.array(G), np.array(Gd), planar), want,
+                                   atol=1e-14)

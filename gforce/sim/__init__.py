@@ -5,11 +5,13 @@ from __future__ import annotations
 from .disturbance import WrenchPulse
 from .errors import SimulationDiverged, SimulationError, SingularConstraints
 from .events import AllocationEvent, SlipEvent, contact_status
+from .hold import static_hold
 from .integrator import METHODS, rkmk_step
 from .noise import MeasurementNoise
 from .plant import Accelerations, Plant, PlantState
 from .result import SimResult
 from .simulate import simulate
+from .stepper import Stepper
 
 __all__ = [
     "simulate",
@@ -23,6 +25,8 @@ __all__ = [
     "Accelerations",
     "Plant",
     "PlantState",
+    "Stepper",
+    "static_hold",
     "SimulationDiverged",
     "SimulationError",
     "SingularConstraints",
