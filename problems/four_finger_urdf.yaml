@@ -33,7 +33,7 @@ analyses:
   - type: quality
     wrench_task: wrench
     twist_task: twist
-    cones: true        # the certified bracket of eq. 4.11 with the soft-finger cones
+    with_cones: true   # the certified bracket of eq. 4.11 with the soft-finger cones
     rtol: 0.1          # (2 s; 1e-2 takes about a minute on this 24-variable grasp)
   - type: allocate
     name: hold

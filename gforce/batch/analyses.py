@@ -148,7 +148,7 @@ def run_allocate(model: Model, a: AllocateAnalysis, name: str, ctx: Context) -> 
 
 def run_quality(model: Model, a: QualityAnalysis, name: str, ctx: Context) -> AnalysisResult:
     """mu_t, mu_w, PM and epsilon for the named task ellipsoids."""
-    from ..quality import MuWBracket, epsilon, mu_t, mu_w
+    from ..quality import MuWBracket, epsilon, mu_t, mu_w, pm_from
 
     g = model.grasp
     metrics: dict[str, Any] = {}
@@ -158,7 +158,8 @@ def run_quality(model: Model, a: QualityAnalysis, name: str, ctx: Context) -> An
         mt = float(mu_t(g, model.tasks[a.twist_task]).value)  # type: ignore[index]
         metrics["mu_t"] = mt
     if "mu_w" in a.measures or "pm" in a.measures:
-        r = mu_w(g, model.tasks[a.wrench_task], cones=a.cones, rtol=a.rtol)  # type: ignore[index]
+        r = mu_w(g, model.tasks[a.wrench_task], with_cones=a.with_cones,  # type: ignore[index]
+                 rtol=a.rtol)
         if isinstance(r, MuWBracket):
             metrics.update(mu_w=r.value, mu_w_lower=r.lower, mu_w_upper=r.upper,
                            mu_w_certified=True)
@@ -167,11 +168,11 @@ def run_quality(model: Model, a: QualityAnalysis, name: str, ctx: Context) -> An
             mw = float(r.value)
             metrics.update(mu_w=mw, mu_w_certified=False)
     if "pm" in a.measures and mt is not None and mw is not None:
-        metrics["pm"] = float(mt ** a.gamma * mw ** (1.0 - a.gamma))
+        metrics["pm"] = float(pm_from(mt, mw, a.gamma))
         metrics["gamma"] = a.gamma
     if "epsilon" in a.measures:
         e = a.epsilon
-        r = epsilon(g, e.norm, e.cones, e.edges, e.rtol, torque_scale=e.torque_scale)
+        r = epsilon(g, e.norm, e.method, e.edges, e.rtol, torque_scale=e.torque_scale)
         metrics.update(epsilon=r.value, epsilon_lower=r.lower, epsilon_upper=r.upper,
                        epsilon_norm=r.norm, epsilon_method=r.method)
     lines.append("quality: " + ", ".join(f"{k} {metrics[k]:.4g}" for k in
@@ -219,7 +220,8 @@ def run_plan_grasp(model: Model, a: PlanGraspAnalysis, name: str, ctx: Context
     bounds = np.array([p.bounds for p in a.parameters], dtype=float)
     plan = plan_grasp(_family(model, a, ctx), bounds, model.tasks[a.wrench_task],
                       model.tasks[a.twist_task], a.gamma, objective=a.objective,
-                      n_sweep=a.n_sweep, refine=a.refine, cones=a.cones, rtol=a.rtol)
+                      n_sweep=a.n_sweep, refine=a.refine, with_cones=a.with_cones,
+                      rtol=a.rtol)
     labels = [p.name or p.path for p in a.parameters]
     q_opt = None if plan.grasp.q is None else np.asarray(plan.grasp.q)
     metrics = {"optimum": {lab: float(v) for lab, v in zip(labels, plan.optimum, strict=True)},

@@ -6,7 +6,7 @@
   (``objective``, ``backend``, ``squeeze``, limits, ``safety``, ``margin``,
   ``edges``);
 * ``quality`` -- ``mu_t`` (eq. 4.12), ``mu_w`` (eq. 4.13, or the certified bracket of
-  eq. 4.11 with ``cones: true``), PM (eq. 4.15) and the epsilon metric, for the
+  eq. 4.11 with ``with_cones: true``), PM (eq. 4.15) and the epsilon metric, for the
   named ``tasks``;
 * ``plan_grasp`` -- Algorithm 4.1: PM (or ``mu_t``, ``mu_w``) maximised over the
   grasps obtained by varying numeric fields of this very file (``parameters``:
@@ -71,7 +71,7 @@ class EpsilonOptions(Spec):
     """Options of the epsilon metric (Ferrari-Canny)."""
 
     norm: Literal["L1", "Linf"] = "L1"
-    cones: Literal["exact", "pyramid"] = "exact"
+    method: Literal["exact", "pyramid"] = "exact"
     edges: Annotated[int, Field(ge=3)] = 8
     torque_scale: Positive = 1.0
     rtol: Annotated[float, Field(gt=0, lt=1)] = 1e-3
@@ -85,7 +85,7 @@ class QualityAnalysis(Spec):
     wrench_task: str | None = None
     twist_task: str | None = None
     gamma: Annotated[float, Field(ge=0, le=1)] = 0.5
-    cones: bool = False
+    with_cones: bool = False
     rtol: Annotated[float, Field(gt=0, lt=1)] = 1e-2
     measures: Annotated[list[Literal["mu_t", "mu_w", "pm", "epsilon"]], Field(min_length=1)] = \
         Field(default_factory=lambda: ["mu_t", "mu_w", "pm", "epsilon"])
@@ -130,7 +130,7 @@ class PlanGraspAnalysis(Spec):
     objective: Literal["pm", "mu_t", "mu_w"] = "pm"
     n_sweep: Annotated[int, Field(ge=2, le=2001)] = 101
     refine: bool = True
-    cones: bool = False
+    with_cones: bool = False
     rtol: Annotated[float, Field(gt=0, lt=1)] = 1e-2
 
 
