@@ -54,9 +54,10 @@ from typing import Any
 
 import numpy as np
 
-from . import lie
+from . import _chain_kernel, lie
 from ._validate import as_array, check_finite
 from .errors import (
+    BackendUnavailable,
     InvalidTwist,
     NonFiniteError,
     NotARigidTransform,
@@ -66,6 +67,7 @@ from .errors import (
 
 __all__ = [
     "Chain",
+    "ChainKinematics",
     "REVOLUTE",
     "PRISMATIC",
     "revolute_twist",
@@ -84,6 +86,7 @@ _DEFAULT_GRAVITY = GRAVITY
 _DEFAULT_GRAVITY_ARRAY = np.array(GRAVITY)
 _DEFAULT_GRAVITY_ARRAY.setflags(write=False)
 _EYE3 = np.eye(3)
+_F64 = np.dtype(np.float64)
 
 # hat(c) = reshape(c @ _HAT9, (3, 3)) for c of shape (..., 3).
 _HAT9 = np.zeros((3, 9))
@@ -302,6 +305,42 @@ class _Kinematics:
         self.M: np.ndarray | None = None  # (n, n) mass matrix
 
 
+class ChainKinematics:
+    """Everything a control tick needs from one chain at one ``(q, dq)``, in buffers
+    it owns -- made and filled by :meth:`Chain.kinematics`; pass it back as ``out=``
+    to overwrite it in place (copy an array to keep it past the next call).
+
+    Attributes
+    ----------
+    pose:
+        (4, 4) tool pose ``g(q)`` (eq. 2.28).
+    J_space, J_body:
+        (6, n) spatial and body Jacobians (Algorithm 2.1).
+    M:
+        (n, n) mass matrix (eq. 2.62); None for a chain without link inertias.
+    N:
+        (n,) bias forces ``N(q, dq)`` (eq. 2.64) under the call's gravity; None
+        without link inertias or when the call had no ``dq``.
+    """
+
+    __slots__ = ("pose", "J_space", "J_body", "M", "N", "_chain", "_buf", "_views", "_kernel",
+                 "_ptrs")
+
+    def __init__(self, chain: Chain) -> None:
+        n = chain.n
+        self._chain = chain
+        self._buf = _chain_kernel.out_buffer(n)
+        self._kernel: _chain_kernel.ChainKernel | None = None   # whose pointers _ptrs holds
+        self._ptrs: Any = None
+        g, Jb, Js, M, tau = self._views = _chain_kernel.out_views(self._buf, n)
+        self.pose, self.J_body, self.J_space = g, Jb, Js
+        self.M = M if chain.has_inertias else None
+        self.N: np.ndarray | None = None
+
+    def __repr__(self) -> str:
+        return f"ChainKinematics(n={self._chain.n})"
+
+
 # --------------------------------------------------------------------------- #
 # The chain                                                                    #
 # --------------------------------------------------------------------------- #
@@ -442,6 +481,7 @@ class Chain:
             self._Ic = Ic  # rotational inertia about the CoM in those axes
             self._mI = masses[:, None, None] * _EYE3
         self._cache: _Kinematics | None = None
+        self._attach(_chain_kernel.default_engine())
 
     # ------------------------------------------------------------------ #
     # Constructors                                                        #
@@ -630,6 +670,64 @@ class Chain:
         return f"Chain(n={self._n}, joints={''.join(self._types)!r})"
 
     # ------------------------------------------------------------------ #
+    # Engine: the compiled kernel or NumPy                                #
+    # ------------------------------------------------------------------ #
+
+    @property
+    def engine(self) -> str:
+        """How this chain computes: ``"compiled"`` (the C kernel of
+        :mod:`gforce._chain_kernel`) or ``"numpy"`` (the reference implementation)."""
+        return "numpy" if self._engine is None else "compiled"
+
+    def set_engine(self, engine: str = "auto") -> Chain:
+        """Choose the engine: ``"compiled"`` (raises
+        :class:`~gforce.errors.BackendUnavailable` when the C kernel cannot be built),
+        ``"numpy"``, or ``"auto"`` (compiled when available: the default of a new
+        chain, unless ``$GFORCE_CHAIN_ENGINE`` says otherwise).  Both engines give
+        the same numbers to round-off (tested to 1e-12).  Returns the chain.
+
+        >>> c = Chain.planar([1.0, 1.0], masses=[1.0, 1.0]).set_engine("numpy")
+        >>> c.engine
+        'numpy'
+        """
+        if engine not in _chain_kernel.ENGINES:
+            raise ValidationError("engine", f"must be one of {', '.join(_chain_kernel.ENGINES)}"
+                                  f", got {engine!r}", value=engine)
+        self._attach(engine)
+        return self
+
+    def _attach(self, engine: str) -> None:
+        """Bind the compiled kernel (``engine`` "auto" or "compiled") or drop it."""
+        self._engine_choice = engine
+        self._engine: _chain_kernel.ChainKernel | None = None
+        self._ckin: _Kinematics | None = None
+        self._cache = None
+        if engine == "numpy":
+            return
+        lib = _chain_kernel.library()
+        if lib is None:
+            if engine == "compiled":
+                raise BackendUnavailable("the compiled chain kernel is unavailable: "
+                                         f"{_chain_kernel.unavailable_reason()}")
+            return
+        if self._has_inertia:
+            rec = _chain_kernel.joint_records(self._S, self._Lc, self._m, self._Ic)
+        else:
+            rec = _chain_kernel.joint_records(self._S)
+        eng = self._engine = _chain_kernel.ChainKernel(lib, self._types, self._home, rec)
+        kin = self._ckin = _Kinematics(b"", eng.T, eng.xi, eng.g)
+        kin.Jb = eng.Jb
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state.update(_engine=None, _ckin=None, _cache=None)   # buffers and C pointers
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._attach(self._engine_choice)
+
+    # ------------------------------------------------------------------ #
     # Input checking                                                      #
     # ------------------------------------------------------------------ #
 
@@ -663,7 +761,26 @@ class Chain:
         return self._B, self._VW, self._home
 
     def _kin(self, q: Any) -> _Kinematics:
-        """Forward pass at q (cached for the last q)."""
+        """Forward pass at q (cached for the last q), by the chain's engine."""
+        eng = self._engine
+        if eng is None:
+            return self._kin_numpy(q)
+        if type(q) is not np.ndarray or q.dtype is not _F64 or q.shape != eng.shape:
+            q = self._vec(q, "q")
+        key = q.tobytes()
+        kin = self._ckin
+        if kin.key == key:
+            return kin
+        eng.q[:] = q
+        if eng.run(_chain_kernel.FORWARD):        # q is not finite: nothing was written
+            kin.key = b""
+            self._vec(q, "q")                     # raises, naming q and the joint
+        kin.key = key
+        kin.M = None
+        return kin
+
+    def _kin_numpy(self, q: Any) -> _Kinematics:
+        """:meth:`_kin` in NumPy (the reference the compiled kernel is tested against)."""
         q = self._vec(q, "q")
         key = q.tobytes()
         cache = self._cache
@@ -805,13 +922,21 @@ class Chain:
         self._need_inertia()
         kin = self._kin(q)
         if kin.M is None:
-            Gs = self._inertias(kin)
-            Cc = Gs[::-1].cumsum(axis=0)[::-1]  # composite inertias
-            Jsr = kin.Jsr
-            Y = (Cc @ Jsr[:, :, None])[:, :, 0]
-            P = Y @ kin.Js
-            kin.M = np.where(self._lower, P, P.T)
+            kin.M = self._crba(kin)
         return kin.M.copy()
+
+    def _crba(self, kin: _Kinematics) -> np.ndarray:
+        """Composite rigid bodies: ``M`` (n, n) at ``kin`` (see :meth:`mass_matrix`)."""
+        eng = self._engine
+        if eng is not None:
+            eng.run(_chain_kernel.MASS)
+            return eng.M
+        Gs = self._inertias(kin)
+        Cc = Gs[::-1].cumsum(axis=0)[::-1]  # composite inertias
+        Jsr = kin.Jsr
+        Y = (Cc @ Jsr[:, :, None])[:, :, 0]
+        P = Y @ kin.Js
+        return np.where(self._lower, P, P.T)
 
     def _gravity(self, gravity: Any) -> np.ndarray:
         if gravity is _DEFAULT_GRAVITY:
@@ -836,6 +961,9 @@ class Chain:
         Link wrenches ``F_i = G_i^s A_i - ad_{V_i}^T G_i^s V_i`` (eq. 2.47 in base
         coordinates).  Inward: ``tau_j = <xi_j', sum_{i >= j} F_i + F_tip>``.
         """
+        eng = self._engine
+        if eng is not None:
+            return self._rnea_compiled(eng, dq, ddq, g, f_tip)
         n = self._n
         Jsr = kin.Jsr
         Gs = self._inertias(kin)
@@ -854,6 +982,28 @@ class Chain:
         if f_tip is not None:
             W += self._ftip_spatial(kin, f_tip)
         return np.einsum("ij,ij->i", Jsr, W)
+
+    @staticmethod
+    def _write_gravity(eng: _chain_kernel.ChainKernel, g: np.ndarray) -> None:
+        """``g`` (3,) into the kernel's input (skipped for the default, already there)."""
+        if g is not eng.gravity_of:
+            eng.gravity[:] = g
+            eng.gravity_of = g if g is _DEFAULT_GRAVITY_ARRAY else None
+
+    def _rnea_compiled(self, eng: _chain_kernel.ChainKernel, dq: np.ndarray,
+                       ddq: np.ndarray | None, g: np.ndarray, f_tip: Any) -> np.ndarray:
+        """:meth:`_rnea` by the kernel, at the q of its last forward pass."""
+        what = _chain_kernel.RNEA
+        eng.dq[:] = dq
+        self._write_gravity(eng, g)
+        if ddq is not None:
+            eng.ddq[:] = ddq
+            what |= _chain_kernel.DDQ
+        if f_tip is not None:
+            eng.ftip[:] = as_array(f_tip, "f_tip", (6,))
+            what |= _chain_kernel.FTIP
+        eng.run(what)                             # inputs checked finite by the callers
+        return eng.tau.copy()
 
     def inverse_dynamics(
         self,
@@ -924,5 +1074,81 @@ class Chain:
         g = self._gravity(gravity)
         c = (kin.T[1:] @ self._Lc)[:, :3, 3]
         return -float(self._m @ (c @ g))
+
+    # ------------------------------------------------------------------ #
+    # The per-tick fast path                                              #
+    # ------------------------------------------------------------------ #
+
+    def kinematics(self, q: Any, dq: Any = None, gravity: Any = GRAVITY, *,
+                   out: ChainKinematics | None = None) -> ChainKinematics:
+        """Tool pose, both Jacobians and, with link inertias, ``M(q)`` and (given
+        ``dq``) ``N(q, dq)`` in one pass -- one C call with the compiled engine.
+
+        The same numbers as :meth:`fk`, :meth:`jacobian` (both frames),
+        :meth:`mass_matrix` and :meth:`bias_forces`; ``q``, ``dq`` (n,) rad, rad/s
+        (m, m/s), ``gravity`` (3,) m/s^2 in the base frame, checked as they are.
+        ``out``: a :class:`ChainKinematics` this chain made, overwritten in place
+        and returned (the per-tick form: nothing is allocated); else a new one.
+
+        >>> import numpy as np
+        >>> arm = Chain.planar([1.0, 1.0], masses=[1.0, 1.0])
+        >>> k = arm.kinematics([0.1, 0.2], [0.0, 1.0])
+        >>> bool(np.allclose(k.M, arm.mass_matrix([0.1, 0.2])))
+        True
+        >>> arm.kinematics([0.3, 0.4], out=k) is k, k.N is None
+        (True, True)
+        """
+        if out is None:
+            out = ChainKinematics(self)
+        elif type(out) is not ChainKinematics or out._chain is not self:
+            raise ValidationError("out", "expected a ChainKinematics made by this chain "
+                                  "(chain.kinematics(q, ...) returns one)",
+                                  value=type(out).__name__)
+        dyn = self._has_inertia
+        eng = self._engine
+        if eng is None:
+            return self._kinematics_numpy(q, dq, gravity, out)
+        shape = eng.shape
+        if type(q) is not np.ndarray or q.dtype is not _F64 or q.shape != shape:
+            q = self._vec(q, "q")
+        eng.q[:] = q
+        what = _chain_kernel.FORWARD | _chain_kernel.SPACE
+        if dyn:
+            what |= _chain_kernel.MASS
+            if dq is not None:
+                if type(dq) is not np.ndarray or dq.dtype is not _F64 or dq.shape != shape:
+                    dq = self._vec(dq, "dq")
+                eng.dq[:] = dq
+                self._write_gravity(eng, self._gravity(gravity))
+                what |= _chain_kernel.RNEA
+        self._ckin.key = b""                      # the kernel's state is this q's now
+        if out._kernel is not eng:                # (once; kept alive by out)
+            out._kernel, out._ptrs = eng, eng.pointers(out._buf)
+        if eng.run(what, out._ptrs):
+            self._vec(q, "q")                     # a non-finite q or dq: raise, naming it
+            self._vec(dq, "dq")
+        out.N = out._views[4] if dyn and dq is not None else None
+        return out
+
+    def _kinematics_numpy(self, q: Any, dq: Any, gravity: Any,
+                          out: ChainKinematics) -> ChainKinematics:
+        """:meth:`kinematics` by the NumPy engine."""
+        kin = self._kin(q)
+        np.copyto(out.pose, kin.g)
+        np.copyto(out.J_space, kin.Js)
+        if kin.Jb is None:
+            kin.Jb = _inv_adjoint_apply(kin.g, kin.Js)
+        np.copyto(out.J_body, kin.Jb)
+        out.N = None
+        if self._has_inertia:
+            if kin.M is None:
+                kin.M = self._crba(kin)
+            np.copyto(out._views[3], kin.M)
+            if dq is not None:
+                dq = self._vec(dq, "dq")
+                np.copyto(out._views[4], self._rnea(kin, dq, None, self._gravity(gravity),
+                                                    None))
+                out.N = out._views[4]
+        return out
 
 
