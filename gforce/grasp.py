@@ -57,7 +57,7 @@ from typing import Any
 
 import numpy as np
 
-from . import closure, lie
+from . import _chain_kernel, closure, lie
 from ._validate import as_matrix, as_vector, check_finite
 from .cones import ContactCone, ContactModel, wrench_basis
 from .errors import (
@@ -316,7 +316,11 @@ class GraspState:
     g_base`` each finger's product of exponentials ``T_j = T_0 exp(xi_1 q_1)
     ... exp(xi_j q_j)`` is expressed in its contact frame, so the columns
     ``Ad_{T_{j-1}} xi_j`` are the contact-frame Jacobian ``Ad^{-1}_{g_pc}
-    J_i`` directly and ``B_i^T`` is a row selection.
+    J_i`` directly and ``B_i^T`` is a row selection.  With ``engine="auto"`` (the
+    default) one call of the compiled chain kernel (:mod:`gforce._chain_kernel`)
+    evaluates it when every finger's chain runs compiled
+    (:attr:`gforce.chain.Chain.engine`); ``engine="numpy"`` keeps the NumPy path
+    (the reference; both agree to round-off).  :attr:`engine` says which runs.
 
     >>> from gforce.models import two_finger_planar
     >>> hand = two_finger_planar()
@@ -331,9 +335,9 @@ class GraspState:
                  "_moved", "_Ginv", "_qT", "_C", "_tip", "_coef", "_q3",
                  "_sin", "_cos", "_E3", "_Tk", "_Ek", "_X", "_TR", "_Tp", "_P9", "_P33", "_F",
                  "_Fvw", "_Fv", "_Fw", "_Fc", "_Fc0", "_Fflat", "_Jflat", "_vals", "_tipc",
-                 "_tipflat", "_T")
+                 "_tipflat", "_T", "_kernel")
 
-    def __init__(self, structure: GraspStructure) -> None:
+    def __init__(self, structure: GraspStructure, *, engine: str = "auto") -> None:
         s = self.structure = structure
         k, nm = s.k, s.n_max
         self.q = np.zeros(s.m)
@@ -370,6 +374,29 @@ class GraspState:
         self._vals = np.empty(s._src.size)
         self._tipc = np.empty((k, 3, 1))
         self._tipflat = self._tipc.reshape(-1)
+        if engine not in ("auto", "numpy"):
+            raise ValidationError("engine", f"must be 'auto' or 'numpy', got {engine!r}",
+                                  value=engine)
+        self._kernel = self._compiled_kernel() if engine == "auto" else None
+
+    def _compiled_kernel(self) -> _chain_kernel.GraspKernel | None:
+        """The compiled ``J_h`` evaluation bound to this state's buffers, or None (NumPy)."""
+        s = self.structure
+        chains = [f.chain for f in s.hand.fingers]
+        if any(c.engine != "compiled" for c in chains):
+            return None
+        lib = _chain_kernel.library()
+        if lib is None:
+            return None
+        return _chain_kernel.GraspKernel(
+            lib, chains, s._base, [int(o) for o in s.joint_offsets[:-1]],
+            [int(o) for o in s.offsets[:-1]], [_selected_rows(mo) for mo in s.models], s.m,
+            self.q, self._Ginv, self._C, self._tip, self.J_h, self._T[-1], self._tipc)
+
+    @property
+    def engine(self) -> str:
+        """``"compiled"`` or ``"numpy"``: how :meth:`update` evaluates ``J_h``."""
+        return "numpy" if self._kernel is None else "compiled"
 
     # -- the per-tick path -----------------------------------------------------
     def update(self, q: Any, pose: Any = None, *, touch_tol: float | None = ...
@@ -400,6 +427,9 @@ class GraspState:
 
     def _evaluate(self) -> None:
         """``J_h`` at the stored ``q`` and pose: one forward pass of every finger at once."""
+        if self._kernel is not None:                       # also the touch check's points
+            self._kernel.run()
+            return
         s = self.structure
         if s._dense:                                       # every finger has n_max joints
             np.sin(self._qT, out=self._sin)
@@ -427,7 +457,8 @@ class GraspState:
         self._Jflat[s._dst] = self._vals
 
     def _check_touch(self, tol: float) -> None:
-        np.matmul(self._T[-1, :, :3], self._tip, out=self._tipc)  # tip points, contact frames
+        if self._kernel is None:                           # (the kernel wrote them)
+            np.matmul(self._T[-1, :, :3], self._tip, out=self._tipc)  # tips, contact frames
         v = self._tipflat
         if float(v @ v) > tol * tol:                       # else every gap is below tol
             gaps = self.touch_gaps()
