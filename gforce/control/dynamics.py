@@ -64,6 +64,7 @@ import numpy as np
 from .. import chain as _chain
 from .. import lie
 from ..cones import wrench_basis
+from ..grasp import GraspState
 from .system import HandObjectSystem
 
 __all__ = [
@@ -316,8 +317,11 @@ class HandObjectDynamics:
             r0 += len(sel)
         self.finger_rows = frows
         self._csrc = np.array(csrc)
-        # J_h per tick (NumPy path): the grasp's own per-tick state (GraspState.update)
-        self._grasp_state = grasp.state()
+        # J_h per tick (NumPy path): the grasp's own per-tick state (GraspState.update),
+        # itself in NumPy when compiled=False (the reference path)
+        self._grasp_state = GraspState(grasp.structure,
+                                       engine="numpy" if compiled is False else "auto")
+        self._grasp_state.update(grasp.q, grasp.obj.pose, touch_tol=None)
         self.G_pinv = np.linalg.pinv(self.G)
         self.G_pinv.setflags(write=False)
         obj = system.obj
@@ -358,13 +362,9 @@ class HandObjectDynamics:
 
     def _compile(self, required: bool, sels: list[list[int]], frows: list[slice]) -> Any:
         from ..errors import BackendError
-        from .kernel import MAX_JOINTS, HandKernel, pack_structure
+        from .kernel import HandKernel, pack_structure
 
         hand = self.system.hand
-        if self.L > MAX_JOINTS:
-            if required:
-                raise BackendError(f"control kernel: at most {MAX_JOINTS} joints per finger")
-            return None
         types = np.zeros((self.k, self.L), dtype=int)
         for i, f in enumerate(hand.fingers):
             types[i, :f.n] = [1 if t == "R" else 0 for t in f.chain.joint_types]
