@@ -13,6 +13,11 @@ angles, as printed but corrected (docs/thesis-errata.md).
 each, or 4 for a redundant hand) holding a sphere or a box under gravity, for
 the coordinated control of chapter 5 in space.
 
+:func:`four_finger_hand` -- four fingers of four joints each (abduction and
+three flexions, Allegro-like link lengths and masses, :data:`ALLEGRO_LIKE`)
+holding a ball with point contacts: the 16-joint hand of the control-tick
+benchmark (redundant fingers, Theorem 5.2).
+
 Layout (palm frame, metres, radians; docs/conventions.md):
 
 * finger 1 (the thesis' ``theta_11, theta_12``) is the **right** finger, base
@@ -60,7 +65,8 @@ from .grasp import Grasp
 from .hand import Contact, Finger, Hand, Object
 
 __all__ = ["TwoFingerPlanar", "two_finger_planar", "two_link_ik", "two_link_dynamics",
-           "SECTION_5_3_3", "ThreeFingerSpatial", "three_finger_spatial"]
+           "SECTION_5_3_3", "ThreeFingerSpatial", "three_finger_spatial", "FourFingerHand",
+           "four_finger_hand", "ALLEGRO_LIKE"]
 
 
 def two_link_ik(d: np.ndarray, l1: float, l2: float, bend: float = 1.0,
@@ -348,7 +354,7 @@ class ThreeFingerSpatial:
 
 
 def _flexion_finger(base: np.ndarray, u: np.ndarray, lengths: Sequence[float], h0: float,
-                    link_mass: float) -> Chain:
+                    link_mass: float | Sequence[float]) -> Chain:
     """One finger of :func:`three_finger_spatial`, all in the palm frame.
 
     Joint 1 turns about the vertical through ``base`` (3,) (abduction); the
@@ -356,7 +362,8 @@ def _flexion_finger(base: np.ndarray, u: np.ndarray, lengths: Sequence[float], h
     ``h0`` above the base, each next one a link length above the previous one
     at home (links straight up).  The tool frame (the point fingertip) sits at
     the tip of the last link, axes aligned with the palm.  Links are slender
-    rods of ``link_mass`` kg along their length (link 1, the short post, too).
+    rods of ``link_mass`` kg along their length (link 1, the short post, too);
+    a sequence gives each link's mass (post first).
     """
     ez = np.array([0.0, 0.0, 1.0])
     t = np.cross(ez, u)
@@ -366,12 +373,13 @@ def _flexion_finger(base: np.ndarray, u: np.ndarray, lengths: Sequence[float], h
     S = np.array([revolute_twist(axes[j], pts[j]) for j in range(len(axes))])
     home = lie.transform(None, pts[-1])
     seg = np.diff(heights)                       # link j runs from joint j to joint j + 1
+    masses = np.broadcast_to(np.asarray(link_mass, dtype=float), seg.shape)
     frames, inertias = [], []
     for j, ell in enumerate(seg):
         frames.append(lie.transform(None, pts[j] + 0.5 * ell * ez))
-        izz = link_mass * ell * ell / 12.0
+        izz = masses[j] * ell * ell / 12.0
         Ic = np.diag([izz, izz, max(1e-3 * izz, 1e-9)])
-        inertias.append(spatial_inertia(link_mass, Ic))
+        inertias.append(spatial_inertia(masses[j], Ic))
     return Chain(S, home, link_frames=np.array(frames), link_inertias=np.array(inertias))
 
 
@@ -509,3 +517,88 @@ def _flexion_ik(target: np.ndarray, base: np.ndarray, u: np.ndarray, lengths: Se
     th2 = -rel
     th3 = -bend * t2 - off + rel
     return np.array([a1, th1, th2, th3])
+
+
+# ---------------------------------------------------------------------------
+# A four-finger, 16-joint hand
+# ---------------------------------------------------------------------------
+
+#: Allegro-like finger dimensions: the base post ``h0`` and the three flexion
+#: links ``lengths`` (proximal, middle, distal with its tip), m; the mass of each
+#: link (post first), kg.
+ALLEGRO_LIKE = {"h0": 0.0164, "lengths": (0.054, 0.0384, 0.0437),
+                "link_masses": (0.0119, 0.065, 0.0355, 0.0264)}
+
+
+@dataclass(frozen=True, eq=False)
+class FourFingerHand:
+    """Four fingers of four joints holding a ball (build with :func:`four_finger_hand`).
+
+    Attributes
+    ----------
+    hand:
+        The :class:`~gforce.grasp.Hand`: four fingers (abduction + three flexions)
+        with link inertias, 16 joints.
+    obj:
+        The ball (frame at its centre) at its nominal pose above the palm.
+    contacts:
+        Four point contacts with friction (fixed contacts).
+    q_nominal:
+        (16,) joint angles putting the fingertips on the contacts at the nominal
+        pose, rad.
+    """
+
+    hand: Hand
+    obj: Object
+    contacts: tuple[Contact, ...]
+    q_nominal: np.ndarray
+
+
+def four_finger_hand(*, mu: float = 0.8, object_mass: float = 0.2, radius: float = 0.035,
+                     height: float = 0.11, palm_radius: float = 0.08,
+                     contact_latitude: float = -20.0) -> FourFingerHand:
+    """A 16-joint hand: four Allegro-like fingers around a ball (palm at z = 0, z up).
+
+    The fingers (:data:`ALLEGRO_LIKE`: a 16.4 mm post, links of 54, 38.4 and
+    43.7 mm, 0.14 kg per finger) stand on a circle of ``palm_radius`` m at
+    azimuths 0, 90, 180 and 270 degrees, each turning about the vertical through
+    its base (abduction) and then about three horizontal axes (flexion); the
+    ball (radius ``radius`` m, ``object_mass`` kg, solid-ball inertia) sits with
+    its centre ``height`` m above the palm and is touched at
+    ``contact_latitude`` degrees (below the equator when negative) at the
+    fingers' azimuths, point contacts with friction ``mu``.  Each finger has one
+    internal motion (4 joints, 3 contact-force components): Theorem 5.2.
+
+    >>> h = four_finger_hand()
+    >>> h.hand.k, h.hand.m, h.q_nominal.shape
+    (4, 16, (16,))
+    >>> g = Grasp.from_hand(h.hand, h.obj, h.contacts, h.q_nominal)
+    >>> g.G.shape, g.J_h.shape, bool(g.force_closure())
+    ((6, 12), (12, 16), True)
+    """
+    from .surfaces import Sphere
+
+    for name, v in (("mu", mu), ("object_mass", object_mass), ("radius", radius),
+                    ("height", height), ("palm_radius", palm_radius)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValidationError(name, f"must be a finite number > 0, got {v!r}", value=v)
+    if not (isinstance(contact_latitude, (int, float)) and -90.0 < contact_latitude < 90.0):
+        raise ValidationError("contact_latitude", f"must be in (-90, 90) degrees, got "
+                              f"{contact_latitude!r}", value=contact_latitude)
+    p = ALLEGRO_LIKE
+    beta = math.radians(float(contact_latitude))
+    az = [0.5 * math.pi * i for i in range(4)]
+    radial = [np.array([math.cos(a), math.sin(a), 0.0]) for a in az]
+    normals = [math.cos(beta) * u + np.array([0.0, 0.0, math.sin(beta)]) for u in radial]
+    points = [float(radius) * nrm for nrm in normals]
+    bases = [float(palm_radius) * u for u in radial]
+    fingers = tuple(Finger(_flexion_finger(b, u, p["lengths"], p["h0"], p["link_masses"]))
+                    for b, u in zip(bases, radial, strict=True))
+    pose = lie.transform(None, [0.0, 0.0, float(height)])
+    obj = Object(Sphere(float(radius)), float(object_mass),
+                 0.4 * object_mass * radius * radius * np.eye(3), pose)
+    contacts = tuple(Contact("point", mu=float(mu), point=pt, normal=nrm)
+                     for pt, nrm in zip(points, normals, strict=True))
+    q = np.concatenate([_flexion_ik(pt + pose[:3, 3], b, u, p["lengths"], p["h0"])
+                        for pt, b, u in zip(points, bases, radial, strict=True)])
+    return FourFingerHand(Hand(fingers), obj, contacts, q)

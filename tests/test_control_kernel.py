@@ -12,6 +12,7 @@ SYSTEMS = {
     "planar": HandObjectSystem.two_finger_planar,
     "sphere3": HandObjectSystem.three_finger_spatial,
     "box4": lambda: HandObjectSystem.three_finger_spatial("box", 4),
+    "four16": HandObjectSystem.four_finger_hand,
 }
 
 

@@ -10,7 +10,13 @@ from gforce.chain import Chain
 from gforce.control import HandObjectSystem
 from gforce.errors import ContactError, ValidationError
 from gforce.grasp import Contact, Finger, Hand, Object
-from gforce.models import SECTION_5_3_3, three_finger_spatial, two_link_dynamics
+from gforce.models import (
+    ALLEGRO_LIKE,
+    SECTION_5_3_3,
+    four_finger_hand,
+    three_finger_spatial,
+    two_link_dynamics,
+)
 
 
 def test_two_finger_system_is_section_5_3_3():
@@ -56,6 +62,36 @@ def test_spatial_systems(shape, joints):
     assert s.contact_gaps(q, pose).max() < 1e-10
     if joints == 4:            # redundant: least-norm Newton stays near the seed
         assert np.abs(q - s.q_nominal).max() < 0.5
+
+
+def test_four_finger_hand_system():
+    """The 16-joint hand: Allegro-like fingers, a redundant grasp that a thm5.2 tick holds."""
+    from gforce.control import CoordinatedController, Gains, hold
+
+    s = HandObjectSystem.four_finger_hand()
+    assert (s.m, s.n, s.d, s.k) == (16, 12, 6, 4) and s.name == "four_finger_hand"
+    g = s.grasp()
+    assert g.is_stable() and g.is_manipulable() and bool(g.force_closure())
+    assert s.contact_gaps(s.q_nominal).max() < 1e-12
+    masses = [G[0, 0] for f in s.hand.fingers for G in f.chain.link_inertias]
+    assert np.allclose(masses, list(ALLEGRO_LIKE["link_masses"]) * 4)
+    assert np.isclose(s.hand.fingers[0].chain.home[2, 3],
+                      ALLEGRO_LIKE["h0"] + sum(ALLEGRO_LIKE["lengths"]))
+    rng = np.random.default_rng(2)
+    pose = s.obj.pose @ lie.exp_se3(np.concatenate([0.003 * rng.standard_normal(3),
+                                                    0.05 * rng.standard_normal(3)]))
+    q = s.inverse_kinematics(pose)
+    assert s.contact_gaps(q, pose).max() < 1e-10 and np.abs(q - s.q_nominal).max() < 0.5
+    st = s.initial_state()
+    ctl = CoordinatedController(s, hold(st.pose), Gains.from_damping(20.0, 1.0, d=6),
+                                law="thm5.2", allocation="socp", squeeze=2.0, margin=0.1)
+    tau = ctl(0.0, st)
+    x = ctl.last.x
+    assert tau.shape == (16,) and np.allclose(g.G @ x, ctl.dynamics.terms.b_o, atol=1e-6)
+    with pytest.raises(ValidationError, match="radius"):
+        four_finger_hand(radius=-0.01)
+    with pytest.raises(ValidationError, match="contact_latitude"):
+        four_finger_hand(contact_latitude=95.0)
 
 
 def test_initial_state_is_consistent():

@@ -12,14 +12,17 @@ for an object pose and gives consistent initial states.
 The contact point on each fingertip is the contact's ``tip_point`` (tool
 frame) or, without one, the tool frame's origin (a point fingertip).
 
-Two named systems:
+Three named systems:
 
 * :meth:`HandObjectSystem.two_finger_planar` -- the thesis' §5.3.3 system
   (Fig. 5.4) with the masses of :data:`gforce.models.SECTION_5_3_3` and
   gravity in the plane;
 * :meth:`HandObjectSystem.three_finger_spatial` -- three fingers of 3 (or 4,
   redundant) joints around a sphere or a box under gravity
-  (:func:`gforce.models.three_finger_spatial`).
+  (:func:`gforce.models.three_finger_spatial`);
+* :meth:`HandObjectSystem.four_finger_hand` -- four Allegro-like fingers of 4
+  joints (16 in all) around a ball under gravity
+  (:func:`gforce.models.four_finger_hand`).
 
 >>> import numpy as np
 >>> sys = HandObjectSystem.two_finger_planar()
@@ -335,3 +338,21 @@ class HandObjectSystem:
         h = three_finger_spatial(shape, joints_per_finger, **model_options)
         return cls(h.hand, h.obj, h.contacts, gravity, h.q_nominal,
                    name=f"three_finger_{shape}_{joints_per_finger}")
+
+    @classmethod
+    def four_finger_hand(cls, *, gravity: Any = (0.0, 0.0, -9.81), **model_options: Any
+                         ) -> HandObjectSystem:
+        """Four Allegro-like fingers of 4 joints (16 in all) around a ball, under gravity.
+
+        See :func:`gforce.models.four_finger_hand` for the geometry and
+        ``model_options`` (``mu``, ``object_mass``, ``radius``, ...).  The fingers
+        are redundant (law ``"thm5.2"``).
+
+        >>> s = HandObjectSystem.four_finger_hand()
+        >>> s.m, s.n, s.d
+        (16, 12, 6)
+        """
+        from ..models import four_finger_hand
+
+        h = four_finger_hand(**model_options)
+        return cls(h.hand, h.obj, h.contacts, gravity, h.q_nominal, name="four_finger_hand")
