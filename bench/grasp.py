@@ -20,7 +20,10 @@ both paths run their touch check, as the default does):
   sphere (point contacts with friction) that moves and turns a little.
 
 Each operation is timed in ``ROUNDS`` interleaved rounds of ``N_TICKS`` ticks and
-the round with the median median is reported (p99 from that round).
+the round with the median median is reported (p99 from that round).  ``state.update``
+runs the compiled chain kernel (one C call for every finger's ``J_h`` block and the
+touch check's points); ``... NumPy engine`` is the same state on the NumPy path
+(``GraspState(structure, engine="numpy")``), the reference it is checked against.
 
 Targets: ``GraspState.update`` median <= 25 us (two-finger) and <= 50 us (3 x 3R).
 """
@@ -34,7 +37,7 @@ import numpy as np
 from bench.harness import Timing, measure_sequence, print_table
 from gforce import lie
 from gforce.chain import Chain
-from gforce.grasp import Grasp, hand_jacobian_block
+from gforce.grasp import Grasp, GraspState, hand_jacobian_block
 from gforce.hand import Contact, Finger, Hand, Object
 from gforce.models import two_finger_planar, two_link_ik
 from gforce.surfaces import Sphere
@@ -174,14 +177,18 @@ def _planar_trajectory(n: int) -> tuple[Grasp, list[tuple[np.ndarray, np.ndarray
 def _rows(name: str, g: Grasp, ticks: list[tuple[np.ndarray, np.ndarray]]
           ) -> list[tuple[Timing, Timing | None]]:
     state = g.state()
+    numpy_state = GraspState(g.structure, engine="numpy").update(g.q, g.obj.pose)
+    assert state.engine == "compiled", "no C compiler and no cached chain kernel"
     poses = [g.obj.with_pose(pose).pose for _, pose in ticks]    # the form the peer gets
     for (q, pose), g4 in zip(ticks[:50], poses, strict=False):   # same answers first
         ref = old_update(g, q, g4)
         assert np.allclose(state.update(q, pose).J_h, ref.J_h, atol=1e-12)
+        assert np.allclose(numpy_state.update(q, pose).J_h, state.J_h, rtol=0, atol=1e-12)
         assert np.allclose(g.update(q, pose).J_h, ref.J_h, atol=1e-12)
     n = len(ticks)
     ops = {
         f"{name}: state.update": lambda i: state.update(*ticks[i]),
+        f"{name}: ... NumPy engine": lambda i: numpy_state.update(*ticks[i]),
         f"{name}: ... 4x4 pose": lambda i: state.update(ticks[i][0], poses[i]),
         f"{name}: Grasp.update": lambda i: g.update(*ticks[i]),
         "old Grasp.update": lambda i: old_update(g, ticks[i][0], poses[i]),
@@ -207,7 +214,7 @@ def main() -> None:
                                                                  sphere_ticks)
     print_table("per-tick grasp update (touch check on), peer: the pre-split Grasp.update", rows)
     print()
-    for (ours, peer), (name, target) in zip((rows[0], rows[3]), TARGETS.items(), strict=True):
+    for (ours, peer), (name, target) in zip((rows[0], rows[4]), TARGETS.items(), strict=True):
         met = "MET" if ours.median <= target else "NOT MET"
         print(f"target: {name} GraspState.update median <= {target * 1e6:.0f} us: {met} "
               f"({ours.median * 1e6:.1f} us, p99 {ours.p99 * 1e6:.1f} us; old path "
