@@ -21,7 +21,17 @@ error (both stacks pay the same for them).  Its torques are checked against
 ours (the largest difference is printed).
 
 Targets (issue 10): median <= 300 us with the default backend, <= 120 us
-with the fastest; the ratio to the peer is printed.  The machine is shared,
+with the fastest; the ratio to the peer is printed.
+
+**Row 2: the 16-joint tick** (issue 13): the same tick (Theorem 5.2 -- the
+fingers are redundant -- with the same allocation) for four Allegro-like
+fingers of 4 joints holding a ball
+(:meth:`gforce.control.HandObjectSystem.four_finger_hand`) along the same kind
+of trajectory, against the 3x3 tick of the same backend in the same run; also
+the tick with the NumPy dynamics (the reference path of the compiled kernel)
+and the dynamics update alone.  Target: median <= 60 us with the fast path (the
+fastest backend; the allocation's share is what the backends on this branch
+give).  The machine is shared,
 so every row is timed in ``--rounds`` interleaved rounds (ours over all
 ``--ticks`` states, the peer over ``--peer-ticks`` of them) and the round with
 the median median is reported (p99 from that round).  The garbage collector
@@ -42,7 +52,13 @@ import numpy as np
 
 from bench.harness import Timing, measure_sequence, print_table
 from gforce import lie
-from gforce.control import CoordinatedController, Gains, HandObjectState, HandObjectSystem
+from gforce.control import (
+    CoordinatedController,
+    Gains,
+    HandObjectDynamics,
+    HandObjectState,
+    HandObjectSystem,
+)
 from gforce.control.trajectory import spatial_circle
 from gforce.forces import DEFAULT_BACKEND, available_backends
 
@@ -52,9 +68,10 @@ TORQUE_LIMIT = 0.5  # N m
 DT = 1e-3           # s
 
 
-def setup(ticks: int):
-    """The system, the trajectory, the gains and ``ticks`` consistent states along it."""
-    system = HandObjectSystem.three_finger_spatial()
+def setup(ticks: int, system: HandObjectSystem | None = None):
+    """The system (default the 3x3 hand), the trajectory, the gains and ``ticks``
+    consistent states along it."""
+    system = HandObjectSystem.three_finger_spatial() if system is None else system
     traj = spatial_circle(system.obj.pose[:3, 3], 0.01, tilt=(0.1, 0.1, 0.15), omega=2.0)
     gains = Gains.from_damping(20.0, 1.0, d=6)
     rng = np.random.default_rng(0)
@@ -212,24 +229,47 @@ def main() -> None:
     ap.add_argument("--peer-ticks", type=int, default=200)
     args = ap.parse_args()
     system, traj, gains, states = setup(args.ticks)
+    sys16, traj16, gains16, states16 = setup(args.ticks, HandObjectSystem.four_finger_hand())
     opts = dict(allocation="socp", squeeze=SQUEEZE, margin=MARGIN, torque_limit=TORQUE_LIMIT)
     backends = [b for b in available_backends() if b != "cvxpy"]
     rows = {f"tick socp {be}": CoordinatedController(system, traj, gains, backend=be, **opts)
             for be in backends}
     an = CoordinatedController(system, traj, gains, squeeze=SQUEEZE)
     rows["tick analytic (no allocation)"] = an
+    rows16 = {f"16-joint socp {be}": CoordinatedController(sys16, traj16, gains16, backend=be,
+                                                           law="thm5.2", **opts)
+              for be in backends}
+    rows16["16-joint analytic"] = CoordinatedController(sys16, traj16, gains16, law="thm5.2",
+                                                        squeeze=SQUEEZE)
+    fast16 = "qp" if "qp" in backends else backends[0]          # the fastest on main
+    ref16 = CoordinatedController(sys16, traj16, gains16, backend=fast16, law="thm5.2", **opts)
+    ref16.dynamics = HandObjectDynamics(sys16, compiled=False)   # the NumPy reference path
+    rows16[f"16-joint socp {fast16}, NumPy dyn."] = ref16
+    dyn16 = rows16["16-joint analytic"].dynamics
+    assert dyn16.compiled, "no C compiler and no cached control kernel"
+
+    def dyn_update(t: float, s: HandObjectState) -> np.ndarray:
+        return dyn16.update(s.q, s.dq, s.pose, s.twist).N
     peer_ctl = CoordinatedController(system, traj, gains, backend=DEFAULT_BACKEND, **opts)
     peer_fn = PeerTick(system, peer_ctl)
-    timings: dict[str, list[Timing]] = {name: [] for name in rows}
+    timings: dict[str, list[Timing]] = {name: [] for name in (*rows, *rows16, "dyn16")}
     peer_rounds: list[Timing] = []
     ours_taus: list[np.ndarray] = []
     peer_taus: list[np.ndarray] = []
+    taus16: dict[str, list[np.ndarray]] = {}
     for r in range(args.rounds):
         for name, ctl in rows.items():
             tm, taus = time_round(name, ctl, states, args.ticks)
             timings[name].append(tm)
             if r == 0 and name == f"tick socp {DEFAULT_BACKEND}":
                 ours_taus = taus
+        for name, ctl in rows16.items():
+            tm, taus = time_round(name, ctl, states16, args.ticks)
+            timings[name].append(tm)
+            if r == 0:
+                taus16[name] = taus
+        timings["dyn16"].append(time_round("16-joint dynamics.update", dyn_update, states16,
+                                           args.ticks)[0])
         tm, taus = time_round("mr + CVXPY DPP", peer_fn, states, args.peer_ticks)
         peer_rounds.append(tm)
         if r == 0:
@@ -254,6 +294,29 @@ def main() -> None:
           f"(target <= 120 us) -> {'met' if fastest.median <= 120e-6 else 'MISSED'}; "
           f"{fastest.ratio_to(peer):.3g}x the peer")
     assert math.isfinite(dmax)
+
+    # -- the 16-joint hand --------------------------------------------------------
+    print(f"\nsystem: {sys16.name} (m = {sys16.m}, n = {sys16.n}, law thm5.2), compiled "
+          f"kernel: {dyn16.compiled}")
+    pairs = [(best[f"16-joint socp {b}"], best[f"tick socp {b}"]) for b in backends]
+    pairs += [(best["16-joint analytic"], best["tick analytic (no allocation)"]),
+              (best[f"16-joint socp {fast16}, NumPy dyn."], best[f"16-joint socp {fast16}"]),
+              (best["dyn16"], None)]
+    print_table("one control tick, 16-joint hand (peer: the 3x3 tick of the same backend; "
+                "NumPy dyn.: against the compiled tick)", pairs)
+    a, b = taus16[f"16-joint socp {fast16}"], taus16[f"16-joint socp {fast16}, NumPy dyn."]
+    d16 = max(float(np.abs(x - y).max()) for x, y in zip(a, b, strict=True))
+    print(f"largest |tau_compiled - tau_NumPy dynamics| over {len(a)} ticks: {d16:.2e} N m")
+    fastest16_be = min(backends, key=lambda b: best[f"16-joint socp {b}"].median)
+    t16 = best[f"16-joint socp {fastest16_be}"]
+    share = t16.median - best["16-joint analytic"].median
+    print(f"16-joint tick, fastest backend ({fastest16_be}): median {t16.median * 1e6:.1f} us "
+          f"(target <= 60 us) -> {'met' if t16.median <= 60e-6 else 'MISSED'}; the allocation's "
+          f"share ~{share * 1e6:.1f} us, the dynamics update "
+          f"{best['dyn16'].median * 1e6:.1f} us, the rest of the law "
+          f"{(best['16-joint analytic'].median - best['dyn16'].median) * 1e6:.1f} us; "
+          f"{t16.median / best[f'tick socp {fastest16_be}'].median:.2f}x the 3x3 tick")
+    assert math.isfinite(d16) and d16 < 1e-8
 
 
 if __name__ == "__main__":
