@@ -16,6 +16,7 @@ import pickle
 
 import numpy as np
 import pytest
+from wheel_helpers import installed_wheel, run_installed
 
 from gforce import _chain_kernel, lie
 from gforce.chain import Chain, ChainKinematics, spatial_inertia
@@ -402,37 +403,11 @@ def test_fast_path_out_must_be_this_chains():
 @pytest.mark.slow
 def test_the_built_wheel_ships_the_kernel_source(tmp_path):
     """A non-editable wheel contains _chain_kernel.c, and the installed copy compiles it."""
-    import os
-    import subprocess
-    import sys
-    import zipfile
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[1]
-    if not (root / ".git").exists():
-        pytest.skip("not a git checkout")
-    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=root,
-                           capture_output=True, text=True, check=True).stdout.split()
-    src = tmp_path / "src"
-    for f in files:
-        if (root / f).is_file():
-            (src / f).parent.mkdir(parents=True, exist_ok=True)
-            (src / f).write_bytes((root / f).read_bytes())
-    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w",
-                           str(tmp_path / "dist"), str(src)], capture_output=True, text=True,
-                          timeout=600)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    (wheel,) = (tmp_path / "dist").glob("gforce-*.whl")
-    with zipfile.ZipFile(wheel) as z:
-        assert "gforce/_chain_kernel.c" in z.namelist()
-        z.extractall(tmp_path / "site")
+    names, site = installed_wheel(tmp_path)
+    assert "gforce/_chain_kernel.c" in names
     code = ("import gforce.chain as c\n"
             "ch = c.Chain.planar([1.0, 1.0], masses=[1.0, 1.0])\n"
             "print(c.__file__, ch.engine, round(float(ch.mass_matrix([0.0, 0.0])[1, 1]), 9))\n")
-    env = dict(os.environ, PYTHONPATH=str(tmp_path / "site"),
-               GFORCE_CACHE_DIR=str(tmp_path / "cache"))
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
-                         timeout=300, cwd=tmp_path, check=True).stdout.split()
-    assert out[0].startswith(str(tmp_path / "site"))      # the installed copy, not the repo
+    out = run_installed(site, code, GFORCE_CACHE_DIR=str(tmp_path / "cache")).split()
     assert out[1:] == ["compiled", str(round(1.0 / 3.0, 9))]
     assert any((tmp_path / "cache" / "chain").iterdir())

@@ -395,44 +395,19 @@ def test_cache_root_environment(monkeypatch, tmp_path):
 
 # -- packaging -------------------------------------------------------------------------------
 
-def _tracked_tree(dest: Path) -> Path:
-    """The repository's tracked (and untracked, not ignored) files copied to ``dest``."""
-    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT,
-                           capture_output=True, text=True, check=True).stdout.split()
-    for f in files:
-        src = ROOT / f
-        if src.is_file():
-            (dest / f).parent.mkdir(parents=True, exist_ok=True)
-            (dest / f).write_bytes(src.read_bytes())
-    return dest
-
-
 @pytest.mark.slow
 def test_the_built_wheel_ships_the_c_solver(tmp_path):
     """A non-editable wheel contains codegen_solver.c, and the installed copy compiles from it."""
-    import zipfile
+    from wheel_helpers import installed_wheel, run_installed
 
-    if not (ROOT / ".git").exists():
-        pytest.skip("not a git checkout")
-    src = _tracked_tree(tmp_path / "src")
-    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w",
-                           str(tmp_path / "dist"), str(src)], capture_output=True, text=True,
-                          timeout=600)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    (wheel,) = (tmp_path / "dist").glob("gforce-*.whl")
-    with zipfile.ZipFile(wheel) as z:
-        assert "gforce/forces/codegen_solver.c" in z.namelist()
-        z.extractall(tmp_path / "site")
+    names, site = installed_wheel(tmp_path)
+    assert "gforce/forces/codegen_solver.c" in names
     code = ("import sys, numpy as np\n"
             "import gforce.forces.codegen as cg\n"
             "S = cg.CompiledSolver(2, 1, (('nonneg', 2),), cache_dir=sys.argv[1])\n"
             "S.P[:] = np.eye(2); S.A[:] = [[1.0, 1.0]]; S.b[:] = [1.0]; S.G[:] = -np.eye(2)\n"
             "print(cg.__file__, S.solve(), np.round(S.x, 9).tolist())\n")
-    env = dict(os.environ, PYTHONPATH=str(tmp_path / "site"))
-    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "cache")],
-                         capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path,
-                         check=True).stdout.split(maxsplit=1)
-    assert out[0].startswith(str(tmp_path / "site"))      # the installed copy, not the repo
+    out = run_installed(site, code, str(tmp_path / "cache")).split(maxsplit=1)
     assert out[1].strip() == "solved [0.5, 0.5]"
 
 
