@@ -31,6 +31,13 @@ velocity-product term ``ad_{-xi_i^i dtheta_i}(...)``; eqs. (2.52), (2.54),
 right only when the joint axis passes through the origin of ``C_i``; in
 general ``tau_i = <xi_i^i, (F_i, N_i)>`` (the twist-wrench pairing).
 
+Two engines compute the same numbers (to round-off; tested to 1e-12): the
+NumPy code of this module, the reference, and the compiled C kernel of
+:mod:`gforce._chain_kernel` (the same algorithms), which a chain uses when it
+is available (a C compiler or a cached build; :attr:`Chain.engine`,
+:meth:`Chain.set_engine`).  :meth:`Chain.kinematics` gives a control tick's
+pose, Jacobians, ``M`` and ``N`` in one call into reusable buffers.
+
 >>> import numpy as np
 >>> finger = Chain.planar([1.0, 1.0], masses=[1.0, 1.0])
 >>> finger.n, finger.joint_types, finger.is_planar
@@ -698,17 +705,15 @@ class Chain:
 
     def _attach(self, engine: str) -> None:
         """Bind the compiled kernel (``engine`` "auto" or "compiled") or drop it."""
+        lib = None if engine == "numpy" else _chain_kernel.library()
+        if lib is None and engine == "compiled":       # (nothing changed)
+            raise BackendUnavailable("the compiled chain kernel is unavailable: "
+                                     f"{_chain_kernel.unavailable_reason()}")
         self._engine_choice = engine
         self._engine: _chain_kernel.ChainKernel | None = None
         self._ckin: _Kinematics | None = None
         self._cache = None
-        if engine == "numpy":
-            return
-        lib = _chain_kernel.library()
         if lib is None:
-            if engine == "compiled":
-                raise BackendUnavailable("the compiled chain kernel is unavailable: "
-                                         f"{_chain_kernel.unavailable_reason()}")
             return
         if self._has_inertia:
             rec = _chain_kernel.joint_records(self._S, self._Lc, self._m, self._Ic)
