@@ -25,8 +25,9 @@ from gforce.grasp import Grasp, GraspState
 from gforce.interop import to_pinocchio
 from gforce.models import four_finger_hand, three_finger_spatial, two_finger_planar
 
-pytestmark = pytest.mark.skipif(_chain_kernel.library() is None,
-                                reason="no C compiler and no cached chain kernel")
+#: the tests that compare the engines need the library; the fallback tests do not
+needs_kernel = pytest.mark.skipif(_chain_kernel.library() is None,
+                                  reason="no C compiler and no cached chain kernel")
 
 N_CHAINS = 64
 
@@ -102,6 +103,7 @@ def everything(c, q, dq, ddq, tau, F, grav):
 # --------------------------------------------------------------------------- #
 
 
+@needs_kernel
 def test_compiled_equals_numpy_on_random_chains():
     kinds, dyn, nodyn = set(), 0, 0
     for c, rng in chains(1):
@@ -119,6 +121,7 @@ def test_compiled_equals_numpy_on_random_chains():
     assert kinds == {"R", "P"} and dyn >= 40 and nodyn >= 20
 
 
+@needs_kernel
 def test_compiled_equals_pinocchio_on_random_chains():
     pin = pytest.importorskip("pinocchio")
     rng = np.random.default_rng(2)
@@ -154,6 +157,7 @@ def test_compiled_equals_pinocchio_on_random_chains():
                                                          (c.n,)), 1e-10)
 
 
+@needs_kernel
 def test_long_chains():
     """Chains of any length: the kernel sizes everything at run time."""
     rng = np.random.default_rng(4)
@@ -165,6 +169,7 @@ def test_long_chains():
             close(getattr(a, f), getattr(b, f))
 
 
+@needs_kernel
 def test_fast_path_reuses_its_buffers_and_leaves_the_cache_right():
     rng = np.random.default_rng(5)
     c = random_chain(rng, 4)
@@ -185,6 +190,7 @@ def test_fast_path_reuses_its_buffers_and_leaves_the_cache_right():
     assert kk.M is None and kk.N is None
 
 
+@needs_kernel
 def test_engine_choice(monkeypatch):
     rng = np.random.default_rng(6)
     c = random_chain(rng, 3)
@@ -201,6 +207,7 @@ def test_engine_choice(monkeypatch):
         random_chain(rng, 2)
 
 
+@needs_kernel
 def test_pickle_and_copy_rebind_the_kernel():
     rng = np.random.default_rng(7)
     c = random_chain(rng, 5)
@@ -228,6 +235,7 @@ def _grasps():
         yield g, ticks
 
 
+@needs_kernel
 def test_grasp_state_compiled_equals_numpy():
     for g, ticks in _grasps():
         a = g.state()
@@ -251,6 +259,7 @@ def test_grasp_state_compiled_equals_numpy():
             GraspState(g.structure, engine="cuda")
 
 
+@needs_kernel
 def test_grasp_state_follows_its_fingers_engine():
     h = three_finger_spatial()
     for f in h.hand.fingers:
@@ -316,6 +325,7 @@ def test_a_failing_build_leaves_numpy_working(no_kernel, monkeypatch, caplog):
                                twin(c).mass_matrix([0.2, 0.3]), rtol=0, atol=0)
 
 
+@needs_kernel
 def test_a_cached_kernel_loads_without_a_compiler(tmp_path, monkeypatch):
     monkeypatch.setenv("GFORCE_CACHE_DIR", str(tmp_path))
     _, info = _chain_kernel.load_library()                     # built with the compiler
@@ -360,6 +370,7 @@ BAD_CALLS = [
 
 @pytest.mark.parametrize("method, args, exc", BAD_CALLS,
                          ids=[f"{m}-{i}" for i, (m, _, _) in enumerate(BAD_CALLS)])
+@needs_kernel
 def test_bad_input_raises_the_same_error_on_both_engines(method, args, exc):
     c = random_chain(np.random.default_rng(10), 3)
     errors = []
@@ -373,6 +384,7 @@ def test_bad_input_raises_the_same_error_on_both_engines(method, args, exc):
     close(c.mass_matrix(np.ones(3)), twin(c).mass_matrix(np.ones(3)))
 
 
+@needs_kernel
 def test_a_rejected_q_is_not_cached():
     c = random_chain(np.random.default_rng(11), 3)
     q = np.array([0.1, np.nan, 0.3])
@@ -382,6 +394,7 @@ def test_a_rejected_q_is_not_cached():
     close(c.fk(q), twin(c).fk(q))
 
 
+@needs_kernel
 def test_fast_path_out_must_be_this_chains():
     rng = np.random.default_rng(12)
     a, b = random_chain(rng, 3), random_chain(rng, 3)
@@ -400,6 +413,7 @@ def test_fast_path_out_must_be_this_chains():
 # --------------------------------------------------------------------------- #
 
 
+@needs_kernel
 @pytest.mark.slow
 def test_the_built_wheel_ships_the_kernel_source(tmp_path):
     """A non-editable wheel contains _chain_kernel.c, and the installed copy compiles it."""
