@@ -18,6 +18,7 @@ from test_control_plant import consistent_state, curve_pose, respond
 
 from gforce import lie
 from gforce.control import (
+    AllocationFailed,
     AllocationInfeasible,
     Controller,
     CoordinatedController,
@@ -31,7 +32,7 @@ from gforce.control import (
     spatial_circle,
     thesis_circle,
 )
-from gforce.errors import InfeasibleWrench, ShapeError, ValidationError
+from gforce.errors import InfeasibleWrench, ShapeError, SolverError, ValidationError
 
 SYSTEMS = {
     "planar": (HandObjectSystem.two_finger_planar, "thm5.1"),
@@ -363,3 +364,22 @@ def test_same_output_from_any_loop():
         st = HandObjectState(s.q.copy(), s.dq.copy(), s.pose.copy(), s.twist.copy(),
                              contact_forces=np.full(4, 1.0 + k))
         assert np.array_equal(a(0.001 * k, st), b(0.001 * k, st))
+
+
+@pytest.mark.parametrize("policy", ["raise", "saturate"])
+def test_solver_failure_mid_run_names_the_time_and_the_status(policy):
+    """A solver stopped short (one interior-point iteration) is not an infeasibility:
+    AllocationFailed carries t and the solver's status under either policy."""
+    system = HandObjectSystem.two_finger_planar()
+    s = system.initial_state()
+    gains = Gains.from_damping(4.0, 1.0, d=3)
+    ctl = CoordinatedController(system, hold(s.pose, planar=True), gains,
+                                allocation="socp", squeeze=5.0, backend="clarabel",
+                                backend_options={"max_iter": 1}, on_infeasible=policy)
+    with pytest.raises(AllocationFailed) as exc:
+        ctl(0.75, s)
+    err = exc.value
+    assert isinstance(err, SolverError) and not isinstance(err, InfeasibleWrench)
+    assert err.t == 0.75 and str(err).startswith("t = 0.75 s:")
+    assert err.solver == err.cause.solver and err.status == err.cause.status
+    assert err.status is not None and "MaxIter" in str(err.status)

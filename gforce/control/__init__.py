@@ -20,6 +20,7 @@ from .computed_torque import CartesianControl, ComputedTorque
 from .coordinated import CoordinatedController
 from .dynamics import DynamicsTerms, HandObjectDynamics, ReducedDynamics
 from .errors import (
+    AllocationFailed,
     AllocationInfeasible,
     ControlError,
     GraspConditionError,
@@ -88,4 +89,5 @@ __all__ = [
     "GraspConditionError",
     "SingularHandJacobian",
     "AllocationInfeasible",
+    "AllocationFailed",
 ]

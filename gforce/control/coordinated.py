@@ -47,7 +47,10 @@ Contact forces, from the same dynamics terms:
   (:class:`~gforce.control.errors.AllocationInfeasible`, with the time and the
   allocator's verified certificate) or ``"saturate"`` (each contact's
   ``G^+ w + x_o^d`` projected onto its margin-shifted cone, the torques
-  clipped to the limits; the tick is marked ``saturated``).
+  clipped to the limits; the tick is marked ``saturated``).  A solver that
+  fails without an infeasibility verdict raises
+  :class:`~gforce.control.errors.AllocationFailed` with the time and the
+  solver's status, under either policy.
 
 The desired internal force ``x_o^d`` (``squeeze``: a scalar in N along every
 inward normal, an (n,) vector, or a callable ``t -> (n,)``) is projected onto
@@ -80,10 +83,15 @@ from typing import Any
 import numpy as np
 from scipy.linalg.lapack import dgesv as _dgesv
 
-from ..errors import InfeasibleWrench, ShapeError, ValidationError
+from ..errors import InfeasibleWrench, ShapeError, SolverError, ValidationError
 from ..subspaces import null_basis
 from .dynamics import HandObjectDynamics
-from .errors import AllocationInfeasible, GraspConditionError, SingularHandJacobian
+from .errors import (
+    AllocationFailed,
+    AllocationInfeasible,
+    GraspConditionError,
+    SingularHandJacobian,
+)
 from .gains import Gains, check_force_gain
 from .orientation import Parametrisation, parametrisation
 from .state import ControlTick, HandObjectState, state_vector
@@ -365,6 +373,8 @@ class CoordinatedController:
                     raise err from None
                 x_target = self._saturated_forces(x_ref)
                 saturated, infeasible = True, err
+            except SolverError as exc:
+                raise AllocationFailed(exc, float(t)) from exc
         e_f = None
         x = x_target
         if state.contact_forces is not None and self._KI is not None:

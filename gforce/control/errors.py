@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..errors import GforceError, InfeasibleWrench, ValidationError
+from ..errors import GforceError, InfeasibleWrench, SolverError, ValidationError
 
 __all__ = [
     "ControlError",
@@ -25,6 +25,7 @@ __all__ = [
     "GraspConditionError",
     "SingularHandJacobian",
     "AllocationInfeasible",
+    "AllocationFailed",
 ]
 
 
@@ -104,3 +105,16 @@ class AllocationInfeasible(InfeasibleWrench):
         super().__init__(f"t = {t:.6g} s: {cause}", wrench=cause.wrench,
                          certificate=cause.certificate, support=cause.support,
                          contacts=cause.contacts, problem=cause.problem)
+
+
+class AllocationFailed(SolverError):
+    """The per-tick force allocation's solver failed (not infeasible) at time ``t`` (s).
+
+    ``solver`` and ``status`` are the solver's, as in
+    :class:`~gforce.errors.SolverError`; the original error is ``cause``.
+    """
+
+    def __init__(self, cause: SolverError, t: float) -> None:
+        self.t = t
+        self.cause = cause
+        super().__init__(f"t = {t:.6g} s: {cause}", solver=cause.solver, status=cause.status)
