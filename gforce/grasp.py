@@ -64,6 +64,7 @@ from .errors import (
     ContactError,
     NonFiniteError,
     ShapeError,
+    SurfaceError,
     ValidationError,
 )
 from .hand import (
@@ -76,8 +77,10 @@ from .hand import (
     contact_frame_planar,
     write_pose,
 )
+from .contact import ContactCoordinates
 from .subspaces import RANK_RTOL as _RANK_RTOL
 from .subspaces import left_null_basis, null_basis, numerical_rank, range_basis
+from .surfaces import Chart, SurfaceGeometry
 
 __all__ = [
     "Grasp",
@@ -91,7 +94,9 @@ __all__ = [
     "contact_frame",
     "contact_frame_planar",
     "grip_jacobian_block",
+    "grip_jacobian_rate",
     "hand_jacobian_block",
+    "rolling_contact_frame",
 ]
 
 
@@ -120,6 +125,49 @@ def grip_jacobian_block(R: np.ndarray, p: np.ndarray, model: ContactModel) -> np
     T[3:, 3:] = R
     T[3:, :3] = lie.hat(p) @ R
     return T @ B
+
+
+def grip_jacobian_rate(R: np.ndarray, p: np.ndarray, omega: Any, pdot: np.ndarray,
+                       model: ContactModel) -> np.ndarray:
+    """``dG_i/dt`` (d, dim) of a moving contact frame: the time derivative of
+    :func:`grip_jacobian_block` (eq. 3.53) -- the ``G_dot`` of eqs. 5.15, 5.43-5.51.
+
+    ``R``, ``p``: the contact frame in the object frame as for
+    :func:`grip_jacobian_block`; ``omega``: its angular velocity in its own
+    axes, rad/s (``R_dot = R hat(omega)``; (3,), planar the scalar rate about
+    z); ``pdot`` (3,) / (2,) m/s, the contact point's velocity on the object
+    (object frame).  Spatial: ``[[R_dot, 0], [hat(pdot) R + hat(p) R_dot,
+    R_dot]] B_i``; planar the same for ``(f_x, f_y, m_z)``.
+    """
+    B = wrench_basis(model)
+    if model.planar:
+        w = float(omega)
+        Rd = R @ np.array([[0.0, -w], [w, 0.0]])
+        T = np.zeros((3, 3))
+        T[:2, :2] = Rd
+        T[2, :2] = pdot[0] * R[1] + p[0] * Rd[1] - pdot[1] * R[0] - p[1] * Rd[0]
+        return T @ B
+    Rd = R @ lie.hat(np.asarray(omega, dtype=float))
+    T = np.zeros((6, 6))
+    T[:3, :3] = Rd
+    T[3:, 3:] = Rd
+    T[3:, :3] = lie.hat(pdot) @ R + lie.hat(p) @ Rd
+    return T @ B
+
+
+def rolling_contact_frame(geometry: SurfaceGeometry, planar: bool
+                          ) -> tuple[np.ndarray, np.ndarray]:
+    """The contact frame ``(R_oc, p_oc)`` of a rolling contact at the object's
+    surface ``geometry`` (object frame): z along the inward normal, x the Gauss
+    frame's x, so ``R_oc = [x, -y, -z]`` (3, 3) and ``p_oc`` (3,) m; planar
+    grasps (the surface cut by the xy-plane) take ``R_oc`` (2, 2) with y the
+    inward normal (:func:`contact_frame_planar`) and ``p_oc`` (2,)."""
+    F = geometry.frame
+    if planar:
+        n = F[:2, 2]
+        return np.array([[-n[1], -n[0]], [n[0], -n[1]]]) / math.hypot(n[0], n[1]), \
+            geometry.point[:2].copy()
+    return F * np.array([1.0, -1.0, -1.0]), geometry.point.copy()
 
 
 def hand_jacobian_block(R: np.ndarray, p: np.ndarray, J: np.ndarray,
@@ -250,6 +298,14 @@ class GraspStructure:
         self.joint_offsets = hand.joint_offsets
         self.touch_tol = touch_tol
         self.contact_coordinates = contact_coordinates
+        # rolling contacts: (fingertip surface, object surface) and their charts by name
+        self.rolling = tuple(bool(c.rolling) for c in contacts)
+        self.rolling_surfaces = tuple(
+            (hand.fingers[i].tip, obj.surface) if c.rolling else None
+            for i, c in enumerate(contacts))
+        self._charts = tuple(
+            None if sf is None else tuple({ch.name: ch for ch in x.charts} for x in sf)
+            for sf in self.rolling_surfaces)
         self.rotations, self.positions = rotations.copy(), positions.copy()
         self.tip_points = tip_points.copy()
         self.G = np.hstack([grip_jacobian_block(rotations[i], positions[i], self.models[i])
@@ -309,6 +365,8 @@ class GraspState:
       ``G`` is unchanged (fixed contacts, eq. 3.57);
     * :meth:`set_contact` -- moves one contact's frames (rolling contacts,
       eq. 3.58): rewrites that contact's block of ``G`` and of ``J_h`` in place;
+    * :meth:`set_coordinates` -- the same from contact coordinates ``(u_f, u_o,
+      psi)`` through the two surfaces (:attr:`coordinates` holds them);
     * :meth:`grasp` -- a :class:`Grasp` snapshot (copies) for analysis.
 
     Copy ``J_h`` (or take :meth:`grasp`) to keep a tick's value past the next
@@ -328,6 +386,7 @@ class GraspState:
     """
 
     __slots__ = ("structure", "q", "pose", "G", "J_h", "rotations", "positions", "tip_points",
+                 "coordinates",
                  "_moved", "_Ginv", "_qT", "_C", "_tip", "_coef", "_q3",
                  "_sin", "_cos", "_E3", "_Tk", "_Ek", "_X", "_TR", "_Tp", "_P9", "_P33", "_F",
                  "_Fvw", "_Fv", "_Fw", "_Fc", "_Fc0", "_Fflat", "_Jflat", "_vals", "_tipc",
@@ -343,6 +402,7 @@ class GraspState:
         self.rotations = s.rotations.copy()
         self.positions = s.positions.copy()
         self.tip_points = s.tip_points.copy()
+        self.coordinates = s.contact_coordinates
         self._moved = False
         self._Ginv = np.eye(4)
         self._C = np.array([lie.inverse(_frame4(s.rotations[i], s.positions[i]))
@@ -463,13 +523,85 @@ class GraspState:
             lie.check_rotation(R, "rotation", 1e-6)
         p = as_vector(position, "position", dim)
         tp = as_vector(tip_point, "tip_point", 3)
+        self._place(i, R, p, tp)
+        self._evaluate()
+
+    def _place(self, i: int, R: np.ndarray, p: np.ndarray, tp: np.ndarray) -> None:
+        """Write contact ``i``'s frame, its block of ``G`` and its tip point (no checks)."""
+        s = self.structure
         self.rotations[i], self.positions[i], self.tip_points[i] = R, p, tp
         o = s.offsets
         self.G[:, o[i]:o[i + 1]] = grip_jacobian_block(R, p, s.models[i])
         self._C[i] = lie.inverse(_frame4(R, p))
-        self._tip[i, :, 0] = s._home[i] @ np.append(tp, 1.0)
+        self._tip[i, :3, 0] = s._home[i, :3, :3] @ tp + s._home[i, :3, 3]
         self._moved = True
+
+    def set_coordinates(self, coords: Sequence[ContactCoordinates | None]) -> GraspState:
+        """Move the rolling contacts to their contact coordinates; returns ``self``.
+
+        ``coords``: one entry per contact -- a
+        :class:`~gforce.contact.ContactCoordinates` ``(u_f, u_o, psi)`` for a
+        rolling contact (None leaves it where it is), None for a fixed one.
+        Each rolling contact's frame on the object comes from the object's
+        surface at ``u_o`` (:func:`rolling_contact_frame`) and its point on the
+        fingertip from the fingertip's surface at ``u_f`` (tool frame); then
+        ``G`` (eq. 3.53) and ``J_h`` (eq. 3.48, at the current ``q`` and pose)
+        are rewritten in place, as :meth:`set_contact` does -- the per-tick
+        update of a grasp whose contacts roll (eq. 3.58).  :attr:`coordinates`
+        holds what was set.  A coordinate outside its chart raises
+        :class:`~gforce.errors.SurfaceError` naming the contact (a chart that
+        ran out); coordinates for a fixed contact raise
+        :class:`~gforce.errors.ContactError`.
+        """
+        s = self.structure
+        if len(coords) != s.k:
+            raise ShapeError("coords", f"expected one entry per contact ({s.k}), got "
+                             f"{len(coords)}", value=len(coords))
+        new = list(self.coordinates) if self.coordinates is not None else [None] * s.k
+        for i, c in enumerate(coords):
+            if c is None:
+                continue
+            if not s.rolling[i]:
+                raise ContactError("coords", "contact coordinates for a fixed contact (only "
+                                   "rolling contacts move)", index=i, value=c)
+            if not isinstance(c, ContactCoordinates):
+                raise ContactError("coords", f"expected ContactCoordinates, got "
+                                   f"{type(c).__name__}", index=i, value=c)
+            ch_f, ch_o = self._rolling_charts(i, c)
+            sf, so = s.rolling_surfaces[i]
+            geo_o = so.local_geometry(ch_o, c.u_o)
+            R, p = rolling_contact_frame(geo_o, s.planar)
+            tp = sf.local_geometry(ch_f, c.u_f).point
+            if s.planar and not (abs(geo_o.point[2]) <= 1e-9 and abs(geo_o.frame[2, 2]) <= 1e-9):
+                raise SurfaceError("coords", f"u_o = {c.u_o.tolist()} on chart {ch_o.name!r} "
+                                   f"is off the plane of motion (point z = "
+                                   f"{geo_o.point[2]:.3g} m, normal z = {geo_o.frame[2, 2]:.3g})",
+                                   index=i, value=c.u_o)
+            self._place(i, R, p, tp)
+            new[i] = c
+        self.coordinates = tuple(new)
         self._evaluate()
+        return self
+
+    def _rolling_charts(self, i: int, c: ContactCoordinates) -> tuple[Chart, Chart]:
+        """The charts of rolling contact ``i``'s coordinates, checked to hold them."""
+        s = self.structure
+        out = []
+        for who, table, name, u in (("u_f", s._charts[i][0], c.chart_f, c.u_f),
+                                    ("u_o", s._charts[i][1], c.chart_o, c.u_o)):
+            surf = s.rolling_surfaces[i][0 if who == "u_f" else 1]
+            ch = surf.charts[0] if name is None else table.get(name)
+            if ch is None:
+                raise SurfaceError("coords", f"{who}: unknown chart {name!r} of "
+                                   f"{type(surf).__name__}; known: {list(table)}",
+                                   index=i, value=name)
+            if not ch.contains(u):
+                raise SurfaceError("coords", f"{who} = {u.tolist()} left the domain "
+                                   f"{list(ch.lower)} < u < {list(ch.upper)} of chart "
+                                   f"{ch.name!r} of {type(surf).__name__} (the chart ran out)",
+                                   index=i, value=u)
+            out.append(ch)
+        return out[0], out[1]
 
     # -- reading it ------------------------------------------------------------------
     def fingertip_poses(self) -> np.ndarray:
@@ -494,7 +626,7 @@ class GraspState:
         if self._moved:
             G, P, R = self.G.copy(), self.positions.copy(), self.rotations.copy()
             return Grasp(G, self.J_h.copy(), s.cones, s.planar, P, R, s.hand, obj,
-                         s.contacts, self.q.copy(), None, None, s.cache)
+                         s.contacts, self.q.copy(), self.coordinates, None, s.cache)
         return Grasp(s.G, self.J_h.copy(), s.cones, s.planar, s.positions, s.rotations, s.hand,
                      obj, s.contacts, self.q.copy(), s.contact_coordinates, s, s.cache)
 
@@ -702,7 +834,12 @@ class Grasp:
                 + obj.pose[:3, 3]
             tips[i] = c.fingertip_point(f, g_pf, p_c, i, surface_tol, touch_tol)
             if c.rolling:
-                coords[i] = c.rolling_coordinates(f, obj, i, g_pf, p_c, surface_tol)
+                cc = coords[i] = c.rolling_coordinates(f, obj, i, g_pf, p_c, surface_tol)
+                # the frame a rolling contact keeps as it rolls: from the surfaces (Gauss frame)
+                assert f.tip is not None and obj.surface is not None
+                geo = obj.surface.geometry(cc.u_o, cc.chart_o)
+                Rs[i], Ps[i] = rolling_contact_frame(geo, planar)
+                tips[i] = f.tip.point(cc.u_f, cc.chart_f)
         structure = GraspStructure(hand, obj, cs, cones, Rs, Ps, tips, touch_tol,
                                    tuple(coords) if any(c.rolling for c in cs) else None)
         return structure.state(np.concatenate(qs), obj.pose, touch_tol=touch_tol).grasp()

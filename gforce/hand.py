@@ -549,16 +549,26 @@ class Contact:
 
         From the fingertip pose ``g_pf`` and the object's pose, at the palm
         point ``p_c`` (3,); raises :class:`~gforce.errors.SingularContactGeometry`
-        if the relative curvature form is not invertible (Theorem 3.1).
+        if the relative curvature form is not invertible (Theorem 3.1).  A
+        planar grasp uses the same (spatial) surfaces, cut by the plane of
+        motion: the contact must lie in it with both normals in it (e.g. a
+        spherical fingertip on a :class:`~gforce.surfaces.Box` face).
         """
-        if obj.planar or finger.tip is None or obj.surface is None:
+        if finger.tip is None or obj.surface is None:
             raise ContactError("contacts", "a rolling contact needs surfaces on both the object "
-                               "and the fingertip (spatial grasp)", index=i)
+                               "(Object(surface=...)) and the fingertip (Finger(tip=...))",
+                               index=i)
         try:
             cc = contact_coordinates_from_poses(finger.tip, obj.surface, p_c, g_pf, obj.pose,
                                                 tol=max(tol, 1e-12))
         except (SurfaceError, ContactError) as e:
             raise ContactError("contacts", f"rolling contact: {e}", index=i, value=p_c) from None
+        if obj.planar:
+            n_o = obj.pose[:3, :3] @ obj.surface.normal(cc.u_o, cc.chart_o)
+            if abs(float(n_o[2])) > 1e-9:
+                raise ContactError("contacts", f"a planar rolling contact needs the surfaces' "
+                                   f"normals in the plane of motion, got the object's "
+                                   f"{np.round(n_o, 9).tolist()}", index=i, value=n_o)
         Kf = finger.tip.curvature(cc.u_f, cc.chart_f)
         Ko = obj.surface.curvature(cc.u_o, cc.chart_o)
         Krel = relative_curvature(Kf, Ko, cc.psi)

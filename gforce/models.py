@@ -58,6 +58,7 @@ from .chain import Chain, revolute_twist, spatial_inertia
 from .errors import ValidationError
 from .grasp import Grasp
 from .hand import Contact, Finger, Hand, Object
+from .surfaces import Box, Sphere
 
 __all__ = ["TwoFingerPlanar", "two_finger_planar", "two_link_ik", "two_link_dynamics",
            "SECTION_5_3_3", "ThreeFingerSpatial", "three_finger_spatial"]
@@ -104,6 +105,9 @@ class TwoFingerPlanar:
         The two :class:`~gforce.hand.Contact` (point contacts with friction).
     link_lengths, spacing, width:
         m.
+    tip_radius:
+        m: 0 for point fingertips, else the radius of the spherical fingertips
+        (centred at the tool frames) that roll on the block's sides.
     """
 
     hand: Hand
@@ -112,6 +116,7 @@ class TwoFingerPlanar:
     link_lengths: tuple[float, float]
     spacing: float
     width: float
+    tip_radius: float = 0.0
 
     # -- kinematics ------------------------------------------------------------
     def inverse_kinematics(self, pose: Any) -> np.ndarray:
@@ -126,7 +131,8 @@ class TwoFingerPlanar:
         l1, l2 = self.link_lengths
         q = np.zeros(4)
         for i, sign in ((0, 1.0), (1, -1.0)):
-            p = g[:2, :2] @ np.array([sign * self.width / 2.0, 0.0]) + g[:2, 3]
+            p = g[:2, :2] @ np.array([sign * (self.width / 2.0 + self.tip_radius), 0.0]) \
+                + g[:2, 3]
             d = p - np.array([sign * self.spacing / 2.0, 0.0])
             phi1, t2 = two_link_ik(d, l1, l2, bend=sign, index=i)
             q[2 * i] = _wrap(phi1)
@@ -144,7 +150,7 @@ class TwoFingerPlanar:
         """
         t = float(as_vector([theta11], "theta11", 1)[0])
         l1, l2 = self.link_lengths
-        c = ((self.width - self.spacing) / 2.0 - l1 * math.cos(t)) / l2
+        c = ((self.width + 2.0 * self.tip_radius - self.spacing) / 2.0 - l1 * math.cos(t)) / l2
         if not -1.0 <= c <= 1.0:
             raise ValidationError("theta11", f"no configuration of the family at theta_11 = {t}",
                                   value=t)
@@ -168,6 +174,13 @@ class TwoFingerPlanar:
     def grasp_at_pose(self, pose: Any) -> Grasp:
         """The grasp with the object at ``pose`` and the fingers by :meth:`inverse_kinematics`."""
         return self.grasp(self.inverse_kinematics(pose), pose)
+
+
+def _positive_length(v: Any, name: str) -> float:
+    if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            and v > 0):
+        raise ValidationError(name, f"must be a finite number > 0 m, got {v!r}", value=v)
+    return float(v)
 
 
 def _wrap(a: float) -> float:
@@ -204,6 +217,7 @@ def two_finger_planar(
     masses: Sequence[float] | None = None,
     com: Sequence[float] | None = None,
     inertias: Sequence[float] | None = None,
+    tip_radius: float | None = None,
 ) -> TwoFingerPlanar:
     """The thesis' planar two-finger hand (Figs. 4.6, 5.4) and its block.
 
@@ -224,6 +238,13 @@ def two_finger_planar(
         ``(h_1, h_2)`` m (default mid-link) and ``I_zz`` about the CoM
         ``(m_1 d_1^2, m_2 d_2^2)`` kg m^2 (default slender rods) for §5.3.3's
         finger dynamics; without masses the chains have kinematics only.
+    tip_radius:
+        None (default): point fingertips and fixed contacts, as in the thesis.
+        A radius (m): spherical fingertips centred at the tool frames that
+        **roll** on the block's sides (rolling contacts, Theorem 5.3); the
+        block then has a :class:`~gforce.surfaces.Box` surface and the family
+        of :meth:`~TwoFingerPlanar.configuration` puts the balls' centres
+        ``tip_radius`` outside its sides.
 
     Returns a :class:`TwoFingerPlanar`; its :meth:`~TwoFingerPlanar.grasp_at`
     gives Ex. 4.3's grasp at ``theta_11``, :meth:`~TwoFingerPlanar.grasp_at_pose`
@@ -235,16 +256,20 @@ def two_finger_planar(
         if not (math.isfinite(v) and v > 0):
             raise ValidationError(name, f"must be finite and > 0 m, got {v!r}", value=v)
     s, w = float(spacing), float(width)
-    f1 = Finger(_finger(s / 2.0, l1, l2, 1.0, masses, com, inertias))
-    f2 = Finger(_finger(-s / 2.0, l1, l2, -1.0, masses, com, inertias))
+    rolling = tip_radius is not None
+    r = _positive_length(tip_radius, "tip_radius") if rolling else 0.0
+    tip = Sphere(r) if rolling else None
+    f1 = Finger(_finger(s / 2.0, l1, l2, 1.0, masses, com, inertias), tip=tip)
+    f2 = Finger(_finger(-s / 2.0, l1, l2, -1.0, masses, com, inertias), tip=tip)
     hand = Hand((f1, f2))
-    c1 = Contact("point", mu=mu, point=[w / 2.0, 0.0], normal=[1.0, 0.0])
-    c2 = Contact("point", mu=mu, point=[-w / 2.0, 0.0], normal=[-1.0, 0.0])
+    c1 = Contact("point", mu=mu, point=[w / 2.0, 0.0], normal=[1.0, 0.0], rolling=rolling)
+    c2 = Contact("point", mu=mu, point=[-w / 2.0, 0.0], normal=[-1.0, 0.0], rolling=rolling)
     izz = object_mass * (w * w + float(height) ** 2) / 12.0
-    model = TwoFingerPlanar(hand, Object(None, object_mass, izz, None, planar=True), (c1, c2),
-                            (l1, l2), s, w)
+    surface = Box(w / 2.0, float(height) / 2.0, w / 2.0) if rolling else None
+    model = TwoFingerPlanar(hand, Object(surface, object_mass, izz, None, planar=True),
+                            (c1, c2), (l1, l2), s, w, r)
     _, pose = model.configuration(math.pi / 4.0)
-    model = TwoFingerPlanar(hand, model.obj.with_pose(pose), (c1, c2), (l1, l2), s, w)
+    model = TwoFingerPlanar(hand, model.obj.with_pose(pose), (c1, c2), (l1, l2), s, w, r)
     model.grasp_at(math.pi / 4.0)  # validates mu and the geometry now, not at first use
     return model
 
@@ -385,6 +410,7 @@ def three_finger_spatial(
     height: float = 0.09,
     palm_radius: float = 0.07,
     link_mass: float = 0.03,
+    tip_radius: float | None = None,
 ) -> ThreeFingerSpatial:
     """A spatial hand of three fingers around a sphere or a box (palm at z = 0, z up).
 
@@ -413,6 +439,11 @@ def three_finger_spatial(
         Distance of the finger bases from the palm's centre line, m.
     link_mass:
         kg per link (slender rods).
+    tip_radius:
+        None (default): point fingertips, fixed contacts.  A radius (m):
+        spherical fingertips centred at the tool frames, touching the object at
+        the same points and **rolling** on it (rolling contacts, Theorem 5.3);
+        the box then has a :class:`~gforce.surfaces.Box` surface.
 
     >>> h = three_finger_spatial()
     >>> h.hand.m, [c.mu for c in h.contacts], h.q_nominal.shape
@@ -421,8 +452,6 @@ def three_finger_spatial(
     >>> g.G.shape, g.J_h.shape, bool(g.is_force_closure())
     ((6, 9), (9, 9), True)
     """
-    from .surfaces import Sphere
-
     if shape not in ("sphere", "box"):
         raise ValidationError("shape", f"must be 'sphere' or 'box', got {shape!r}", value=shape)
     if joints_per_finger not in (3, 4):
@@ -451,23 +480,27 @@ def three_finger_spatial(
         radial = [n.copy() for n in normals]
         bases = [np.array([palm_radius, 0.0, 0.0]), np.array([-palm_radius, 0.5 * r, 0.0]),
                  np.array([-palm_radius, -0.5 * r, 0.0])]
-        surface = None
+        surface = Box(r, r, r) if tip_radius is not None else None
         inertia = object_mass * (2.0 * r) ** 2 / 6.0 * np.eye(3)
+    rolling = tip_radius is not None
+    rt = _positive_length(tip_radius, "tip_radius") if rolling else 0.0
+    tips = [p + rt * n for p, n in zip(points, normals, strict=True)]   # fingertip centres
     h0 = 0.02
     # link lengths: reach ~1.4x the base-to-contact distance, elbows well bent
     reach = max(float(np.linalg.norm(p + np.array([0, 0, height]) - b - np.array([0, 0, h0])))
-                for p, b in zip(points, bases, strict=True))
+                for p, b in zip(tips, bases, strict=True))
     lengths = ([0.75 * reach, 0.65 * reach] if joints_per_finger == 3
                else [0.55 * reach, 0.5 * reach, 0.4 * reach])
-    fingers = tuple(Finger(_flexion_finger(b, u, lengths, h0, link_mass))
+    fingers = tuple(Finger(_flexion_finger(b, u, lengths, h0, link_mass),
+                           tip=Sphere(rt) if rolling else None)
                     for b, u in zip(bases, radial, strict=True))
     hand = Hand(fingers)
     pose = lie.transform(None, [0.0, 0.0, float(height)])
     obj = Object(surface, float(object_mass), inertia, pose)
-    contacts = tuple(Contact("point", mu=float(mu), point=p, normal=n)
+    contacts = tuple(Contact("point", mu=float(mu), point=p, normal=n, rolling=rolling)
                      for p, n in zip(points, normals, strict=True))
     q = np.concatenate([_flexion_ik(p + pose[:3, 3], b, u, lengths, h0)
-                        for p, b, u in zip(points, bases, radial, strict=True)])
+                        for p, b, u in zip(tips, bases, radial, strict=True)])
     return ThreeFingerSpatial(hand, obj, contacts, q, shape, joints_per_finger)
 
 

@@ -53,6 +53,7 @@ __all__ = [
     "Ellipsoid",
     "Sphere",
     "Cylinder",
+    "Box",
     "ParametricSurface",
     "first_fundamental_form",
     "second_fundamental_form",
@@ -411,6 +412,28 @@ class Surface(ABC):
         T = torsion_form(frame, M, df, ddf)
         return SurfaceGeometry(c.name, uu, f, frame, M, K, T)
 
+    def local_geometry(self, chart: Chart, u: np.ndarray) -> SurfaceGeometry:
+        """:meth:`geometry` on the per-tick path: no checks, closed forms where known.
+
+        ``chart`` must be one of :attr:`charts` (a :class:`Chart`, not a name)
+        and ``u`` (2,) a float array inside its domain -- the caller checks
+        (rolling contacts in a control loop or a simulation step).  The named
+        surfaces (:class:`Plane`, :class:`Sphere`, :class:`Cylinder`,
+        :class:`Box`) give ``M``, ``K``, ``T`` and the Gauss frame in closed
+        form (agreeing with :meth:`geometry` to rounding); any other surface
+        uses the general formulas of :meth:`geometry`.  The arrays may be shared
+        with the surface (read-only): copy before writing.
+        """
+        f, df, ddf = self._evaluate(chart, u)
+        f = np.asarray(f, dtype=float)
+        df = np.asarray(df, dtype=float)
+        ddf = np.asarray(ddf, dtype=float)
+        n = outward_normal(df, chart.orientation)
+        frame = gauss_frame(df, n)
+        M = metric_tensor(frame, df)
+        K = curvature_form(M, second_fundamental_form(n, ddf))
+        return SurfaceGeometry(chart.name, u, f, frame, M, K, torsion_form(frame, M, df, ddf))
+
     def gauss_frame(self, u: Any, chart: str | Chart | None = None) -> np.ndarray:
         """Normalised Gauss frame (3, 3), columns x, y, z (eq. 3.5)."""
         return self.geometry(u, chart).frame
@@ -567,6 +590,10 @@ class Plane(Surface):
     def _guess(self, chart, p):
         return p[:2].copy()
 
+    def local_geometry(self, chart: Chart, u: np.ndarray) -> SurfaceGeometry:
+        return SurfaceGeometry(chart.name, u, np.array([u[0], u[1], 0.0]), np.eye(3),
+                               np.eye(2), np.zeros((2, 2)), np.zeros((1, 2)))
+
     def __repr__(self) -> str:
         return "Plane()"
 
@@ -642,6 +669,25 @@ class Sphere(Ellipsoid):
         r = _positive(radius, "radius")
         super().__init__(r, r, r)
         self.radius = r
+        self._K = np.eye(2) / r
+        self._K.setflags(write=False)
+
+    def local_geometry(self, chart: Chart, u: np.ndarray) -> SurfaceGeometry:
+        # Ex. 3.5: M = diag(r, +-r cos u), K = I / r, T = (0, -tan u / r) on both charts
+        r = self.radius
+        cu, su = math.cos(u[0]), math.sin(u[0])
+        cv, sv = math.cos(u[1]), math.sin(u[1])
+        if chart.name == "f":
+            n = (cu * cv, -cu * sv, su)
+            frame = np.array([[-su * cv, -sv, n[0]], [su * sv, -cv, n[1]], [cu, 0.0, n[2]]])
+            m22 = r * cu
+        else:
+            n = (-cu * cv, su, cu * sv)
+            frame = np.array([[su * cv, -sv, n[0]], [cu, 0.0, n[1]], [-su * sv, -cv, n[2]]])
+            m22 = -r * cu
+        return SurfaceGeometry(chart.name, u, r * np.array(n), frame,
+                               np.array([[r, 0.0], [0.0, m22]]), self._K,
+                               np.array([[0.0, -su / (cu * r)]]))
 
     def __repr__(self) -> str:
         return f"Sphere({self.radius!r})"
@@ -683,8 +729,75 @@ class Cylinder(Surface):
             t += 2 * math.pi
         return np.array([t, p[2]])
 
+    def local_geometry(self, chart: Chart, u: np.ndarray) -> SurfaceGeometry:
+        r = self.radius
+        ct, st = math.cos(u[0]), math.sin(u[0])
+        frame = np.array([[-st, 0.0, ct], [ct, 0.0, st], [0.0, 1.0, 0.0]])
+        return SurfaceGeometry(chart.name, u, np.array([r * ct, r * st, u[1]]), frame,
+                               np.diag([r, 1.0]), np.diag([1.0 / r, 0.0]), np.zeros((1, 2)))
+
     def __repr__(self) -> str:
         return f"Cylinder({self.radius!r})"
+
+
+class Box(Surface):
+    """The six faces of the box ``|x| <= a, |y| <= b, |z| <= c`` (half sides, m).
+
+    One chart per face, named after its outward normal (``"+x"``, ``"-x"``,
+    ``"+y"``, ``"-y"``, ``"+z"``, ``"-z"``): ``f(u) = centre + u1 e1 + u2 e2``
+    on the open face (its edges excluded), right-handed (``e1 x e2`` the outward
+    normal).  The ``x`` faces have ``e1 = +-y``, ``e2 = z``; the ``y`` faces
+    ``e1 = -+x``, ``e2 = z``; the ``z`` faces ``e1 = +-x``, ``e2 = y``: so
+    ``u1`` runs horizontally round the box and ``u2`` up the side faces.  Each
+    face is flat: Gauss frame ``(e1, e2, n)``, ``M = I``, ``K = 0``, ``T = 0``.
+    The edges are not smooth, so a contact rolling off a face has no chart to
+    go on (its coordinate leaves the face's domain).
+
+    >>> box = Box(1.0, 0.5, 0.25)
+    >>> box.locate([1.0, 0.2, -0.1])[0], box.normal([0.2, -0.1], "+x").tolist()
+    ('+x', [1.0, 0.0, 0.0])
+    """
+
+    # name, axis of the normal, its sign, e1 (axis, sign), e2 axis
+    _FACES = (("+x", 0, 1.0, (1, 1.0), 2), ("-x", 0, -1.0, (1, -1.0), 2),
+              ("+y", 1, 1.0, (0, -1.0), 2), ("-y", 1, -1.0, (0, 1.0), 2),
+              ("+z", 2, 1.0, (0, 1.0), 1), ("-z", 2, -1.0, (0, -1.0), 1))
+
+    def __init__(self, a: float, b: float, c: float) -> None:
+        self.a = _positive(a, "a")
+        self.b = _positive(b, "b")
+        self.c = _positive(c, "c")
+        half = (self.a, self.b, self.c)
+        charts, axes = [], {}
+        for name, k, sgn, (i1, s1), i2 in self._FACES:
+            e = np.eye(3)
+            charts.append(Chart(name, (-half[i1], -half[i2]), (half[i1], half[i2]), 1))
+            axes[name] = (sgn * half[k] * e[k], s1 * e[i1], e[i2], sgn * e[k])
+        self._charts = tuple(charts)
+        self._axes = axes
+        self._frames = {n: np.column_stack(v[1:]) for n, v in axes.items()}
+
+    @property
+    def charts(self) -> tuple[Chart, ...]:
+        return self._charts
+
+    def _evaluate(self, chart, u):
+        c0, e1, e2, _ = self._axes[chart.name]
+        return c0 + u[0] * e1 + u[1] * e2, np.column_stack([e1, e2]), np.zeros((3, 2, 2))
+
+    def _guess(self, chart, p):
+        c0, e1, e2, n = self._axes[chart.name]
+        d = p - c0
+        return np.array([d @ e1, d @ e2])
+
+    def local_geometry(self, chart: Chart, u: np.ndarray) -> SurfaceGeometry:
+        c0, e1, e2, _ = self._axes[chart.name]
+        return SurfaceGeometry(chart.name, u, c0 + u[0] * e1 + u[1] * e2,
+                               self._frames[chart.name].copy(), np.eye(2), np.zeros((2, 2)),
+                               np.zeros((1, 2)))
+
+    def __repr__(self) -> str:
+        return f"Box({self.a!r}, {self.b!r}, {self.c!r})"
 
 
 class ParametricSurface(Surface):

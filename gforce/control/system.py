@@ -61,7 +61,8 @@ class HandObjectSystem:
         (planar: ``I_zz``); its frame is at the centre of mass and its pose
         the nominal pose.
     contacts:
-        One fixed (non-rolling) contact per finger.
+        One contact per finger: fixed (eq. 3.57) or rolling (eq. 3.58; the
+        finger needs a tip surface and the object a surface).
     gravity:
         (3,) m/s^2 in the palm frame (default ``(0, 0, -9.81)``); planar
         systems need it in the xy-plane, e.g. ``(0, -9.81, 0)``.
@@ -98,10 +99,11 @@ class HandObjectSystem:
             if not isinstance(c, Contact):
                 raise ValidationError("contacts", f"expected a Contact, got "
                                       f"{type(c).__name__}", index=i, value=c)
-            if c.rolling:
-                raise ContactError("contacts", "a HandObjectSystem has fixed contacts; rolling "
-                                   "contacts (Theorem 5.3) are not supported here", index=i)
-            if c.tip_point is None and self.hand.fingers[i].tip is not None:
+            if c.rolling and (self.hand.fingers[i].tip is None or self.obj.surface is None):
+                raise ContactError("contacts", "a rolling contact needs a fingertip surface "
+                                   "(Finger(tip=...)) and an object surface "
+                                   "(Object(surface=...))", index=i)
+            if c.tip_point is None and self.hand.fingers[i].tip is not None and not c.rolling:
                 raise ContactError("contacts", "a finger with a tip surface needs the contact's "
                                    "tip_point (in the tool frame)", index=i)
         object.__setattr__(self, "contacts", cs)
@@ -153,11 +155,19 @@ class HandObjectSystem:
                    for i, c in enumerate(self.contacts))
 
     @property
+    def rolling(self) -> tuple[bool, ...]:
+        """Per contact: True for a rolling contact (Theorem 5.3), False for a fixed one."""
+        return tuple(bool(c.rolling) for c in self.contacts)
+
+    @property
     def tip_points(self) -> np.ndarray:
-        """(k, 3) the contact point on each fingertip in its tool frame, m."""
+        """(k, 3) the contact point on each fingertip in its tool frame, m (rolling
+        contacts: where they touch at the nominal configuration)."""
         out = np.zeros((self.k, 3))
         for i, c in enumerate(self.contacts):
-            if c.tip_point is not None:
+            if c.rolling:
+                out[i] = self.grasp().structure.tip_points[i]
+            elif c.tip_point is not None:
                 out[i] = as_vector(c.tip_point, "tip_point", 3)
         return out
 
@@ -175,10 +185,10 @@ class HandObjectSystem:
         base = self._cache.get("grasp")
         if base is None:
             g_po = self.obj.pose if pose is None else self.obj.with_pose(pose).pose
-            tips = self.tip_points
-            cs = tuple(Contact(c.model, c.mu, c.gamma, c.point, c.normal, c.u, c.chart,
-                               tips[i] if c.tip_point is None else c.tip_point, c.elliptic,
-                               False) for i, c in enumerate(self.contacts))
+            cs = tuple(c if c.rolling else Contact(
+                c.model, c.mu, c.gamma, c.point, c.normal, c.u, c.chart,
+                np.zeros(3) if c.tip_point is None else c.tip_point, c.elliptic, False)
+                for c in self.contacts)
             base = Grasp.from_hand(self.hand, self.obj.with_pose(g_po), cs, qq)
             self._cache["grasp"] = base
             return base
@@ -276,6 +286,10 @@ class HandObjectSystem:
         :meth:`inverse_kinematics` at ``pose0``; given ones are checked to
         touch, within 1e-6 m); ``twist0`` (d,): the object's body twist (default
         zero), the joint rates then being ``J_h^+ G^T twist0`` (Problem 3.1(b)).
+        With rolling contacts the state carries their coordinates
+        (``contact_coords``), read off the poses (the inverse kinematics keeps
+        the nominal contact points, so away from the nominal configuration the
+        surfaces must still be tangent there, else a ContactError).
         """
         g = self.obj.pose if pose0 is None else self.obj.with_pose(pose0).pose
         if q0 is None:
@@ -289,7 +303,17 @@ class HandObjectSystem:
                                    f"contact {i} on the object", index=i, value=float(gaps[i]))
         V = np.zeros(self.d) if twist0 is None else as_vector(twist0, "twist0", self.d).copy()
         dq = np.zeros(self.m) if not np.any(V) else self.grasp(q, g).joint_velocity(V).qdot
-        return HandObjectState(q=q, dq=dq, pose=g.copy(), twist=V, t=0.0)
+        coords = self._rolling_coordinates(q, g) if any(self.rolling) else None
+        return HandObjectState(q=q, dq=dq, pose=g.copy(), twist=V, t=0.0, contact_coords=coords)
+
+    def _rolling_coordinates(self, q: np.ndarray, g: np.ndarray) -> tuple:
+        """The rolling contacts' coordinates at ``q``, ``g`` (ContactError unless tangent)."""
+        qs = self.hand.split(q)
+        P = self.contact_points(g)
+        obj = self.obj.with_pose(g)
+        return tuple(c.rolling_coordinates(self.hand.fingers[i], obj, i,
+                                           self.hand.fingers[i].pose(qs[i]), P[i])
+                     if c.rolling else None for i, c in enumerate(self.contacts))
 
     # -- named systems -----------------------------------------------------------------
     @classmethod

@@ -15,7 +15,7 @@ jets of order ``N``, exact to rounding.  The formulas are those of
 
 Charts with a closed form here: :class:`~gforce.surfaces.Plane`,
 :class:`~gforce.surfaces.Ellipsoid` (and :class:`~gforce.surfaces.Sphere`),
-:class:`~gforce.surfaces.Cylinder`; a
+:class:`~gforce.surfaces.Cylinder`, :class:`~gforce.surfaces.Box`; a
 :class:`~gforce.surfaces.ParametricSurface` is evaluated by calling its ``f`` on
 jets (it must be written with NumPy functions, as for its complex step).  Any
 other surface gets ``M, K, T`` at order 0 from :meth:`Surface.geometry` and a
@@ -36,7 +36,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..surfaces import Chart, Cylinder, Ellipsoid, ParametricSurface, Plane, Surface
+from ..surfaces import Box, Chart, Cylinder, Ellipsoid, ParametricSurface, Plane, Surface
 from . import jets as jt
 from .errors import MissingDerivatives
 from .jets import Jet
@@ -77,6 +77,10 @@ def chart_jet(surface: Surface, chart: Chart, u: Jet) -> Jet | None:
     if isinstance(surface, Cylinder):
         r = surface.radius
         return jt.stack([r * jt.cos(u1), r * jt.sin(u1), u2], axis=-1)
+    if isinstance(surface, Box):
+        c0, e1, e2, _ = surface._axes[chart.name]
+        return jt.stack([u1 * float(e1[k]) + u2 * float(e2[k]) + float(c0[k])
+                         for k in range(3)], axis=-1)
     if isinstance(surface, ParametricSurface):
         return _user_chart(surface, u)
     return None
