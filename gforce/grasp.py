@@ -60,6 +60,7 @@ import numpy as np
 from . import closure, lie
 from ._validate import as_matrix, as_vector, check_finite
 from .cones import ContactCone, ContactModel, wrench_basis
+from .contact import ContactCoordinates
 from .errors import (
     ContactError,
     NonFiniteError,
@@ -77,7 +78,6 @@ from .hand import (
     contact_frame_planar,
     write_pose,
 )
-from .contact import ContactCoordinates
 from .subspaces import RANK_RTOL as _RANK_RTOL
 from .subspaces import left_null_basis, null_basis, numerical_rank, range_basis
 from .surfaces import Chart, SurfaceGeometry

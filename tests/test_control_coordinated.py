@@ -319,7 +319,7 @@ def test_construction_errors():
     with pytest.raises(ShapeError, match="gains"):
         CoordinatedController(planar, thesis_circle(0.2, 1.2, 0.2), g6)
     with pytest.raises(ValidationError, match="law"):
-        CoordinatedController(planar, thesis_circle(0.2, 1.2, 0.2), g3, law="thm5.3")
+        CoordinatedController(planar, thesis_circle(0.2, 1.2, 0.2), g3, law="thm5.4")
     with pytest.raises(ValidationError, match="allocation"):
         CoordinatedController(planar, thesis_circle(0.2, 1.2, 0.2), g3, allocation="lp")
     with pytest.raises(ValidationError, match="socp"):

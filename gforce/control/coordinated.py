@@ -1,4 +1,5 @@
-"""Coordinated manipulation with fixed contacts: Theorems 5.1 and 5.2, with per-tick allocation.
+"""Coordinated manipulation: Theorems 5.1 and 5.2 (fixed contacts) and 5.3 (rolling
+contacts), with per-tick allocation.
 
 The hand (eq. 5.23), the object (eq. 5.17 with gravity) and the contact
 constraint (eqs. 5.14-5.15) are those of :mod:`gforce.control.dynamics`.  Both
@@ -34,6 +35,13 @@ the position loop in the chosen orientation parametrisation
   system's ``q_nominal``), which moves the fingers' internal motions
   (eq. 3.64) without touching the object.
 
+* ``law="thm5.3"`` (eq. 5.45; rolling contacts, non-redundant fingers): the
+  same with the rolling terms of :class:`gforce.control.rolling.RollingDynamics`
+  -- ``G``, ``J_h`` at the measured contact coordinates
+  (``state.contact_coords``), ``q''_ref = J_h^-1 (G^T V'_ref + G_dot^T V -
+  J_h_dot q')`` (eq. 5.47) -- and the force loop of §5.3.2 below.  Fixed
+  contacts of the same hand are allowed (their ``G_dot`` is zero).
+
 Contact forces, from the same dynamics terms:
 
 * ``allocation="analytic"``: the thesis' ``x = G^+ w + x_o^d`` (eq. 5.19);
@@ -58,6 +66,21 @@ the analytic law exactly ``x_o - x_o^d`` -- and ``x = x_target - K_I int
 e_f``, ``K_I`` (``gains.KI``) leaving ``eta(G)`` invariant (checked); without
 measurements the squeeze is fed forward and ``e_f`` is None.
 
+Theorem 5.3's force loop (``delta``, 1/s).  ``eta(G)`` moves with the contacts,
+so the integral loop cannot be used; eq. 5.45 asks instead for ``x_o^d -
+e_f'/delta - G^+ G_dot e_f / delta``, which (with eq. 5.49) makes the error
+obey eq. 5.51, ``e_f' = -(delta I + G^+ G_dot) e_f``: the ``G^+ G_dot`` term keeps
+``e_f`` in the moving ``eta(G)`` (``d/dt (G e_f) = -delta G e_f``), and by
+Lemma 5.1 ``|e_f|`` decays at least at ``delta - max ||G^+ G_dot||``.  The law
+contains the error's own rate, so in a sampled loop it is realised through
+eq. 5.51 itself: the contact forces a state carries are those the previous
+tick's torques produced, ``e_f`` of that tick is read off them
+(``P_eta (x_measured - x_target)`` in that tick's frames), carried over the
+period ``h`` by eq. 5.51 (``e^{-delta h} (I - h A + h^2 A^2 / 2)``, ``A = G^+
+G_dot`` frozen over the period) and put into eq. 5.45 with ``e_f'`` from
+eq. 5.51 -- so the law asks for ``x_target + e_f(t)`` and the error follows
+eq. 5.51 tick by tick.  The squeeze is projected onto ``eta(G(t))`` every tick.
+
 >>> import numpy as np
 >>> from gforce.control import HandObjectSystem, Gains, hold
 >>> sys = HandObjectSystem.two_finger_planar()
@@ -80,7 +103,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg.lapack import dgesv as _dgesv
 
-from ..errors import InfeasibleWrench, ShapeError, ValidationError
+from ..errors import InfeasibleWrench, ShapeError, SingularContactGeometry, ValidationError
 from ..subspaces import null_basis
 from .dynamics import HandObjectDynamics
 from .errors import AllocationInfeasible, GraspConditionError, SingularHandJacobian
@@ -93,7 +116,7 @@ from .trajectory import Trajectory
 __all__ = ["CoordinatedController", "LAWS", "ALLOCATIONS"]
 
 #: The coordinated laws.
-LAWS = ("thm5.1", "thm5.2")
+LAWS = ("thm5.1", "thm5.2", "thm5.3")
 #: The contact-force choices.
 ALLOCATIONS = ("analytic", "socp")
 
@@ -111,8 +134,9 @@ class CoordinatedController:
         :class:`~gforce.control.gains.Gains` of dimension d (``gains.KI``: the
         force loop's ``K_I``, or None).
     law:
-        ``"thm5.1"`` (needs a square ``J_h``: every finger non-redundant) or
-        ``"thm5.2"`` (any ``J_h`` of full row rank).
+        ``"thm5.1"`` (needs a square ``J_h``: every finger non-redundant),
+        ``"thm5.2"`` (any ``J_h`` of full row rank) or ``"thm5.3"`` (rolling
+        contacts, ``J_h`` square; the state must carry ``contact_coords``).
     allocation:
         ``"analytic"`` or ``"socp"`` (module docstring).
     orientation:
@@ -138,6 +162,10 @@ class CoordinatedController:
         The least :func:`~gforce.control.dynamics.jacobian_measure` of a
         finger's block of ``J_h`` accepted; below it the tick raises
         :class:`~gforce.control.errors.SingularHandJacobian`.
+    delta:
+        ``thm5.3`` only: the force loop's rate ``delta`` (1/s, default 10) of
+        eqs. 5.45, 5.51 (the gains' ``KI`` must be None: the theorem has no
+        integral loop).
     """
 
     def __init__(self, system: HandObjectSystem, trajectory: Trajectory, gains: Gains, *,
@@ -148,7 +176,7 @@ class CoordinatedController:
                  margin: float = 0.0, safety: float = 1.0, torque_limit: Any = None,
                  f_max: Any = None, on_infeasible: str = "raise",
                  null_space: tuple[float, float] | str | None = None, q_rest: Any = None,
-                 singular_tol: float = 1e-6) -> None:
+                 singular_tol: float = 1e-6, delta: float | None = None) -> None:
         if not isinstance(system, HandObjectSystem):
             raise ValidationError("system", f"expected a HandObjectSystem, got "
                                   f"{type(system).__name__}", value=system)
@@ -186,17 +214,21 @@ class CoordinatedController:
                                       "(Assumption 5.2)", t=None, condition="stable")
         self._check_law_shape(grasp)
         self.singular_tol = float(singular_tol)
+        self._rolling = None
+        self.delta = None
 
         # internal forces: eta(G), the projector and the desired squeeze
         E = null_basis(dyn.G)
         self._P_eta = E @ E.T
         self._E = E
         self._squeeze_fn: Callable[[float], Any] | None = None
+        self._xs = np.zeros(n)
         if callable(squeeze):
             self._squeeze_fn = squeeze
             self._xod = np.zeros(n)
         else:
-            self._xod = self._project_squeeze(squeeze, grasp)
+            self._xs = self._raw_from(squeeze, grasp)
+            self._xod = self._P_eta @ self._xs
         self._KI = None if gains.KI is None else check_force_gain(gains.KI, E)
 
         # thm5.2's posture term
@@ -243,6 +275,15 @@ class CoordinatedController:
             raise ValidationError("allocation", "margin, safety, torque_limit, f_max and "
                                   "backend apply to allocation='socp' only")
         self._margin, self._safety = float(margin), float(safety)
+        if law == "thm5.3":
+            self._init_rolling(delta, gains)
+        elif delta is not None:
+            raise ValidationError("delta", "delta is Theorem 5.3's force-loop rate: it applies "
+                                  "to law='thm5.3' only", value=delta)
+        elif any(system.rolling):
+            raise ValidationError("law", f"the system has rolling contacts "
+                                  f"{[i for i, r in enumerate(system.rolling) if r]}: use "
+                                  f"law='thm5.3' (Theorem 5.3)", value=law)
         self.reset()
 
     # -- construction helpers ----------------------------------------------------
@@ -251,9 +292,10 @@ class CoordinatedController:
         for i in range(self.system.k):
             ni = dyn.finger_rows[i].stop - dyn.finger_rows[i].start
             mi = dyn.finger_cols[i].stop - dyn.finger_cols[i].start
-            if self.law == "thm5.1" and ni != mi:
+            if self.law in ("thm5.1", "thm5.3") and ni != mi:
                 raise GraspConditionError(
-                    "law", f"Theorem 5.1 needs non-redundant fingers (J_h square), but finger "
+                    "law", f"Theorem {self.law[3:]} needs non-redundant fingers (J_h square), "
+                    f"but finger "
                     f"{i} has {mi} joints for {ni} contact-force components; use law='thm5.2'"
                     if mi > ni else f"Theorem 5.1 needs J_h square, but finger {i} has {mi} "
                     f"joints for {ni} components (the grasp is not manipulable)",
@@ -264,7 +306,8 @@ class CoordinatedController:
                     f"J_h cannot be onto (the grasp is not manipulable)", condition="J_h",
                     index=i, value=(ni, mi))
 
-    def _project_squeeze(self, squeeze: Any, grasp: Any) -> np.ndarray:
+    def _raw_from(self, squeeze: Any, grasp: Any) -> np.ndarray:
+        """The squeeze (n,) before its projection onto ``eta(G)``."""
         n = self.n
         if np.isscalar(squeeze):
             s = float(squeeze)
@@ -274,15 +317,16 @@ class CoordinatedController:
             o = grasp.offsets
             for i, c in enumerate(grasp.cones):
                 x[o[i] + c.normal_index] = s
-        else:
-            x = state_vector(squeeze, "squeeze", n).copy()
-        return self._P_eta @ x
+            return x
+        return state_vector(squeeze, "squeeze", n).copy()
 
     def reset(self) -> None:
         """Clear the force loop's integral, the allocator's warm start and the last tick."""
         self._integral = np.zeros(self.n)
         self._t_prev: float | None = None
         self._last: ControlTick | None = None
+        self._prev_force: tuple | None = None          # thm5.3: (P_eta, x_target, G^+ G_dot, t)
+        self.rolling_terms = None
         if self.allocator is not None:
             self.allocator._warm = False
 
@@ -293,14 +337,110 @@ class CoordinatedController:
 
     @property
     def internal_force_basis(self) -> np.ndarray:
-        """Orthonormal basis (n, r) of ``eta(G)`` (constant for fixed contacts)."""
+        """Orthonormal basis (n, r) of ``eta(G)`` (constant for fixed contacts; for
+        ``thm5.3`` at the last tick's contacts)."""
+        if self.rolling_terms is not None:
+            return null_basis(self.rolling_terms.G)
         return self._E.copy()
 
     def desired_internal_force(self, t: float) -> np.ndarray:
-        """``x_o^d(t)`` (n,) N, projected onto ``eta(G)``."""
+        """``x_o^d(t)`` (n,) N, projected onto ``eta(G)`` (``thm5.3``: ``G`` of the last tick)."""
+        if self._rolling is not None:
+            P = self._P_eta if self.rolling_terms is None else self.rolling_terms.P_eta
+            return P @ self._raw_squeeze(t)
         if self._squeeze_fn is None:
             return self._xod.copy()
         return self._P_eta @ state_vector(self._squeeze_fn(t), "squeeze", self.n)
+
+    # -- Theorem 5.3 -----------------------------------------------------------------
+    def _init_rolling(self, delta: float | None, gains: Gains) -> None:
+        from .rolling import RollingDynamics
+
+        d = 10.0 if delta is None else delta
+        if not (isinstance(d, (int, float)) and not isinstance(d, bool) and math.isfinite(d)
+                and d > 0):
+            raise ValidationError("delta", f"must be a finite number > 0 1/s, got {delta!r}",
+                                  value=delta)
+        if gains.KI is not None:
+            raise ValidationError("gains", "Theorem 5.3 has no integral force loop (eta(G) "
+                                  "moves with the contacts); give KI=None and set delta",
+                                  value=gains.KI)
+        self.delta = float(d)
+        self._rolling = RollingDynamics(self.system, self.dynamics)
+
+    def _raw_squeeze(self, t: float) -> np.ndarray:
+        if self._squeeze_fn is not None:
+            return state_vector(self._squeeze_fn(t), "squeeze", self.n)
+        return self._xs
+
+    def _rolling_tick(self, t: float, state: HandObjectState, q: np.ndarray, dq: np.ndarray,
+                      g: np.ndarray, V: np.ndarray, t_start: float) -> np.ndarray:
+        """One tick of Theorem 5.3 (eq. 5.45; module docstring)."""
+        assert self._rolling is not None
+        try:
+            r = self._rolling.update(q, dq, g, V, state.contact_coords)
+        except SingularContactGeometry as exc:
+            raise SingularContactGeometry(f"t = {t:.6g} s: {exc}", index=exc.index) from None
+        self.rolling_terms = r
+        J, G = r.J_h, r.G
+        self._check_singular(r.measure, t)
+        ref = self.trajectory.at(t)
+        Vdot, e_p, e_v = self.param.reference(g, V, ref[0], ref[1], ref[2], self.gains.Kp,
+                                              self.gains.Kv, t)
+        w = r.M_o @ Vdot
+        w += r.b_o
+        rhs = G.T @ Vdot
+        rhs -= r.c_h                                  # G_dot^T V - J_h_dot q' (eq. 5.47)
+        qdd, info = _dgesv(J, rhs)[2:]
+        if info != 0:
+            raise SingularHandJacobian(f"t = {t:.6g} s: J_h is singular (LU pivot {info})",
+                                       t=float(t), measure=0.0)
+        tau0 = r.M @ qdd
+        tau0 += r.N
+        xod = r.P_eta @ self._raw_squeeze(t)
+        x_ref = r.G_pinv @ w
+        x_ref += xod
+        x_target, solution, saturated, infeasible = self._allocate(G, w, J, x_ref, tau0, t)
+        A = r.G_pinv @ r.G_dot                        # G^+ G_dot (n, n), 1/s
+        e_f = None
+        x = x_target
+        if state.contact_forces is not None:
+            xm = state_vector(state.contact_forces, "contact_forces", self.n)
+            delta = self.delta
+            assert delta is not None
+            if self._prev_force is None:              # first tick: the error as measured
+                e_f = r.P_eta @ (xm - x_target)
+            else:                                     # the last tick's error, carried by 5.51
+                P0, xt0, A0, t0 = self._prev_force
+                e_f = P0 @ (xm - xt0)
+                h = float(t - t0)
+                Ae = A0 @ e_f
+                e_f = math.exp(-delta * h) * (e_f - h * Ae + 0.5 * h * h * (A0 @ Ae))
+            edot = -(delta * e_f + A @ e_f)           # eq. 5.51
+            x = x_target - (edot + A @ e_f) / delta   # eq. 5.45: x_o^d - e_f'/d - G^+G' e_f/d
+            self._prev_force = (r.P_eta.copy(), x_target.copy(), A, float(t))
+        tau = J.T @ x
+        tau += tau0
+        if saturated and self._limits is not None:
+            np.clip(tau, -self._limits, self._limits, out=tau)
+        self._last = ControlTick(t, tau, x, solution, e_p, e_v, e_f,
+                                 time.perf_counter() - t_start, saturated, infeasible)
+        return tau
+
+    def _allocate(self, G: np.ndarray, w: np.ndarray, J: np.ndarray, x_ref: np.ndarray,
+                  tau0: np.ndarray, t: float) -> tuple[np.ndarray, Any, bool, Any]:
+        """``(x_target, solution, saturated, infeasible)``: the analytic ``x_ref`` or the
+        allocator's solution near it (the ``on_infeasible`` policy applied)."""
+        if self.allocator is None:
+            return x_ref, None, False, None
+        try:
+            solution = self.allocator.solve(G, w, J, x_ref, tau0)
+            return solution.x, solution, False, None
+        except InfeasibleWrench as exc:
+            err = AllocationInfeasible(exc, float(t))
+            if self.on_infeasible == "raise":
+                raise err from None
+            return self._saturated_forces(x_ref), None, True, err
 
     # -- the tick ---------------------------------------------------------------------
     def __call__(self, t: float, state: HandObjectState) -> np.ndarray:
@@ -324,6 +464,8 @@ class CoordinatedController:
             g = np.asarray(g, dtype=float)
             if g.shape != (4, 4):
                 raise ShapeError("pose", f"expected shape (4, 4), got {g.shape}")
+        if self._rolling is not None:
+            return self._rolling_tick(t, state, q, dq, g, V, t_start)
         dyn = self.dynamics
         terms = dyn.update(q, dq, g, V)              # kinematics, dynamics, grasp update
         J, G = terms.J_h, terms.G
@@ -350,21 +492,7 @@ class CoordinatedController:
             qdd = self._redundant_acceleration(terms, J, rhs, y, q, dq)
         tau0 = terms.M @ qdd
         tau0 += terms.N
-        solution = None
-        saturated = False
-        infeasible = None
-        if self.allocator is None:
-            x_target = x_ref
-        else:
-            try:
-                solution = self.allocator.solve(G, w, J, x_ref, tau0)
-                x_target = solution.x
-            except InfeasibleWrench as exc:
-                err = AllocationInfeasible(exc, float(t))
-                if self.on_infeasible == "raise":
-                    raise err from None
-                x_target = self._saturated_forces(x_ref)
-                saturated, infeasible = True, err
+        x_target, solution, saturated, infeasible = self._allocate(G, w, J, x_ref, tau0, t)
         e_f = None
         x = x_target
         if state.contact_forces is not None and self._KI is not None:

@@ -319,8 +319,8 @@ class HandObjectSystem:
     @classmethod
     def two_finger_planar(cls, mu: float | None = None, *, link_masses: Any = None,
                           link_gyration: Any = None, object_mass: float | None = None,
-                          gravity: Any = None, theta11: float = math.pi / 4.0
-                          ) -> HandObjectSystem:
+                          gravity: Any = None, theta11: float = math.pi / 4.0,
+                          tip_radius: float | None = None) -> HandObjectSystem:
         """The thesis' §5.3.3 system (Fig. 5.4), built from :func:`gforce.models.two_finger_planar`.
 
         Unit links, finger spacing and block width 2 m, point contacts with
@@ -328,6 +328,8 @@ class HandObjectSystem:
         1 kg with slender-rod radii of gyration, CoM mid-link, a 1 kg block,
         ``mu = 0.8``, gravity ``(0, -9.81, 0)``).  The nominal configuration is
         Ex. 4.3's family at ``theta11`` (rad), the object at ``(0, 2 sin theta11, 0)``.
+        ``tip_radius`` (m): ball fingertips of that radius rolling on the block's
+        sides instead of point fingertips (rolling contacts, Theorem 5.3).
         """
         from ..models import SECTION_5_3_3, two_finger_planar
 
@@ -339,7 +341,7 @@ class HandObjectSystem:
         model = two_finger_planar(p["mu"] if mu is None else mu, masses=lm,
                                   inertias=lm * dg * dg,
                                   object_mass=p["object_mass"] if object_mass is None
-                                  else object_mass)
+                                  else object_mass, tip_radius=tip_radius)
         q, pose = model.configuration(theta11)
         obj = model.obj.with_pose(pose)
         return cls(model.hand, obj, model.contacts,

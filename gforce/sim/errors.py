@@ -14,7 +14,7 @@ from typing import Any
 
 from ..errors import GforceError
 
-__all__ = ["SimulationError", "SimulationDiverged", "SingularConstraints"]
+__all__ = ["SimulationError", "SimulationDiverged", "SingularConstraints", "ChartsExhausted"]
 
 
 class SimulationError(GforceError):
@@ -36,3 +36,9 @@ class SingularConstraints(SimulationError):
     """The contact constraints became dependent (a finger at a singularity): the
     contact forces are not determined.  ``q`` holds the joint configuration."""
 
+
+
+class ChartsExhausted(SimulationError):
+    """A rolling contact ran off every chart of its surfaces (over a box's edge, off
+    a bounded chart): its coordinates cannot go on.  ``contact`` is its index and
+    ``coordinates`` its last ``(u_f, u_o, psi)`` (5,)."""

@@ -95,6 +95,12 @@ class SimResult:
     (N, k), ``controller_time`` (N,) s, ``residual`` (N, 2) (m, m/s),
     ``energy`` (N,) J.
 
+    With rolling contacts, ``contact_coords`` (N, k, 5) holds each row's contact
+    coordinates ``(u_f, u_o, psi)`` (NaN for fixed contacts) and
+    ``contact_charts`` their charts per row and contact (``(chart_f,
+    chart_o)``, None for fixed); ``internal_force_error`` then projects on
+    ``eta(G)`` of each row.
+
     ``slips`` lists the :class:`~gforce.sim.events.SlipEvent` s, ``allocation_events``
     the saturated or infeasible allocations, ``status`` is ``"completed"``,
     ``"slip"`` (stopped at the first slip) or ``"infeasible"`` (stopped on an
@@ -129,6 +135,8 @@ class SimResult:
     wall_time: float = 0.0
     config: dict[str, Any] = field(default_factory=dict)
     metrics: dict[str, Any] = field(default_factory=dict)
+    contact_coords: np.ndarray | None = None
+    contact_charts: tuple | None = None
 
     def __post_init__(self) -> None:
         if not self.metrics:

@@ -42,6 +42,7 @@ from .integrator import METHODS
 from .noise import MeasurementNoise
 from .plant import Plant
 from .result import SimResult, tracking_errors
+from .rolling import RollingPlant, RollingStepper
 from .stepper import Stepper
 
 __all__ = ["simulate", "control_periods"]
@@ -191,8 +192,14 @@ def simulate(
     ticks, sub = control_periods(t_final, dt, control_dt)
     cdt = dt * sub
     s0 = system.initial_state() if state0 is None else state0
-    plant = Plant.from_system(system, s0, drift_omega=drift_omega, compiled=compiled)
-    s = plant.state(s0.q, s0.dq, s0.pose, s0.twist)
+    rolling = any(getattr(system, "rolling", ()))
+    if rolling:                     # contact coordinates as extra states (NumPy path)
+        plant = RollingPlant.from_system(system, s0, drift_omega=drift_omega,
+                                         compiled=False if compiled is None else compiled)
+        s = plant.state(s0.q, s0.dq, s0.pose, s0.twist, s0.contact_coords)
+    else:
+        plant = Plant.from_system(system, s0, drift_omega=drift_omega, compiled=compiled)
+        s = plant.state(s0.q, s0.dq, s0.pose, s0.twist)
     res0 = plant.constraint_residual(s)
     if res0[0] > 1e-6 or res0[1] > 1e-6 * (1.0 + float(np.abs(s.V).max())):
         raise ValidationError("state0", f"the initial state breaks the contacts (position "
@@ -203,7 +210,13 @@ def simulate(
         from ..control.check import check_trajectory
         from ..control.trajectory import Trajectory
 
-        if isinstance(trajectory, Trajectory):
+        if isinstance(trajectory, Trajectory) and rolling:
+            from ..control.rolling import check_rolling_trajectory
+
+            check_rolling_trajectory(system, trajectory, t_final,
+                                     orientation=getattr(controller, "param", "rpy"),
+                                     state0=s0, delta=getattr(controller, "delta", None))
+        elif isinstance(trajectory, Trajectory):
             check_trajectory(system, trajectory, t_final, law=getattr(controller, "law", "thm5.1"),
                              orientation=getattr(controller, "param", "rpy"), q0=s.q)
     if noise is not None:
@@ -222,13 +235,14 @@ def simulate(
     CT = np.full(rows, np.nan)
     RES = np.full((rows, 2), np.nan)
     EN = np.full(rows, np.nan)
-    Nint = plant.grasp.internal_force_basis()
-    P_int = Nint @ Nint.T
+    COORDS = np.full((rows, k, 5), np.nan) if rolling else None
+    CHARTS: list = []
     detector = SlipDetector(plant.grasp.cones, plant.grasp.offsets, slip_tol)
     alloc_events: list[AllocationEvent] = []
     status, failure = "completed", None
     g_init = s.g.copy()
-    stepper = Stepper(plant, s, method, dt, disturbance)
+    stepper = RollingStepper(plant, s, method, dt, disturbance) if rolling \
+        else Stepper(plant, s, method, dt, disturbance)
     clock = time.perf_counter
     from ..control.state import HandObjectState
 
@@ -241,8 +255,10 @@ def simulate(
     last_row = -1
     for j in range(rows):
         t = j * cdt
+        coords = stepper.coords if rolling else None
         meas = HandObjectState(q=stepper.q.copy(), dq=stepper.dq.copy(), pose=stepper.g.copy(),
-                               twist=stepper.V.copy(), t=t, contact_forces=x_meas)
+                               twist=stepper.V.copy(), t=t, contact_coords=coords,
+                               contact_forces=x_meas)
         if noise is not None:
             meas = noise.sample(meas)
         c0 = clock()
@@ -263,6 +279,9 @@ def simulate(
         # the row of tick j: the state now, the contact forces under the torques just applied
         T[j], Q[j], DQ[j], TAU[j] = t, stepper.q, stepper.dq, tau
         POSE[j], TW[j] = stepper.g, stepper.V
+        if COORDS is not None:
+            COORDS[j] = stepper.state().eta
+            CHARTS.append(stepper.state().charts)
         gd = g_init if trajectory is None else np.asarray(trajectory.at(t)[0], dtype=float)
         POSE_D[j] = gd
         CT[j] = tick.wall_time if tick is not None else (c1 - c0)
@@ -298,13 +317,36 @@ def simulate(
               "drift_omega": drift_omega, "stop_on_slip": stop_on_slip, "slip_tol": slip_tol,
               "torque_limit": None if lim is None else lim.tolist(),
               "disturbance": disturbance is not None, "noise": noise is not None,
-              "compiled": plant.compiled,
+              "compiled": plant.compiled, "rolling": rolling,
               "controller": type(controller).__name__}
+    if rolling:
+        config["chart_switches"] = [[float(a), int(b)] for a, b in stepper.switches]
+    fint = _internal_errors(plant, X[:r] - XC[:r], COORDS, CHARTS, s)
     return SimResult(
         planar=plant.planar, t=T[:r], q=Q[:r], dq=DQ[:r], pose=POSE[:r], twist=TW[:r],
         pose_desired=POSE_D[:r], error=tracking_errors(POSE[:r], POSE_D[:r], plant.planar),
         e_p=EP[:r], e_v=EV[:r], e_f=EF[:r], x=X[:r], x_cmd=XC[:r],
-        internal_force_error=(X[:r] - XC[:r]) @ P_int.T, margins=MARG[:r], tau=TAU[:r],
+        internal_force_error=fint, margins=MARG[:r], tau=TAU[:r],
         controller_time=CT[:r], residual=RES[:r], energy=EN[:r], slips=list(detector.events),
         allocation_events=alloc_events, status=status, failure=failure,
-        slip_time=detector.unsafe_time.copy(), wall_time=wall, config=config)
+        slip_time=detector.unsafe_time.copy(), wall_time=wall, config=config,
+        contact_coords=None if COORDS is None else COORDS[:r],
+        contact_charts=tuple(CHARTS[:r]) if rolling else None)
+
+
+def _internal_errors(plant: Plant, dx: np.ndarray, coords: np.ndarray | None, charts: list,
+                     s0: Any) -> np.ndarray:
+    """The internal part (projection on ``eta(G)``) of each row of ``dx`` (N, n): ``G``
+    fixed, or for rolling contacts at each row's contact coordinates."""
+    if coords is None:
+        Nint = plant.grasp.internal_force_basis()
+        return dx @ (Nint @ Nint.T).T
+    out = np.full_like(dx, np.nan)
+    st = s0.copy()
+    for j in range(dx.shape[0]):
+        if not np.all(np.isfinite(dx[j])):
+            continue
+        st.eta, st.charts = coords[j], charts[j]
+        G = plant.grip_jacobian(st)
+        out[j] = dx[j] - G.T @ np.linalg.solve(G @ G.T, G @ dx[j])
+    return out
