@@ -40,6 +40,8 @@ from gforce.control import (
     HandObjectSystem,
     MinimumJerkPath,
     PlanarTrajectory,
+    Trajectory,
+    TrajectoryPoint,
 )
 from gforce.control.rolling import RollingDynamics
 from gforce.sim import simulate
@@ -165,3 +167,34 @@ def test_the_deviation_is_the_zero_order_hold():
         devs.append(position_deviation(system, gains, res)[0])
     ratio = devs[0] / devs[1]
     assert np.all((1.8 < ratio) & (ratio < 2.2)), ratio
+
+
+class _AsPrinted(Trajectory):
+    """Eq. 5.45 as printed feeds the desired orientation's *rate* ``phi_dot^d`` where the
+    acceleration ``phi_ddot^d`` belongs: the same trajectory with its angular
+    acceleration replaced by its angular rate."""
+
+    planar = True
+
+    def __init__(self, traj: Trajectory) -> None:
+        self.traj = traj
+        self.duration = traj.duration
+
+    def at(self, t: float) -> TrajectoryPoint:
+        p = self.traj.at(t)
+        accel = p.accel.copy()
+        accel[2] = p.twist[2]
+        return TrajectoryPoint(p.pose, p.twist, accel)
+
+
+def test_eq_5_45_as_printed_with_phi_dot_d_does_not_track():
+    """With ``phi_dot^d`` in the feed-forward (as printed) the orientation error leaves
+    eq. 5.50's response by tens of times what the corrected law's hold leaves."""
+    system, traj, gains, squeeze, dt, _ = planar_case()
+    devs = []
+    for tr in (traj, _AsPrinted(traj)):
+        ctl = CoordinatedController(system, tr, gains, law="thm5.3", delta=DELTA,
+                                    squeeze=squeeze)
+        res = simulate(system, ctl, traj, 1.0, dt, record_energy=False, check=False)
+        devs.append(position_deviation(system, gains, res)[0][1])
+    assert devs[1] > 20.0 * devs[0] and devs[1] > 0.01         # rad
