@@ -326,6 +326,43 @@ def test_thesis_latitude_loop_does_not_close_on_the_plane():
     assert gap > 0.5
 
 
+def test_holonomy_is_the_enclosed_curvature_only_modulo_2_pi_round_a_chart_pole():
+    """Prop. 4.4 holds exactly for a loop that bounds its region inside one chart, and
+    only modulo 2 pi otherwise: the latitude circle u1 = u0 rolled eastwards (the north
+    cap A = 2 pi (1 - sin u0) on its left) gives -delta psi = A in chart f_hat (the north
+    pole is an interior point there) but -delta psi = A - 2 pi in chart f, whose frames
+    turn once round the pole -- the -2 pi sin u0 of Step 3' (docs/thesis-errata.md)."""
+    pair = RollingPair(Sphere(1.0), Plane())
+    u0 = 0.5
+    c0, s0 = math.cos(u0), math.sin(u0)
+    area = 2 * math.pi * (1 - s0)  # k = 1
+
+    def east_hat(t):  # (c0 cos t, c0 sin t, s0) in f_hat = (-cos u cos v, sin u, cos u sin v)
+        u, v = math.asin(c0 * math.sin(t)), math.atan2(s0, -c0 * math.cos(t))
+        du = c0 * math.cos(t) / math.sqrt(1 - (c0 * math.sin(t)) ** 2)
+        dv = -s0 * c0 * math.sin(t) / ((c0 * math.cos(t)) ** 2 + s0**2)
+        return np.array([u, v]), np.array([du, dv])
+
+    p_hat = ContactCoordinates(east_hat(0.0)[0], [0.0, 0.0], 0.2, "f_hat", "f")
+    tr = lift_curve(pair, east_hat, p_hat, (0.0, 2 * math.pi))
+    assert np.allclose(tr.p[-1, :2], tr.p[0, :2], atol=1e-12)  # closed on the sphere
+    assert -(tr.p[-1, 4] - tr.p[0, 4]) == pytest.approx(area, rel=1e-9)
+
+    # the same motion in chart f = (cos u cos v, -cos u sin v, sin u): eastwards is v
+    # decreasing; the chart ends at v = -pi, so the last eps of the loop is added at the
+    # constant rate psi_dot = sin u0 of the latitude loop (Step 3')
+    eps, v0 = 0.02, math.pi - 0.01
+
+    def east(t):
+        return np.array([u0, v0 - t]), np.array([0.0, -1.0])
+
+    tr = lift_curve(pair, east, ContactCoordinates([u0, v0], [0.0, 0.0], 0.2),
+                    (0.0, 2 * math.pi - eps))
+    dpsi = tr.p[-1, 4] - tr.p[0, 4] + s0 * eps
+    assert dpsi == pytest.approx(2 * math.pi * s0, rel=1e-9)
+    assert -dpsi == pytest.approx(area - 2 * math.pi, rel=1e-9)  # equal only modulo 2 pi
+
+
 # ---------------------------------------------------------------------------
 # Chart switching and integration
 # ---------------------------------------------------------------------------
