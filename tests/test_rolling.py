@@ -26,7 +26,9 @@ from gforce.rolling import (
     hall_basis,
     lift_curve,
 )
-from gforce.surfaces import Cylinder, Ellipsoid, ParametricSurface, Plane, Sphere
+from gforce.rolling.plain_fields import forms_batch_closed, plain_geometry
+from gforce.rolling.surface_jets import forms_batch
+from gforce.surfaces import Box, Cylinder, Ellipsoid, ParametricSurface, Plane, Sphere
 
 rng = np.random.default_rng(20261216)
 
@@ -83,6 +85,28 @@ def test_vector_fields_are_montanas_equations(name):
         ctx = pair._base(p)[1]
         assert np.allclose(pair.fields_value(p.as_vector(), ctx), X, rtol=1e-9, atol=1e-10)
         assert np.allclose(pair.fields_batch(p.as_vector()[None], ctx)[0], X, atol=1e-10)
+
+
+@pytest.mark.parametrize("surface", [Plane(), Sphere(0.7), Ellipsoid(1.0, 0.8, 0.6),
+                                     Cylinder(0.5), Box(1.0, 0.5, 0.25), torus()],
+                         ids=repr)
+def test_plain_geometry_and_batched_forms_are_the_surface_geometry(surface):
+    """The float path (closed forms or the general formulas on floats) and the
+    batched closed forms agree with Surface.geometry and the per-point loop."""
+    for chart in surface.charts[:2]:
+        lo, hi = np.maximum(chart.lower, -0.8), np.minimum(chart.upper, 0.8)
+        U = rng.uniform(lo, hi, (6, 2))
+        for u in U:
+            g, ref = plain_geometry(surface, chart, u), surface.geometry(u, chart.name)
+            for a, b in ((g.frame, ref.frame), (g.M, ref.M), (g.K, ref.K), (g.T, ref.T)):
+                assert np.allclose(a, b, rtol=1e-12, atol=1e-12)
+        F = forms_batch_closed(surface, chart, U)
+        if isinstance(surface, ParametricSurface):
+            assert F is None
+            continue
+        G = forms_batch(surface, chart, U)
+        for a, b in zip(F, G, strict=True):
+            assert a.shape == b.shape and np.allclose(a, b, rtol=1e-12, atol=1e-12)
 
 
 def test_eq_4_22_ball_on_plane_and_the_R_psi_of_eq_4_19():
@@ -419,6 +443,11 @@ def test_singular_relative_curvature():
     flat = RollingPair(Plane(), Plane())
     with pytest.raises(SingularContactGeometry):
         flat.vector_fields([0.0, 0.0, 1.0, 2.0, 0.3])
+    ctx = (Plane().charts[0],) * 2
+    for fast in (lambda: flat.fields_value(np.array([0.0, 0.0, 1.0, 2.0, 0.3]), ctx),
+                 lambda: flat.fields_batch(np.zeros((3, 5)), ctx)):
+        with pytest.raises(SingularContactGeometry):
+            fast()
     # a cylinder on a plane, aligned: K1 + K~2 = diag(1/r, 0) is singular too
     cyl = RollingPair(Cylinder(1.0), Plane())
     with pytest.raises(SingularContactGeometry):

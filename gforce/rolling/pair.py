@@ -49,11 +49,17 @@ from scipy.integrate import solve_ivp
 from .. import contact as _contact
 from .._validate import as_vector
 from ..contact import ContactCoordinates
-from ..errors import ShapeError, SingularContactGeometry, SurfaceError, ValidationError
+from ..errors import ShapeError, SurfaceError, ValidationError
 from ..surfaces import Chart, Surface
 from . import jets as jt
 from .brackets import DriftlessSystem
 from .jets import Jet
+from .plain_fields import (
+    check_relative_curvature,
+    forms_batch_closed,
+    plain_geometry,
+    rolling_fields_plain,
+)
 from .surface_jets import Forms, forms, forms_batch, forms_value, plain_stack
 
 __all__ = [
@@ -260,12 +266,8 @@ class RollingPair(DriftlessSystem):
         bad = ~(small > np.maximum(1e-10 * big, 1e-9))
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            where = np.asarray(x0).reshape(-1, 5)[i]
-            raise SingularContactGeometry(
-                f"relative curvature form K1 + R_psi K2 R_psi is singular (eigenvalues "
-                f"{ev[i].round(12).tolist()} 1/m) at p = {where.tolist()}; the rolling vector "
-                "fields (eq. 4.19) need it invertible (e.g. not plane on plane)"
-            )
+            check_relative_curvature(float(ev[i, 0]), float(ev[i, 1]),
+                                     np.asarray(x0).reshape(-1, 5)[i])
 
     def fields_value(self, x: np.ndarray, ctx: tuple[Chart, Chart]) -> np.ndarray:
         """``X(p)`` (5, 2) at one configuration ``x`` (5,) on the charts ``ctx``:
@@ -274,7 +276,14 @@ class RollingPair(DriftlessSystem):
 
     def fields_and_frame(self, x: np.ndarray, ctx: tuple[Chart, Chart]) -> tuple[np.ndarray,
                                                                                np.ndarray]:
-        """``(X (5, 2), obj1's contact frame (3, 3))`` at ``x`` (5,): the fast path."""
+        """``(X (5, 2), obj1's Gauss frame (3, 3))`` at ``x`` (5,): the fast path, on
+        plain floats (:mod:`gforce.rolling.plain_fields`)."""
+        try:
+            gf = plain_geometry(self.surface1, ctx[0], x[0:2])
+            go = plain_geometry(self.surface2, ctx[1], x[2:4])
+            return rolling_fields_plain(gf, go, float(x[4])), gf.frame
+        except ZeroDivisionError:  # a degenerate chart point: the array path's inf/nan
+            pass
         f1, frame = forms_value(self.surface1, ctx[0], x[0:2])
         f2, _ = forms_value(self.surface2, ctx[1], x[2:4])
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
@@ -286,8 +295,10 @@ class RollingPair(DriftlessSystem):
         """``X(p)`` for a batch of configurations ``P`` (B, 5) on the charts
         ``ctx``: shape (B, 5, 2), plain arrays (no chart-domain check)."""
         P = np.asarray(P, dtype=float)
-        f1 = forms_batch(self.surface1, ctx[0], P[:, 0:2])
-        f2 = forms_batch(self.surface2, ctx[1], P[:, 2:4])
+        f1 = forms_batch_closed(self.surface1, ctx[0], P[:, 0:2])
+        f2 = forms_batch_closed(self.surface2, ctx[1], P[:, 2:4])
+        f1 = forms_batch(self.surface1, ctx[0], P[:, 0:2]) if f1 is None else f1
+        f2 = forms_batch(self.surface2, ctx[1], P[:, 2:4]) if f2 is None else f2
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             X, Krel = rolling_fields(f1, f2, P[:, 4])
         self._check_krel(Krel, P)
