@@ -74,6 +74,7 @@ __all__ = [
     "object_point_acceleration",
     "object_bias_wrench",
     "raise_status",
+    "solve_constrained",
 ]
 
 _SUPPORTED = (ContactModel.POINT_WITH_FRICTION, ContactModel.PLANAR_POINT_WITH_FRICTION)
@@ -151,6 +152,32 @@ def object_bias_wrench(mass: float, inertia: np.ndarray, V: np.ndarray) -> np.nd
         return np.array([-mass * w * V[1], mass * w * V[0], 0.0])
     v, w = V[:3], V[3:]
     return np.concatenate([mass * _cross(w, v), _cross(w, inertia @ w)])
+
+
+def solve_constrained(K: np.ndarray, rhs: np.ndarray, nv: int, q: np.ndarray) -> np.ndarray:
+    """``(acc (nv,), lam (nc,))`` stacked: the KKT system ``K = [[M, A^T], [A, 0]]``,
+    ``K (acc, lam) = rhs`` (``M acc = h - A^T lam``, ``A acc = b``; the constraint
+    forces ``lam`` N), solved by the Schur complement ``S = A M^-1 A^T`` on the
+    multipliers.  Raises :class:`~gforce.sim.errors.SingularConstraints` (with
+    the joints ``q``) when ``S`` is not safely positive definite (dependent
+    constraints)."""
+    nc = K.shape[0] - nv
+    Mf, A = K[:nv, :nv], K[nv:, :nv]
+    H = np.empty((nv, nc + 1))
+    H[:, :nc] = A.T
+    H[:, nc] = rhs[:nv]
+    Y = np.linalg.solve(Mf, H)
+    S = A @ Y[:, :nc]
+    try:
+        Ls = np.linalg.cholesky(S)
+        dg = np.diag(Ls)
+        ok = bool(dg.min() > 1e-7 * dg.max())
+    except np.linalg.LinAlgError:
+        ok = False
+    if not ok:
+        raise SingularConstraints(_SINGULAR, q=np.array(q, dtype=float))
+    lam = np.linalg.solve(S, A @ Y[:, nc] - rhs[nv:])
+    return np.concatenate([Y[:, nc] - Y[:, :nc] @ lam, lam])
 
 
 # --------------------------------------------------------------------------- #
@@ -477,23 +504,7 @@ class Plant:
         if wrench is not None:
             F += wrench
         rhs[m:nv] = F
-        # Schur complement on the constraint forces: M acc = h - A^T lam, A acc = b.
-        Mf, A = K[:nv, :nv], K[nv:, :nv]
-        H = np.empty((nv, self._nc + 1))
-        H[:, :self._nc] = A.T
-        H[:, self._nc] = rhs[:nv]
-        Y = np.linalg.solve(Mf, H)
-        S = A @ Y[:, :self._nc]
-        try:
-            Ls = np.linalg.cholesky(S)
-            dg = np.diag(Ls)
-            ok = bool(dg.min() > 1e-7 * dg.max())
-        except np.linalg.LinAlgError:
-            ok = False
-        if not ok:
-            raise SingularConstraints(_SINGULAR, q=s.q.copy())
-        lam_flat = np.linalg.solve(S, A @ Y[:, self._nc] - rhs[nv:])
-        sol = np.concatenate([Y[:, self._nc] - Y[:, :self._nc] @ lam_flat, lam_flat])
+        sol = solve_constrained(K, rhs, nv, s.q)
         lam = sol[nv:].reshape(self.k, pd)
         x = np.concatenate([self.R_pc(s.g, i).T @ lam[i] for i in range(self.k)])
         wrench_c = np.zeros(d)

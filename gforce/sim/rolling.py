@@ -76,7 +76,6 @@ from .disturbance import to_body_wrench
 from .errors import ChartsExhausted, SimulationDiverged, SingularConstraints
 from .integrator import rkmk_step
 from .plant import (
-    _SINGULAR,
     Accelerations,
     Plant,
     PlantState,
@@ -84,6 +83,7 @@ from .plant import (
     _cross_matrix,
     object_bias_wrench,
     point_velocity,
+    solve_constrained,
 )
 
 __all__ = ["RollingPlant", "RollingPlantState", "RollingStepper"]
@@ -384,7 +384,7 @@ class RollingPlant(Plant):
         if wrench is not None:
             F += wrench
         rhs[m:nv] = F
-        sol = self._solve(K, rhs, s)
+        sol = solve_constrained(K, rhs, self._nv, s.q)
         lam = sol[nv:].reshape(self.k, pd)
         x = np.concatenate([(R @ frames[i]).T @ lam[i] for i in range(self.k)])
         wrench_c = np.zeros(d)
@@ -397,26 +397,6 @@ class RollingPlant(Plant):
             else:
                 wrench_c[3:] += _cross(p_oc, fb)
         return Accelerations(sol[:m], sol[m:nv], lam, x, wrench_c), deta, np.array([gap, slip])
-
-    def _solve(self, K: np.ndarray, rhs: np.ndarray, s: PlantState) -> np.ndarray:
-        """The KKT system by the Schur complement on the multipliers (as the fixed plant)."""
-        nv = self._nv
-        Mf, A = K[:nv, :nv], K[nv:, :nv]
-        H = np.empty((nv, self._nc + 1))
-        H[:, :self._nc] = A.T
-        H[:, self._nc] = rhs[:nv]
-        Y = np.linalg.solve(Mf, H)
-        S = A @ Y[:, :self._nc]
-        try:
-            Ls = np.linalg.cholesky(S)
-            dg = np.diag(Ls)
-            ok = bool(dg.min() > 1e-7 * dg.max())
-        except np.linalg.LinAlgError:
-            ok = False
-        if not ok:
-            raise SingularConstraints(_SINGULAR, q=s.q.copy())
-        lam = np.linalg.solve(S, A @ Y[:, self._nc] - rhs[nv:])
-        return np.concatenate([Y[:, self._nc] - Y[:, :self._nc] @ lam, lam])
 
     # -- charts ----------------------------------------------------------------------
     def switch_charts(self, s: RollingPlantState, t: float | None = None) -> RollingPlantState:
