@@ -14,7 +14,13 @@ Rows (median and p99 per operation, ratio to the peer in the same run):
 * the general planner (Fourier controls + Levenberg-Marquardt) to a random
   reachable target of an ellipsoid rolling on a plane, against
   ``scipy.integrate.solve_bvp`` on the minimum-energy two-point problem
-  (Pontryagin: ``w = X^T lambda``) with the same start and target.
+  (Pontryagin: ``w = X^T lambda``) with the same start and target;
+* rolling in the hand (the plant's NumPy path, :mod:`gforce.sim.rolling`): one
+  evaluation of the rolling plant (the planar hand of §5.3.3 with 0.2 m balls at
+  its fingertips) against the fixed-contact plant of the same hand (NumPy and
+  compiled kernel), and 1 s of Theorem 5.3 (analytic allocation, control at
+  500 Hz) against 1 s of Theorem 5.1 on the fixed-contact hand, both with
+  :func:`gforce.sim.simulate`.
 """
 
 from __future__ import annotations
@@ -175,6 +181,62 @@ def main() -> None:
                 [(as_timing("plan_rolling", ours_t), as_timing("scipy solve_bvp (PMP)", peer_t))])
     print(f"reached: plan_rolling {ours_ok}/{n} (error < 1e-8), "
           f"solve_bvp {peer_ok}/{n} (endpoint error < 1e-6 after integration)")
+    hand_rows(args.quick)
+
+
+def hand_rows(quick: bool) -> None:
+    """Rolling in the hand: the plant and whole closed-loop runs (see the module doc)."""
+    from gforce.control import (
+        CoordinatedController,
+        Gains,
+        HandObjectSystem,
+        MinimumJerkPath,
+        PlanarTrajectory,
+    )
+    from gforce.sim import simulate
+    from gforce.sim.plant import Plant
+    from gforce.sim.rolling import RollingPlant
+
+    rolling = HandObjectSystem.two_finger_planar(tip_radius=0.2)
+    fixed = HandObjectSystem.two_finger_planar()
+    tau = np.array([0.3, -0.2, 0.1, 0.25])
+    rows = []
+    s0 = rolling.initial_state()
+    rp = RollingPlant.from_system(rolling, s0)
+    rs = rp.state(s0.q, s0.dq, s0.pose, s0.twist, s0.contact_coords)
+    ours = measure("rolling plant evaluation (NumPy)", lambda: rp.rates(rs, tau),
+                   n=200 if quick else 1000)
+    f0 = fixed.initial_state()
+    for compiled, name in ((False, "fixed-contact plant (NumPy)"),
+                           (True, "fixed-contact plant (kernel)")):
+        fp = Plant.from_system(fixed, f0, compiled=compiled)
+        fs = fp.state(f0.q, f0.dq, f0.pose, f0.twist)
+        rows.append((ours, measure(name, lambda fp=fp, fs=fs: fp.accelerations(fs, tau),
+                                   n=200 if quick else 1000)))
+    print_table("Rolling in the hand: one plant evaluation (planar two-finger hand)", rows)
+
+    gains = Gains.from_damping(4.0, 1.0, d=3)
+    runs = []
+    for name, system, law in (("thm5.3, rolling balls (NumPy plant)", rolling, "thm5.3"),
+                              ("thm5.1, fixed contacts (kernel)", fixed, "thm5.1")):
+        y0 = system.obj.pose[1, 3]
+        traj = PlanarTrajectory(MinimumJerkPath([0.02, y0 + 0.03, 0.0],
+                                                [0.06, y0 + 0.06, 0.25], 1.0))
+        opts = {"delta": 8.0} if law == "thm5.3" else {}
+        ts = []
+        for _ in range(1 if quick else 3):
+            ctl = CoordinatedController(system, traj, gains, law=law, squeeze=10.0, **opts)
+            t0 = time.perf_counter()
+            res = simulate(system, ctl, traj, 1.0, 2e-3, record_energy=False, check=False)
+            ts.append(time.perf_counter() - t0)
+            assert res.status == "completed", res.status
+        runs.append((name, float(np.median(ts)), float(np.median(ts)) / res.t.size * 1e6))
+    print("\n== Rolling in the hand: 1 s simulated, control at 500 Hz (median of "
+          f"{1 if quick else 3})")
+    print(f"{'run':<42}{'wall s':>10}{'per tick us':>14}")
+    for name, wall, tick in runs:
+        print(f"{name:<42}{wall:10.3f}{tick:14.1f}")
+    print(f"rolling / fixed: {runs[0][1] / runs[1][1]:.3g}x the wall time")
 
 
 if __name__ == "__main__":
