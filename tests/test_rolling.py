@@ -26,7 +26,9 @@ from gforce.rolling import (
     hall_basis,
     lift_curve,
 )
-from gforce.surfaces import Cylinder, Ellipsoid, ParametricSurface, Plane, Sphere
+from gforce.rolling.plain_fields import forms_batch_closed, plain_geometry
+from gforce.rolling.surface_jets import forms_batch
+from gforce.surfaces import Box, Cylinder, Ellipsoid, ParametricSurface, Plane, Sphere
 
 rng = np.random.default_rng(20261216)
 
@@ -83,6 +85,28 @@ def test_vector_fields_are_montanas_equations(name):
         ctx = pair._base(p)[1]
         assert np.allclose(pair.fields_value(p.as_vector(), ctx), X, rtol=1e-9, atol=1e-10)
         assert np.allclose(pair.fields_batch(p.as_vector()[None], ctx)[0], X, atol=1e-10)
+
+
+@pytest.mark.parametrize("surface", [Plane(), Sphere(0.7), Ellipsoid(1.0, 0.8, 0.6),
+                                     Cylinder(0.5), Box(1.0, 0.5, 0.25), torus()],
+                         ids=repr)
+def test_plain_geometry_and_batched_forms_are_the_surface_geometry(surface):
+    """The float path (closed forms or the general formulas on floats) and the
+    batched closed forms agree with Surface.geometry and the per-point loop."""
+    for chart in surface.charts[:2]:
+        lo, hi = np.maximum(chart.lower, -0.8), np.minimum(chart.upper, 0.8)
+        U = rng.uniform(lo, hi, (6, 2))
+        for u in U:
+            g, ref = plain_geometry(surface, chart, u), surface.geometry(u, chart.name)
+            for a, b in ((g.frame, ref.frame), (g.M, ref.M), (g.K, ref.K), (g.T, ref.T)):
+                assert np.allclose(a, b, rtol=1e-12, atol=1e-12)
+        F = forms_batch_closed(surface, chart, U)
+        if isinstance(surface, ParametricSurface):
+            assert F is None
+            continue
+        G = forms_batch(surface, chart, U)
+        for a, b in zip(F, G, strict=True):
+            assert a.shape == b.shape and np.allclose(a, b, rtol=1e-12, atol=1e-12)
 
 
 def test_eq_4_22_ball_on_plane_and_the_R_psi_of_eq_4_19():
@@ -326,6 +350,43 @@ def test_thesis_latitude_loop_does_not_close_on_the_plane():
     assert gap > 0.5
 
 
+def test_holonomy_is_the_enclosed_curvature_only_modulo_2_pi_round_a_chart_pole():
+    """Prop. 4.4 holds exactly for a loop that bounds its region inside one chart, and
+    only modulo 2 pi otherwise: the latitude circle u1 = u0 rolled eastwards (the north
+    cap A = 2 pi (1 - sin u0) on its left) gives -delta psi = A in chart f_hat (the north
+    pole is an interior point there) but -delta psi = A - 2 pi in chart f, whose frames
+    turn once round the pole -- the -2 pi sin u0 of Step 3' (docs/thesis-errata.md)."""
+    pair = RollingPair(Sphere(1.0), Plane())
+    u0 = 0.5
+    c0, s0 = math.cos(u0), math.sin(u0)
+    area = 2 * math.pi * (1 - s0)  # k = 1
+
+    def east_hat(t):  # (c0 cos t, c0 sin t, s0) in f_hat = (-cos u cos v, sin u, cos u sin v)
+        u, v = math.asin(c0 * math.sin(t)), math.atan2(s0, -c0 * math.cos(t))
+        du = c0 * math.cos(t) / math.sqrt(1 - (c0 * math.sin(t)) ** 2)
+        dv = -s0 * c0 * math.sin(t) / ((c0 * math.cos(t)) ** 2 + s0**2)
+        return np.array([u, v]), np.array([du, dv])
+
+    p_hat = ContactCoordinates(east_hat(0.0)[0], [0.0, 0.0], 0.2, "f_hat", "f")
+    tr = lift_curve(pair, east_hat, p_hat, (0.0, 2 * math.pi))
+    assert np.allclose(tr.p[-1, :2], tr.p[0, :2], atol=1e-12)  # closed on the sphere
+    assert -(tr.p[-1, 4] - tr.p[0, 4]) == pytest.approx(area, rel=1e-9)
+
+    # the same motion in chart f = (cos u cos v, -cos u sin v, sin u): eastwards is v
+    # decreasing; the chart ends at v = -pi, so the last eps of the loop is added at the
+    # constant rate psi_dot = sin u0 of the latitude loop (Step 3')
+    eps, v0 = 0.02, math.pi - 0.01
+
+    def east(t):
+        return np.array([u0, v0 - t]), np.array([0.0, -1.0])
+
+    tr = lift_curve(pair, east, ContactCoordinates([u0, v0], [0.0, 0.0], 0.2),
+                    (0.0, 2 * math.pi - eps))
+    dpsi = tr.p[-1, 4] - tr.p[0, 4] + s0 * eps
+    assert dpsi == pytest.approx(2 * math.pi * s0, rel=1e-9)
+    assert -dpsi == pytest.approx(area - 2 * math.pi, rel=1e-9)  # equal only modulo 2 pi
+
+
 # ---------------------------------------------------------------------------
 # Chart switching and integration
 # ---------------------------------------------------------------------------
@@ -382,6 +443,11 @@ def test_singular_relative_curvature():
     flat = RollingPair(Plane(), Plane())
     with pytest.raises(SingularContactGeometry):
         flat.vector_fields([0.0, 0.0, 1.0, 2.0, 0.3])
+    ctx = (Plane().charts[0],) * 2
+    for fast in (lambda: flat.fields_value(np.array([0.0, 0.0, 1.0, 2.0, 0.3]), ctx),
+                 lambda: flat.fields_batch(np.zeros((3, 5)), ctx)):
+        with pytest.raises(SingularContactGeometry):
+            fast()
     # a cylinder on a plane, aligned: K1 + K~2 = diag(1/r, 0) is singular too
     cyl = RollingPair(Cylinder(1.0), Plane())
     with pytest.raises(SingularContactGeometry):
