@@ -32,10 +32,12 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import BackendUnavailable, SolverError, UnknownBackend
+from .._validate import as_real
+from ..errors import BackendUnavailable, GforceError, SolverError, UnknownBackend, ValidationError
 from .backend import FAILED, INFEASIBLE, Backend
 from .certificate import infeasible_wrench
 from .problem import _F64, ForceProblem
+from .scaling import Scaling
 from .solution import ForceSolution
 
 __all__ = ["BACKENDS", "DEFAULT_BACKEND", "ForceAllocator", "available_backends",
@@ -106,9 +108,12 @@ class ForceAllocator:
         A registered name (``"clarabel"`` default, ``"cvxpy"``, ``"qp"``,
         ``"codegen"``) -- see :func:`available_backends`.
     check_tol:
-        Absolute tolerance of the per-tick check, scaled by ``1 + ||w||_inf``:
-        a solution whose wrench, range, cone or limit residual exceeds it
-        raises :class:`~gforce.errors.SolverError`.
+        Relative tolerance of the per-tick check, in (0, 1): a solution whose
+        wrench, range, cone or limit residual exceeds ``check_tol`` times the
+        tick's own scale (:meth:`Scaling.tolerance_scale
+        <gforce.forces.scaling.Scaling.tolerance_scale>`: its force magnitude in N,
+        times the lever arm if that exceeds 1 m) raises
+        :class:`~gforce.errors.SolverError`.
     **options:
         Passed to the backend (each backend's docstring lists its options).
     """
@@ -116,12 +121,20 @@ class ForceAllocator:
     def __init__(self, problem: ForceProblem, backend: str = DEFAULT_BACKEND, *,
                  check_tol: float = 1e-6, **options: Any) -> None:
         if not isinstance(problem, ForceProblem):
-            raise TypeError(f"problem: expected a ForceProblem, got {type(problem).__name__}")
+            raise ValidationError("problem", f"expected a ForceProblem (ForceProblem.from_grasp"
+                                  f"), got {type(problem).__name__}", value=problem)
         cls = _registered(backend)
         self.problem = problem
         self.backend_name = backend
-        self.tol = float(check_tol)
-        self.backend: Backend = cls(problem, **options)
+        self.tol = as_real(check_tol, "check_tol", lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+        self.scaling = sc = Scaling(problem)
+        self._cls, self._options = cls, options
+        # the backend of the band a first tick is most likely in (the problem's own
+        # force scale, else 1 N); a problem with limits builds others as ticks need them
+        j0, _ = sc.band(max(sc.floor, 1.0))
+        self._j0 = j0
+        self.backend: Backend = cls(sc.problem_for(j0), **options)
+        self._backends: dict[int, Backend] = {j0: self.backend}
         self._warm = False
         self.ticks = 0
 
@@ -129,6 +142,17 @@ class ForceAllocator:
     def edges(self) -> int | None:
         """The cones the backend solves with: None (exact) or the pyramid edge count."""
         return getattr(self.backend, "edges", self.problem.edges)
+
+    def _backend_for(self, j: int) -> Backend:
+        """The backend of force band ``j`` (the homogeneous problem's one backend, else built
+        on the first tick in the band and kept)."""
+        if self.scaling.homogeneous:
+            return self.backend
+        b = self._backends.get(j)
+        if b is None:
+            b = self._backends[j] = self._cls(self.scaling.problem_for(j), **self._options)
+            self._warm = False
+        return b
 
     def solve(self, G: Any, w: Any, J_h: Any = None, x_ref: Any = None, tau0: Any = None
               ) -> ForceSolution:
@@ -140,20 +164,41 @@ class ForceAllocator:
         :class:`~gforce.errors.InfeasibleWrench` (with a verified certificate),
         :class:`~gforce.errors.SolverError`, or a
         :class:`~gforce.errors.ValidationError` for numbers that do not fit the structure.
+
+        The backend solves in scaled units (:mod:`gforce.forces.scaling`): ``w / F``
+        with ``F`` a power of two chosen from the tick's magnitude, moments divided by
+        the grasp's lever arm; ``x`` is reported in N (N m), checked to within
+        ``check_tol`` of the tick's own scale.
         """
         clock = time.perf_counter
         t_start = clock()
         p = self.problem
         tick = p.tick(G, w, J_h, x_ref, tau0)
+        sc = self.scaling
+        a = sc.magnitude(tick)
+        j, F = sc.band(a)
+        backend = self.backend if (j == self._j0 or sc.homogeneous) else self._backend_for(j)
+        stick = sc.scale_tick(tick, F)
         t0 = clock()
-        raw = self.backend.solve(tick, self._warm)
+        try:
+            raw = backend.solve(stick, self._warm)
+        except GforceError:
+            self._warm = False
+            raise
+        except Exception as exc:   # a solver's own exception: never past the public call
+            self._warm = False
+            raise SolverError(f"the {self.backend_name!r} backend raised "
+                              f"{type(exc).__name__}: {exc}", solver=self.backend_name,
+                              status=type(exc).__name__) from None
         t1 = clock()
         status = raw.status
         x = raw.x
         ran = raw.backend or self.backend_name       # a fallback names the one that ran
         if status == INFEASIBLE:
             self._warm = False
-            raise infeasible_wrench(p, tick, raw, ran, self.edges)
+            raise infeasible_wrench(
+                backend.problem, stick, raw, ran, self.edges,
+                unscale=lambda y, sig: (*sc.unscale_certificate(y, sig, F), tick.w, p))
         if status == FAILED or x is None:
             self._warm = False
             raise SolverError(
@@ -165,14 +210,16 @@ class ForceAllocator:
                 x = np.asarray(x, dtype=float)
             except (TypeError, ValueError):
                 x = np.empty(0)          # not numbers: the check below rejects it
+        if x.shape == (p.n,):
+            x = sc.unscale_x(x, F)
+        aux = raw.aux if raw.aux is None else raw.aux * F
         # the check: wrench, range, cone and limit residuals at x (inf if x is not a
         # finite (n,) array), all in one pass over precomputed index arrays
         margins, res, worst = p.check_point(x, tick)
-        wl = tick.w.tolist()
-        tol = self.tol * (1.0 + max(max(wl), -min(wl)))
+        tol = self.tol * sc.tolerance_scale(a, F)
         sol = ForceSolution._make(
             x, margins, res, raw.iterations, t1 - t0, clock() - t_start, ran,
-            raw.solver_status, tol, raw.aux, p, tick)
+            raw.solver_status, tol, aux, p, tick)
         if not worst <= tol:
             self._warm = False
             sol.check()

@@ -19,7 +19,14 @@ Settings (measured on the k = 4 spatial ``track`` problem, see
   to about the square root of the gap, so the defaults (1e-8) leave ``x``
   ~1e-5 off; at 1e-11 it is within ~1e-7 (cross-checked against QOCO) for
   one to three iterations more;
-* ``max_iter = 100``.
+* ``max_iter = 100``;
+* a solve that ends ``AlmostSolved`` (Clarabel stopped short of ``tol`` on
+  numerical trouble, its reduced tolerances are ~1e-5) is repeated once with
+  ``max_step_fraction = 0.9`` instead of 0.99, which reaches ``tol`` on such
+  ticks (measured on random 3-6 contact ``min_norm`` grasps: 27% of the ticks end
+  ``AlmostSolved`` with 0.99, some 1e-5 off the optimum, and the retry solves all
+  but ~1%); a tick that solves at once pays nothing (0.9 throughout would cost
+  ~50% more iterations on the benchmark's grasps).
 
 ``update`` + ``solve`` was measured against building a new ``DefaultSolver``
 every tick: update is faster (it skips the symbolic KKT set-up), so it is
@@ -103,11 +110,28 @@ class ClarabelBackend(Backend):
         self._solver = None
         self._bufs: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._status_ok = {clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved}
+        self._almost = clarabel.SolverStatus.AlmostSolved
+        self._retry = clarabel_settings(opts["tol"], opts["max_iter"], opts["equilibrate"],
+                                        opts["verbose"])
+        self._retry.max_step_fraction = 0.9
         self._status_inf = {clarabel.SolverStatus.PrimalInfeasible,
                             clarabel.SolverStatus.AlmostPrimalInfeasible}
         self._n_eq = lay.n_eq
         self._wrench = lay.wrench_rows
         self._rc = lay.row_contact
+
+    def _solve_again(self, first: Any) -> tuple[Any, Any]:
+        """Repeat an ``AlmostSolved`` solve with shorter steps (module docstring); keep the
+        first answer unless the second is ``Solved``."""
+        S = self._solver
+        S.update(settings=self._retry)
+        try:
+            again = S.solve()
+        finally:
+            S.update(settings=self.settings)
+        if again.status == self._clarabel.SolverStatus.Solved:
+            return again, again.status
+        return first, first.status
 
     def _new_solver(self, q: np.ndarray, A_data: np.ndarray, b: np.ndarray) -> Any:
         self._A.data[:] = A_data
@@ -125,8 +149,10 @@ class ClarabelBackend(Backend):
             self._solver.update(q=q, A=A_data, b=b)
         t0 = time.perf_counter()
         sol = self._solver.solve()
-        elapsed = time.perf_counter() - t0
         st = sol.status
+        if st is self._almost or st == self._almost:
+            sol, st = self._solve_again(sol)
+        elapsed = time.perf_counter() - t0
         n = self.layout.n_x
         if st in self._status_ok:
             z = np.array(sol.x, dtype=float)      # a copy: x must not alias solver memory

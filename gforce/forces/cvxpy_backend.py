@@ -12,7 +12,8 @@ Options: ``solver`` (any installed conic solver by CVXPY name; default
 under its own option names for CLARABEL, QOCO, ECOS and SCS; default: 1e-11
 for Clarabel, as the direct backend, and the solver's own default for the
 others), ``solver_options`` (dict passed to ``problem.solve``, last: it
-overrides ``tol``).
+overrides ``tol``).  With Clarabel, an inaccurate stop (``AlmostSolved``) is
+repeated once with ``max_step_fraction = 0.9``, as in the direct backend.
 
 >>> import numpy as np
 >>> from gforce.grasp import Grasp
@@ -173,6 +174,17 @@ class CvxpyBackend(Backend):
         except cp.error.SolverError as exc:
             return RawResult(FAILED, solver_status=f"{self.solver}: {exc}",
                              solve_time=time.perf_counter() - t0)
+        if (self.cvx.status == cp.OPTIMAL_INACCURATE and self.solver == "CLARABEL"
+                and "max_step_fraction" not in self.solver_options):
+            # as the direct backend: an AlmostSolved stop is repeated with shorter steps
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    self.cvx.solve(solver=self.solver, warm_start=warm_start,
+                                   max_step_fraction=0.9, **self.solver_options)
+            except cp.error.SolverError as exc:
+                return RawResult(FAILED, solver_status=f"{self.solver}: {exc}",
+                                 solve_time=time.perf_counter() - t0)
         elapsed = time.perf_counter() - t0
         st = self.cvx.status
         stats = self.cvx.solver_stats

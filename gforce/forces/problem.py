@@ -52,7 +52,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg.lapack import dposv as _dposv
 
-from .._validate import as_vector, check_finite
+from .._validate import as_bool, as_float_array, as_int, as_matrix, as_real, as_vector, check_finite
 from ..cones import ConeStack, ContactCone, ContactModel
 from ..errors import (
     ContactError,
@@ -60,6 +60,7 @@ from ..errors import (
     ValidationError,
 )
 from ..subspaces import left_null_basis
+from .scaling import lever_arm
 
 __all__ = ["OBJECTIVES", "ForceProblem", "TickData", "pseudo_inverse_solution"]
 
@@ -155,15 +156,51 @@ def _absmax(a: np.ndarray) -> float:
     return max(max(v), -min(v)) if v else 0.0
 
 
-def _per_contact_array(value: Any, k: int, name: str) -> np.ndarray | None:
+def _is_scalar(value: Any) -> bool:
+    """A number (or 0-d array), as opposed to a sequence of per-contact values."""
+    return np.ndim(value) == 0 if not isinstance(value, (str, bytes)) else True
+
+
+def _per_component(value: Any, k: int, name: str, default: float | None = None
+                   ) -> np.ndarray | None:
+    """``value`` (a real scalar or (k,)) as a finite (k,) array; ``default`` if None."""
     if value is None:
-        return None
-    if np.isscalar(value):
-        a = np.full(k, float(value))
-    else:
-        a = as_vector(value, name, k)
-    check_finite(a, name)
-    return a
+        return None if default is None else np.full(k, default)
+    if _is_scalar(value):
+        return np.full(k, as_real(value, name))
+    return as_vector(value, name, k)
+
+
+def _per_contact_array(value: Any, k: int, name: str) -> np.ndarray | None:
+    return _per_component(value, k, name)
+
+
+def _grasp_parts(grasp: Any) -> tuple[np.ndarray, np.ndarray, tuple[ContactCone, ...], bool]:
+    """``(G, J_h, cones, planar)`` of a grasp, each checked (``grasp`` names the argument)."""
+    missing = [a for a in ("G", "J_h", "cones", "planar") if not hasattr(grasp, a)]
+    if missing:
+        raise ValidationError("grasp", f"expected a Grasp (with G, J_h, cones and planar), "
+                              f"got {type(grasp).__name__}", value=grasp)
+    cones = grasp.cones
+    if not isinstance(cones, (tuple, list)) or not all(isinstance(c, ContactCone)
+                                                       for c in cones):
+        raise ValidationError("grasp.cones", "expected a sequence of ContactCone")
+    if len(cones) == 0:
+        raise ValidationError("grasp.cones", "a grasp needs at least one contact")
+    G0 = as_matrix(grasp.G, "grasp.G")
+    n = G0.shape[1]
+    if G0.shape[0] not in (3, 6):
+        raise ShapeError("grasp.G", f"expected 3 (planar) or 6 rows, got {G0.shape}")
+    J0 = as_matrix(grasp.J_h, "grasp.J_h")
+    if J0.shape[0] != n:
+        raise ShapeError("grasp.J_h", f"expected shape ({n}, m), got {J0.shape}")
+    planar = grasp.planar
+    if not isinstance(planar, (bool, np.bool_)):
+        raise ValidationError("grasp.planar", f"must be True or False, got {planar!r}")
+    if bool(planar) != (G0.shape[0] == 3):
+        raise ShapeError("grasp.G", f"has {G0.shape[0]} rows but the grasp is "
+                         f"{'planar' if planar else 'spatial'}")
+    return G0, J0, tuple(cones), bool(planar)
 
 
 _F64 = np.dtype(np.float64)
@@ -255,10 +292,7 @@ class _TickCache:
 
 
 def _as_float(x: Any, name: str) -> np.ndarray:
-    try:
-        return np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ShapeError(name, f"cannot be read as a numeric array ({exc})") from None
+    return as_float_array(x, name)
 
 
 @dataclass(frozen=True, eq=False)
@@ -295,6 +329,10 @@ class ForceProblem:
     G_rank:
         Row rank of the grasp's ``G`` (``d``: ``G^+ w`` is one solve; less, e.g. two
         point contacts, which cannot resist a moment about the line through them).
+    lever_arm:
+        The grasp's lever arm ``L`` in m, a power of two
+        (:func:`gforce.forces.scaling.lever_arm`): the backends solve with moments
+        divided by it (:mod:`gforce.forces.scaling`).
     """
 
     cones: tuple[ContactCone, ...]
@@ -317,6 +355,7 @@ class ForceProblem:
     range_rank: int | None
     J_h: np.ndarray
     G_rank: int
+    lever_arm: float = 1.0
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     # -- construction ------------------------------------------------------
@@ -371,51 +410,38 @@ class ForceProblem:
         range_constraint:
             Impose ``x in R(J_h)``; default: exactly when ``J_h`` is not of full row rank.
         """
-        cones_in = tuple(grasp.cones)
+        G0, J0, cones_in, planar = _grasp_parts(grasp)
         k = len(cones_in)
-        G0 = np.asarray(grasp.G, dtype=float)
-        J0 = np.asarray(grasp.J_h, dtype=float)
         d, n = G0.shape
-        if J0.ndim != 2 or J0.shape[0] != n:
-            raise ShapeError("grasp.J_h", f"expected shape ({n}, m), got {J0.shape}")
         m = J0.shape[1]
-        if objective not in OBJECTIVES:
+        if not isinstance(objective, str) or objective not in OBJECTIVES:
             raise ValidationError("objective", f"unknown objective {objective!r}; known: "
                                   f"{', '.join(OBJECTIVES)}", value=objective)
-        if not (isinstance(safety, (int, float)) and math.isfinite(safety) and 0 < safety <= 1):
-            raise ValidationError("safety", f"friction safety factor must lie in (0, 1], "
-                                  f"got {safety!r}", value=safety)
+        safety = as_real(safety, "safety", lo=0.0, hi=1.0, lo_open=True)
         for i, c in enumerate(cones_in):
             if c.model not in _FRICTIONLESS and c.mu <= 0:
                 raise ContactError("mu", "a contact with friction needs mu > 0 (use the "
                                    "frictionless model for mu = 0)", index=i, value=c.mu)
-            if c.model.planar != bool(grasp.planar):
+            if c.model.planar != planar:
                 raise ContactError("model", f"{c.model.name} does not match a "
-                                   f"{'planar' if grasp.planar else 'spatial'} grasp", index=i)
+                                   f"{'planar' if planar else 'spatial'} grasp", index=i)
         cones = tuple(c.scaled(safety) if safety != 1.0 else c for c in cones_in)
         dims = [c.dim for c in cones]
         if sum(dims) != n:
             raise ShapeError("grasp.G", f"has {n} columns but the contacts have {sum(dims)} "
                              f"force components")
-        if edges is not None and (not isinstance(edges, (int, np.integer)) or edges < 3):
-            raise ValidationError("edges", f"a friction pyramid needs an integer >= 3 edges, "
-                                  f"got {edges!r}", value=edges)
+        if edges is not None:
+            edges = as_int(edges, "edges", lo=3, hi=1024)
         offsets = np.concatenate([[0], np.cumsum(dims)]).astype(int)
-        normals = np.array([offsets[i] + c.normal_index for i, c in enumerate(cones)])
+        normals = np.array([offsets[i] + c.normal_index for i, c in enumerate(cones)],
+                           dtype=int)
 
-        W = np.ones(n) if weights is None else (
-            np.full(n, float(weights)) if np.isscalar(weights) else as_vector(weights,
-                                                                               "weights", n))
-        check_finite(W, "weights")
+        W = _per_component(weights, n, "weights", 1.0)
         if np.any(W <= 0):
             i = int(np.argmin(W))
             raise ValidationError("weights", f"must be > 0, got {W[i]}", index=i, value=W[i])
-        if squeeze is None:
-            xo = np.zeros(n)
-        elif np.isscalar(squeeze):
-            s = float(squeeze)
-            if not math.isfinite(s):
-                raise ValidationError("squeeze", f"must be finite, got {s}", value=s)
+        if squeeze is None or _is_scalar(squeeze):
+            s = 0.0 if squeeze is None else as_real(squeeze, "squeeze")
             xo = np.zeros(n)
             xo[normals] = s
         else:
@@ -435,50 +461,44 @@ class ForceProblem:
             i = int(np.argmax(fmin - fmax))
             raise ValidationError("f_min", f"exceeds f_max ({fmin[i]} > {fmax[i]})",
                                   index=i, value=fmin[i])
-        tmin = None if tau_min is None else (np.full(m, float(tau_min)) if np.isscalar(tau_min)
-                                             else as_vector(tau_min, "tau_min", m))
-        tmax = None if tau_max is None else (np.full(m, float(tau_max)) if np.isscalar(tau_max)
-                                             else as_vector(tau_max, "tau_max", m))
-        for name, t in (("tau_min", tmin), ("tau_max", tmax)):
-            if t is not None:
-                check_finite(t, name)
+        tmin = _per_component(tau_min, m, "tau_min")
+        tmax = _per_component(tau_max, m, "tau_max")
         if tmin is not None and tmax is not None and np.any(tmin > tmax):
             i = int(np.argmax(tmin - tmax))
             raise ValidationError("tau_min", f"exceeds tau_max ({tmin[i]} > {tmax[i]})",
                                   index=i, value=tmin[i])
-        if not (isinstance(margin, (int, float)) and math.isfinite(margin) and margin >= 0):
-            raise ValidationError("margin", f"cone margin must be finite and >= 0 N, got "
-                                  f"{margin!r}", value=margin)
+        margin = as_real(margin, "margin", lo=0.0)
         if fmax is not None and margin > 0 and np.any(fmax < margin):
             i = int(np.argmin(fmax))
             raise ValidationError("f_max", f"is below the required cone margin {margin} N",
                                   index=i, value=fmax[i])
         if budget is not None:
-            if not (isinstance(budget, (int, float)) and math.isfinite(budget) and budget > 0):
-                raise ValidationError("budget", f"force budget must be finite and > 0 N, got "
-                                      f"{budget!r}", value=budget)
+            budget = as_real(budget, "budget", lo=0.0, lo_open=True)
             if objective != "max_margin":
                 raise ValidationError("budget", "a force budget applies to the max_margin "
                                       f"objective only (objective is {objective!r})")
         if objective == "max_margin" and budget is None and fmax is None:
             raise ValidationError("budget", "max_margin needs a force budget (or f_max): "
                                   "without one the margin grows without bound")
-        if not (isinstance(regularization, (int, float)) and math.isfinite(regularization)
-                and regularization >= 0):
-            raise ValidationError("regularization", f"must be finite and >= 0, got "
-                                  f"{regularization!r}", value=regularization)
+        regularization = as_real(regularization, "regularization", lo=0.0)
+        if range_constraint is not None:
+            range_constraint = as_bool(range_constraint, "range_constraint")
 
-        r = int(np.linalg.matrix_rank(J0))
+        r = int(np.linalg.matrix_rank(J0)) if J0.size else 0
         if range_constraint is None:
             range_constraint = r < n
         range_rank = r if (range_constraint and r < n) else None
-        g_rank = int(np.linalg.matrix_rank(G0)) if np.all(np.isfinite(G0)) else d
-        return cls(cones=cones, planar=bool(grasp.planar), d=d, n=n, m=m, objective=objective,
-                   edges=None if edges is None else int(edges), weights=W, squeeze=xo,
-                   f_min=fmin, f_max=fmax, tau_min=tmin, tau_max=tmax, safety=float(safety),
-                   margin=float(margin), budget=None if budget is None else float(budget),
-                   regularization=float(regularization), range_rank=range_rank,
-                   J_h=J0.copy(), G_rank=g_rank)
+        g_rank = int(np.linalg.matrix_rank(G0)) if G0.size else 0
+        force_cols = np.array([j for i, c in enumerate(cones) for j in
+                               range(offsets[i], offsets[i + 1])
+                               if not (c.model is ContactModel.SOFT_FINGER
+                                       and j == offsets[i] + 3)], dtype=int)
+        return cls(cones=cones, planar=planar, d=d, n=n, m=m, objective=objective,
+                   edges=edges, weights=W, squeeze=xo,
+                   f_min=fmin, f_max=fmax, tau_min=tmin, tau_max=tmax, safety=safety,
+                   margin=margin, budget=budget, regularization=regularization,
+                   range_rank=range_rank, J_h=J0.copy(), G_rank=g_rank,
+                   lever_arm=lever_arm(G0, planar, force_cols))
 
     # -- structure ----------------------------------------------------------
     @property
