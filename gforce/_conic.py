@@ -13,6 +13,7 @@ with ``C`` a product of blocks ``(kind, size)``, ``kind`` in ``"zero"``,
   gap and feasibility tolerance ``tol``);
 * :func:`cones` -- Clarabel cone objects for ``(kind, size)`` blocks;
 * :func:`solve` -- build and solve once; :func:`solved` -- its status is usable;
+  :func:`primal_infeasible` -- it is a Farkas certificate;
 * :class:`Program` -- a builder: add constraint rows by kind (optionally
   tagged to read their dual multipliers back), then solve a linear objective;
 * :class:`Support` -- the support function ``sigma(c) = sup {c . v : b - A v in C}``
@@ -41,7 +42,7 @@ import scipy.sparse as sp
 
 from .errors import SolverError
 
-__all__ = ["settings", "cones", "solve", "solved", "Program", "Support"]
+__all__ = ["settings", "cones", "solve", "solved", "primal_infeasible", "Program", "Support"]
 
 Blocks = tuple[tuple[str, int], ...]
 
@@ -82,6 +83,14 @@ def solved(sol: Any) -> bool:
     import clarabel
 
     return sol.status in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved)
+
+
+def primal_infeasible(sol: Any) -> bool:
+    """True if a Clarabel solution's status is ``PrimalInfeasible`` (or ``Almost...``)."""
+    import clarabel
+
+    return sol.status in (clarabel.SolverStatus.PrimalInfeasible,
+                          clarabel.SolverStatus.AlmostPrimalInfeasible)
 
 
 def solve(P: Any, q: np.ndarray, A: Any, b: np.ndarray, blocks: Iterable[tuple[str, int]],

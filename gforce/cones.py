@@ -462,9 +462,18 @@ class ContactCone:
     index: int | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
-        model = ContactModel.parse(self.model, planar=False, index=self.index) \
-            if isinstance(self.model, str) else self.model
+        model = self.model
+        if isinstance(model, str):     # a planar model by its own name ("planar_point")
+            planar = model.strip().lower().replace("-", "_").startswith("planar")
+            model = ContactModel.parse(model, planar=planar, index=self.index)
+        elif not isinstance(model, ContactModel):
+            raise ContactError("model", f"expected a ContactModel or its name, got "
+                               f"{model!r}", index=self.index, value=model)
         object.__setattr__(self, "model", model)
+        if not isinstance(self.elliptic, bool | np.bool_):
+            raise ContactError("elliptic", f"must be True or False, got {self.elliptic!r}",
+                               index=self.index, value=self.elliptic)
+        object.__setattr__(self, "elliptic", bool(self.elliptic))
         mu = self.mu
         if not isinstance(mu, (int, float, np.floating, np.integer)) or isinstance(mu, bool) \
                 or not math.isfinite(mu):

@@ -382,7 +382,7 @@ def contact_pose(finger: Surface, obj: Surface, coords: ContactCoordinates) -> n
     frame poses (normals opposite, x axes at angle psi)."""
     gf, go = _geometries(finger, obj, coords)
     H = lie.transform(contact_frame_rotation(coords.psi))
-    return go.pose @ H @ lie.inverse(gf.pose)
+    return go.pose @ H @ lie._inverse(gf.pose)
 
 
 def _finger_frame(finger: Surface, coords: ContactCoordinates) -> np.ndarray:
@@ -401,7 +401,7 @@ def contact_twist_from_body(finger: Surface, coords: ContactCoordinates, V: Any)
     the finger, translation first): ``Ad_{G_f^-1} V``."""
     Vb = as_vector(V, "V", 6)
     G = _finger_frame(finger, coords)
-    return lie.adjoint(lie.inverse(G)) @ Vb
+    return lie._adjoint(lie._inverse(G)) @ Vb
 
 
 def body_twist_from_contact(finger: Surface, coords: ContactCoordinates, twist: Any) -> np.ndarray:
@@ -409,7 +409,7 @@ def body_twist_from_contact(finger: Surface, coords: ContactCoordinates, twist: 
     from the relative twist (6,) in its contact frame: ``Ad_{G_f} twist``."""
     xi = as_vector(twist, "twist", 6)
     G = _finger_frame(finger, coords)
-    return lie.adjoint(G) @ xi
+    return lie._adjoint(G) @ xi
 
 
 def relative_body_twist(g_f: Any, V_f: Any, g_o: Any, V_o: Any) -> np.ndarray:
@@ -420,7 +420,7 @@ def relative_body_twist(g_f: Any, V_f: Any, g_o: Any, V_o: Any) -> np.ndarray:
     go = lie.check_transform(g_o, "g_o")
     Vf = as_vector(V_f, "V_f", 6)
     Vo = as_vector(V_o, "V_o", 6)
-    return Vf - lie.adjoint(lie.inverse(gf) @ go) @ Vo
+    return Vf - lie._adjoint(lie._inverse(gf) @ go) @ Vo
 
 
 def contact_points(
@@ -475,8 +475,8 @@ def contact_coordinates_from_poses(
     pp = as_vector(p, "p", 3)
     gfp = lie.check_transform(g_f, "g_f", tol=1e-6)
     gop = np.eye(4) if g_o is None else lie.check_transform(g_o, "g_o", tol=1e-6)
-    pf = lie.inverse(gfp) @ np.append(pp, 1.0)
-    po = lie.inverse(gop) @ np.append(pp, 1.0)
+    pf = lie._inverse(gfp) @ np.append(pp, 1.0)
+    po = lie._inverse(gop) @ np.append(pp, 1.0)
     chart_f, u_f = _locate(finger, pf[:3], tol, "finger")
     chart_o, u_o = _locate(obj, po[:3], tol, "object")
     c = ContactCoordinates(u_f, u_o, 0.0, chart_f, chart_o)

@@ -58,7 +58,7 @@ from typing import Any
 import numpy as np
 
 from . import closure, lie
-from ._validate import as_matrix, as_vector, check_finite
+from ._validate import as_float_array, as_matrix, as_vector, check_finite
 from .cones import ContactCone, ContactModel, wrench_basis
 from .errors import (
     ContactError,
@@ -118,7 +118,7 @@ def grip_jacobian_block(R: np.ndarray, p: np.ndarray, model: ContactModel) -> np
     T = np.zeros((6, 6))
     T[:3, :3] = R
     T[3:, 3:] = R
-    T[3:, :3] = lie.hat(p) @ R
+    T[3:, :3] = lie._hat(p) @ R
     return T @ B
 
 
@@ -145,7 +145,7 @@ def hand_jacobian_block(R: np.ndarray, p: np.ndarray, J: np.ndarray,
     T = np.zeros((6, 6))
     T[:3, :3] = Rt
     T[3:, 3:] = Rt
-    T[:3, 3:] = -Rt @ lie.hat(p)
+    T[:3, 3:] = -Rt @ lie._hat(p)
     return B.T @ (T @ J)
 
 
@@ -160,10 +160,7 @@ def _per_contact(value: Any, k: int, name: str) -> list:
 
 def _contact_rows(x: Any, name: str, dim: int) -> np.ndarray:
     """(k, dim) per-contact rows; a non-finite row raises naming the contact and the row."""
-    try:
-        a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ShapeError(name, f"cannot be read as a numeric array ({exc})") from None
+    a = as_float_array(x, name)
     if a.ndim != 2 or a.shape[1] != dim:
         raise ShapeError(name, f"expected shape (k, {dim}) (one row per contact), got {a.shape}")
     for i, row in enumerate(a):
@@ -199,7 +196,7 @@ class JointVelocity:
 # ---------------------------------------------------------------------------
 
 # hat(p) = reshape(p @ _HAT9, (3, 3)) for p of shape (..., 3)
-_HAT9 = np.stack([lie.hat(e).ravel() for e in np.eye(3)])
+_HAT9 = np.stack([lie._hat(e).ravel() for e in np.eye(3)])
 _F64 = np.dtype(np.float64)
 
 
@@ -345,7 +342,7 @@ class GraspState:
         self.tip_points = s.tip_points.copy()
         self._moved = False
         self._Ginv = np.eye(4)
-        self._C = np.array([lie.inverse(_frame4(s.rotations[i], s.positions[i]))
+        self._C = np.array([lie._inverse(_frame4(s.rotations[i], s.positions[i]))
                             for i in range(k)])
         self._tip = s._home @ np.concatenate([s.tip_points, np.ones((k, 1))], axis=1)[:, :, None]
         # buffers of the forward pass, and views into them made once
@@ -466,7 +463,7 @@ class GraspState:
         self.rotations[i], self.positions[i], self.tip_points[i] = R, p, tp
         o = s.offsets
         self.G[:, o[i]:o[i + 1]] = grip_jacobian_block(R, p, s.models[i])
-        self._C[i] = lie.inverse(_frame4(R, p))
+        self._C[i] = lie._inverse(_frame4(R, p))
         self._tip[i, :, 0] = s._home[i] @ np.append(tp, 1.0)
         self._moved = True
         self._evaluate()

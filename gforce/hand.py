@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import lie
-from ._validate import as_array, as_matrix, as_vector
+from ._validate import as_array, as_float_array, as_matrix, as_vector, vector_norm
 from .chain import Chain
 from .cones import ContactCone, ContactModel
 from .contact import ContactCoordinates, contact_coordinates_from_poses, relative_curvature
@@ -56,12 +56,18 @@ __all__ = ["Finger", "Hand", "Object", "Contact", "as_pose", "write_pose", "cone
 
 def _inward(normal: np.ndarray, dim: int, index: int | None) -> np.ndarray:
     """``-normal / |normal|`` (dim,), or :class:`ContactError` naming the contact."""
-    n = np.asarray(normal, dtype=float)
-    r = float(np.linalg.norm(n)) if n.shape == (dim,) else float("nan")
-    if not np.isfinite(r) or r < 1e-12:
+    n = as_float_array(normal, "normals")
+    finite = n.shape == (dim,) and bool(np.all(np.isfinite(n)))
+    big = float(np.max(np.abs(n))) if finite else float("nan")
+    if not finite or not big > 0.0:
         raise ContactError("normals", f"normal must be a non-zero finite {dim}-vector, got "
                            f"{n.tolist()}", index=index, value=n)
-    return -n / r
+    u = n / big                        # scaled first: |n| may overflow (1e300) or underflow
+    r = vector_norm(u)
+    if r * big < 1e-12:
+        raise ContactError("normals", f"normal must be a non-zero finite {dim}-vector, got "
+                           f"{n.tolist()}", index=index, value=n)
+    return -u / r
 
 
 def contact_frame(normal: np.ndarray, index: int | None = None) -> np.ndarray:
@@ -95,10 +101,9 @@ def contact_frame_planar(normal: np.ndarray, index: int | None = None) -> np.nda
 def _contact_vector(x: Any, i: int, what: str, dim: int) -> np.ndarray:
     """Contact ``i``'s ``what`` (point, normal, tip_point) as a finite (dim,) vector."""
     try:
-        a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ShapeError("contacts", f"{what}: cannot be read as a numeric vector ({exc})",
-                         index=i, value=x) from None
+        a = as_float_array(x, what)
+    except ValidationError as exc:
+        raise ShapeError("contacts", f"{what}: {exc}", index=i, value=x) from None
     if a.shape != (dim,):
         raise ShapeError("contacts", f"{what}: expected shape ({dim},), got {a.shape}",
                          index=i, value=a)
@@ -136,7 +141,7 @@ def as_pose(x: Any, planar: bool, name: str = "pose") -> np.ndarray:
     """
     if x is None:
         return np.eye(4)
-    a = np.asarray(x, dtype=float) if not isinstance(x, np.ndarray) else x
+    a = as_float_array(x, name)
     if planar and a.shape == (3,):
         v = as_vector(a, name, 3)
         g = lie.transform(lie.rot_z(float(v[2])), [v[0], v[1], 0.0])
@@ -176,7 +181,7 @@ def write_pose(pose: Any, planar: bool, out: np.ndarray, out_inv: np.ndarray) ->
                 return
     g = as_pose(pose, planar)
     np.copyto(out, g)
-    np.copyto(out_inv, lie.inverse(g))
+    np.copyto(out_inv, lie._inverse(g))
 
 
 def _rigid_inverse(r: list, planar: bool, out_inv: np.ndarray) -> bool:
@@ -327,7 +332,7 @@ class Finger:
         g = np.eye(4) if self.base is None else lie.check_transform(
             as_matrix(self.base, "base", 4, 4), "base", tol=1e-6)
         object.__setattr__(self, "base", g.copy())
-        object.__setattr__(self, "_Ad_base", lie.adjoint(g))
+        object.__setattr__(self, "_Ad_base", lie._adjoint(g))
 
     @property
     def n(self) -> int:
@@ -527,7 +532,7 @@ class Contact:
             if finger.tip is not None:
                 _on_surface(finger.tip, tp, surface_tol, i, "tip_point", "fingertip")
             return tp
-        tp = (lie.inverse(g_pf) @ np.append(p_c, 1.0))[:3]
+        tp = (lie._inverse(g_pf) @ np.append(p_c, 1.0))[:3]
         if finger.tip is not None:
             _on_surface(finger.tip, tp, touch_tol if touch_tol is not None else surface_tol,
                         i, "q", "fingertip")

@@ -173,7 +173,7 @@ class CartesianControl(_ChainController):
         else:
             Js = ch.jacobian(q, "space")
             p = ch.fk(q)[:3, 3]
-            Jp = Js[:3] - lie.hat(p) @ Js[3:]
+            Jp = Js[:3] - lie._hat(p) @ Js[3:]
             V = Js @ dq
             pdot = Jp @ dq
             A = ch.jacobian_dot(q, dq, "space") @ dq

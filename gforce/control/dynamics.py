@@ -233,7 +233,7 @@ class HandObjectDynamics:
         gidx = np.zeros((k, L), dtype=int)
         for i, f in enumerate(hand.fingers):
             ch = f.chain
-            Sf = (lie.adjoint(f.base) @ ch.twists.T).T   # palm-frame twists at home
+            Sf = (lie._adjoint(f.base) @ ch.twists.T).T   # palm-frame twists at home
             Lf = f.base @ ch.link_frames
             G6 = ch.link_inertias
             for j in range(ch.n):
@@ -242,7 +242,7 @@ class HandObjectDynamics:
                 valid[i, j] = True
                 gidx[i, j] = offs[i] + j
                 if ch.joint_types[j] == "R":
-                    W = lie.hat(w)
+                    W = lie._hat(w)
                     W2 = W @ W
                     x0 = np.cross(w, v)
                     B[i, j, 1, :, :3] = W
@@ -253,7 +253,7 @@ class HandObjectDynamics:
                     B[i, j, 3, :, 3] = v
                 mj = float(G6[j, 0, 0])
                 c = lie.vee(G6[j, 3:, :3]) / mj
-                Hc = lie.hat(c)
+                Hc = lie._hat(c)
                 mass[i, j] = mj
                 Ic[i, j] = G6[j, 3:, 3:] + mj * Hc @ Hc
                 Lc[i, j, :3, 3] = Lf[j, :3, :3] @ c + Lf[j, :3, 3]

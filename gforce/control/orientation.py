@@ -191,7 +191,7 @@ def rpy_rates(phi: Any, w: Any) -> np.ndarray:
 
 def so3_error(R: np.ndarray, R_d: np.ndarray) -> np.ndarray:
     """``e_R = log(R_d^T R)`` (3,) rad: the rotation from desired to actual in the body frame."""
-    return lie.log_so3(R_d.T @ R)
+    return lie._log_so3(R_d.T @ R)
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -319,7 +319,7 @@ class ExponentialSO3(Parametrisation):
         Rw_d = Re.T @ V_d[3:]
         e = np.empty(6)
         e[:3] = g[:3, 3] - g_d[:3, 3]
-        e[3:] = lie.log_so3(Re)
+        e[3:] = lie._log_so3(Re)
         ev = np.empty(6)
         ev[:3] = R @ V[:3] - R_d @ V_d[:3]
         ev[3:] = V[3:] - Rw_d

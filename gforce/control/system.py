@@ -254,7 +254,7 @@ class HandObjectSystem:
                 if res <= tol:
                     break
                 J = f.jacobian(qi)
-                Jp = (J[:3] - lie.hat(p) @ J[3:])[rows]
+                Jp = (J[:3] - lie._hat(p) @ J[3:])[rows]
                 step = np.linalg.lstsq(Jp, r, rcond=None)[0]
                 nrm = float(np.linalg.norm(step))
                 if nrm > 0.5:                     # rad: keep Newton inside its basin

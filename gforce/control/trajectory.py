@@ -346,14 +346,14 @@ class GeodesicMinimumJerk(Trajectory):
         self.t0 = float(t0)
         self.duration = self.t0 + self.T
         self._dp = self.goal[:3, 3] - self.start[:3, 3]
-        self._w = lie.log_so3(self.start[:3, :3].T @ self.goal[:3, :3])
+        self._w = lie._log_so3(self.start[:3, :3].T @ self.goal[:3, :3])
 
     def at(self, t: float) -> TrajectoryPoint:
         s, ds, dds = minimum_jerk((t - self.t0) / self.T)
         T = self.T
         ds, dds = ds / T, dds / (T * T)
-        R = self.start[:3, :3] @ lie.exp_so3(s * self._w)
-        g = lie.transform(R, self.start[:3, 3] + s * self._dp)
+        R = self.start[:3, :3] @ lie._exp_so3(s * self._w)
+        g = lie._transform(R, self.start[:3, 3] + s * self._dp)
         v = R.T @ (ds * self._dp)
         w = ds * self._w
         acc = np.concatenate([R.T @ (dds * self._dp) - np.cross(w, v), dds * self._w])

@@ -35,7 +35,7 @@ import numpy as np
 from .._validate import as_real
 from ..errors import BackendUnavailable, GforceError, SolverError, UnknownBackend, ValidationError
 from .backend import FAILED, INFEASIBLE, Backend
-from .certificate import infeasible_wrench
+from .certificate import find_certificate, infeasible_wrench
 from .problem import _F64, ForceProblem
 from .scaling import Scaling
 from .solution import ForceSolution
@@ -201,6 +201,13 @@ class ForceAllocator:
                 unscale=lambda y, sig: (*sc.unscale_certificate(y, sig, F), tick.w, p))
         if status == FAILED or x is None:
             self._warm = False
+            # a solver that gives up on an infeasible tick (inconsistent G x = w rows of a
+            # rank-deficient G stall interior-point methods): a certificate still proves it
+            found = find_certificate(backend.problem, stick, raw, self.edges)
+            if found is not None:
+                raise infeasible_wrench(
+                    backend.problem, stick, raw, ran, self.edges, found=found,
+                    unscale=lambda y, sig: (*sc.unscale_certificate(y, sig, F), tick.w, p))
             raise SolverError(
                 f"the {ran!r} backend failed on this tick (solver status "
                 f"{raw.solver_status!r}, {raw.iterations} iterations)",

@@ -98,7 +98,9 @@ def projection_direction(problem: Any, tick: Any, edges: int | None) -> np.ndarr
     AX.data[:] = A_data
     d, n = problem.d, problem.n
     A = sp.bmat([[sp.csc_matrix(tick.G), sp.identity(d)], [AX, None]], format="csc")
-    P = sp.block_diag([sp.csc_matrix((n, n)), sp.identity(d)], format="csc")
+    # ``eps/2 |x|^2`` (eps = 1e-9, in the allocator's scaled units) makes ``x*`` unique:
+    # without it the minimisers run off along the squeezes and the solver may not converge
+    P = sp.block_diag([1e-9 * sp.identity(n), sp.identity(d)], format="csc")
     cones = (("zero", d),) + tuple(lay.cones)
     sol = _conic.solve(P, np.zeros(n + d), A, np.concatenate([tick.w, b]), cones)
     if not _conic.solved(sol):
@@ -109,6 +111,28 @@ def projection_direction(problem: Any, tick: Any, edges: int | None) -> np.ndarr
     if not nr > 1e-12 * (1.0 + float(np.linalg.norm(tick.w))):
         return None
     return r / nr
+
+
+def farkas_dual(problem: Any, tick: Any, edges: int | None) -> np.ndarray | None:
+    """The wrench part ``u`` (d,) of Clarabel's Farkas certificate of the feasibility problem
+    ``G x = w, x in X`` (exact cones or ``edges``-edge pyramids), or None if Clarabel does
+    not find it infeasible.
+
+    An interior-point method's certificate comes from the centre of the set of
+    certificates, not its boundary, so it survives the check where a backend's own
+    dual (an active-set solver's, or none) or the projection certificate -- which
+    lies on the boundary of the polar cone -- may not.
+    """
+    lay = problem.layout(edges, objective="feasibility")
+    _, A_data, b = lay.fill(tick)
+    A = lay.A.copy()
+    A.data[:] = A_data
+    sol = _conic.solve(lay.P, np.zeros(lay.n_var), A, b, lay.cones)
+    if not _conic.primal_infeasible(sol):
+        return None
+    u = np.asarray(sol.z)[lay.wrench_rows]
+    nu = float(np.linalg.norm(u))
+    return u if nu > 0 and np.isfinite(nu) else None
 
 
 def verify(problem: Any, tick: Any, y: np.ndarray, edges: int | None
@@ -274,6 +298,12 @@ def find_certificate(problem: Any, tick: Any, raw: Any, edges: int | None
         tried.append(("dual", lambda: subs.polish(-u / np.linalg.norm(u))))
         tried.append(("dual", lambda: -u / np.linalg.norm(u)))
 
+    def farkas() -> np.ndarray | None:
+        u = farkas_dual(problem, tick, edges)
+        return None if u is None else subs.polish(-u / np.linalg.norm(u))
+
+    tried.append(("interior-point dual", farkas))
+
     def projection() -> np.ndarray | None:
         y = projection_direction(problem, tick, edges)
         return None if y is None else subs.polish(y)
@@ -292,17 +322,19 @@ def find_certificate(problem: Any, tick: Any, raw: Any, edges: int | None
 
 
 def infeasible_wrench(problem: Any, tick: Any, raw: Any, backend: str, edges: int | None,
-                      unscale: Callable[[np.ndarray, float], tuple] | None = None
-                      ) -> InfeasibleWrench:
+                      unscale: Callable[[np.ndarray, float], tuple] | None = None,
+                      found: tuple | None = None) -> InfeasibleWrench:
     """The :class:`~gforce.errors.InfeasibleWrench` to raise for a backend's infeasible result.
 
     Tries the candidates of :func:`find_certificate`; raises
     :class:`~gforce.errors.SolverError` if none verifies.  ``unscale(y, sigma)``, if
     given, maps a certificate found in scaled units to ``(y, sigma, w, problem)`` in the
-    user's (:meth:`gforce.forces.scaling.Scaling.unscale_certificate`).
+    user's (:meth:`gforce.forces.scaling.Scaling.unscale_certificate`); ``found``, if
+    given, is :func:`find_certificate`'s result already computed.
     """
     w, prob = tick.w, problem
-    found = find_certificate(problem, tick, raw, edges)
+    if found is None:
+        found = find_certificate(problem, tick, raw, edges)
     if found is not None:
         y, sig, weights, source = found
         if unscale is not None:

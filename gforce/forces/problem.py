@@ -59,7 +59,7 @@ from ..errors import (
     ShapeError,
     ValidationError,
 )
-from ..subspaces import left_null_basis
+from ..subspaces import RANK_RTOL, left_null_basis, numerical_rank
 from .scaling import lever_arm
 
 __all__ = ["OBJECTIVES", "ForceProblem", "TickData", "pseudo_inverse_solution"]
@@ -79,13 +79,14 @@ def pseudo_inverse_solution(G: np.ndarray, w: np.ndarray, full_row_rank: bool = 
     ``G`` (d, n), ``w`` (d,).  With ``full_row_rank`` it is
     ``G^T (G G^T)^{-1} w`` by one Cholesky solve (LAPACK ``dposv``, a few us);
     otherwise, or if ``G G^T`` is not numerically positive definite, the SVD
-    pseudo-inverse.
+    pseudo-inverse with the relative rank tolerance of :mod:`gforce.subspaces` (a ``G``
+    rank-deficient up to rounding does not give ``G^+ w`` of order ``|w| / eps``).
     """
     if full_row_rank:
         c, u, info = _dposv(G @ G.T, w)
         if info == 0:
             return G.T @ u
-    return np.linalg.pinv(G) @ w
+    return _svd_pinv(G) @ w
 
 
 class TickData:
@@ -254,7 +255,15 @@ def _pinv_matrix(G: np.ndarray, full_row_rank: bool) -> np.ndarray:
         c, X, info = _dposv(G @ G.T, G)
         if info == 0:
             return X.T
-    return np.linalg.pinv(G)
+    return _svd_pinv(G)
+
+
+def _svd_pinv(G: np.ndarray) -> np.ndarray:
+    """``G^+`` (n, d) by the SVD, singular values below :data:`RANK_RTOL` of the largest
+    dropped (:func:`gforce.subspaces.numerical_rank`)."""
+    U, s, Vt = np.linalg.svd(G, full_matrices=False)
+    r = numerical_rank(s, RANK_RTOL, G.shape)
+    return (Vt[:r].T / s[:r]) @ U[:, :r].T
 
 
 class _TickCache:
@@ -488,7 +497,8 @@ class ForceProblem:
         if range_constraint is None:
             range_constraint = r < n
         range_rank = r if (range_constraint and r < n) else None
-        g_rank = int(np.linalg.matrix_rank(G0)) if G0.size else 0
+        g_rank = numerical_rank(np.linalg.svd(G0, compute_uv=False), RANK_RTOL, G0.shape) \
+            if G0.size else 0
         force_cols = np.array([j for i, c in enumerate(cones) for j in
                                range(offsets[i], offsets[i + 1])
                                if not (c.model is ContactModel.SOFT_FINGER

@@ -453,6 +453,11 @@ def _mu_t_stack(Gs: np.ndarray, Js: np.ndarray | None, task: TaskEllipsoid,
     return out
 
 
+def _task_dim(task: Any) -> int:
+    """The dimension of a task argument (0 for anything but a task: the check then says so)."""
+    return task.dim if isinstance(task, TaskEllipsoid) else 0
+
+
 def mu_w_batch(G: Any, J_h: Any, wrench_task: TaskEllipsoid) -> np.ndarray:
     """Closed-form ``mu_w`` (eq. 4.13) of N grasps at once: (N,).
 
@@ -461,11 +466,14 @@ def mu_w_batch(G: Any, J_h: Any, wrench_task: TaskEllipsoid) -> np.ndarray:
     symmetric extreme eigenvalues (:func:`_eig_extreme`: batched tridiagonalisation and
     Laguerre's iteration, LAPACK's accuracy); a block-diagonal ``J_h`` (one block per
     finger, eq. 3.48) is treated block by block, in cache-sized chunks
-    (:func:`_fast_closed`).  Tasks with a centre fall back to a per-grasp loop.
+    (:func:`_fast_closed`).  Tasks with a centre fall back to a per-grasp loop.  The
+    task is solved at order one (:attr:`TaskEllipsoid.unit`) and the result divided by
+    its scale, exactly.
     """
-    task = _check_space(wrench_task, "wrench", "wrench_task", wrench_task.dim)
+    task = _check_space(wrench_task, "wrench", "wrench_task", _task_dim(wrench_task))
     Gs, Js = _stack(G, J_h, task.dim)
-    return _mu_w_stack(Gs, Js, task, None if Js is None else _finger_blocks(Js))
+    return _mu_w_stack(Gs, Js, task.unit, None if Js is None else _finger_blocks(Js)) \
+        / task.scale
 
 
 def mu_t_batch(G: Any, J_h: Any, twist_task: TaskEllipsoid) -> np.ndarray:
@@ -477,9 +485,10 @@ def mu_t_batch(G: Any, J_h: Any, twist_task: TaskEllipsoid) -> np.ndarray:
     with a singular ``J_h J_h^T`` (or a task with a centre) fall back to the exact
     per-grasp pseudo-inverse formula.
     """
-    task = _check_space(twist_task, "twist", "twist_task", twist_task.dim)
+    task = _check_space(twist_task, "twist", "twist_task", _task_dim(twist_task))
     Gs, Js = _stack(G, J_h, task.dim)
-    return _mu_t_stack(Gs, Js, task, None if Js is None else _finger_blocks(Js))
+    return _mu_t_stack(Gs, Js, task.unit, None if Js is None else _finger_blocks(Js)) \
+        / task.scale
 
 
 def performance_measure_batch(G: Any, J_h: Any, wrench_task: TaskEllipsoid,
@@ -495,14 +504,15 @@ def performance_measure_batch(G: Any, J_h: Any, wrench_task: TaskEllipsoid,
     True
     """
     g = check_gamma(gamma)
-    wt = _check_space(wrench_task, "wrench", "wrench_task", wrench_task.dim)
-    tt = _check_space(twist_task, "twist", "twist_task", wrench_task.dim)
+    wt = _check_space(wrench_task, "wrench", "wrench_task", _task_dim(wrench_task))
+    tt = _check_space(twist_task, "twist", "twist_task", wt.dim)
     Gs, Js = _stack(G, J_h, wt.dim)
     blocks = None if Js is None else _finger_blocks(Js)
-    res = _fast_closed(Gs, Js, blocks, wt, tt)        # both in one pass over the chunks
+    res = _fast_closed(Gs, Js, blocks, wt.unit, tt.unit)  # both in one pass over the chunks
     if res is not None and res[0] is not None and res[1] is not None:
         mt, mw = res
     else:
-        mt = _mu_t_stack(Gs, Js, tt, blocks)
-        mw = _mu_w_stack(Gs, Js, wt, blocks)
+        mt = _mu_t_stack(Gs, Js, tt.unit, blocks)
+        mw = _mu_w_stack(Gs, Js, wt.unit, blocks)
+    mt, mw = mt / tt.scale, mw / wt.scale
     return mt, mw, pm_from(mt, mw, g)

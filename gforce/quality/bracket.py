@@ -15,11 +15,12 @@ from typing import Any
 
 import numpy as np
 
+from .._validate import as_int
 from ..cones import ConeStack, ContactModel
 from ..errors import GforceError, SolverError, ValidationError
 from ..grasp import Grasp
 from .closed_forms import ClosedFormMeasure, _mu_w_closed, _sigma_max_jh
-from .ellipsoids import TaskEllipsoid, _check_space
+from .ellipsoids import TaskEllipsoid, _check_grasp, _check_space
 from .hull import _close, _facet_equations, _safe_hull
 from .reachable import _OK, _clarabel, _closure, _ReachableSet, _settings
 
@@ -533,7 +534,10 @@ def mu_w(grasp: Grasp, wrench_task: TaskEllipsoid, with_cones: bool = False,
     keep the polytope bound only (symmetric three-finger grasps then need ~10^3 support
     evaluations for ``rtol = 1e-2``).
 
-    Both bounds are then divided by ``sigma_max(J_h)``.  Nothing relies on the SOCP
+    Both bounds are then divided by ``sigma_max(J_h)``.  The bracket is computed for the
+    task at order one (:attr:`TaskEllipsoid.unit`, ``A / sigma`` with ``sigma`` a power of
+    two) and divided by ``sigma`` too, exactly: a task of magnitude 1e-200 or 1e200 gives
+    the same, correctly scaled bracket.  Nothing relies on the SOCP
     solver's accuracy except the yes/no closure test, whose "yes" is itself certified by
     a ball ``c + r_c B ⊂ W`` from the cone margins of a strictly interior force (and
     requires ``r_c > 1e-9 sigma_max(G)``: a grasp closer than that to losing closure is
@@ -556,8 +560,9 @@ def mu_w(grasp: Grasp, wrench_task: TaskEllipsoid, with_cones: bool = False,
         there is no closed form with the cones.
         Relative width of the bracket, in (0, 1).
     max_evals:
-        Budget of support evaluations; exceeding it raises :class:`SolverError` (with the
-        certified bracket ``(lower, upper)`` reached in ``status``).
+        Budget of support evaluations, an integer >= 1; exceeding it raises
+        :class:`SolverError` (with the certified bracket ``(lower, upper)`` reached in
+        ``status``).
     max_time:
         Wall-clock budget in seconds (None: unlimited), checked once per refinement step;
         exceeding it raises :class:`SolverError` with the certified bracket in ``status``,
@@ -575,6 +580,7 @@ def mu_w(grasp: Grasp, wrench_task: TaskEllipsoid, with_cones: bool = False,
     >>> round(b.upper, 9), bool(b.upper - b.lower <= 1e-6 * b.upper), b.n_solves < 100
     (0.424264069, True, True)
     """
+    grasp = _check_grasp(grasp)
     task = _check_space(wrench_task, "wrench", "wrench_task", grasp.d)
     if cones is not None:
         _renamed("mu_w", "cones", "with_cones=True/False, or certified=True for 'free'")
@@ -591,15 +597,19 @@ def mu_w(grasp: Grasp, wrench_task: TaskEllipsoid, with_cones: bool = False,
     if not certified:
         return _mu_w_closed(grasp, task)
     rtol = _rtol(rtol)
-    if max_time is not None and not (isinstance(max_time, (int, float, np.floating))
-                                     and max_time > 0 and not math.isnan(max_time)):
+    max_evals = as_int(max_evals, "max_evals", lo=1)
+    if max_time is not None and (isinstance(max_time, (bool, np.bool_)) or not (
+            isinstance(max_time, (int, float, np.floating, np.integer))
+            and max_time > 0 and not math.isnan(max_time))):
         raise ValidationError("max_time", f"time budget must be > 0 s or None, got "
                               f"{max_time!r}", value=max_time)
     smax = _sigma_max_jh(grasp)
     W = _ReachableSet(grasp, "l2", free=not with_cones)
-    br = _bracket(W, task.A, task.centre, rtol, max_evals, "mu_w",
+    u = task.unit                       # at order one: mu_w(A) = mu_w(A / sigma) / sigma
+    div = smax * task.scale
+    br = _bracket(W, u.A, u.centre, rtol, max_evals, "mu_w",
                   None if max_time is None else float(max_time))
-    return MuWBracket(br.lower / smax, br.upper / smax, br.direction, br.forces, br.n_evals,
+    return MuWBracket(br.lower / div, br.upper / div, br.direction, br.forces, br.n_evals,
                       br.elapsed, wrench=grasp.G @ br.forces, force_closure=br.closure,
                       certificate=br.certificate, certificate_gap=br.gap, sigma_max_jh=smax,
                       rtol=rtol, n_facets=br.n_facets)

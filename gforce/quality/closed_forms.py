@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import ValidationError
 from ..grasp import Grasp
-from .ellipsoids import TaskEllipsoid, _check_space
+from .ellipsoids import TaskEllipsoid, _check_grasp, _check_space
 
 __all__ = ["ClosedFormMeasure", "max_norm_on_ellipsoid", "mu_t"]
 
@@ -182,10 +182,12 @@ def mu_t(grasp: Grasp, twist_task: TaskEllipsoid) -> ClosedFormMeasure:
     containment is a trust-region problem (:func:`max_norm_on_ellipsoid`).
     Units: twist per unit joint velocity.
     """
+    grasp = _check_grasp(grasp)
     task = _check_space(twist_task, "twist", "twist_task", grasp.d)
+    u = task.unit                       # at order one: mu_t(A) = mu_t(A / sigma) / sigma
     GT = grasp.G.T
-    return _measure_in_image(grasp.J_h, GT @ task.A, GT @ task.centre, task.directions,
-                             task.weights, "mu_t", 1.0)
+    return _measure_in_image(grasp.J_h, GT @ u.A, GT @ u.centre, u.directions,
+                             u.weights, "mu_t", 1.0 / task.scale)
 
 
 def _nonzero_sigma_max(s: Any, argument: str, first_index: int = 0) -> Any:
@@ -207,5 +209,6 @@ def _sigma_max_jh(grasp: Grasp) -> float:
 
 def _mu_w_closed(grasp: Grasp, task: TaskEllipsoid) -> ClosedFormMeasure:
     smax = _sigma_max_jh(grasp)
-    return _measure_in_image(grasp.G, task.A, task.centre, task.directions, task.weights,
-                             "mu_w", 1.0 / smax)
+    u = task.unit                       # at order one: mu_w(A) = mu_w(A / sigma) / sigma
+    return _measure_in_image(grasp.G, u.A, u.centre, u.directions, u.weights,
+                             "mu_w", 1.0 / (smax * task.scale))

@@ -8,8 +8,10 @@ wrenches ``(f, m)`` in N and N m, twists ``(v, w)`` in m/s and rad/s.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -58,23 +60,38 @@ class TaskEllipsoid:
     def __post_init__(self) -> None:
         A = as_matrix(self.A, "A")
         d = A.shape[0]
-        if A.shape[1] != d:
-            raise ShapeError("A", f"a structure matrix must be square, got shape {A.shape}")
-        scale = max(float(np.max(np.abs(A))), np.finfo(float).tiny)
-        asym = float(np.max(np.abs(A - A.T)))
-        if asym > _SYM_RTOL * scale:
+        if A.shape[1] != d or d == 0:
+            raise ShapeError("A", f"a structure matrix must be square and non-empty, got "
+                             f"shape {A.shape}")
+        if not isinstance(self.name, str):
+            raise ValidationError("name", f"expected a string, got {self.name!r}",
+                                  value=self.name)
+        big = float(np.max(np.abs(A)))
+        if not big > 0:
+            raise ValidationError("A", "structure matrix is zero (every task direction needs "
+                                  "a weight > 0)", value=A)
+        s = _pow2(big)                 # eigen-decomposed at order one: no over/underflow
+        An = A / s
+        asym = float(np.max(np.abs(An - An.T)))
+        if asym > _SYM_RTOL * big / s:
             i, j = np.unravel_index(int(np.argmax(np.abs(A - A.T))), A.shape)
             raise ValidationError("A", f"structure matrix must be symmetric (A = U Sigma U^T, "
                                   f"eq. 4.7); A[{i},{j}] - A[{j},{i}] = {A[i, j] - A[j, i]:.3g}",
                                   value=A)
-        A = 0.5 * (A + A.T)
-        w, U = np.linalg.eigh(A)
-        if w[0] <= 1e-12 * max(w[-1], 0.0) or w[-1] <= 0:
+        An = 0.5 * (An + An.T)
+        A = An * s
+        wn, U = np.linalg.eigh(An)
+        w = wn * s
+        if wn[0] <= 1e-12 * max(wn[-1], 0.0) or wn[-1] <= 0:
             raise ValidationError(
                 "A", f"structure matrix must be positive definite (every task direction needs "
                 f"a weight > 0); smallest eigenvalue {w[0]:.3g}, largest {w[-1]:.3g}. A weight "
                 "0 (a position- or force-controlled direction, §4.2.1) makes the ellipsoid "
                 "degenerate: drop that direction or give it a small positive weight", value=A)
+        A_inv = (U / w) @ U.T
+        if not (np.all(np.isfinite(w)) and np.all(np.isfinite(A_inv)) and w[0] > 0):
+            raise ValidationError("A", f"structure matrix is too small to invert in floating "
+                                  f"point (smallest weight {w[0]:.3g})", value=A)
         c = np.zeros(d) if self.centre is None else as_vector(self.centre, "centre", d)
         if self.space not in (None, "wrench", "twist"):
             raise ValidationError("space", f"expected 'wrench', 'twist' or None, got "
@@ -83,7 +100,7 @@ class TaskEllipsoid:
         object.__setattr__(self, "centre", c)
         object.__setattr__(self, "weights", w)
         object.__setattr__(self, "directions", U)
-        object.__setattr__(self, "A_inv", (U / w) @ U.T)
+        object.__setattr__(self, "A_inv", A_inv)
 
     @classmethod
     def from_axes(cls, U: Any, weights: Any, centre: Any = None, *, space: str | None = None,
@@ -108,6 +125,26 @@ class TaskEllipsoid:
                 raise ValidationError("weights", f"task weight must be > 0, got {wi}", index=i,
                                       value=float(wi))
         return cls((Um * w) @ Um.T, centre, space, name)
+
+    # -- scale -------------------------------------------------------------
+    @property
+    def scale(self) -> float:
+        """``sigma``: the power of two nearest the largest weight (the task's own scale)."""
+        return _pow2(float(self.weights[-1]))
+
+    @cached_property
+    def unit(self) -> TaskEllipsoid:
+        """The same task with ``A / sigma`` (:attr:`scale`), the centre kept.
+
+        The structured measures are computed on it: ``c + alpha A B`` is
+        ``c + (alpha sigma) (A / sigma) B``, so ``mu(A) = mu(A / sigma) / sigma`` exactly
+        (``sigma`` a power of two), and a task of any magnitude (1e-200 .. 1e200) is solved
+        at order one.
+        """
+        s = self.scale
+        if s == 1.0:
+            return self
+        return TaskEllipsoid(self.A / s, self.centre, self.space, self.name)
 
     # -- geometry ----------------------------------------------------------
     @property
@@ -141,6 +178,22 @@ class TaskEllipsoid:
         """Support function ``max {y . e : e in E_scale} = y . centre + scale |A y|``."""
         v = as_vector(y, "y", self.dim)
         return float(v @ self.centre + scale * np.linalg.norm(self.A @ v))
+
+
+def _pow2(v: float) -> float:
+    """The power of two nearest ``v > 0`` (in the log)."""
+    m, e = math.frexp(v)
+    return math.ldexp(1.0, e - 1 if m < math.sqrt(0.5) else e)
+
+
+def _check_grasp(grasp: Any, argument: str = "grasp") -> Any:
+    """``grasp`` if it is a :class:`~gforce.grasp.Grasp`, else a :class:`ValidationError`."""
+    from ..grasp import Grasp
+
+    if not isinstance(grasp, Grasp):
+        raise ValidationError(argument, f"expected a Grasp, got {type(grasp).__name__}",
+                              value=grasp)
+    return grasp
 
 
 def _check_space(task: Any, want: str, argument: str, d: int) -> TaskEllipsoid:

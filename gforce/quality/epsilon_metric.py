@@ -8,10 +8,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._validate import as_int, as_real
 from ..cones import ContactCone, ContactModel
 from ..errors import ValidationError
 from ..grasp import Grasp
 from .bracket import _bracket, _renamed, _rtol
+from .ellipsoids import _check_grasp
 from .hull import _hull_epsilon
 from .reachable import _ReachableSet
 
@@ -85,7 +87,9 @@ def _generators(cone: ContactCone, edges: int) -> np.ndarray:
 
 
 def _norm_name(norm: str) -> str:
-    key = str(norm).strip().lower().replace("-", "").replace("_", "")
+    if not isinstance(norm, str):
+        raise ValidationError("norm", f"expected 'L1' or 'Linf', got {norm!r}", value=norm)
+    key = norm.strip().lower().replace("-", "").replace("_", "")
     table = {"l1": "L1", "linf": "Linf", "linfinity": "Linf", "inf": "Linf"}
     if key not in table:
         raise ValidationError("norm", f"expected 'L1' or 'Linf', got {norm!r}", value=norm)
@@ -151,10 +155,13 @@ def epsilon(grasp: Grasp, norm: str = "L1", method: str = "exact", edges: int = 
         _renamed("epsilon", "cones", "method")
         method = cones
     nm = _norm_name(norm)
-    g = _scaled_grasp(grasp, float(torque_scale))
+    grasp = _check_grasp(grasp)
+    g = _scaled_grasp(grasp, as_real(torque_scale, "torque_scale", lo=0.0, lo_open=True))
+    max_points = as_int(max_points, "max_points", lo=1)
     d = g.d
     if method == "pyramid":
-        if not isinstance(edges, (int, np.integer)) or edges < 3:
+        if isinstance(edges, (bool, np.bool_)) or not isinstance(edges, (int, np.integer)) \
+                or edges < 3:
             raise ValidationError("edges", f"a friction pyramid needs >= 3 edges, got {edges!r}",
                                   value=edges)
         offs = g.offsets

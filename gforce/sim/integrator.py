@@ -60,7 +60,7 @@ def dexpinv_left(theta: np.ndarray, V: np.ndarray) -> np.ndarray:
     inverse differential of the exponential, truncated after the second
     bracket (exact to ``O(|theta|^4)``).
     """
-    A = lie.ad(theta)
+    A = lie._ad(theta)
     AV = A @ V
     return V + 0.5 * AV + (A @ AV) / 12.0
 
@@ -90,7 +90,7 @@ def rkmk_step(f: Callable[[float, Stage], Stage], t: float, y: Stage, h: float,
             dq = dq0 + h * sum(a * k for a, k in zip(row, Kdq, strict=False) if a)
             th = h * sum(a * k for a, k in zip(row, Kth, strict=False) if a)
             V = V0 + h * sum(a * k for a, k in zip(row, KV, strict=False) if a)
-            g = g0 @ lie.exp_se3(th)
+            g = g0 @ lie._exp_se3(th)
             if planar:
                 g = _planarise(g)
         else:
@@ -106,7 +106,7 @@ def rkmk_step(f: Callable[[float, Stage], Stage], t: float, y: Stage, h: float,
     q1 = q0 + h * sum(bi * k for bi, k in zip(b, Kq, strict=True) if bi)
     dq1 = dq0 + h * sum(bi * k for bi, k in zip(b, Kdq, strict=True) if bi)
     V1 = V0 + h * sum(bi * k for bi, k in zip(b, KV, strict=True) if bi)
-    g1 = g0 @ lie.exp_se3(h * sum(bi * k for bi, k in zip(b, Kth, strict=True) if bi))
+    g1 = g0 @ lie._exp_se3(h * sum(bi * k for bi, k in zip(b, Kth, strict=True) if bi))
     if planar:
         g1 = _planarise(g1)
     return q1, dq1, g1, V1

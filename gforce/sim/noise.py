@@ -71,7 +71,7 @@ class MeasurementNoise:
             planar = state.twist.shape[0] == 3
             e = np.concatenate([self.position * rng.standard_normal(2 if planar else 3),
                                 self.rotation * rng.standard_normal(1 if planar else 3)])
-            g = g @ lie.exp_se3(embed_twist(e))
+            g = g @ lie._exp_se3(embed_twist(e))
         f = state.contact_forces
         if f is not None:
             f = f + self.forces * rng.standard_normal(f.shape) if self.forces else f.copy()

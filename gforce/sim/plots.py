@@ -132,7 +132,7 @@ def joint_points(finger: Any, q: np.ndarray) -> np.ndarray:
         if j == 0:
             T = np.eye(4)
         else:
-            T = poses[j - 1] @ lie.inverse(ch.link_frames[j - 1])
+            T = poses[j - 1] @ lie._inverse(ch.link_frames[j - 1])
         pts.append(T[:3, :3] @ p0 + T[:3, 3])
     pts.append(ch.fk(q)[:3, 3])
     P = np.array(pts)

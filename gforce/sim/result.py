@@ -60,14 +60,14 @@ def tracking_error(g: np.ndarray, g_d: np.ndarray, planar: bool) -> np.ndarray:
         da = math.atan2(g[1, 0], g[0, 0]) - math.atan2(g_d[1, 0], g_d[0, 0])
         da = (da + math.pi) % (2.0 * math.pi) - math.pi
         return np.array([dp[0], dp[1], da])
-    return np.concatenate([dp, lie.log_so3(g_d[:3, :3].T @ g[:3, :3])])
+    return np.concatenate([dp, lie._log_so3(g_d[:3, :3].T @ g[:3, :3])])
 
 
 def pose_coordinates(g: np.ndarray, planar: bool) -> np.ndarray:
     """``(x, y, alpha)`` (planar) or ``(p, log R)`` (6,) of a pose (4, 4)."""
     if planar:
         return np.array([g[0, 3], g[1, 3], math.atan2(g[1, 0], g[0, 0])])
-    return np.concatenate([g[:3, 3], lie.log_so3(g[:3, :3])])
+    return np.concatenate([g[:3, 3], lie._log_so3(g[:3, :3])])
 
 
 @dataclass
