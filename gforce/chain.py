@@ -55,7 +55,7 @@ from typing import Any
 import numpy as np
 
 from . import lie
-from ._validate import as_array, check_finite
+from ._validate import as_array, as_float_array, as_real, check_finite
 from .errors import (
     InvalidTwist,
     NonFiniteError,
@@ -191,10 +191,8 @@ def spatial_inertia(mass: float, inertia: Any, com: Any = None) -> np.ndarray:
     >>> spatial_inertia(2.0, 0.5)[[0, 3], [0, 3]]
     array([2. , 0.5])
     """
-    m = float(mass)
-    if not math.isfinite(m) or m <= 0.0:
-        raise ValidationError("mass", f"must be positive and finite, got {mass!r}")
-    Ic = np.asarray(inertia, dtype=float)
+    m = as_real(mass, "mass", lo=0.0, lo_open=True)
+    Ic = as_float_array(inertia, "inertia")
     Ic = Ic * _EYE3 if Ic.ndim == 0 else as_array(Ic, "inertia", (3, 3))
     check_finite(Ic, "inertia")
     c = np.zeros(3) if com is None else as_array(com, "com", (3,))
@@ -246,7 +244,7 @@ def _as_stack(x: Any, name: str, shape: tuple[int | None, ...]) -> np.ndarray:
     try:
         return as_array(x, name, shape)
     except NonFiniteError:  # the shape was right: as_array checks it first
-        a = np.asarray(x, dtype=float)
+        a = as_float_array(x, name)
         bad = np.argwhere(~np.isfinite(a))[0]
         raise NonFiniteError(
             name,
@@ -469,7 +467,13 @@ class Chain:
         """
         axes = _as_stack(axes, "axes", (None, 3))
         n = axes.shape[0]
-        kinds = [str(t).upper()[:1] for t in types]
+        if isinstance(types, str):
+            kinds = [t.upper() for t in types]
+        elif isinstance(types, (list, tuple)) and all(isinstance(t, str) and t for t in types):
+            kinds = [t.upper()[:1] for t in types]
+        else:
+            raise ValidationError("types", f"expected a string of joint types ('RRP') or a "
+                                  f"sequence of them, got {types!r:.60}", value=types)
         if len(kinds) != n:
             raise ShapeError("types", f"expected {n} joint types (one per axis), got {len(kinds)}")
         pts = np.zeros((n, 3)) if points is None else _as_stack(points, "points", (n, 3))
@@ -634,11 +638,14 @@ class Chain:
     # ------------------------------------------------------------------ #
 
     def _vec(self, x: Any, name: str) -> np.ndarray:
-        a = np.asarray(x, dtype=float)
+        """``x`` (n,) checked: real, finite and ``|x| <= 1e100`` (one dot product)."""
+        a = x if type(x) is np.ndarray and x.dtype == np.float64 else as_float_array(x, name)
         if a.shape != (self._n,):
             raise ShapeError(name, f"expected shape ({self._n},) (one per joint), got {a.shape}")
-        if not math.isfinite(float(a @ a)):
+        if not float(a @ a) <= 1e200:
             check_finite(a, name)
+            raise ValidationError(name, "joint values beyond 1e100 (rad, m, or their rates) "
+                                  "are not physical", value=a)
         return a
 
     @staticmethod

@@ -25,8 +25,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ._conic import Program, Support
+from ._validate import as_real
 from .cones import ConeStack, ContactCone, conic_form
-from .errors import SolverError
+from .errors import SolverError, ValidationError
 from .subspaces import RANK_RTOL, null_basis, numerical_rank
 
 if TYPE_CHECKING:
@@ -203,6 +204,13 @@ def force_closure(grasp: Grasp, tol: float = 1e-7, cert_tol: float = 1e-6) -> Fo
     ``grasp`` supplies ``G``, ``J_h`` and the cones; contacts are unisense
     and friction finite, as the corollary assumes.
     """
+    from .grasp import Grasp
+
+    if not isinstance(grasp, Grasp):
+        raise ValidationError("grasp", f"expected a Grasp, got {type(grasp).__name__}",
+                              value=grasp)
+    tol = as_real(tol, "tol", lo=0.0)
+    cert_tol = as_real(cert_tol, "cert_tol", lo=0.0, lo_open=True)
     G = grasp.G
     d, n = G.shape
     k = grasp.n_contacts

@@ -51,8 +51,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validate import as_vector
-from .errors import ContactError
+from ._validate import as_float_array, as_int, as_real, as_vector, check_finite
+from .errors import ContactError, NonFiniteError, ShapeError
 
 __all__ = [
     "ContactModel",
@@ -394,6 +394,17 @@ def section_soft(X: np.ndarray, mu: ArrayLike, gamma: ArrayLike, elliptic: bool
     return X[..., 2] + mu_b * rt + gam_b * np.abs(gm), P
 
 
+def _finite(v: Any, name: str) -> Any:
+    """``v`` if every number in it is finite, else a :class:`NonFiniteError` (an overflow)."""
+    if not np.all(np.isfinite(v)):
+        raise NonFiniteError(name, "is so large that the result overflows the float range")
+    return v
+
+
+def _tol(tol: Any) -> float:
+    return as_real(tol, "tol", lo=0.0)
+
+
 def _gauge_zero(X: np.ndarray) -> np.ndarray:
     return np.zeros(X.shape[:-1])
 
@@ -476,9 +487,9 @@ class ContactCone:
         object.__setattr__(self, "elliptic", bool(self.elliptic))
         mu = self.mu
         if not isinstance(mu, (int, float, np.floating, np.integer)) or isinstance(mu, bool) \
-                or not math.isfinite(mu):
-            raise ContactError("mu", f"friction coefficient must be a finite number, got {mu!r}",
-                               index=self.index, value=mu)
+                or not math.isfinite(float(mu) if abs(mu) < 1e308 else math.inf):
+            raise ContactError("mu", f"friction coefficient must be a finite number, got "
+                               f"{mu!r:.40}", index=self.index, value=mu)
         if mu < 0:
             raise ContactError("mu", f"friction coefficient must be >= 0, got {mu}",
                                index=self.index, value=mu)
@@ -489,7 +500,7 @@ class ContactCone:
                 raise ContactError("gamma", "a soft-finger contact needs the torsional friction "
                                    "coefficient gamma", index=self.index)
             if not isinstance(g, (int, float, np.floating, np.integer)) or isinstance(g, bool) \
-                    or not math.isfinite(g) or g <= 0:
+                    or not math.isfinite(float(g) if abs(g) < 1e308 else math.inf) or g <= 0:
                 raise ContactError("gamma", f"torsional friction coefficient must be finite and "
                                    f"> 0, got {g!r}", index=self.index, value=g)
             if self.mu <= 0:
@@ -546,13 +557,21 @@ class ContactCone:
         return math.sqrt(1.0 + kap * kap)
 
     # -- geometry (through the kernels above) ----------------------------
+    @property
+    def _name(self) -> str:
+        return "x" if self.index is None else f"x (contact {self.index})"
+
     def _check(self, x: Sequence[float]) -> np.ndarray:
-        return as_vector(x, "x" if self.index is None else f"x (contact {self.index})", self.dim)
+        return as_vector(x, self._name, self.dim)
 
     def gauge(self, x: Sequence[float]) -> float:
-        """The tangential gauge ``h(x)``: the least ``f_n`` that holds ``x``'s tangential part."""
+        """The tangential gauge ``h(x)``: the least ``f_n`` that holds ``x``'s tangential part
+        (``inf`` off the ray of a ``mu = 0`` contact)."""
         x = self._check(x)
-        return self._gauge(x)
+        h = self._gauge(x)
+        if self.kind != "ray":
+            _finite(h, self._name)
+        return h
 
     @cached_property
     def _bound_kernels(self) -> _Kernels:
@@ -565,7 +584,8 @@ class ContactCone:
     def margin(self, x: Sequence[float]) -> float:
         """``f_n - h(x)`` in N: positive inside, 0 on the boundary, negative outside."""
         x = self._check(x)
-        return float(x[self.normal_index]) - self._gauge(x)
+        m = float(x[self.normal_index]) - self._gauge(x)
+        return m if self.kind == "ray" else _finite(m, self._name)
 
     def contains(self, x: Sequence[float], tol: float = 1e-9) -> bool:
         """True if ``x`` lies within ``tol`` (N) of the cone.
@@ -576,20 +596,26 @@ class ContactCone:
         round-off ``f_t = 1e-15`` is in the cone to within ``tol``.
         """
         x = self._check(x)
-        margin = float(x[self.normal_index]) - self._gauge(x)
-        return bool(_within(np.float64(margin), lambda: np.float64(self.distance(x)), tol))
+        tol = _tol(tol)
+        with np.errstate(over="ignore", invalid="ignore"):
+            margin = float(x[self.normal_index]) - self._gauge(x)
+            return bool(_within(np.float64(margin), lambda: np.float64(
+                np.linalg.norm(x - self._project(x))), tol))
 
     def project(self, x: Sequence[float]) -> np.ndarray:
         """Euclidean projection of ``x`` onto the cone (closed form; the elliptic soft cone
         by bisection): :func:`project_point`, :func:`project_soft_elliptic`, ..."""
         x = self._check(x)
+        return _finite(self._project(x), self._name)
+
+    def _project(self, x: np.ndarray) -> np.ndarray:
         k = self._bound_kernels
         return k.project(x, *k.project_args)
 
     def distance(self, x: Sequence[float]) -> float:
         """Euclidean distance from ``x`` to the cone (0 inside)."""
         x = self._check(x)
-        return float(np.linalg.norm(x - self.project(x)))
+        return _finite(float(np.linalg.norm(x - self.project(x))), self._name)
 
     # -- linearisation ---------------------------------------------------
     def pyramid(self, edges: int = 4) -> np.ndarray:
@@ -609,9 +635,10 @@ class ContactCone:
             rows = np.array([[1.0, -self.mu], [-1.0, -self.mu]])
             # with mu = 0 the two rows only say f_t = 0: add -f_n <= 0
             return np.vstack([rows, [[0.0, -1.0]]]) if self.mu == 0.0 else rows
-        if not isinstance(edges, (int, np.integer)) or edges < 3:
-            raise ContactError("edges", f"a friction pyramid needs >= 3 edges, got {edges}",
-                               index=self.index, value=edges)
+        if isinstance(edges, (bool, np.bool_)) or not isinstance(edges, (int, np.integer)) \
+                or not 3 <= edges <= 4096:
+            raise ContactError("edges", f"a friction pyramid needs 3 to 4096 edges, got "
+                               f"{edges!r}", index=self.index, value=edges)
         th = 2 * np.pi * (np.arange(edges) + 0.5) / edges
         c = math.cos(math.pi / edges)
         poly = np.column_stack([np.cos(th), np.sin(th), -self.mu * c * np.ones(edges)])
@@ -704,7 +731,8 @@ class ConeStack:
         #: ``tick_margins(x)``: :meth:`margins` of one stacked force ``x`` (n,), a float64
         #: array the caller has checked -- the per-tick path (a single kind: one reshape, no
         #: gathers, no conversions)
-        self.tick_margins: Callable[[np.ndarray], np.ndarray] = self.margins
+        self.tick_margins: Callable[[np.ndarray], np.ndarray] = self._margins
+        self._rays = np.array([c.kind == "ray" for c in self.cones], dtype=bool)
         if self._whole is not None:
             k, normal, shape = self._whole.kernels, self._whole.normal, self._shape
             gauge, args = k.gauge, k.gauge_args
@@ -734,10 +762,30 @@ class ConeStack:
         dim = g.columns.shape[1]
         return Y if stride == dim else Y[..., :dim]
 
+    def _input(self, X: ArrayLike) -> np.ndarray:
+        """Stacked forces X (..., n): real, finite, last axis n (else a ValidationError)."""
+        a = X if type(X) is np.ndarray and X.dtype is _F64 else as_float_array(X, "X")
+        if a.ndim == 0 or a.shape[-1] != self.n:
+            raise ShapeError("X", f"expected stacked forces of shape (..., {self.n}), got "
+                             f"{a.shape}")
+        if not np.isfinite(a).all():
+            check_finite(a, "X")
+        return a
+
     def margins(self, X: ArrayLike) -> np.ndarray:
-        """Cone margins ``f_n - h(x_i)`` (..., k), N, of stacked forces X (..., n)."""
-        if type(X) is not np.ndarray or X.dtype is not _F64:
-            X = np.asarray(X, dtype=float)
+        """Cone margins ``f_n - h(x_i)`` (..., k), N, of stacked forces X (..., n).
+
+        ``-inf`` for a ``mu = 0`` contact off its ray; a margin beyond the float range
+        raises :class:`~gforce.errors.NonFiniteError`.
+        """
+        X = self._input(X)
+        with np.errstate(over="ignore", invalid="ignore"):
+            out = self._margins(X)
+        if not np.isfinite(out).all() and not np.isneginf(out[..., self._rays]).any():
+            _finite(out, "X")
+        return out
+
+    def _margins(self, X: np.ndarray) -> np.ndarray:
         g = self._whole
         if g is not None:                        # a single kind: views, no gathers
             Y = X.reshape(X.shape[:-1] + self._shape)
@@ -752,7 +800,11 @@ class ConeStack:
 
     def project(self, X: ArrayLike) -> np.ndarray:
         """Euclidean projection (..., n) of stacked forces X (..., n) onto ``K`` (blockwise)."""
-        X = np.asarray(X, dtype=float)
+        X = self._input(X)
+        with np.errstate(over="ignore", invalid="ignore"):
+            return _finite(self._project(X), "X")
+
+    def _project(self, X: np.ndarray) -> np.ndarray:
         g = self._whole
         if g is not None:
             k = g.kernels
@@ -764,20 +816,25 @@ class ConeStack:
 
     def distances(self, X: ArrayLike) -> np.ndarray:
         """Euclidean distance (..., k), N, of every contact's force to its cone (0 inside)."""
-        X = np.asarray(X, dtype=float)
-        D = X - self.project(X)
-        return np.sqrt(np.add.reduceat(D * D, self.offsets[:-1], axis=-1))
+        X = self._input(X)
+        with np.errstate(over="ignore", invalid="ignore"):
+            D = X - self._project(X)
+            return _finite(np.sqrt(np.add.reduceat(D * D, self.offsets[:-1], axis=-1)), "X")
 
     def contains(self, X: ArrayLike, tol: float = 1e-9) -> np.ndarray:
         """(..., k) True where contact i's force lies within ``tol`` (N) of ``K_i``: the
         rule of :meth:`ContactCone.contains`."""
-        X = np.asarray(X, dtype=float)
-        return _within(self.margins(X), lambda: self.distances(X), tol)
+        X = self._input(X)
+        tol = _tol(tol)
+        with np.errstate(over="ignore", invalid="ignore"):
+            D = lambda: np.sqrt(np.add.reduceat((X - self._project(X)) ** 2,  # noqa: E731
+                                                self.offsets[:-1], axis=-1))
+            return _within(self._margins(X), D, tol)
 
     def section_support(self, X: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """``max {g_i . x_i : x_i in K_i, f_n = 1}`` (..., k) for rows ``g`` X (..., n), and
         the maximisers (..., n) (:func:`section_point`, :func:`section_soft`, ...)."""
-        X = np.asarray(X, dtype=float)
+        X = self._input(X)
         vals = np.empty(X.shape[:-1] + (self.k,))
         P = np.empty(X.shape)
         for g in self.groups:
@@ -853,11 +910,25 @@ def _stack(cones: Sequence[ContactCone], per_cone) -> ConicForm:
     return ConicForm(A, tuple(blocks), normals, offsets, row_contact)
 
 
+def _check_cones(cones: Any) -> tuple[ContactCone, ...]:
+    if not isinstance(cones, (list, tuple)) or not cones or not all(
+            isinstance(c, ContactCone) for c in cones):
+        raise ContactError("cones", f"expected a non-empty sequence of ContactCone, got "
+                           f"{cones!r:.80}", value=cones)
+    return tuple(cones)
+
+
 def conic_form(cones: Sequence[ContactCone]) -> ConicForm:
     """Exact conic form of the product cone ``K = K_1 x ... x K_k``."""
-    return _stack(cones, _cone_rows)
+    return _stack(_check_cones(cones), _cone_rows)
 
 
 def pyramid_form(cones: Sequence[ContactCone], edges: int = 4) -> ConicForm:
     """Inscribed polyhedral form: every block ``"nonneg"`` (``-pyramid(edges) x >= 0``)."""
+    cones = _check_cones(cones)
+    edges = _edges(edges)
     return _stack(cones, lambda c: [("nonneg", -c.pyramid(edges))])
+
+
+def _edges(edges: Any) -> int:
+    return as_int(edges, "edges", lo=3, hi=4096)

@@ -46,11 +46,10 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from . import lie
-from ._validate import as_array, as_vector
+from ._validate import as_array, as_real, as_vector
 from .errors import (
     ContactError,
     NonFiniteError,
-    ShapeError,
     SingularContactGeometry,
     SurfaceError,
 )
@@ -168,17 +167,14 @@ class ContactPoints(NamedTuple):
 
 
 def _scalar(x: Any, name: str) -> float:
-    """``x`` as a finite float, else a gforce error naming ``name``."""
-    try:
-        a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError):
-        raise ShapeError(name, f"expected a real number, got {x!r}", value=x) from None
-    if a.shape != ():
-        raise ShapeError(name, f"expected a scalar, got shape {a.shape}", value=x)
-    v = float(a)
-    if not math.isfinite(v):
-        raise NonFiniteError(name, f"must be finite, got {v!r}", value=v)
-    return v
+    """``x`` as a finite real float, else a gforce error naming ``name``."""
+    return as_real(x, name)
+
+
+def _finite_out(a: np.ndarray, name: str) -> np.ndarray:
+    if not np.all(np.isfinite(a)):
+        raise NonFiniteError(name, "is so large that the result overflows the float range")
+    return a
 
 
 # ---------------------------------------------------------------------------
@@ -193,6 +189,7 @@ def R_psi(psi: float) -> np.ndarray:
     finger's contact frame to the object's.  A reflection: symmetric,
     ``R_psi^2 = I``, ``det = -1``.
     """
+    psi = _scalar(psi, "psi")
     c, s = math.cos(psi), math.sin(psi)
     return np.array([[c, -s], [-s, -c]])
 
@@ -210,8 +207,8 @@ def angle_of_contact(frame_f: Any, frame_o: Any) -> float:
     """The angle of contact psi (rad, in (-pi, pi]) of two contact frames
     (3, 3) (columns x, y, z) given in a common frame: ``x_f = cos psi x_o -
     sin psi y_o``."""
-    Ff = np.asarray(frame_f, dtype=float)
-    Fo = np.asarray(frame_o, dtype=float)
+    Ff = lie.check_rotation(frame_f, "frame_f", lie.RIGID_TOL)
+    Fo = lie.check_rotation(frame_o, "frame_o", lie.RIGID_TOL)
     xf = Ff[:, 0]
     return math.atan2(-float(xf @ Fo[:, 1]), float(xf @ Fo[:, 0]))
 
@@ -223,7 +220,10 @@ def relative_curvature(K_f: Any, K_o: Any, psi: float) -> np.ndarray:
     object's curvature expressed on the x, y axes of the finger's contact frame.
     """
     Rp = R_psi(psi)
-    return np.asarray(K_f, dtype=float) + Rp @ np.asarray(K_o, dtype=float) @ Rp
+    Kf = as_array(K_f, "K_f", (2, 2))
+    Ko = as_array(K_o, "K_o", (2, 2))
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _finite_out(Kf + Rp @ Ko @ Rp, "K_o")
 
 
 def _check_invertible(Krel: np.ndarray, rtol: float, atol: float, where: str) -> None:

@@ -152,6 +152,9 @@ def hand_jacobian_block(R: np.ndarray, p: np.ndarray, J: np.ndarray,
 def _per_contact(value: Any, k: int, name: str) -> list:
     if isinstance(value, (str, ContactModel)) or value is None or np.isscalar(value):
         return [value] * k
+    if not isinstance(value, (list, tuple, np.ndarray)):
+        raise ValidationError(name, f"expected one value or one per contact, got "
+                              f"{type(value).__name__}", value=value)
     vals = list(value)
     if len(vals) != k:
         raise ShapeError(name, f"expected one value per contact ({k}), got {len(vals)}")

@@ -33,7 +33,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import lie
-from ._validate import as_array, as_float_array, as_matrix, as_vector, vector_norm
+from ._validate import (
+    as_array,
+    as_bool,
+    as_float_array,
+    as_matrix,
+    as_real,
+    as_vector,
+    vector_norm,
+)
 from .chain import Chain
 from .cones import ContactCone, ContactModel
 from .contact import ContactCoordinates, contact_coordinates_from_poses, relative_curvature
@@ -253,12 +261,8 @@ class Object:
         if self.surface is not None and not isinstance(self.surface, Surface):
             raise ValidationError("surface", f"expected a gforce Surface or None, got "
                                   f"{type(self.surface).__name__}", value=self.surface)
-        m = self.mass
-        if not isinstance(m, (int, float, np.floating, np.integer)) or isinstance(m, bool) \
-                or not math.isfinite(m) or m <= 0:
-            raise ValidationError("mass", f"must be a finite number > 0 kg, got {m!r}", value=m)
-        object.__setattr__(self, "mass", float(m))
-        object.__setattr__(self, "planar", bool(self.planar))
+        object.__setattr__(self, "mass", as_real(self.mass, "mass", lo=0.0, lo_open=True))
+        object.__setattr__(self, "planar", as_bool(self.planar, "planar"))
         if self.inertia is not None:
             if self.planar:
                 izz = as_array(self.inertia, "inertia", ())
@@ -454,6 +458,35 @@ class Contact:
     tip_point: Any = None
     elliptic: bool = True
     rolling: bool = False
+
+    def __post_init__(self) -> None:
+        m = self.model
+        if isinstance(m, str):
+            ContactModel.parse(m, planar=m.strip().lower().startswith("planar"))
+        elif not isinstance(m, ContactModel):
+            raise ContactError("model", f"expected a ContactModel or its name, got {m!r:.60}",
+                               value=m)
+        # real numbers (their ranges are checked where the grasp is built, naming the
+        # contact's index)
+        for name in ("mu", "gamma"):
+            v = getattr(self, name)
+            if v is not None:
+                object.__setattr__(self, name, as_real(v, name))
+        # real vectors of the right length; their finiteness is checked where the grasp is
+        # built, which names the contact's index
+        for name in ("point", "normal", "tip_point", "u"):
+            v = getattr(self, name)
+            if v is not None:
+                a = as_float_array(v, name)
+                if a.shape not in (((2,),) if name == "u" else ((2,), (3,))):
+                    raise ShapeError(name, f"expected a {'2-' if name == 'u' else '2- or 3-'}"
+                                     f"vector, got shape {a.shape}")
+                object.__setattr__(self, name, a.copy())
+        if self.chart is not None and not isinstance(self.chart, str):
+            raise ValidationError("chart", f"expected a chart name or None, got "
+                                  f"{self.chart!r:.60}", value=self.chart)
+        object.__setattr__(self, "elliptic", as_bool(self.elliptic, "elliptic"))
+        object.__setattr__(self, "rolling", as_bool(self.rolling, "rolling"))
 
     # -- its cone and where it is --------------------------------------------------
     def cone(self, planar: bool, i: int) -> ContactCone:

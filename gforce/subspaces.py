@@ -19,8 +19,11 @@ times the largest one (none when the largest is 0).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
+from ._validate import as_int, as_matrix, as_real, check_finite
 from .errors import SingularContactGeometry
 
 __all__ = ["RANK_RTOL", "numerical_rank", "null_basis", "range_basis", "left_null_basis"]
@@ -28,6 +31,20 @@ __all__ = ["RANK_RTOL", "numerical_rank", "null_basis", "range_basis", "left_nul
 #: Default relative tolerance of the numerical rank.
 RANK_RTOL = 1e-9
 _EPS = float(np.finfo(float).eps)
+
+
+def _matrix(A: Any) -> np.ndarray:
+    """A finite real 2-D array (a float64 array passes through with one finiteness test)."""
+    if type(A) is np.ndarray and A.dtype == np.float64 and A.ndim == 2:
+        if not np.isfinite(A).all():
+            check_finite(A, "A")
+        return A
+    return as_matrix(A, "A")
+
+
+def _rtol(rtol: Any) -> float:
+    return rtol if type(rtol) is float and 0.0 <= rtol < 1.0 else as_real(
+        rtol, "rtol", lo=0.0, hi=1.0, hi_open=True)
 
 
 def numerical_rank(s: np.ndarray, rtol: float = RANK_RTOL, shape: tuple[int, ...] = ()) -> int:
@@ -40,7 +57,8 @@ def numerical_rank(s: np.ndarray, rtol: float = RANK_RTOL, shape: tuple[int, ...
 
 def null_basis(A: np.ndarray, rtol: float = RANK_RTOL) -> np.ndarray:
     """Orthonormal basis (n, n - rank) of the null space ``N(A)`` of ``A`` (r, n)."""
-    A = np.asarray(A, dtype=float)
+    A = _matrix(A)
+    rtol = _rtol(rtol)
     n = A.shape[1]
     if A.shape[0] == 0:
         return np.eye(n)
@@ -50,7 +68,8 @@ def null_basis(A: np.ndarray, rtol: float = RANK_RTOL) -> np.ndarray:
 
 def range_basis(A: np.ndarray, rtol: float = RANK_RTOL) -> np.ndarray:
     """Orthonormal basis (r, rank) of the range ``R(A)`` of ``A`` (r, n)."""
-    A = np.asarray(A, dtype=float)
+    A = _matrix(A)
+    rtol = _rtol(rtol)
     if A.shape[1] == 0:
         return np.zeros((A.shape[0], 0))
     U, s, _ = np.linalg.svd(A, full_matrices=False)
@@ -68,7 +87,10 @@ def left_null_basis(A: np.ndarray, rtol: float = RANK_RTOL, rank: int | None = N
     :class:`~gforce.errors.SingularContactGeometry` is raised naming both
     ranks and the singular values.
     """
-    A = np.asarray(A, dtype=float)
+    A = _matrix(A)
+    rtol = _rtol(rtol)
+    if rank is not None:
+        rank = as_int(rank, "rank", lo=0)
     r_rows = A.shape[0]
     if A.shape[1] == 0:
         s = np.zeros(0)

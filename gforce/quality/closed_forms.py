@@ -118,7 +118,9 @@ class ClosedFormMeasure:
         ``mu_t`` (eq. 4.12) or ``mu_w`` (eq. 4.13); ``float(m)`` gives it.
     per_direction:
         (d,) the measure along each task direction ``U_i`` alone (``beta_i`` of §4.2.2
-        for ``mu_t``; its wrench counterpart for ``mu_w``).
+        for ``mu_t``; its wrench counterpart for ``mu_w``); ``inf`` along a direction
+        that does not constrain it (for ``mu_t``: ``G^T U_i = 0``, a twist the contacts
+        do not feel, e.g. a rotation about a point contact).
     worst_direction:
         (d,) unit ``x`` (eq. 4.5) whose boundary point ``s A x + centre`` leaves the
         reachable set first.
