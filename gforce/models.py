@@ -53,7 +53,7 @@ from typing import Any
 import numpy as np
 
 from . import lie
-from ._validate import as_vector
+from ._validate import as_int, as_real, as_vector
 from .chain import Chain, revolute_twist, spatial_inertia
 from .errors import ValidationError
 from .grasp import Grasp
@@ -61,6 +61,20 @@ from .hand import Contact, Finger, Hand, Object
 
 __all__ = ["TwoFingerPlanar", "two_finger_planar", "two_link_ik", "two_link_dynamics",
            "SECTION_5_3_3", "ThreeFingerSpatial", "three_finger_spatial"]
+
+
+#: Lengths (m) and masses (kg) of the models are at most this (and at least its inverse).
+_MAX_LENGTH = 1e6
+
+
+def _length(v: Any, name: str) -> float:
+    """A model length (m): a real number in ``[1e-6, 1e6]`` (beyond that it is not a hand,
+    and squares of it are the model's areas and inertias)."""
+    return as_real(v, name, lo=1.0 / _MAX_LENGTH, hi=_MAX_LENGTH)
+
+
+def _mass(v: Any, name: str) -> float:
+    return as_real(v, name, lo=1.0 / _MAX_LENGTH, hi=_MAX_LENGTH)
 
 
 def two_link_ik(d: np.ndarray, l1: float, l2: float, bend: float = 1.0,
@@ -74,6 +88,13 @@ def two_link_ik(d: np.ndarray, l1: float, l2: float, bend: float = 1.0,
     ``-1`` clockwise.  Raises :class:`~gforce.errors.ValidationError` (naming
     ``pose`` and the finger ``index``) when ``d`` is out of reach.
     """
+    d = as_vector(d, "d", 2)
+    l1, l2 = _length(l1, "l1"), _length(l2, "l2")
+    bend = as_real(bend, "bend")
+    if bend not in (1.0, -1.0):
+        raise ValidationError("bend", f"must be +1 or -1, got {bend!r}", value=bend)
+    if not float(np.max(np.abs(d))) <= _MAX_LENGTH:
+        raise ValidationError("d", f"beyond {_MAX_LENGTH:g} m is not a hand", value=d)
     r2 = float(d @ d)
     c2 = (r2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
     if not -1.0 - 1e-12 <= c2 <= 1.0 + 1e-12:
@@ -230,11 +251,14 @@ def two_finger_planar(
     the grasp for any reachable object pose.
     """
     l1, l2 = (float(v) for v in as_vector(link_lengths, "link_lengths", 2))
-    for name, v in (("link_lengths", min(l1, l2)), ("spacing", spacing), ("width", width),
-                    ("height", height)):
+    for i, v in enumerate((l1, l2)):
         if not (math.isfinite(v) and v > 0):
-            raise ValidationError(name, f"must be finite and > 0 m, got {v!r}", value=v)
-    s, w = float(spacing), float(width)
+            raise ValidationError("link_lengths", f"must be finite and > 0 m, got {v!r}",
+                                  index=i, value=v)
+        _length(v, "link_lengths")
+    s, w = _length(spacing, "spacing"), _length(width, "width")
+    height = _length(height, "height")
+    object_mass = _mass(object_mass, "object_mass")
     f1 = Finger(_finger(s / 2.0, l1, l2, 1.0, masses, com, inertias))
     f2 = Finger(_finger(-s / 2.0, l1, l2, -1.0, masses, com, inertias))
     hand = Hand((f1, f2))
@@ -423,15 +447,16 @@ def three_finger_spatial(
     """
     from .surfaces import Sphere
 
-    if shape not in ("sphere", "box"):
-        raise ValidationError("shape", f"must be 'sphere' or 'box', got {shape!r}", value=shape)
-    if joints_per_finger not in (3, 4):
+    if not isinstance(shape, str) or shape not in ("sphere", "box"):
+        raise ValidationError("shape", f"must be 'sphere' or 'box', got {shape!r:.60}",
+                              value=shape)
+    if as_int(joints_per_finger, "joints_per_finger") not in (3, 4):
         raise ValidationError("joints_per_finger", f"must be 3 or 4, got {joints_per_finger!r}",
                               value=joints_per_finger)
-    for name, v in (("mu", mu), ("object_mass", object_mass), ("size", size),
-                    ("height", height), ("palm_radius", palm_radius), ("link_mass", link_mass)):
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise ValidationError(name, f"must be a finite number > 0, got {v!r}", value=v)
+    mu = as_real(mu, "mu", lo=0.0, lo_open=True)
+    object_mass, link_mass = _mass(object_mass, "object_mass"), _mass(link_mass, "link_mass")
+    size, height = _length(size, "size"), _length(height, "height")
+    palm_radius = _length(palm_radius, "palm_radius")
     r = float(size)
     if shape == "sphere":
         beta = math.radians(-20.0)

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from ._validate import as_array
+from ._validate import as_array, as_bool, as_int, as_real
 from .errors import GforceError, ShapeError, ValidationError
 from .grasp import Grasp
 from .quality import (
@@ -140,6 +140,11 @@ def score_grasps(grasps: Sequence[Grasp], wrench_task: TaskEllipsoid,
     time: the brackets are not vectorised).
     """
     g = check_gamma(gamma)
+    cones = as_bool(cones, "cones")
+    _tasks(wrench_task, twist_task)
+    if not isinstance(grasps, (list, tuple)):
+        raise ValidationError("grasps", f"expected a sequence of Grasp, got "
+                              f"{type(grasps).__name__}", value=grasps)
     if len(grasps) == 0:
         return np.zeros(0), np.zeros(0), np.zeros(0)
     for i, gr in enumerate(grasps):
@@ -171,19 +176,44 @@ def _bounds(bounds: Any) -> np.ndarray:
         raise ShapeError("bounds", f"expected (lower, upper) or a (p, 2) array, got shape "
                          f"{B.shape}")
     for i, (lo, hi) in enumerate(B):
+        if not math.isfinite(hi - lo):
+            raise ValidationError("bounds", f"the interval ({lo}, {hi}) is too wide for a "
+                                  f"float", index=i, value=(float(lo), float(hi)))
         if not lo < hi:
             raise ValidationError("bounds", f"lower bound {lo} must be < upper bound {hi}",
                                   index=i, value=(float(lo), float(hi)))
     return B
 
 
+#: The largest sweep :func:`plan_grasp` builds (grid points over all parameters).
+MAX_SWEEP = 10 ** 6
+
+
+def _sweep_counts(n_sweep: Any, p: int) -> np.ndarray:
+    """``n_sweep`` (an int, or one per parameter) as (p,) integers >= 2."""
+    if isinstance(n_sweep, (list, tuple, np.ndarray)):
+        if len(n_sweep) != p:
+            raise ShapeError("n_sweep", f"expected one count per parameter ({p}), got "
+                             f"{len(n_sweep)}")
+        ns = [as_int(n, "n_sweep", lo=2, index=i) for i, n in enumerate(n_sweep)]
+    else:
+        ns = [as_int(n_sweep, "n_sweep", lo=2)] * p
+    if math.prod(ns) > MAX_SWEEP:
+        raise ValidationError("n_sweep", f"the sweep would have {math.prod(ns)} grid points "
+                              f"(> {MAX_SWEEP})", value=n_sweep)
+    return np.array(ns, dtype=int)
+
+
+def _tasks(wrench_task: Any, twist_task: Any) -> None:
+    for name, task in (("wrench_task", wrench_task), ("twist_task", twist_task)):
+        if not isinstance(task, TaskEllipsoid):
+            raise ValidationError(name, f"expected a TaskEllipsoid, got {type(task).__name__}",
+                                  value=task)
+
+
 def _grid(B: np.ndarray, n_sweep: Any) -> np.ndarray:
     p = B.shape[0]
-    ns = np.broadcast_to(np.asarray(n_sweep, dtype=int), (p,))
-    for i, n in enumerate(ns):
-        if n < 2:
-            raise ValidationError("n_sweep", f"need >= 2 sweep points per parameter, got {n}",
-                                  index=i, value=int(n))
+    ns = _sweep_counts(n_sweep, p)
     axes = [np.linspace(B[i, 0], B[i, 1], int(ns[i])) for i in range(p)]
     mesh = np.meshgrid(*axes, indexing="ij")
     return np.column_stack([m.ravel() for m in mesh])
@@ -225,7 +255,12 @@ def plan_grasp(family: GraspFamily, bounds: Any, wrench_task: TaskEllipsoid,
     """
     t0 = time.perf_counter()
     g = check_gamma(gamma)
-    if objective not in _OBJECTIVES:
+    _tasks(wrench_task, twist_task)
+    refine = as_bool(refine, "refine")
+    cones = as_bool(cones, "cones")
+    rtol = as_real(rtol, "rtol", lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+    xtol = as_real(xtol, "xtol", lo=0.0, lo_open=True)
+    if not isinstance(objective, str) or objective not in _OBJECTIVES:
         raise ValidationError("objective", f"expected one of {_OBJECTIVES}, got {objective!r}",
                               value=objective)
     if not callable(family):
@@ -278,8 +313,7 @@ def plan_grasp(family: GraspFamily, bounds: Any, wrench_task: TaskEllipsoid,
     refined = False
     if refine:
         from scipy.optimize import minimize, minimize_scalar
-        step = (B[:, 1] - B[:, 0]) / np.maximum(
-            np.broadcast_to(np.asarray(n_sweep, dtype=int), (B.shape[0],)) - 1, 1)
+        step = (B[:, 1] - B[:, 0]) / np.maximum(_sweep_counts(n_sweep, B.shape[0]) - 1, 1)
         lo_box = np.maximum(B[:, 0], best_q - step)
         hi_box = np.minimum(B[:, 1], best_q + step)
         if B.shape[0] == 1:

@@ -101,6 +101,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from .._validate import as_bool, as_real
 from ..errors import BackendUnavailable, ValidationError
 
 __all__ = ["Backend", "RawResult", "OPTIMAL", "INFEASIBLE", "FAILED", "RENAMED_OPTIONS"]
@@ -227,9 +228,8 @@ class Backend(ABC):
             raise ValidationError(
                 "options", f"unknown option(s) {', '.join(bad)} for the {self.name!r} backend; "
                 f"known: {', '.join(self.defaults) or 'none'}", value=bad)
-        for name, check in _COMMON_OPTIONS.items():
-            if name in options and options[name] is not None:
-                check(name, options[name])
+        for name, value in options.items():
+            _check_option(name, value, self.defaults[name])
         self._check_available()
         self.problem = problem
         self.options: dict[str, Any] = {**self.defaults, **options}
@@ -258,3 +258,22 @@ def _check_max_iter(name: str, value: Any) -> None:
 
 #: The options whose values the base checks, for every backend that declares them.
 _COMMON_OPTIONS = {"tol": _check_tol, "max_iter": _check_max_iter}
+
+
+def _check_option(name: str, value: Any, default: Any) -> None:
+    """An option's value, checked by its name (``tol``, ``max_iter``) or else by the type
+    of its default: a bool option takes a bool, a number a finite real >= 0, a string a
+    string; ``None`` only where the default is None."""
+    if value is None:
+        if default is not None:
+            raise ValidationError(name, f"must not be None (default {default!r})", value=value)
+        return
+    check = _COMMON_OPTIONS.get(name)
+    if check is not None:
+        check(name, value)
+    elif isinstance(default, bool):
+        as_bool(value, name)
+    elif isinstance(default, (int, float)):
+        as_real(value, name, lo=0.0)
+    elif isinstance(default, str) and not isinstance(value, str):
+        raise ValidationError(name, f"expected a string, got {value!r:.60}", value=value)

@@ -149,7 +149,11 @@ class CvxpyBackend(Backend):
                 "tol", f"the cvxpy backend does not know {solver}'s tolerance options (it "
                 f"knows {', '.join(_TOL_NAMES)}); pass them in solver_options", value=tol)
         opts = {} if tol is None else dict.fromkeys(_TOL_NAMES[solver], float(tol))
-        opts.update(self.options["solver_options"] or {})
+        extra = self.options["solver_options"]
+        if extra is not None and not isinstance(extra, dict):
+            raise ValidationError("solver_options", f"expected a dict or None, got "
+                                  f"{type(extra).__name__}", value=extra)
+        opts.update(extra or {})
         self.solver_options = opts
         self.cvx, self.x, self.aux, self.params = build_cvxpy_problem(problem, problem.edges)
 

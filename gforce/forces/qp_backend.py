@@ -86,7 +86,11 @@ class QPBackend(Backend):
                                   f"pyramids; the qp backend cannot use {edges}", value=edges)
         self.edges = int(edges)
         self.warm = bool(options["warm_start"])
-        self.solver_options = dict(options["solver_options"] or {})
+        extra = options["solver_options"]
+        if extra is not None and not isinstance(extra, dict):
+            raise ValidationError("solver_options", f"expected a dict or None, got "
+                                  f"{type(extra).__name__}", value=extra)
+        self.solver_options = dict(extra or {})
         tol = options["tol"]
         if tol is not None and self.solver != "daqp":
             raise ValidationError(

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import as_array
+from .._validate import as_array, as_float_array
 from .closed_forms import _measure_in_image, _nonzero_sigma_max
 from .ellipsoids import TaskEllipsoid, _check_space
 from .performance import check_gamma, pm_from
@@ -20,10 +20,10 @@ __all__ = ["mu_t_batch", "mu_w_batch", "performance_measure_batch"]
 
 def _fast_array(x: Any, name: str, shape: tuple) -> np.ndarray:
     """``as_array`` for large stacks: one summation decides finiteness in the common case."""
-    try:
-        a = np.ascontiguousarray(x, dtype=float)
-    except (TypeError, ValueError):
-        return as_array(x, name, shape)
+    if type(x) is np.ndarray and x.dtype == np.float64:
+        a = np.ascontiguousarray(x)
+    else:
+        a = np.ascontiguousarray(as_float_array(x, name))   # refuses complex, strings, None
     if a.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, a.shape,
                                                                            strict=False)):
         return as_array(x, name, shape)          # raises the ShapeError

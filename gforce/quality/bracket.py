@@ -427,7 +427,9 @@ class MuWBracket:
         ok = out["equality"] <= tol and out["norm_excess"] <= tol and out["min_margin"] >= -tol
         ok = ok and out["gap"] <= self.rtol * (1 + 1e-9) and 0 <= self.lower <= self.upper
         if self.force_closure:
-            bound = (y @ self.wrench - y @ task.centre) / np.linalg.norm(task.A @ y)
+            # |A y| = sigma |(A / sigma) y|: no underflow for tasks of magnitude 1e-200
+            bound = (y @ self.wrench - y @ task.centre) / (
+                np.linalg.norm(task.unit.A @ y) * task.scale)
             out["upper_residual"] = abs(bound / self.sigma_max_jh - self.upper)
             ok = ok and out["upper_residual"] <= tol * max(1.0, self.upper)
         if not ok:
@@ -449,7 +451,8 @@ def _renamed(function: str, old: str, new: str) -> None:
 
 
 def _rtol(rtol: float) -> float:
-    if not (isinstance(rtol, (int, float, np.floating)) and math.isfinite(rtol)
+    if isinstance(rtol, (bool, np.bool_)) or not (
+            isinstance(rtol, (int, float, np.floating)) and math.isfinite(rtol)
             and 0 < rtol < 1):
         raise ValidationError("rtol", f"relative tolerance must lie in (0, 1), got {rtol!r}",
                               value=rtol)

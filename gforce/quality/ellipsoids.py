@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import as_matrix, as_vector
-from ..errors import ShapeError, ValidationError
+from .._validate import as_matrix, as_real, as_vector
+from ..errors import NonFiniteError, ShapeError, ValidationError
 
 __all__ = ["TaskEllipsoid", "peg_in_hole", "scribing", "planar_peg_in_hole"]
 
@@ -160,24 +160,37 @@ class TaskEllipsoid:
     def scale_of(self, y: Any) -> float:
         """The least ``s`` with ``y`` in ``E_s``: ``|A^{-1}(y - centre)|`` (eq. 4.9)."""
         v = as_vector(y, "y", self.dim)
-        return float(np.linalg.norm(self.A_inv @ (v - self.centre)))
+        with np.errstate(over="ignore", invalid="ignore"):
+            return _finite(float(np.linalg.norm(self.A_inv @ (v - self.centre))), "y")
 
     def contains(self, y: Any, scale: float = 1.0, tol: float = 1e-12) -> bool:
         """True if ``y`` lies in ``E_scale``."""
+        scale = as_real(scale, "scale", lo=0.0)
+        tol = as_real(tol, "tol", lo=0.0)
         return self.scale_of(y) <= scale * (1 + tol) + tol
 
     def boundary(self, x: Any, scale: float = 1.0) -> np.ndarray:
         """The point ``scale A x/|x| + centre`` of ``E_scale``'s boundary, (d,)."""
         v = as_vector(x, "x", self.dim)
-        r = float(np.linalg.norm(v))
-        if r == 0:
+        scale = as_real(scale, "scale", lo=0.0)
+        big = float(np.max(np.abs(v)))
+        if big == 0:
             raise ValidationError("x", "direction must be non-zero")
-        return scale * self.A @ (v / r) + self.centre
+        u = v / big
+        return _finite(scale * self.A @ (u / np.linalg.norm(u)) + self.centre, "scale")
 
     def support(self, y: Any, scale: float = 1.0) -> float:
         """Support function ``max {y . e : e in E_scale} = y . centre + scale |A y|``."""
         v = as_vector(y, "y", self.dim)
-        return float(v @ self.centre + scale * np.linalg.norm(self.A @ v))
+        scale = as_real(scale, "scale", lo=0.0)
+        with np.errstate(over="ignore", invalid="ignore"):
+            return _finite(float(v @ self.centre + scale * np.linalg.norm(self.A @ v)), "y")
+
+
+def _finite(v: Any, name: str) -> Any:
+    if not np.all(np.isfinite(v)):
+        raise NonFiniteError(name, "is so large that the result overflows the float range")
+    return v
 
 
 def _pow2(v: float) -> float:
@@ -225,7 +238,8 @@ def peg_in_hole(r: Sequence[float], delta: Sequence[float], c1: float = 0.0, c2:
     dd = as_vector(delta, "delta", 6)
     # wrench order (f_x, f_y, f_z, tau_x, tau_y, tau_z) <- (r5, r1, r4, r3, r6, r2)
     w = np.array([rr[4], rr[0], rr[3], rr[2], rr[5], rr[1]])
-    wrench = TaskEllipsoid.from_axes(np.eye(6), w, [0.0, -float(c1), float(c2), 0, 0, 0],
+    c1, c2 = as_real(c1, "c1"), as_real(c2, "c2")
+    wrench = TaskEllipsoid.from_axes(np.eye(6), w, [0.0, -c1, c2, 0, 0, 0],
                                      space="wrench", name="peg-in-hole (Ex. 4.1) wrench")
     twist = TaskEllipsoid.from_axes(np.eye(6), dd, space="twist",
                                     name="peg-in-hole (Ex. 4.1) twist")
@@ -243,7 +257,8 @@ def scribing(r: Sequence[float], delta: Sequence[float], c: float = 0.0
     """
     rr = as_vector(r, "r", 6)
     dd = as_vector(delta, "delta", 6)
-    wrench = TaskEllipsoid.from_axes(np.eye(6), rr, [-float(c), 0, 0, 0, 0, 0], space="wrench",
+    c = as_real(c, "c")
+    wrench = TaskEllipsoid.from_axes(np.eye(6), rr, [-c, 0, 0, 0, 0, 0], space="wrench",
                                      name="scribing (Ex. 4.2) wrench")
     twist = TaskEllipsoid.from_axes(np.eye(6), dd, space="twist", name="scribing (Ex. 4.2) twist")
     return wrench, twist

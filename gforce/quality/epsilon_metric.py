@@ -156,6 +156,7 @@ def epsilon(grasp: Grasp, norm: str = "L1", method: str = "exact", edges: int = 
         method = cones
     nm = _norm_name(norm)
     grasp = _check_grasp(grasp)
+    rtol = _rtol(rtol)
     g = _scaled_grasp(grasp, as_real(torque_scale, "torque_scale", lo=0.0, lo_open=True))
     max_points = as_int(max_points, "max_points", lo=1)
     d = g.d
@@ -192,7 +193,7 @@ def epsilon(grasp: Grasp, norm: str = "L1", method: str = "exact", edges: int = 
                               value=method)
     W = _ReachableSet(g, "l1" if nm == "L1" else "linf")
     full = W.full_rank
-    br = _bracket(W, np.eye(d), np.zeros(d), _rtol(rtol), 20000, "epsilon")
+    br = _bracket(W, np.eye(d), np.zeros(d), rtol, 20000, "epsilon")
     return EpsilonResult(0.5 * (br.lower + br.upper), br.lower, br.upper, br.closure, full,
                          br.certificate, "exact", nm, None, br.n_evals,
                          time.perf_counter() - t0)
