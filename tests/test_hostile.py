@@ -210,7 +210,7 @@ def _array_hostiles(good: Any, shape: tuple[int, ...]) -> st.SearchStrategy:
         st.sampled_from([1e-300, 1e-150, 1e-12, 1e12, 1e150, 1e300, -1.0, 0.0]).map(
             lambda s: a * s),
         st.just(a.tolist()),
-        st.just(a.astype(int) if a.size else a),
+        st.just(a.astype(int) if a.size and np.all(np.abs(a) < 1e9) else a),
     ]
     if a.ndim >= 1 and a.size:
         strategies.append(st.just([a.reshape(-1).tolist()[:-1], [1.0]]))   # ragged
