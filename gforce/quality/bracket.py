@@ -387,6 +387,9 @@ class MuWBracket:
         The relative tolerance asked for.
     n_facets:
         Facets of the final inner polytope.
+    with_cones:
+        Whether ``forces`` were confined to the friction cones (False: the cone-free
+        bracket, ``certified=True`` without cones).
     """
 
     lower: float
@@ -402,6 +405,7 @@ class MuWBracket:
     sigma_max_jh: float = 1.0
     rtol: float = 1e-2
     n_facets: int = 0
+    with_cones: bool = True
 
     @property
     def value(self) -> float:
@@ -418,7 +422,9 @@ class MuWBracket:
         certificate ``y`` with ``h_W(y) >= y . wrench`` reproduces ``upper``, and that
         the bracket is ordered and ``rtol`` is met.  Returns the residuals.
         """
-        margins = ConeStack(grasp.cones).margins(self.forces)
+        # the cone-free bracket (free forces, the closed form's set): no cone to meet
+        margins = (ConeStack(grasp.cones).margins(self.forces) if self.with_cones
+                   else np.zeros(1))
         out = {"equality": float(np.linalg.norm(grasp.G @ self.forces - self.wrench)),
                "norm_excess": float(np.linalg.norm(self.forces)) - 1.0,
                "min_margin": float(np.min(margins)),
@@ -597,10 +603,10 @@ def mu_w(grasp: Grasp, wrench_task: TaskEllipsoid, with_cones: bool = False,
         raise ValidationError("certified", "mu_w with the friction cones has no closed form: "
                               "it is always the certified bracket (leave certified out)",
                               value=certified)
-    if not certified:
-        return _mu_w_closed(grasp, task)
     rtol = _rtol(rtol)
     max_evals = as_int(max_evals, "max_evals", lo=1)
+    if not certified:
+        return _mu_w_closed(grasp, task)
     if max_time is not None and (isinstance(max_time, (bool, np.bool_)) or not (
             isinstance(max_time, (int, float, np.floating, np.integer))
             and max_time > 0 and not math.isnan(max_time))):
@@ -615,4 +621,4 @@ def mu_w(grasp: Grasp, wrench_task: TaskEllipsoid, with_cones: bool = False,
     return MuWBracket(br.lower / div, br.upper / div, br.direction, br.forces, br.n_evals,
                       br.elapsed, wrench=grasp.G @ br.forces, force_closure=br.closure,
                       certificate=br.certificate, certificate_gap=br.gap, sigma_max_jh=smax,
-                      rtol=rtol, n_facets=br.n_facets)
+                      rtol=rtol, n_facets=br.n_facets, with_cones=with_cones)
