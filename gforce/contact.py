@@ -46,11 +46,10 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from . import lie
-from ._validate import as_array, as_vector
+from ._validate import as_array, as_real, as_vector
 from .errors import (
     ContactError,
     NonFiniteError,
-    ShapeError,
     SingularContactGeometry,
     SurfaceError,
 )
@@ -168,17 +167,14 @@ class ContactPoints(NamedTuple):
 
 
 def _scalar(x: Any, name: str) -> float:
-    """``x`` as a finite float, else a gforce error naming ``name``."""
-    try:
-        a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError):
-        raise ShapeError(name, f"expected a real number, got {x!r}", value=x) from None
-    if a.shape != ():
-        raise ShapeError(name, f"expected a scalar, got shape {a.shape}", value=x)
-    v = float(a)
-    if not math.isfinite(v):
-        raise NonFiniteError(name, f"must be finite, got {v!r}", value=v)
-    return v
+    """``x`` as a finite real float, else a gforce error naming ``name``."""
+    return as_real(x, name)
+
+
+def _finite_out(a: np.ndarray, name: str) -> np.ndarray:
+    if not np.all(np.isfinite(a)):
+        raise NonFiniteError(name, "is so large that the result overflows the float range")
+    return a
 
 
 # ---------------------------------------------------------------------------
@@ -193,6 +189,7 @@ def R_psi(psi: float) -> np.ndarray:
     finger's contact frame to the object's.  A reflection: symmetric,
     ``R_psi^2 = I``, ``det = -1``.
     """
+    psi = _scalar(psi, "psi")
     c, s = math.cos(psi), math.sin(psi)
     return np.array([[c, -s], [-s, -c]])
 
@@ -210,8 +207,8 @@ def angle_of_contact(frame_f: Any, frame_o: Any) -> float:
     """The angle of contact psi (rad, in (-pi, pi]) of two contact frames
     (3, 3) (columns x, y, z) given in a common frame: ``x_f = cos psi x_o -
     sin psi y_o``."""
-    Ff = np.asarray(frame_f, dtype=float)
-    Fo = np.asarray(frame_o, dtype=float)
+    Ff = lie.check_rotation(frame_f, "frame_f", lie.RIGID_TOL)
+    Fo = lie.check_rotation(frame_o, "frame_o", lie.RIGID_TOL)
     xf = Ff[:, 0]
     return math.atan2(-float(xf @ Fo[:, 1]), float(xf @ Fo[:, 0]))
 
@@ -223,7 +220,10 @@ def relative_curvature(K_f: Any, K_o: Any, psi: float) -> np.ndarray:
     object's curvature expressed on the x, y axes of the finger's contact frame.
     """
     Rp = R_psi(psi)
-    return np.asarray(K_f, dtype=float) + Rp @ np.asarray(K_o, dtype=float) @ Rp
+    Kf = as_array(K_f, "K_f", (2, 2))
+    Ko = as_array(K_o, "K_o", (2, 2))
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _finite_out(Kf + Rp @ Ko @ Rp, "K_o")
 
 
 def _check_invertible(Krel: np.ndarray, rtol: float, atol: float, where: str) -> None:
@@ -382,7 +382,7 @@ def contact_pose(finger: Surface, obj: Surface, coords: ContactCoordinates) -> n
     frame poses (normals opposite, x axes at angle psi)."""
     gf, go = _geometries(finger, obj, coords)
     H = lie.transform(contact_frame_rotation(coords.psi))
-    return go.pose @ H @ lie.inverse(gf.pose)
+    return go.pose @ H @ lie._inverse(gf.pose)
 
 
 def _finger_frame(finger: Surface, coords: ContactCoordinates) -> np.ndarray:
@@ -401,7 +401,7 @@ def contact_twist_from_body(finger: Surface, coords: ContactCoordinates, V: Any)
     the finger, translation first): ``Ad_{G_f^-1} V``."""
     Vb = as_vector(V, "V", 6)
     G = _finger_frame(finger, coords)
-    return lie.adjoint(lie.inverse(G)) @ Vb
+    return lie._adjoint(lie._inverse(G)) @ Vb
 
 
 def body_twist_from_contact(finger: Surface, coords: ContactCoordinates, twist: Any) -> np.ndarray:
@@ -409,7 +409,7 @@ def body_twist_from_contact(finger: Surface, coords: ContactCoordinates, twist: 
     from the relative twist (6,) in its contact frame: ``Ad_{G_f} twist``."""
     xi = as_vector(twist, "twist", 6)
     G = _finger_frame(finger, coords)
-    return lie.adjoint(G) @ xi
+    return lie._adjoint(G) @ xi
 
 
 def relative_body_twist(g_f: Any, V_f: Any, g_o: Any, V_o: Any) -> np.ndarray:
@@ -420,7 +420,7 @@ def relative_body_twist(g_f: Any, V_f: Any, g_o: Any, V_o: Any) -> np.ndarray:
     go = lie.check_transform(g_o, "g_o")
     Vf = as_vector(V_f, "V_f", 6)
     Vo = as_vector(V_o, "V_o", 6)
-    return Vf - lie.adjoint(lie.inverse(gf) @ go) @ Vo
+    return Vf - lie._adjoint(lie._inverse(gf) @ go) @ Vo
 
 
 def contact_points(
@@ -475,8 +475,8 @@ def contact_coordinates_from_poses(
     pp = as_vector(p, "p", 3)
     gfp = lie.check_transform(g_f, "g_f", tol=1e-6)
     gop = np.eye(4) if g_o is None else lie.check_transform(g_o, "g_o", tol=1e-6)
-    pf = lie.inverse(gfp) @ np.append(pp, 1.0)
-    po = lie.inverse(gop) @ np.append(pp, 1.0)
+    pf = lie._inverse(gfp) @ np.append(pp, 1.0)
+    po = lie._inverse(gop) @ np.append(pp, 1.0)
     chart_f, u_f = _locate(finger, pf[:3], tol, "finger")
     chart_o, u_o = _locate(obj, po[:3], tol, "object")
     c = ContactCoordinates(u_f, u_o, 0.0, chart_f, chart_o)

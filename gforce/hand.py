@@ -33,7 +33,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import lie
-from ._validate import as_array, as_matrix, as_vector
+from ._validate import (
+    as_array,
+    as_bool,
+    as_float_array,
+    as_matrix,
+    as_real,
+    as_vector,
+    vector_norm,
+)
 from .chain import Chain
 from .cones import ContactCone, ContactModel
 from .contact import ContactCoordinates, contact_coordinates_from_poses, relative_curvature
@@ -56,12 +64,18 @@ __all__ = ["Finger", "Hand", "Object", "Contact", "as_pose", "write_pose", "cone
 
 def _inward(normal: np.ndarray, dim: int, index: int | None) -> np.ndarray:
     """``-normal / |normal|`` (dim,), or :class:`ContactError` naming the contact."""
-    n = np.asarray(normal, dtype=float)
-    r = float(np.linalg.norm(n)) if n.shape == (dim,) else float("nan")
-    if not np.isfinite(r) or r < 1e-12:
+    n = as_float_array(normal, "normals")
+    finite = n.shape == (dim,) and bool(np.all(np.isfinite(n)))
+    big = float(np.max(np.abs(n))) if finite else float("nan")
+    if not finite or not big > 0.0:
         raise ContactError("normals", f"normal must be a non-zero finite {dim}-vector, got "
                            f"{n.tolist()}", index=index, value=n)
-    return -n / r
+    u = n / big                        # scaled first: |n| may overflow (1e300) or underflow
+    r = vector_norm(u)
+    if r * big < 1e-12:
+        raise ContactError("normals", f"normal must be a non-zero finite {dim}-vector, got "
+                           f"{n.tolist()}", index=index, value=n)
+    return -u / r
 
 
 def contact_frame(normal: np.ndarray, index: int | None = None) -> np.ndarray:
@@ -95,10 +109,9 @@ def contact_frame_planar(normal: np.ndarray, index: int | None = None) -> np.nda
 def _contact_vector(x: Any, i: int, what: str, dim: int) -> np.ndarray:
     """Contact ``i``'s ``what`` (point, normal, tip_point) as a finite (dim,) vector."""
     try:
-        a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ShapeError("contacts", f"{what}: cannot be read as a numeric vector ({exc})",
-                         index=i, value=x) from None
+        a = as_float_array(x, what)
+    except ValidationError as exc:
+        raise ShapeError("contacts", f"{what}: {exc}", index=i, value=x) from None
     if a.shape != (dim,):
         raise ShapeError("contacts", f"{what}: expected shape ({dim},), got {a.shape}",
                          index=i, value=a)
@@ -136,7 +149,7 @@ def as_pose(x: Any, planar: bool, name: str = "pose") -> np.ndarray:
     """
     if x is None:
         return np.eye(4)
-    a = np.asarray(x, dtype=float) if not isinstance(x, np.ndarray) else x
+    a = as_float_array(x, name)
     if planar and a.shape == (3,):
         v = as_vector(a, name, 3)
         g = lie.transform(lie.rot_z(float(v[2])), [v[0], v[1], 0.0])
@@ -176,7 +189,7 @@ def write_pose(pose: Any, planar: bool, out: np.ndarray, out_inv: np.ndarray) ->
                 return
     g = as_pose(pose, planar)
     np.copyto(out, g)
-    np.copyto(out_inv, lie.inverse(g))
+    np.copyto(out_inv, lie._inverse(g))
 
 
 def _rigid_inverse(r: list, planar: bool, out_inv: np.ndarray) -> bool:
@@ -248,12 +261,8 @@ class Object:
         if self.surface is not None and not isinstance(self.surface, Surface):
             raise ValidationError("surface", f"expected a gforce Surface or None, got "
                                   f"{type(self.surface).__name__}", value=self.surface)
-        m = self.mass
-        if not isinstance(m, (int, float, np.floating, np.integer)) or isinstance(m, bool) \
-                or not math.isfinite(m) or m <= 0:
-            raise ValidationError("mass", f"must be a finite number > 0 kg, got {m!r}", value=m)
-        object.__setattr__(self, "mass", float(m))
-        object.__setattr__(self, "planar", bool(self.planar))
+        object.__setattr__(self, "mass", as_real(self.mass, "mass", lo=0.0, lo_open=True))
+        object.__setattr__(self, "planar", as_bool(self.planar, "planar"))
         if self.inertia is not None:
             if self.planar:
                 izz = as_array(self.inertia, "inertia", ())
@@ -327,7 +336,7 @@ class Finger:
         g = np.eye(4) if self.base is None else lie.check_transform(
             as_matrix(self.base, "base", 4, 4), "base", tol=1e-6)
         object.__setattr__(self, "base", g.copy())
-        object.__setattr__(self, "_Ad_base", lie.adjoint(g))
+        object.__setattr__(self, "_Ad_base", lie._adjoint(g))
 
     @property
     def n(self) -> int:
@@ -455,6 +464,35 @@ class Contact:
     elliptic: bool = True
     rolling: bool = False
 
+    def __post_init__(self) -> None:
+        m = self.model
+        if isinstance(m, str):
+            ContactModel.parse(m, planar=m.strip().lower().startswith("planar"))
+        elif not isinstance(m, ContactModel):
+            raise ContactError("model", f"expected a ContactModel or its name, got {m!r:.60}",
+                               value=m)
+        # real numbers (their ranges are checked where the grasp is built, naming the
+        # contact's index)
+        for name in ("mu", "gamma"):
+            v = getattr(self, name)
+            if v is not None:
+                object.__setattr__(self, name, as_real(v, name))
+        # real vectors of the right length; their finiteness is checked where the grasp is
+        # built, which names the contact's index
+        for name in ("point", "normal", "tip_point", "u"):
+            v = getattr(self, name)
+            if v is not None:
+                a = as_float_array(v, name)
+                if a.shape not in (((2,),) if name == "u" else ((2,), (3,))):
+                    raise ShapeError(name, f"expected a {'2-' if name == 'u' else '2- or 3-'}"
+                                     f"vector, got shape {a.shape}")
+                object.__setattr__(self, name, a.copy())
+        if self.chart is not None and not isinstance(self.chart, str):
+            raise ValidationError("chart", f"expected a chart name or None, got "
+                                  f"{self.chart!r:.60}", value=self.chart)
+        object.__setattr__(self, "elliptic", as_bool(self.elliptic, "elliptic"))
+        object.__setattr__(self, "rolling", as_bool(self.rolling, "rolling"))
+
     # -- its cone and where it is --------------------------------------------------
     def cone(self, planar: bool, i: int) -> ContactCone:
         """Contact ``i``'s :class:`~gforce.cones.ContactCone` (planar or spatial model).
@@ -532,7 +570,7 @@ class Contact:
             if finger.tip is not None:
                 _on_surface(finger.tip, tp, surface_tol, i, "tip_point", "fingertip")
             return tp
-        tp = (lie.inverse(g_pf) @ np.append(p_c, 1.0))[:3]
+        tp = (lie._inverse(g_pf) @ np.append(p_c, 1.0))[:3]
         if finger.tip is not None:
             _on_surface(finger.tip, tp, touch_tol if touch_tol is not None else surface_tol,
                         i, "q", "fingertip")

@@ -16,11 +16,12 @@ from typing import Any
 import numpy as np
 
 from .. import _conic
+from .._validate import as_int
 from ..cones import ConeStack, ContactModel
 from ..errors import GforceError, SolverError, ValidationError
 from ..grasp import Grasp
 from .closed_forms import ClosedFormMeasure, _mu_w_closed, _sigma_max_jh
-from .ellipsoids import TaskEllipsoid, _check_space
+from .ellipsoids import TaskEllipsoid, _check_grasp, _check_space
 from .hull import _close, _facet_equations, _safe_hull
 from .reachable import _CONIC_TOL, _OK, _clarabel, _closure, _ReachableSet
 
@@ -387,6 +388,9 @@ class MuWBracket:
         The relative tolerance asked for.
     n_facets:
         Facets of the final inner polytope.
+    with_cones:
+        Whether ``forces`` were confined to the friction cones (False: the cone-free
+        bracket, ``certified=True`` without cones).
     """
 
     lower: float
@@ -402,6 +406,7 @@ class MuWBracket:
     sigma_max_jh: float = 1.0
     rtol: float = 1e-2
     n_facets: int = 0
+    with_cones: bool = True
 
     @property
     def value(self) -> float:
@@ -418,7 +423,9 @@ class MuWBracket:
         certificate ``y`` with ``h_W(y) >= y . wrench`` reproduces ``upper``, and that
         the bracket is ordered and ``rtol`` is met.  Returns the residuals.
         """
-        margins = ConeStack(grasp.cones).margins(self.forces)
+        # the cone-free bracket (free forces, the closed form's set): no cone to meet
+        margins = (ConeStack(grasp.cones).margins(self.forces) if self.with_cones
+                   else np.zeros(1))
         out = {"equality": float(np.linalg.norm(grasp.G @ self.forces - self.wrench)),
                "norm_excess": float(np.linalg.norm(self.forces)) - 1.0,
                "min_margin": float(np.min(margins)),
@@ -427,7 +434,9 @@ class MuWBracket:
         ok = out["equality"] <= tol and out["norm_excess"] <= tol and out["min_margin"] >= -tol
         ok = ok and out["gap"] <= self.rtol * (1 + 1e-9) and 0 <= self.lower <= self.upper
         if self.force_closure:
-            bound = (y @ self.wrench - y @ task.centre) / np.linalg.norm(task.A @ y)
+            # |A y| = sigma |(A / sigma) y|: no underflow for tasks of magnitude 1e-200
+            bound = (y @ self.wrench - y @ task.centre) / (
+                np.linalg.norm(task.unit.A @ y) * task.scale)
             out["upper_residual"] = abs(bound / self.sigma_max_jh - self.upper)
             ok = ok and out["upper_residual"] <= tol * max(1.0, self.upper)
         if not ok:
@@ -449,7 +458,8 @@ def _renamed(function: str, old: str, new: str) -> None:
 
 
 def _rtol(rtol: float) -> float:
-    if not (isinstance(rtol, (int, float, np.floating)) and math.isfinite(rtol)
+    if isinstance(rtol, (bool, np.bool_)) or not (
+            isinstance(rtol, (int, float, np.floating)) and math.isfinite(rtol)
             and 0 < rtol < 1):
         raise ValidationError("rtol", f"relative tolerance must lie in (0, 1), got {rtol!r}",
                               value=rtol)
@@ -534,7 +544,10 @@ def mu_w(grasp: Grasp, wrench_task: TaskEllipsoid, with_cones: bool = False,
     keep the polytope bound only (symmetric three-finger grasps then need ~10^3 support
     evaluations for ``rtol = 1e-2``).
 
-    Both bounds are then divided by ``sigma_max(J_h)``.  Nothing relies on the SOCP
+    Both bounds are then divided by ``sigma_max(J_h)``.  The bracket is computed for the
+    task at order one (:attr:`TaskEllipsoid.unit`, ``A / sigma`` with ``sigma`` a power of
+    two) and divided by ``sigma`` too, exactly: a task of magnitude 1e-200 or 1e200 gives
+    the same, correctly scaled bracket.  Nothing relies on the SOCP
     solver's accuracy except the yes/no closure test, whose "yes" is itself certified by
     a ball ``c + r_c B ⊂ W`` from the cone margins of a strictly interior force (and
     requires ``r_c > 1e-9 sigma_max(G)``: a grasp closer than that to losing closure is
@@ -557,8 +570,9 @@ def mu_w(grasp: Grasp, wrench_task: TaskEllipsoid, with_cones: bool = False,
         there is no closed form with the cones.
         Relative width of the bracket, in (0, 1).
     max_evals:
-        Budget of support evaluations; exceeding it raises :class:`SolverError` (with the
-        certified bracket ``(lower, upper)`` reached in ``status``).
+        Budget of support evaluations, an integer >= 1; exceeding it raises
+        :class:`SolverError` (with the certified bracket ``(lower, upper)`` reached in
+        ``status``).
     max_time:
         Wall-clock budget in seconds (None: unlimited), checked once per refinement step;
         exceeding it raises :class:`SolverError` with the certified bracket in ``status``,
@@ -576,6 +590,7 @@ def mu_w(grasp: Grasp, wrench_task: TaskEllipsoid, with_cones: bool = False,
     >>> round(b.upper, 9), bool(b.upper - b.lower <= 1e-6 * b.upper), b.n_solves < 100
     (0.424264069, True, True)
     """
+    grasp = _check_grasp(grasp)
     task = _check_space(wrench_task, "wrench", "wrench_task", grasp.d)
     if cones is not None:
         _renamed("mu_w", "cones", "with_cones=True/False, or certified=True for 'free'")
@@ -589,18 +604,22 @@ def mu_w(grasp: Grasp, wrench_task: TaskEllipsoid, with_cones: bool = False,
         raise ValidationError("certified", "mu_w with the friction cones has no closed form: "
                               "it is always the certified bracket (leave certified out)",
                               value=certified)
+    rtol = _rtol(rtol)
+    max_evals = as_int(max_evals, "max_evals", lo=1)
     if not certified:
         return _mu_w_closed(grasp, task)
-    rtol = _rtol(rtol)
-    if max_time is not None and not (isinstance(max_time, (int, float, np.floating))
-                                     and max_time > 0 and not math.isnan(max_time)):
+    if max_time is not None and (isinstance(max_time, (bool, np.bool_)) or not (
+            isinstance(max_time, (int, float, np.floating, np.integer))
+            and max_time > 0 and not math.isnan(max_time))):
         raise ValidationError("max_time", f"time budget must be > 0 s or None, got "
                               f"{max_time!r}", value=max_time)
     smax = _sigma_max_jh(grasp)
     W = _ReachableSet(grasp, "l2", free=not with_cones)
-    br = _bracket(W, task.A, task.centre, rtol, max_evals, "mu_w",
+    u = task.unit                       # at order one: mu_w(A) = mu_w(A / sigma) / sigma
+    div = smax * task.scale
+    br = _bracket(W, u.A, u.centre, rtol, max_evals, "mu_w",
                   None if max_time is None else float(max_time))
-    return MuWBracket(br.lower / smax, br.upper / smax, br.direction, br.forces, br.n_evals,
+    return MuWBracket(br.lower / div, br.upper / div, br.direction, br.forces, br.n_evals,
                       br.elapsed, wrench=grasp.G @ br.forces, force_closure=br.closure,
                       certificate=br.certificate, certificate_gap=br.gap, sigma_max_jh=smax,
-                      rtol=rtol, n_facets=br.n_facets)
+                      rtol=rtol, n_facets=br.n_facets, with_cones=with_cones)

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import ZeroHandJacobian
 from ..grasp import Grasp
-from .ellipsoids import TaskEllipsoid, _check_space
+from .ellipsoids import TaskEllipsoid, _check_grasp, _check_space
 
 __all__ = ["ClosedFormMeasure", "max_norm_on_ellipsoid", "mu_t"]
 
@@ -118,7 +118,9 @@ class ClosedFormMeasure:
         ``mu_t`` (eq. 4.12) or ``mu_w`` (eq. 4.13); ``float(m)`` gives it.
     per_direction:
         (d,) the measure along each task direction ``U_i`` alone (``beta_i`` of §4.2.2
-        for ``mu_t``; its wrench counterpart for ``mu_w``).
+        for ``mu_t``; its wrench counterpart for ``mu_w``); ``inf`` along a direction
+        that does not constrain it (for ``mu_t``: ``G^T U_i = 0``, a twist the contacts
+        do not feel, e.g. a rotation about a point contact).
     worst_direction:
         (d,) unit ``x`` (eq. 4.5) whose boundary point ``s A x + centre`` leaves the
         reachable set first.
@@ -182,10 +184,12 @@ def mu_t(grasp: Grasp, twist_task: TaskEllipsoid) -> ClosedFormMeasure:
     containment is a trust-region problem (:func:`max_norm_on_ellipsoid`).
     Units: twist per unit joint velocity.
     """
+    grasp = _check_grasp(grasp)
     task = _check_space(twist_task, "twist", "twist_task", grasp.d)
+    u = task.unit                       # at order one: mu_t(A) = mu_t(A / sigma) / sigma
     GT = grasp.G.T
-    return _measure_in_image(grasp.J_h, GT @ task.A, GT @ task.centre, task.directions,
-                             task.weights, "mu_t", 1.0)
+    return _measure_in_image(grasp.J_h, GT @ u.A, GT @ u.centre, u.directions,
+                             u.weights, "mu_t", 1.0 / task.scale)
 
 
 def _nonzero_sigma_max(s: Any, argument: str, first_index: int = 0) -> Any:
@@ -206,5 +210,6 @@ def _sigma_max_jh(grasp: Grasp) -> float:
 
 def _mu_w_closed(grasp: Grasp, task: TaskEllipsoid) -> ClosedFormMeasure:
     smax = _sigma_max_jh(grasp)
-    return _measure_in_image(grasp.G, task.A, task.centre, task.directions, task.weights,
-                             "mu_w", 1.0 / smax)
+    u = task.unit                       # at order one: mu_w(A) = mu_w(A / sigma) / sigma
+    return _measure_in_image(grasp.G, u.A, u.centre, u.directions, u.weights,
+                             "mu_w", 1.0 / (smax * task.scale))

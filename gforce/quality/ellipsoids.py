@@ -8,14 +8,16 @@ wrenches ``(f, m)`` in N and N m, twists ``(v, w)`` in m/s and rad/s.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 
-from .._validate import as_matrix, as_vector
-from ..errors import ShapeError, ValidationError
+from .._validate import as_matrix, as_real, as_vector
+from ..errors import NonFiniteError, ShapeError, ValidationError
 
 __all__ = ["TaskEllipsoid", "peg_in_hole", "scribing", "planar_peg_in_hole"]
 
@@ -58,23 +60,38 @@ class TaskEllipsoid:
     def __post_init__(self) -> None:
         A = as_matrix(self.A, "A")
         d = A.shape[0]
-        if A.shape[1] != d:
-            raise ShapeError("A", f"a structure matrix must be square, got shape {A.shape}")
-        scale = max(float(np.max(np.abs(A))), np.finfo(float).tiny)
-        asym = float(np.max(np.abs(A - A.T)))
-        if asym > _SYM_RTOL * scale:
+        if A.shape[1] != d or d == 0:
+            raise ShapeError("A", f"a structure matrix must be square and non-empty, got "
+                             f"shape {A.shape}")
+        if not isinstance(self.name, str):
+            raise ValidationError("name", f"expected a string, got {self.name!r}",
+                                  value=self.name)
+        big = float(np.max(np.abs(A)))
+        if not big > 0:
+            raise ValidationError("A", "structure matrix is zero (every task direction needs "
+                                  "a weight > 0)", value=A)
+        s = _pow2(big)                 # eigen-decomposed at order one: no over/underflow
+        An = A / s
+        asym = float(np.max(np.abs(An - An.T)))
+        if asym > _SYM_RTOL * big / s:
             i, j = np.unravel_index(int(np.argmax(np.abs(A - A.T))), A.shape)
             raise ValidationError("A", f"structure matrix must be symmetric (A = U Sigma U^T, "
                                   f"eq. 4.7); A[{i},{j}] - A[{j},{i}] = {A[i, j] - A[j, i]:.3g}",
                                   value=A)
-        A = 0.5 * (A + A.T)
-        w, U = np.linalg.eigh(A)
-        if w[0] <= 1e-12 * max(w[-1], 0.0) or w[-1] <= 0:
+        An = 0.5 * (An + An.T)
+        A = An * s
+        wn, U = np.linalg.eigh(An)
+        w = wn * s
+        if wn[0] <= 1e-12 * max(wn[-1], 0.0) or wn[-1] <= 0:
             raise ValidationError(
                 "A", f"structure matrix must be positive definite (every task direction needs "
                 f"a weight > 0); smallest eigenvalue {w[0]:.3g}, largest {w[-1]:.3g}. A weight "
                 "0 (a position- or force-controlled direction, §4.2.1) makes the ellipsoid "
                 "degenerate: drop that direction or give it a small positive weight", value=A)
+        A_inv = (U / w) @ U.T
+        if not (np.all(np.isfinite(w)) and np.all(np.isfinite(A_inv)) and w[0] > 0):
+            raise ValidationError("A", f"structure matrix is too small to invert in floating "
+                                  f"point (smallest weight {w[0]:.3g})", value=A)
         c = np.zeros(d) if self.centre is None else as_vector(self.centre, "centre", d)
         if self.space not in (None, "wrench", "twist"):
             raise ValidationError("space", f"expected 'wrench', 'twist' or None, got "
@@ -83,7 +100,7 @@ class TaskEllipsoid:
         object.__setattr__(self, "centre", c)
         object.__setattr__(self, "weights", w)
         object.__setattr__(self, "directions", U)
-        object.__setattr__(self, "A_inv", (U / w) @ U.T)
+        object.__setattr__(self, "A_inv", A_inv)
 
     @classmethod
     def from_axes(cls, U: Any, weights: Any, centre: Any = None, *, space: str | None = None,
@@ -109,6 +126,26 @@ class TaskEllipsoid:
                                       value=float(wi))
         return cls((Um * w) @ Um.T, centre, space, name)
 
+    # -- scale -------------------------------------------------------------
+    @property
+    def scale(self) -> float:
+        """``sigma``: the power of two nearest the largest weight (the task's own scale)."""
+        return _pow2(float(self.weights[-1]))
+
+    @cached_property
+    def unit(self) -> TaskEllipsoid:
+        """The same task with ``A / sigma`` (:attr:`scale`), the centre kept.
+
+        The structured measures are computed on it: ``c + alpha A B`` is
+        ``c + (alpha sigma) (A / sigma) B``, so ``mu(A) = mu(A / sigma) / sigma`` exactly
+        (``sigma`` a power of two), and a task of any magnitude (1e-200 .. 1e200) is solved
+        at order one.
+        """
+        s = self.scale
+        if s == 1.0:
+            return self
+        return TaskEllipsoid(self.A / s, self.centre, self.space, self.name)
+
     # -- geometry ----------------------------------------------------------
     @property
     def dim(self) -> int:
@@ -123,24 +160,53 @@ class TaskEllipsoid:
     def scale_of(self, y: Any) -> float:
         """The least ``s`` with ``y`` in ``E_s``: ``|A^{-1}(y - centre)|`` (eq. 4.9)."""
         v = as_vector(y, "y", self.dim)
-        return float(np.linalg.norm(self.A_inv @ (v - self.centre)))
+        with np.errstate(over="ignore", invalid="ignore"):
+            return _finite(float(np.linalg.norm(self.A_inv @ (v - self.centre))), "y")
 
     def contains(self, y: Any, scale: float = 1.0, tol: float = 1e-12) -> bool:
         """True if ``y`` lies in ``E_scale``."""
+        scale = as_real(scale, "scale", lo=0.0)
+        tol = as_real(tol, "tol", lo=0.0)
         return self.scale_of(y) <= scale * (1 + tol) + tol
 
     def boundary(self, x: Any, scale: float = 1.0) -> np.ndarray:
         """The point ``scale A x/|x| + centre`` of ``E_scale``'s boundary, (d,)."""
         v = as_vector(x, "x", self.dim)
-        r = float(np.linalg.norm(v))
-        if r == 0:
+        scale = as_real(scale, "scale", lo=0.0)
+        big = float(np.max(np.abs(v)))
+        if big == 0:
             raise ValidationError("x", "direction must be non-zero")
-        return scale * self.A @ (v / r) + self.centre
+        u = v / big
+        return _finite(scale * self.A @ (u / np.linalg.norm(u)) + self.centre, "scale")
 
     def support(self, y: Any, scale: float = 1.0) -> float:
         """Support function ``max {y . e : e in E_scale} = y . centre + scale |A y|``."""
         v = as_vector(y, "y", self.dim)
-        return float(v @ self.centre + scale * np.linalg.norm(self.A @ v))
+        scale = as_real(scale, "scale", lo=0.0)
+        with np.errstate(over="ignore", invalid="ignore"):
+            return _finite(float(v @ self.centre + scale * np.linalg.norm(self.A @ v)), "y")
+
+
+def _finite(v: Any, name: str) -> Any:
+    if not np.all(np.isfinite(v)):
+        raise NonFiniteError(name, "is so large that the result overflows the float range")
+    return v
+
+
+def _pow2(v: float) -> float:
+    """The power of two nearest ``v > 0`` (in the log)."""
+    m, e = math.frexp(v)
+    return math.ldexp(1.0, e - 1 if m < math.sqrt(0.5) else e)
+
+
+def _check_grasp(grasp: Any, argument: str = "grasp") -> Any:
+    """``grasp`` if it is a :class:`~gforce.grasp.Grasp`, else a :class:`ValidationError`."""
+    from ..grasp import Grasp
+
+    if not isinstance(grasp, Grasp):
+        raise ValidationError(argument, f"expected a Grasp, got {type(grasp).__name__}",
+                              value=grasp)
+    return grasp
 
 
 def _check_space(task: Any, want: str, argument: str, d: int) -> TaskEllipsoid:
@@ -172,7 +238,8 @@ def peg_in_hole(r: Sequence[float], delta: Sequence[float], c1: float = 0.0, c2:
     dd = as_vector(delta, "delta", 6)
     # wrench order (f_x, f_y, f_z, tau_x, tau_y, tau_z) <- (r5, r1, r4, r3, r6, r2)
     w = np.array([rr[4], rr[0], rr[3], rr[2], rr[5], rr[1]])
-    wrench = TaskEllipsoid.from_axes(np.eye(6), w, [0.0, -float(c1), float(c2), 0, 0, 0],
+    c1, c2 = as_real(c1, "c1"), as_real(c2, "c2")
+    wrench = TaskEllipsoid.from_axes(np.eye(6), w, [0.0, -c1, c2, 0, 0, 0],
                                      space="wrench", name="peg-in-hole (Ex. 4.1) wrench")
     twist = TaskEllipsoid.from_axes(np.eye(6), dd, space="twist",
                                     name="peg-in-hole (Ex. 4.1) twist")
@@ -190,7 +257,8 @@ def scribing(r: Sequence[float], delta: Sequence[float], c: float = 0.0
     """
     rr = as_vector(r, "r", 6)
     dd = as_vector(delta, "delta", 6)
-    wrench = TaskEllipsoid.from_axes(np.eye(6), rr, [-float(c), 0, 0, 0, 0, 0], space="wrench",
+    c = as_real(c, "c")
+    wrench = TaskEllipsoid.from_axes(np.eye(6), rr, [-c, 0, 0, 0, 0, 0], space="wrench",
                                      name="scribing (Ex. 4.2) wrench")
     twist = TaskEllipsoid.from_axes(np.eye(6), dd, space="twist", name="scribing (Ex. 4.2) twist")
     return wrench, twist
