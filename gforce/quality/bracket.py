@@ -2,7 +2,8 @@
 
 :func:`mu_w` gives the closed form (eq. 4.13) or a certified bracket ``lower <= mu_w <=
 upper``: upper bounds from the support function of ``W``, lower bounds from the
-force-closure ball, an SDP (polyhedral cones) and the inradius of an inner polytope.
+force-closure ball, a checked SDP certificate (:mod:`.sdp_bound`; over the cells of a
+symmetric grasp's orbit, :mod:`.symmetry`) and the inradius of an inner polytope.
 """
 
 from __future__ import annotations
@@ -15,130 +16,17 @@ from typing import Any
 
 import numpy as np
 
-from ..cones import ConeStack, ContactModel
+from ..cones import ConeStack
 from ..errors import GforceError, SolverError, ValidationError
 from ..grasp import Grasp
 from .closed_forms import ClosedFormMeasure, _mu_w_closed, _sigma_max_jh
 from .ellipsoids import TaskEllipsoid, _check_space
 from .hull import _close, _facet_equations, _safe_hull
-from .reachable import _OK, _clarabel, _closure, _ReachableSet, _settings
+from .reachable import _closure, _ReachableSet
+from .sdp_bound import LorentzSDP
+from .symmetry import cell_bound, symmetries
 
 __all__ = ["MuWBracket", "mu_w"]
-
-
-def _polyhedral_rows(W: _ReachableSet) -> np.ndarray | None:
-    """Rows ``C`` (p, n_eff) with ``K = {x : C x >= 0}``, or None if some cone of ``W`` is
-    not polyhedral (frictionless contacts: one row ``f_n >= 0``; planar point contacts
-    with friction: the two rows ``mu f_n -+ f_t >= 0``, normalised)."""
-    rows = []
-    o = 0
-    for c in W.cones:
-        m = c.model
-        if m in (ContactModel.FRICTIONLESS, ContactModel.PLANAR_FRICTIONLESS):
-            r = np.zeros(W.n)
-            r[o] = 1.0
-            rows.append(r)
-        elif m is ContactModel.PLANAR_POINT_WITH_FRICTION:
-            s = math.sqrt(1.0 + c.mu * c.mu)
-            for sg in (-1.0, 1.0):
-                r = np.zeros(W.n)
-                r[o], r[o + 1] = sg / s, c.mu / s
-                rows.append(r)
-        else:
-            return None
-        o += c.dim
-    return np.array(rows) if rows else None
-
-
-def _svec_index(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(rows, cols, scale)`` of Clarabel's PSD-triangle vectorisation of an n x n matrix
-    (upper triangle, column by column, off-diagonal entries times sqrt(2))."""
-    I, J = np.triu_indices(n)
-    order = np.lexsort((I, J))
-    I, J = I[order], J[order]
-    return I, J, np.where(I == J, 1.0, math.sqrt(2.0))
-
-
-def _dnn_lower(W: _ReachableSet, A_inv: np.ndarray) -> tuple[float, np.ndarray] | None:
-    """A certified lower bound on ``alpha* = min_{|z|=1} |Pi_K(M^T z)|``, ``M = A^{-1} G``,
-    for a polyhedral ``K = {x : C x >= 0}`` (L2 norm, centred task), by one small SDP.
-
-    By Moreau, ``|Pi_K(g)|^2 = dist^2(g, K°)`` and ``K° = {-C^T nu : nu >= 0}`` (Farkas), so
-    ``alpha*^2 = min { |M^T z + C^T nu|^2 : |z| = 1, nu >= 0 }`` and ``alpha*^2 >= lam`` as
-    soon as the quadratic form ``Q(z, nu) = |M^T z + C^T nu|^2 - lam |z|^2`` is
-    nonnegative on ``R^d x R^p_+``.  A sufficient (doubly-nonnegative) condition:
-    ``H(lam) = [[M M^T - lam I, M C^T], [C M^T, C C^T]] = S + [[0, 0], [0, N]]`` with
-    ``S ⪰ 0`` and ``N >= 0`` entrywise (zero diagonal), since then
-    ``Q = [z; nu]^T S [z; nu] + nu^T N nu >= 0`` for ``nu >= 0``.  The SDP maximises
-    ``lam`` with the margin ``S ⪰ eta I``; the returned bound is then *re-certified in
-    floating point*, independently of the solver: ``N`` is clipped to ``>= 0``,
-    ``S = H(lam) - N`` is formed and its smallest eigenvalue (LAPACK, error ``~ eps |S|``)
-    must exceed ``1e-12 (d + p) max|H|`` -- far above the rounding of ``H`` itself.  If it
-    does not (an inaccurate solve), the margin is raised and the SDP re-solved; None if
-    that fails too.  The relaxation is often exact (polyhedral pieces, symmetric grasps:
-    the 18-contact frictionless cube, where the inscribed ball touches ``W'`` along a
-    whole 2-sphere of pure moments and no inner polytope of support points reaches
-    ``rtol = 1e-2`` with thousands of points); when it is not, it is merely one more lower
-    bound.  Also returns the top eigenvector of the dual moment matrix's ``z`` block, a
-    guess of the minimising direction.  (d, n) are ``W``'s; the SDP has a
-    ``(d + p)``-square PSD block and ``p (p - 1) / 2`` sign constraints.
-    """
-    import scipy.sparse as sp
-
-    C = _polyhedral_rows(W)
-    if C is None or W.norm != "l2" or W.free:
-        return None
-    cl = _clarabel()
-    M = A_inv @ W.G
-    scale = float(np.linalg.norm(M, 2)) ** 2
-    if not (scale > 0 and math.isfinite(scale)):
-        return None
-    Mn = M / math.sqrt(scale)
-    d, p = Mn.shape[0], C.shape[0]
-    Bc = C @ Mn.T
-    H = np.block([[Mn @ Mn.T, Bc.T], [Bc, C @ C.T]])
-    nt = d + p
-    hmax = max(1.0, float(np.max(np.abs(H))))
-    I, J, sc = _svec_index(nt)
-    pos = np.full((nt, nt), -1, dtype=int)
-    pos[I, J] = np.arange(I.size)
-    ii, jj = np.triu_indices(p, 1)
-    nv = 1 + ii.size
-    rows = np.concatenate([pos[np.arange(d), np.arange(d)], pos[d + ii, d + jj]])
-    cols = np.concatenate([np.zeros(d, dtype=int), 1 + np.arange(ii.size)])
-    vals = np.concatenate([np.ones(d), np.full(ii.size, math.sqrt(2.0))])
-    A_psd = sp.csc_matrix((vals, (rows, cols)), shape=(I.size, nv))
-    A_nn = sp.hstack([sp.csc_matrix((ii.size, 1)), -sp.identity(ii.size)])
-    Acl = sp.vstack([A_psd, A_nn]).tocsc()
-    q = np.zeros(nv)
-    q[0] = -1.0
-    cones = [cl.PSDTriangleConeT(nt)] + ([cl.NonnegativeConeT(ii.size)] if ii.size else [])
-    st = _settings(cl)
-    for eta in (1e-8 * hmax, 1e-6 * hmax):
-        b = np.concatenate([(H - eta * np.eye(nt))[I, J] * sc, np.zeros(ii.size)])
-        try:
-            sol = cl.DefaultSolver(sp.csc_matrix((nv, nv)), q, Acl, b, cones, st).solve()
-        except (RuntimeError, ValueError):               # pragma: no cover
-            return None
-        if str(sol.status) not in _OK:
-            continue
-        x = np.asarray(sol.x)
-        lam = float(x[0])
-        Nv = np.maximum(x[1:], 0.0)
-        S = H.copy()
-        S[np.arange(d), np.arange(d)] -= lam
-        S[d + ii, d + jj] -= Nv
-        S[d + jj, d + ii] -= Nv
-        if not np.all(np.isfinite(S)) or lam <= 0:
-            continue
-        if float(np.linalg.eigvalsh(S)[0]) >= 1e-12 * nt * hmax:
-            zd = np.asarray(sol.z)[:I.size]
-            X = np.zeros((nt, nt))
-            X[I, J] = zd / sc
-            X[J, I] = zd / sc
-            hint = np.linalg.eigh(X[:d, :d])[1][:, -1]
-            return math.sqrt(lam * scale), hint
-    return None
 
 
 @dataclass(frozen=True)
@@ -161,10 +49,10 @@ def _bracket(W: _ReachableSet, A: np.ndarray, c: np.ndarray, rtol: float, max_ev
 
     ``f`` is the support function of ``W' = A^{-1}(W - c)``; ``alpha*`` is the radius of the
     largest ball about 0 in ``W'``.  Upper bounds: ``f`` at sampled directions, improved by
-    a descent on the sphere.  Lower bounds: the force-closure ball, the SDP of
-    :func:`_dnn_lower` (polyhedral cones), and the inradius of the hull of support points,
-    refined in batches along the normals of its deficient facets.  See :func:`mu_w` for
-    the argument.
+    a descent on the sphere.  Lower bounds: the force-closure ball, the checked SDP
+    certificate of :func:`_sdp_stage` (centred tasks), and the inradius of the hull of
+    support points, refined along the normals of its deficient facets.  See :func:`mu_w`
+    for the argument.
     """
     t0 = time.perf_counter()
     d = W.d
@@ -209,24 +97,15 @@ def _bracket(W: _ReachableSet, A: np.ndarray, c: np.ndarray, rtol: float, max_ev
     f0, _, Q0 = evaluate(np.concatenate([eye, -eye]))
     pts.append(Q0)
     Z0 = np.concatenate([eye, -eye])
-    # SDP lower bound for polyhedral cones (centred tasks): often exact
-    low_sdp = 0.0
-    if not np.any(c):
-        res = _dnn_lower(W, A_inv)
-        if res is not None:
-            ns += 1
-            low_sdp, hint = res
-            Zh = np.stack([hint, -hint])
-            fh, _, Qh = evaluate(Zh)
-            pts.append(Qh)
-            Z0, f0 = np.vstack([Z0, Zh]), np.concatenate([f0, fh])
+    low_sdp, ns_sdp = 0.0, 0
+    if W.norm == "l2" and not W.free and not np.any(c):
+        # a checked SDP certificate (centred tasks); on a symmetric grasp over one cell of
+        # the orbit of the best direction, moved to the other cells and checked there
+        low_sdp, ns_sdp, Qd = _sdp_stage(W, A, A_inv, Z0, f0, evaluate, best, rtol,
+                                         max(8, max_evals - n_evals))
+        ns += ns_sdp
+        pts.append(Qd)
     low = max(low_ball, low_sdp)
-    if low_sdp > 0 and best["f"] - low > rtol * best["f"]:
-        # the SDP bound is often exact: close the gap from above by a descent on the
-        # sphere from the best directions so far (SDP hint included)
-        starts = np.argsort(f0)[:min(2, f0.size)]
-        _descend(evaluate, Z0[starts].copy(), f0[starts].copy(),
-                 max(4, min(40, (max_evals - n_evals) // 4)))
     if best["f"] - low <= rtol * best["f"]:
         y = A_inv @ best["z"]
         return _Bracket(max(low, 0.0), float(best["f"]), best["z"], W.expand(best["x"]), True,
@@ -309,14 +188,74 @@ def _bracket(W: _ReachableSet, A: np.ndarray, c: np.ndarray, rtol: float, max_ev
                     time.perf_counter() - t0)
 
 
+def _sdp_stage(W: _ReachableSet, A: np.ndarray, A_inv: np.ndarray, Z0: np.ndarray,
+               f0: np.ndarray, evaluate: Any, best: dict, rtol: float, budget: int
+               ) -> tuple[float, int, np.ndarray]:
+    """The checked SDP lower bound on ``alpha*`` (centred task, L2) and the descent that
+    closes the gap from above: ``(bound, SDP solves, pulled-in support points)``.
+
+    Without a symmetry: one SDP over all directions (:meth:`LorentzSDP.solve`), exact on
+    grasps with a single minimising direction up to sign (``alpha*`` within ~1e-4 on
+    random four-finger grasps), then a descent from its hint.  With symmetries
+    (:func:`symmetries`, Lorentz cones only: the polyhedral relaxation is already exact on
+    the symmetric polyhedral grasps tried): a descent first, then one SDP over the
+    Voronoi cell of the best direction's orbit, moved to the other cells and checked there
+    (:func:`cell_bound`).  ``Z0`` (s, d) / ``f0`` (s,) are the directions evaluated so
+    far, ``budget`` the support evaluations left.
+    """
+    sdp = LorentzSDP(W, A_inv)
+    d = W.d
+    extra = [np.zeros((0, d))]
+    syms = symmetries(W, A, sdp) if sdp.has_soc else []
+    iters = max(4, min(40, budget // 4))
+    if syms:
+        rng = np.random.default_rng(1)
+        R = rng.normal(size=(4 * d, d))
+        R /= np.linalg.norm(R, axis=1, keepdims=True)
+        fr, _, _ = evaluate(R)
+        Zs, Fs = np.vstack([Z0, R]), np.concatenate([f0, fr])
+        starts = np.argsort(Fs)[:16]
+        # near a minimiser is enough here (to ~1e-2): the cell's hint then refines it
+        extra.append(_descend(evaluate, Zs[starts].copy(), Fs[starts].copy(), min(iters, 20)))
+        low, hint, n_sdp = 0.0, None, 0
+        for _ in range(2):
+            # the cell of the best direction holds one minimiser; re-centred once if the
+            # bound falls short
+            centre = best["z"].copy()
+            cdir = centre + 0.03 * rng.normal(size=d)
+            lo, hint, ns = cell_bound(sdp, syms, cdir / np.linalg.norm(cdir))
+            low, n_sdp = max(low, lo), n_sdp + ns
+            if best["f"] - low <= rtol * best["f"] or hint is None:
+                break
+            Z = np.array([best["z"], hint, -hint])
+            F, _, _ = evaluate(Z)
+            starts = np.argsort(F)[:2]
+            extra.append(_descend(evaluate, Z[starts].copy(), F[starts].copy(), iters))
+            if np.linalg.norm(best["z"] - centre) < 1e-3:
+                break
+    else:
+        cert = sdp.solve()
+        low, hint, n_sdp = sdp.bound(cert), None if cert is None else cert.hint, 1
+    if hint is not None:                  # the relaxation's minimiser: a sharp upper bound
+        evaluate(np.array([hint, -hint]))
+    if best["f"] - low > rtol * best["f"]:
+        Z = np.array([best["z"]] if hint is None else [best["z"], hint, -hint])
+        F, _, _ = evaluate(Z)
+        starts = np.argsort(F)[:2]
+        extra.append(_descend(evaluate, Z[starts].copy(), F[starts].copy(), iters))
+    return low, n_sdp, np.vstack(extra)
+
+
 def _descend(evaluate: Any, Z: np.ndarray, F: np.ndarray, iters: int) -> np.ndarray:
     """Armijo descent of ``f`` on the unit sphere from the rows of Z (s, d) (values F).
 
     ``f`` is the support function of ``W'``, so its gradient at ``z`` is the support
     point ``q(z)`` and its Riemannian gradient ``q - f z``; geodesic steps
     ``z cos t + u sin t`` along ``u = -grad/|grad|``, the angle doubled on success and
-    quartered on failure.  Only upper bounds come out of it (every value ``f(z)``); the
-    final support points (pulled in, (s, d)) are returned for the inner hull.
+    quartered on failure; a start stops once the decrease its step predicts,
+    ``t |grad| / 4``, is below ``1e-7 f`` (far below any ``rtol``).  Only upper bounds come
+    out of it (every value ``f(z)``); the final support points (pulled in, (s, d)) are
+    returned for the inner hull.  Z and F are updated in place.
     """
     if Z.shape[0] == 0 or iters <= 0:
         return np.zeros((0, Z.shape[1]))
@@ -326,7 +265,7 @@ def _descend(evaluate: Any, Z: np.ndarray, F: np.ndarray, iters: int) -> np.ndar
     for _ in range(iters):
         g = Q - f[:, None] * Z
         gn = np.linalg.norm(g, axis=1)
-        active &= (theta > 1e-7) & (gn > 1e-12 * np.linalg.norm(Q, axis=1))
+        active &= (theta * gn > 4e-7 * np.abs(f)) & (gn > 1e-12 * np.linalg.norm(Q, axis=1))
         idx = np.flatnonzero(active)
         if idx.size == 0:
             break
@@ -340,6 +279,7 @@ def _descend(evaluate: Any, Z: np.ndarray, F: np.ndarray, iters: int) -> np.ndar
         Z[acc], f[acc], Q[acc] = Zt[ok], ft[ok], Qt[ok]
         theta[acc] *= 2.0
         theta[idx[~ok]] *= 0.25
+    F[:] = f
     return Q * (1.0 - 1e-8 * (1.0 + np.random.default_rng(1).random(Q.shape[0])))[:, None]
 
 
@@ -364,8 +304,8 @@ class MuWBracket:
     forces:
         (n,) contact forces in ``K`` with ``|forces| <= 1`` realising ``wrench``.
     n_solves:
-        Subproblems solved: the force-closure SOCP, the lower-bound SDP (polyhedral
-        cones, centred task) and the closed-form support evaluations.
+        Subproblems solved: the force-closure SOCP, the lower-bound SDPs (centred task)
+        and the closed-form support evaluations.
     elapsed:
         Wall-clock seconds.
     wrench:
@@ -500,20 +440,38 @@ def mu_w(grasp: Grasp, wrench_task: TaskEllipsoid, with_cones: bool = False,
       facet outwards -- and the lower bound never drops below the qhull-free one
       ``r_c / sigma_max(A)`` (the closure SOCP's certified ball ``c + r_c B ⊂ W``).  If
       qhull gives up altogether a :class:`SolverError` carries that certified bracket.
-    * *Lower bound by an SDP* (polyhedral cones -- frictionless and planar contacts --
-      and a centred task, :func:`_dnn_lower`): ``f(z)^2 = dist^2(M^T z, K°)``,
-      ``M = A^{-1} G``, ``K° = {-C^T nu : nu >= 0}``, so ``alpha*^2 >= lam`` whenever
-      ``|M^T z + C^T nu|^2 - lam |z|^2 >= 0`` on ``R^d x R^p_+``; a PSD-plus-nonnegative
-      splitting of that form's matrix certifies it.  The solver's ``lam`` is re-checked in
-      floating point (clipped multipliers, the smallest eigenvalue of the remainder), so
-      the bound does not rest on the solver's accuracy.
+    * *Lower bound by an SDP certificate* (a centred task, any cones; :mod:`.sdp_bound`):
+      ``f(z)^2 = dist^2(M^T z, K°) = min {|M^T z + A_K^T s|^2 : s in C}`` (Moreau;
+      ``M = A^{-1} G``, ``K = {x : A_K x in C}`` with ``C`` a product of Lorentz cones
+      and half-lines, ``K* = A_K^T C``), so ``alpha*^2 >= lam`` whenever the quadratic
+      form ``|M^T z + A_K^T s|^2 - lam |z|^2`` is nonnegative on ``R^d x C``; it is
+      certified by a PSD matrix plus products of the cone constraints that are
+      nonnegative by construction (``t J(s_j)``, Lorentz vectors, and for two Lorentz
+      blocks ``tr(Lambda (S(s_i) x S(s_j)))`` with ``Lambda ⪰ 0``, ``S(s)`` the PSD 2 x 2
+      matrix of a Lorentz vector).  The solver's ``lam`` is re-checked in floating point
+      (multipliers clipped into their cones, the smallest eigenvalue of the remainder must
+      exceed ``1e-12 nt`` times its scale), so the bound does not rest on the solver's
+      accuracy.
+    * *The same on the cells of a symmetric grasp* (:mod:`.symmetry`): when rotations or
+      reflections of the object map the contacts onto each other and preserve the task,
+      the directions are split into the Voronoi cells of the orbit of a direction near a
+      minimiser -- cells that cover all directions whatever the floating-point orbit --
+      and each cell gets its own certificate (region functionals ``(c_k - c_j) . z >= 0``
+      enter as more products).  One SDP certifies the first cell; the symmetry carries
+      its certificate to the others, where it is checked against the cell's own data (a
+      cell whose carried certificate fails is solved on its own), so the bound never
+      depends on the symmetry being exact.  Over all directions at once the relaxation
+      mixes the orbit of minimisers and falls 2-8 % short on such grasps; on one cell it
+      is as tight as on a grasp without symmetry (within ~0.5 %).
     * *Refinement* (an expanding-polytope iteration): the support point in the direction
       of the nearest facet's normal ``z`` is added; ``f(z)`` tightens the upper bound, the
       new point pushes that facet out.  It stops when ``upper - lower <= rtol * upper``.
-      Only the part of ``W'`` near the inscribed ball gets refined: a few dozen support
-      evaluations for 4-contact spatial grasps.  When the SDP bound exists, a descent of
-      ``f`` on the unit sphere (its gradient is the support point) from the best
-      directions closes the gap from above, usually with no hull at all.
+      Only the part of ``W'`` near the inscribed ball gets refined.  It is the fallback
+      for tasks with a centre, the L1 / L-inf sets of :func:`epsilon` and grasps where
+      the SDP falls short; with a centred task a descent of ``f`` on the unit sphere
+      (its gradient is the support point) from the best directions and the
+      relaxation's own minimiser closes the gap from above, usually with no hull at
+      all.
 
     **What W' is, and why the inner polytope alone stalls on symmetric grasps.**  The
     maximiser ``x = Pi_K(g)/|Pi_K(g)|`` is unique, so every support point of ``W`` is
@@ -529,9 +487,9 @@ def mu_w(grasp: Grasp, wrench_task: TaskEllipsoid, with_cones: bool = False,
     frictionless contacts on a cube, ``f`` is constant on the whole 2-sphere of pure
     moments, and 8000 support points give ``lower = 0.412`` against ``alpha* = 0.4243``.
     The SDP bound is exact there (``lam`` certifies ``0.42426399``), which is why it
-    comes first.  Spatial friction cones (second-order) are not polyhedral; such grasps
-    keep the polytope bound only (symmetric three-finger grasps then need ~10^3 support
-    evaluations for ``rtol = 1e-2``).
+    comes first; with second-order cones the polytope alone needed 10^3-10^4 support
+    evaluations and 5-40 s for three fingers at 120 deg (or four soft fingers at 90 deg)
+    on a sphere's equator, the cell certificates one SDP and ~0.1 s.
 
     Both bounds are then divided by ``sigma_max(J_h)``.  Nothing relies on the SOCP
     solver's accuracy except the yes/no closure test, whose "yes" is itself certified by
