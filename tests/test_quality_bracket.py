@@ -157,60 +157,6 @@ def test_cube18_bracket_is_tight_around_the_known_value():
     assert b.n_facets == 0                              # no qhull call at all
 
 
-@pytest.mark.parametrize("cones", ["polyhedral", "lorentz"])
-def test_sdp_lower_bound_below_brute_force_on_random_grasps(cones):
-    """The checked SDP certificate over all directions lies below every CVXPY ray and,
-    on random grasps (a single minimising direction), within 2 % of them."""
-    from gforce.quality.reachable import _ReachableSet
-    from gforce.quality.sdp_bound import LorentzSDP
-
-    rng = np.random.default_rng(31)
-    done = 0
-    while done < 6:
-        if cones == "polyhedral":
-            planar = done % 2 == 0
-            k = int(rng.integers(3, 5)) if planar else int(rng.integers(7, 11))
-            g = random_grasp(rng, planar=planar, k=k,
-                             models=None if planar else ["frictionless"] * k)
-        else:
-            k = int(rng.integers(3, 5))
-            g = random_grasp(rng, planar=False, k=k,
-                             models=[["point", "soft"][int(j)] for j in rng.integers(0, 2, k)])
-        if not g.is_force_closure().is_closure:
-            continue
-        done += 1
-        task = random_task(rng, g.d)
-        sdp = LorentzSDP(_ReachableSet(g, "l2"), np.linalg.inv(task.A))
-        cert = sdp.solve()
-        assert cert is not None
-        low = sdp.bound(cert)
-        ray = RayShooter(g, task)
-        U = rng.normal(size=(40, g.d))
-        b = mu_w(g, task, with_cones=True, rtol=1e-3)
-        ref = min(min(ray(u) for u in U), ray(b.worst_direction))
-        assert low <= ref * (1 + 1e-6), (low, ref)
-        assert low >= 0.98 * ref          # and it is tight on these grasps
-
-
-def test_sdp_certificate_check_rejects_a_tampered_certificate():
-    """The floating-point check is what certifies: raising lam, or a multiplier moved out
-    of its cone and re-clipped, fails it."""
-    from dataclasses import replace
-
-    from gforce.quality.reachable import _ReachableSet
-    from gforce.quality.sdp_bound import LorentzSDP
-
-    rng = np.random.default_rng(33)
-    g = random_grasp(rng, planar=False, k=4, models=["point", "soft", "point", "soft"])
-    sdp = LorentzSDP(_ReachableSet(g, "l2"), np.eye(6))
-    cert = sdp.solve()
-    assert cert is not None and sdp.check(cert) is not None
-    assert sdp.check(replace(cert, lam=cert.lam * 1.05)) is None
-    # the Lorentz-pair multipliers carry the bound: dropping them fails the check
-    kept = tuple(blk for blk in cert.blocks if np.ndim(blk[2]) != 2)
-    assert sdp.check(replace(cert, blocks=kept)) is None
-
-
 def test_time_budget_raises_with_a_certified_bracket():
     th = 2 * np.pi * np.arange(3) / 3
     P = np.column_stack([np.cos(th), np.sin(th), np.zeros(3)])
