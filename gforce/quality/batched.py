@@ -18,27 +18,37 @@ from .performance import check_gamma, pm_from
 __all__ = ["mu_t_batch", "mu_w_batch", "performance_measure_batch"]
 
 
-def _fast_array(x: Any, name: str, shape: tuple) -> np.ndarray:
-    """``as_array`` for large stacks: one summation decides finiteness in the common case."""
+def _fast_array(x: Any, name: str, shape: tuple, pattern: bool = False
+                ) -> tuple[np.ndarray, np.ndarray | None]:
+    """``as_array`` for large stacks: one pass over the data decides finiteness in the
+    common case -- a sum, or with ``pattern=True`` the entrywise sum of squares over the
+    stack, whose nonzero entries (shape[1:]) are returned too."""
     try:
         a = np.ascontiguousarray(x, dtype=float)
     except (TypeError, ValueError):
-        return as_array(x, name, shape)
+        return as_array(x, name, shape), None
     if a.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, a.shape,
                                                                            strict=False)):
-        return as_array(x, name, shape)          # raises the ShapeError
+        return as_array(x, name, shape), None    # raises the ShapeError
     with np.errstate(over="ignore", invalid="ignore"):
-        if np.isfinite(a.sum()):
-            return a
-    return as_array(a, name, shape)              # raises the NonFiniteError (or passes)
+        if pattern:
+            flat = a.reshape(a.shape[0], -1)
+            sq = np.einsum("ni,ni->i", flat, flat).reshape(a.shape[1:])
+            if np.all(np.isfinite(sq)):
+                return a, sq != 0
+        elif np.isfinite(a.sum()):
+            return a, None
+    return as_array(a, name, shape), None        # raises the NonFiniteError (or passes)
 
 
-def _stack(G: Any, J_h: Any, d: int) -> tuple[np.ndarray, np.ndarray | None]:
-    Gs = _fast_array(G, "G", (None, d, None))
+def _stack(G: Any, J_h: Any, d: int) -> tuple[np.ndarray, np.ndarray | None, Blocks]:
+    """The checked stacks ``G`` (N, d, n) and ``J_h`` (N, n, m) (or None) and the finger
+    blocks of ``J_h`` (:func:`_finger_blocks`), with two passes over the data."""
+    Gs, _ = _fast_array(G, "G", (None, d, None))
     if J_h is None:
-        return Gs, None
-    Js = _fast_array(J_h, "J_h", (Gs.shape[0], Gs.shape[2], None))
-    return Gs, Js
+        return Gs, None, None
+    Js, pat = _fast_array(J_h, "J_h", (Gs.shape[0], Gs.shape[2], None), pattern=True)
+    return Gs, Js, _finger_blocks(Js, pat)
 
 
 def _idx(ix: np.ndarray) -> slice | np.ndarray:
@@ -78,15 +88,20 @@ def _tridiag_soa(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         e2[k] = s2
         x0 = x[0]
         nrm = np.sqrt(s2)
-        alpha = np.copysign(nrm, -x0)                     # the reflection maps x to alpha e1
-        v = x.copy()
-        v[0] -= alpha
+        v = x.copy()                                      # x - alpha e1, alpha = -sign(x0)|x|
+        v[0] += np.copysign(nrm, x0)
         vv = 2.0 * nrm * (nrm + np.abs(x0))               # |v|^2, without cancellation
-        beta = np.where(vv > 0, 2.0 / np.where(vv > 0, vv, 1.0), 0.0)
+        with np.errstate(divide="ignore"):
+            beta = 2.0 / vv
+        beta[vv == 0] = 0.0
         sub = S[k + 1:, k + 1:]
-        q = np.einsum("ijc,jc->ic", sub, v) * beta
+        q = sub[:, 0] * v[0]
+        for j in range(1, sub.shape[0]):
+            q += sub[:, j] * v[j]
+        q *= beta
         w = q - (0.5 * beta * np.einsum("ic,ic->c", v, q)) * v
-        sub -= v[:, None] * w[None] + w[:, None] * v[None]
+        for i in range(sub.shape[0]):                     # sub -= v w^T + w v^T
+            sub[i] -= v[i] * w + w[i] * v
     if p >= 2:
         d[p - 2] = S[p - 2, p - 2]
         e2[p - 2] = S[p - 1, p - 2] ** 2
@@ -94,7 +109,7 @@ def _tridiag_soa(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return d, e2
 
 
-def _laguerre_step(G: np.ndarray, H: np.ndarray, n: np.ndarray) -> np.ndarray:
+def _laguerre_step(G: np.ndarray, H: np.ndarray, n: np.ndarray | float) -> np.ndarray:
     """Laguerre's step towards the largest root from above, for a degree-n factor with
     ``G = sum 1/(x - lam_i)``, ``H = sum 1/(x - lam_i)^2``; 0 once x is not above it."""
     disc = np.sqrt(np.maximum((n - 1.0) * (n * H - G * G), 0.0))
@@ -102,8 +117,8 @@ def _laguerre_step(G: np.ndarray, H: np.ndarray, n: np.ndarray) -> np.ndarray:
     return np.where((G > 0) & np.isfinite(s), s, 0.0)
 
 
-def _laguerre_top(d: np.ndarray, e2: np.ndarray, x: np.ndarray, iters: int
-                  ) -> tuple[np.ndarray, np.ndarray]:
+def _laguerre_top(d: np.ndarray, e2: np.ndarray, x: np.ndarray, iters: int,
+                  splits: list | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``iters`` Laguerre iterations for ``lambda_max`` of tridiag(d, e2), from x above it.
 
     ``p(x) = det(T - x I)`` is evaluated by the LDL^T (Sturm) recurrence
@@ -113,58 +128,67 @@ def _laguerre_top(d: np.ndarray, e2: np.ndarray, x: np.ndarray, iters: int
     it, cubically for a simple root.  At ``e2 = 0`` the matrix splits and ``p`` factors;
     each factor gets its own step and the smallest is taken (still safe, and an exactly
     repeated eigenvalue across the split no longer slows the convergence down).
-    Returns the iterate and the last step.
+    ``splits[k]`` is the mask ``e2[k] == 0`` (None where no column splits), found once
+    per call if not given.  Returns the iterate and the last step.
     """
     p = d.shape[0]
+    if splits is None:
+        splits = [m if m.any() else None for m in (e2 == 0)]
     tiny = np.finfo(float).tiny
     step = np.zeros_like(x)
     with np.errstate(all="ignore"):
         for _ in range(iters):
             q = d[0] - x
             q[q == 0] = -tiny
+            r = -1.0 / q
+            G = r.copy()
+            H = r * r
             dq = np.full_like(x, -1.0)
             ddq = np.zeros_like(x)
-            r = dq / q
-            G = r
-            H = r * r
-            nseg = np.ones_like(x)
+            nseg: np.ndarray | None = None
             step = np.full_like(x, np.inf)
             for k in range(1, p):
-                e = e2[k - 1]
-                iq = 1.0 / q
-                r1 = dq * iq
-                split = e == 0
-                if split.any():
-                    step = np.minimum(step, np.where(split, _laguerre_step(G, H, nseg), np.inf))
-                    G = np.where(split, 0.0, G)
-                    H = np.where(split, 0.0, H)
-                    nseg = np.where(split, 0.0, nseg)
-                ndq = e * r1 * iq - 1.0
-                ddq = e * (ddq - 2.0 * dq * r1) * (iq * iq)
-                q = d[k] - x - e * iq
+                sp = splits[k - 1]
+                if sp is not None:                        # T splits after row k-1
+                    n = float(k) if nseg is None else nseg
+                    step = np.minimum(step, np.where(sp, _laguerre_step(G, H, n), np.inf))
+                    G[sp] = 0.0
+                    H[sp] = 0.0
+                    if nseg is None:
+                        nseg = np.full_like(x, float(k))
+                    nseg[sp] = 0.0
+                eiq = e2[k - 1] / q
+                r1 = dq / q
+                ddq = eiq * (ddq - 2.0 * dq * r1) / q
+                dq = eiq * r1 - 1.0
+                q = d[k] - x - eiq
                 q[q == 0] = -tiny
-                dq = ndq
                 r = dq / q
-                G = G + r
-                H = H + (r * r - ddq / q)
-                nseg = nseg + 1.0
-            step = np.minimum(step, _laguerre_step(G, H, nseg))
+                G += r
+                H += r * r - ddq / q
+                if nseg is not None:
+                    nseg += 1.0
+            step = np.minimum(step, _laguerre_step(G, H, float(p) if nseg is None else nseg))
             x = x - step
     return x, step
 
 
-def _eig_extreme_soa(S: np.ndarray, largest: bool, orig: np.ndarray) -> np.ndarray:
-    """Largest (or smallest) eigenvalue of symmetric stacks (p, p, C) (S overwritten).
+def _eig_extreme_soa(S: np.ndarray, sign: np.ndarray | float, orig: Any = None
+                     ) -> np.ndarray:
+    """The largest (``sign = +1``) or smallest (``-1``) eigenvalue of each symmetric matrix
+    of a stack (p, p, C) (S overwritten); ``sign`` is one number or one per column.
 
-    ``orig`` (C, p, p) are the same matrices, for LAPACK on any that do not converge.
+    ``orig`` (C, p, p), or a function returning the matrices of given columns, serves
+    LAPACK on any that do not converge (None: they are rebuilt from ``S``'s copy).
     Accuracy: LAPACK's (``eps |S|`` absolute), checked against ``eigvalsh``.
     """
+    if orig is None:
+        orig = np.moveaxis(S, -1, 0).copy()
     d, e2 = _tridiag_soa(S)
-    if not largest:
-        d = -d                                   # lambda_min(T) = -lambda_max(-T)
+    d *= sign                                    # lambda_min(T) = -lambda_max(-T)
     scale = np.sqrt(np.sum(d * d, axis=0) + 2.0 * np.sum(e2, axis=0))   # |S|_F
     # an off-diagonal below rounding level splits T (moves eigenvalues by <= eps |S|)
-    e2 = np.where(e2 <= (_EPS * scale) ** 2, 0.0, e2)
+    e2[e2 <= (_EPS * scale) ** 2] = 0.0
     e = np.sqrt(e2)
     rad = np.zeros_like(d)
     rad[:-1] += e
@@ -172,21 +196,24 @@ def _eig_extreme_soa(S: np.ndarray, largest: bool, orig: np.ndarray) -> np.ndarr
     x0 = np.max(d + rad, axis=0)                 # Gershgorin: above every eigenvalue
     # a Gram matrix is PSD: |S|_F bounds lambda_max, 0 bounds -lambda_min (rounding aside:
     # starting at or just below the extreme root only returns that value)
-    x0 = np.minimum(x0, scale) if largest else np.minimum(x0, 0.0)
+    x0 = np.minimum(x0, np.where(np.asarray(sign) > 0, scale, 0.0))
+    splits = [m if m.any() else None for m in (e2 == 0)]
     tol = 4.0 * _EPS
     floor = tol * scale
-    x, step = _laguerre_top(d, e2, x0, 4)
+    x, step = _laguerre_top(d, e2, x0, 4, splits)
     act = np.flatnonzero(step > tol * np.abs(x) + floor)
     it = 4
     while act.size and it < 40:
-        xa, sa = _laguerre_top(d[:, act], e2[:, act], x[act], 2)
+        xa, sa = _laguerre_top(d[:, act], e2[:, act], x[act], 2,
+                               [None if m is None else m[act] for m in splits])
         x[act] = xa
         act = act[sa > tol * np.abs(xa) + floor[act]]
         it += 2
     if act.size:                                 # pragma: no cover - a safety net
-        w = np.linalg.eigvalsh(orig[act])
-        x[act] = w[:, -1] if largest else -w[:, 0]
-    return x if largest else -x
+        w = np.linalg.eigvalsh(orig[act] if not callable(orig) else orig(act))
+        sg = np.broadcast_to(sign, x.shape)[act]
+        x[act] = np.where(sg > 0, w[:, -1], -w[:, 0])
+    return x * sign
 
 
 def _eig_extreme(S: np.ndarray, largest: bool = True) -> np.ndarray:
@@ -207,7 +234,7 @@ def _eig_extreme(S: np.ndarray, largest: bool = True) -> np.ndarray:
     for i in range(0, N, _CHUNK):
         blk = S[i:i + _CHUNK]
         out[i:i + blk.shape[0]] = _eig_extreme_soa(
-            np.ascontiguousarray(np.moveaxis(blk, 0, -1)), largest, blk)
+            np.ascontiguousarray(np.moveaxis(blk, 0, -1)), 1.0 if largest else -1.0, blk)
     return out
 
 
@@ -254,18 +281,20 @@ def _inv_small(J: np.ndarray) -> np.ndarray:
 Blocks = list[tuple[np.ndarray, np.ndarray]] | None
 
 
-def _finger_blocks(Js: np.ndarray) -> Blocks:
+def _finger_blocks(Js: np.ndarray, pat: np.ndarray | None = None) -> Blocks:
     """Row/column index sets of ``J_h``'s diagonal blocks, common to the stack (N, n, m).
 
     A hand Jacobian is block-diagonal by finger (eq. 3.48); the blocks are the connected
-    components of the rows-columns graph of the stack's non-zero pattern.  None if some
-    row is zero throughout (``J_h J_h^T`` singular) or there is a single block.
+    components of the rows-columns graph of the stack's non-zero pattern (``pat`` (n, m)
+    if known).  None if some row is zero throughout (``J_h J_h^T`` singular) or there is
+    a single block.
     """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
     n, m = Js.shape[1:]
-    pat = np.any(Js.reshape(Js.shape[0], n * m), axis=0).reshape(n, m)
+    if pat is None:
+        pat = np.any(Js.reshape(Js.shape[0], n * m), axis=0).reshape(n, m)
     if not pat.any(axis=1).all():
         return None
     r, c = np.nonzero(pat)
@@ -297,15 +326,102 @@ def _square_blocks(blocks: Blocks) -> tuple[np.ndarray, np.ndarray] | None:
     return np.array([r for r, _ in blocks]), np.array([c for _, c in blocks])
 
 
-def _block_chunk(Js: np.ndarray, R: np.ndarray, C: np.ndarray) -> np.ndarray:
-    """The finger blocks of a chunk of hand Jacobians, (c, k, p, p)."""
-    k, p = R.shape
-    out = np.empty((Js.shape[0], k, p, p))
-    for b in range(k):
-        rows, cols = _idx(R[b]), _idx(C[b])
-        out[:, b] = Js[:, rows][:, :, cols] if isinstance(rows, np.ndarray) or \
-            isinstance(cols, np.ndarray) else Js[:, rows, cols]
-    return out
+def _gram_soa(M: np.ndarray, A: np.ndarray | None = None, out: np.ndarray | None = None
+              ) -> np.ndarray:
+    """``A M M^T A^T`` (``A`` (p, p) fixed, None: the identity) for a stack laid out
+    batch-last, M (p, q, C): (p, p, C), by rows; a diagonal ``A`` scales them in cache."""
+    p = M.shape[0]
+    S = np.empty((p, p) + M.shape[2:]) if out is None else out
+    diag = A is None or np.count_nonzero(A - np.diag(np.diagonal(A))) == 0
+    a = None if A is None else np.diagonal(A)
+    for i in range(p):
+        row = np.einsum("kc,jkc->jc", M[i], M[i:])
+        if diag and a is not None:
+            row *= (a[i] * a[i:])[:, None]
+        S[i, i:] = row
+        S[i + 1:, i] = row[1:]
+    if not diag:
+        S[...] = np.einsum("ij,jkc,lk->ilc", A, S, A)
+    return S
+
+
+def _sym3_max(a11: np.ndarray, a22: np.ndarray, a33: np.ndarray, a12: np.ndarray,
+              a13: np.ndarray, a23: np.ndarray) -> np.ndarray:
+    """Largest eigenvalue of symmetric 3 x 3 matrices from their six entries (each (...,)).
+
+    The trigonometric solution of the characteristic cubic: with ``q = tr/3``, ``p^2 =
+    |A - q I|_F^2 / 6`` and ``r = det((A - q I)/p) / 2`` in [-1, 1], ``lambda_max = q + 2 p
+    cos(acos(r) / 3)``.  Its absolute error is ``~ eps |A|`` (near a double top
+    eigenvalue, ``r -> 1``, the ``sqrt(eps)`` error of ``acos`` enters ``cos`` squared).
+    """
+    q = (a11 + a22 + a33) / 3.0
+    b11, b22, b33 = a11 - q, a22 - q, a33 - q
+    p1 = a12 * a12 + a13 * a13 + a23 * a23
+    p = np.sqrt((b11 * b11 + b22 * b22 + b33 * b33 + 2.0 * p1) / 6.0)
+    det = b11 * (b22 * b33 - a23 * a23) - a12 * (a12 * b33 - a23 * a13) \
+        + a13 * (a12 * a23 - b22 * a13)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = np.clip(det / (2.0 * p ** 3), -1.0, 1.0)
+    r = np.where(p > 0, r, 1.0)
+    return q + 2.0 * p * np.cos(np.arccos(r) / 3.0)
+
+
+def _block_sigma2_soa(Jb: np.ndarray) -> np.ndarray:
+    """``sigma_max^2`` of square blocks laid out (k, p, p, C): (k, C) -- closed forms for
+    p <= 3 (``lambda_max`` of ``J^T J``), the batched kernel beyond."""
+    k, p = Jb.shape[:2]
+    if p == 1:
+        return Jb[:, 0, 0] ** 2
+    cols = [Jb[:, :, j] for j in range(p)]                 # (k, p, C) each
+    if p == 2:
+        a11 = np.einsum("kic,kic->kc", cols[0], cols[0])
+        a22 = np.einsum("kic,kic->kc", cols[1], cols[1])
+        a12 = np.einsum("kic,kic->kc", cols[0], cols[1])
+        h = 0.5 * (a11 + a22)
+        return h + np.sqrt(0.25 * (a11 - a22) ** 2 + a12 * a12)
+    if p == 3:
+        ent = [np.einsum("kic,kic->kc", cols[i], cols[j])
+               for i, j in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))]
+        return _sym3_max(*ent)
+    JtJ = np.einsum("kaic,kajc->ijkc", Jb, Jb).reshape(p, p, -1)
+    return _eig_extreme_soa(np.ascontiguousarray(JtJ), 1.0).reshape(k, -1)
+
+
+def _inv_soa(Jb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inverses of square blocks laid out (k, p, p, C) and, per column, whether every
+    block is invertible to working precision (``|det| > 1e-13 max|J|^p``); adjugates for
+    p <= 3, ``np.linalg.inv`` beyond."""
+    k, p = Jb.shape[:2]
+    scale = np.max(np.abs(Jb), axis=(1, 2)) ** p
+    if p > 3:
+        A = np.moveaxis(Jb, -1, 1).reshape(-1, p, p)
+        det = np.linalg.det(A).reshape(k, -1)
+        ok = np.all(np.abs(det) > 1e-13 * scale, axis=0)
+        inv = np.zeros_like(A)
+        good = np.repeat(ok[None], k, axis=0).ravel()
+        inv[good] = np.linalg.inv(A[good])
+        return np.moveaxis(inv.reshape(k, -1, p, p), 1, -1), ok
+    if p == 1:
+        det = Jb[:, 0, 0]
+        inv = np.ones_like(Jb)
+    elif p == 2:
+        det = Jb[:, 0, 0] * Jb[:, 1, 1] - Jb[:, 0, 1] * Jb[:, 1, 0]
+        inv = np.empty_like(Jb)
+        inv[:, 0, 0], inv[:, 1, 1] = Jb[:, 1, 1], Jb[:, 0, 0]
+        inv[:, 0, 1], inv[:, 1, 0] = -Jb[:, 0, 1], -Jb[:, 1, 0]
+    else:
+        a, b, c = Jb[:, 0, 0], Jb[:, 0, 1], Jb[:, 0, 2]
+        d, e, f = Jb[:, 1, 0], Jb[:, 1, 1], Jb[:, 1, 2]
+        g, h, i = Jb[:, 2, 0], Jb[:, 2, 1], Jb[:, 2, 2]
+        inv = np.empty_like(Jb)
+        inv[:, 0, 0], inv[:, 1, 0], inv[:, 2, 0] = e * i - f * h, f * g - d * i, d * h - e * g
+        det = a * inv[:, 0, 0] + b * inv[:, 1, 0] + c * inv[:, 2, 0]
+        inv[:, 0, 1], inv[:, 1, 1], inv[:, 2, 1] = c * h - b * i, a * i - c * g, b * g - a * h
+        inv[:, 0, 2], inv[:, 1, 2], inv[:, 2, 2] = b * f - c * e, c * d - a * f, a * e - b * d
+    ok = np.all(np.abs(det) > 1e-13 * scale, axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv /= det[:, None, None]
+    return inv, ok
 
 
 def _fast_closed(Gs: np.ndarray, Js: np.ndarray | None, blocks: Blocks,
@@ -314,17 +430,19 @@ def _fast_closed(Gs: np.ndarray, Js: np.ndarray | None, blocks: Blocks,
     """``(mu_t, mu_w)`` (each (N,) or None if not asked) for a block-diagonal ``J_h`` of
     equal square finger blocks (eq. 3.48) and centred tasks; None if that does not apply.
 
-    Per chunk of ``_CHUNK`` grasps, in cache:
+    Per chunk of ``_CHUNK`` grasps, laid out batch-last (every step an elementwise
+    operation over the chunk; no BLAS call, whose threads a busy machine starves):
 
-    * ``mu_w = sigma_min(A^{-1} G) / sigma_max(J_h)`` (eq. 4.13): ``lambda_min`` of the
-      6 x 6 Gram matrix ``A^{-1} G G^T A^{-1}``, and ``sigma_max(J_h) = max_b
-      sigma_max(J_b)`` from the p x p Gram matrices of the blocks;
+    * ``mu_w = sigma_min(A^{-1} G) / sigma_max(J_h)`` (eq. 4.13): ``lambda_min`` of
+      ``A^{-1} (G G^T) A^{-1}``, and ``sigma_max(J_h) = max_b sigma_max(J_b)``, in
+      closed form for blocks of up to 3 joints (:func:`_sym3_max`);
     * ``mu_t = lambda_max(B^T G (J_h J_h^T)^{-1} G^T B)^{-1/2}`` (eq. 4.12), with
-      ``J_h^{-1} G^T B`` formed block by block (3 x 3 adjugates, no 12 x 12 solve):
-      ``lambda_max(sum_b M_b^T M_b)``, ``M_b = J_b^{-1} (G^T B)_b``.
+      ``G (J_h J_h^T)^{-1} G^T = sum_b N_b N_b^T``, ``N_b = G_b J_b^{-T}`` (3 x 3
+      adjugates, no 12 x 12 solve).
 
-    The extreme eigenvalues come from :func:`_eig_extreme` (LAPACK's accuracy).  A chunk
-    with a singular finger block goes through the general path (pseudo-inverse).
+    Both extreme eigenvalues come from one call of :func:`_eig_extreme_soa` (LAPACK's
+    accuracy) on the two 6 x 6 stacks side by side.  A chunk with a singular finger block
+    goes through the general path (pseudo-inverse).
     """
     if Js is None or (wt is not None and not wt.centred) or \
             (tt is not None and not tt.centred):
@@ -334,32 +452,54 @@ def _fast_closed(Gs: np.ndarray, Js: np.ndarray | None, blocks: Blocks,
         return None
     R, C = sq
     k, p = R.shape
-    N = Gs.shape[0]
+    N, d = Gs.shape[:2]
     mt = None if tt is None else np.empty(N)
     mw = None if wt is None else np.empty(N)
-    Rf = _idx(R.ravel())
     for i in range(0, N, _CHUNK):
         sl = slice(i, min(i + _CHUNK, N))
-        Gc = Gs[sl]
+        Gc, Jc = Gs[sl], Js[sl]
         c = Gc.shape[0]
-        Jb = _block_chunk(Js[sl], R, C)
+        Gt = np.ascontiguousarray(Gc.transpose(1, 2, 0))            # (d, n, c)
+        Jb = np.ascontiguousarray(Jc[:, R[:, :, None], C[:, None, :]].transpose(1, 2, 3, 0))
+        ok = True
+        srcs: list[tuple[np.ndarray, np.ndarray]] = []      # (rows, fixed factor) per stack
+        signs: list[float] = []                             # -1: lambda_min, +1: lambda_max
         if wt is not None:
-            M = wt.A_inv @ Gc
-            lw = _eig_extreme(M @ np.swapaxes(M, 1, 2), largest=False)
-            s2 = _eig_extreme(_gram(Jb.reshape(c * k, p, p)), largest=True).reshape(c, k)
-            s = _nonzero_sigma_max(np.sqrt(np.maximum(s2.max(axis=1), 0.0)), "J_h", i)
-            mw[sl] = np.sqrt(np.maximum(lw, 0.0)) / s
+            srcs.append((Gt, wt.A_inv))
+            signs.append(-1.0)
         if tt is not None:
-            T = np.swapaxes(Gc, 1, 2) @ tt.A                  # G^T B, (c, n, d)
-            T4 = T[:, Rf].reshape(c, k, p, T.shape[2])
-            try:
-                Jinv = _inv_small(Jb.reshape(c * k, p, p)).reshape(c, k, p, p)
-                Mt = (Jinv @ T4).reshape(c, k * p, T.shape[2])
-                lam = _eig_extreme(np.swapaxes(Mt, 1, 2) @ Mt, largest=True)
-                ok = bool(np.all(np.isfinite(lam)) and np.all(lam > 0))
-            except np.linalg.LinAlgError:
-                ok = False
-            mt[sl] = 1.0 / np.sqrt(lam) if ok else _mu_t_stack(Gc, Js[sl], tt, blocks, False)
+            Jinv, good = _inv_soa(Jb)                                 # (k, p, p, c)
+            ok = bool(np.all(good))
+            if ok:                                                    # N_b = G_b J_b^{-T}
+                Nb = np.einsum("jbsc,brsc->jbrc", Gt[:, R], Jinv).reshape(d, k * p, c)
+                srcs.append((Nb, tt.A.T))
+                signs.append(1.0)
+        if srcs:
+            S = np.empty((d, d, c * len(srcs)))
+            for j, (rows, fac) in enumerate(srcs):
+                _gram_soa(rows, fac, out=S[:, :, j * c:(j + 1) * c])
+            sign = np.repeat(signs, c)
+
+            def orig(cols: np.ndarray, srcs: list = srcs, c: int = c) -> np.ndarray:
+                """The stacks' matrices at columns ``cols`` (LAPACK's safety net)."""
+                out = []
+                for col in cols:
+                    rows, fac = srcs[col // c]
+                    X = fac @ rows[:, :, col % c]
+                    out.append(X @ X.T)
+                return np.array(out)
+
+            lam = _eig_extreme_soa(S, sign, orig)
+        if wt is not None:
+            s2 = _block_sigma2_soa(Jb).max(axis=0)
+            s = _nonzero_sigma_max(np.sqrt(np.maximum(s2, 0.0)), "J_h", i)
+            mw[sl] = np.sqrt(np.maximum(lam[:c], 0.0)) / s
+        if tt is not None:
+            lt = lam[-c:] if ok else None
+            if ok and np.all(np.isfinite(lt)) and np.all(lt > 0):
+                mt[sl] = 1.0 / np.sqrt(lt)
+            else:
+                mt[sl] = _mu_t_stack(Gc, Jc, tt, blocks, False)
     return mt, mw
 
 
@@ -464,8 +604,8 @@ def mu_w_batch(G: Any, J_h: Any, wrench_task: TaskEllipsoid) -> np.ndarray:
     (:func:`_fast_closed`).  Tasks with a centre fall back to a per-grasp loop.
     """
     task = _check_space(wrench_task, "wrench", "wrench_task", wrench_task.dim)
-    Gs, Js = _stack(G, J_h, task.dim)
-    return _mu_w_stack(Gs, Js, task, None if Js is None else _finger_blocks(Js))
+    Gs, Js, blocks = _stack(G, J_h, task.dim)
+    return _mu_w_stack(Gs, Js, task, blocks)
 
 
 def mu_t_batch(G: Any, J_h: Any, twist_task: TaskEllipsoid) -> np.ndarray:
@@ -478,8 +618,8 @@ def mu_t_batch(G: Any, J_h: Any, twist_task: TaskEllipsoid) -> np.ndarray:
     per-grasp pseudo-inverse formula.
     """
     task = _check_space(twist_task, "twist", "twist_task", twist_task.dim)
-    Gs, Js = _stack(G, J_h, task.dim)
-    return _mu_t_stack(Gs, Js, task, None if Js is None else _finger_blocks(Js))
+    Gs, Js, blocks = _stack(G, J_h, task.dim)
+    return _mu_t_stack(Gs, Js, task, blocks)
 
 
 def performance_measure_batch(G: Any, J_h: Any, wrench_task: TaskEllipsoid,
@@ -497,8 +637,7 @@ def performance_measure_batch(G: Any, J_h: Any, wrench_task: TaskEllipsoid,
     g = check_gamma(gamma)
     wt = _check_space(wrench_task, "wrench", "wrench_task", wrench_task.dim)
     tt = _check_space(twist_task, "twist", "twist_task", wrench_task.dim)
-    Gs, Js = _stack(G, J_h, wt.dim)
-    blocks = None if Js is None else _finger_blocks(Js)
+    Gs, Js, blocks = _stack(G, J_h, wt.dim)
     res = _fast_closed(Gs, Js, blocks, wt, tt)        # both in one pass over the chunks
     if res is not None and res[0] is not None and res[1] is not None:
         mt, mw = res
