@@ -2,21 +2,26 @@
 
 Run from the repository root: ``python -m bench.quality`` (or ``invoke bench --only quality``).
 
-* certified ``mu_w`` (eq. 4.11 with the friction cones, rtol = 1e-2) on 4-contact spatial
-  grasps with friction (target: median <= 200 ms); the peer is the brute force a user
-  would write without it -- CVXPY ray-shooting SOCPs over 200 sampled task directions
-  (parametrised, built once), which gives no lower bound at all;
+* certified ``mu_w`` (eq. 4.11 with the friction cones, rtol = 1e-2) on the symmetric
+  spatial grasps with second-order cones -- three point fingers at 120 deg on a sphere's
+  equator (mu 0.5), four soft fingers at 90 deg (mu 0.5, gamma 0.1), and both 0.2 below
+  the equator -- with the unit and an anisotropic task (target: median <= 200 ms; the
+  inner polytope alone took 5-40 s there); then on 4-contact random spatial grasps with
+  friction.  The peer is the brute force a user would write without it -- CVXPY
+  ray-shooting SOCPs over 200 sampled task directions (parametrised, built once), which
+  gives no lower bound at all.  Medians and p99 over every call of three rounds;
 * certified ``mu_w`` on the 18-contact frictionless cube grasp (symmetric, polyhedral
   cones; before the SDP lower bound: no rtol = 1e-2 bracket after 800 support evaluations
   and 48 s);
 * the vectorised closed forms ``mu_t`` (eq. 4.12) and ``mu_w`` (eq. 4.13) over 10^5
   four-contact spatial grasps with a hand Jacobian of four 3-joint fingers (block-diagonal
-  12 x 12, eq. 3.48) (target: >= 10^5 grasps/s), and with a dense 12 x 12 ``J_h``; the
-  peer is the per-grasp NumPy formula;
-* the batched extreme-eigenvalue kernel of those closed forms (Householder
-  tridiagonalisation and Laguerre's iteration, batch-last) against NumPy's batched
-  ``np.linalg.eigvalsh`` in the same run: 10^5 6 x 6 and 4 x 10^5 3 x 3 symmetric
-  matrices, and the closed-form rate with either;
+  12 x 12, eq. 3.48) (target: >= 5 x 10^5 grasps/s, median of five runs), and with a
+  dense 12 x 12 ``J_h``; the peer is the per-grasp NumPy formula;
+* the batched extreme-eigenvalue kernels of those closed forms against NumPy's batched
+  ``np.linalg.eigvalsh`` in the same run: Householder tridiagonalisation and Laguerre's
+  iteration (batch-last) on 10^5 6 x 6 and 4 x 10^5 3 x 3 symmetric matrices, the
+  trigonometric 3 x 3 solution of the finger blocks, and the closed-form rate with
+  either kernel;
 * the Ferrari–Canny L1 epsilon metric with exact cones (certified, rtol = 1e-3) against
   the qhull pyramid version (GraspIt!/Dex-Net style) with 4, 8 and 16 edges, in the same
   run: time and the pyramid's relative error.
@@ -33,10 +38,10 @@ from bench.harness import Timing, measure, measure_sequence, print_table
 from gforce.grasp import Grasp
 from gforce.quality import TaskEllipsoid, epsilon, mu_w, performance_measure_batch
 
-__all__ = ["grasps_4_spatial", "main"]
+__all__ = ["grasps_4_spatial", "ring_grasp", "main"]
 
 TARGET_MU_W = 0.200          # s, median
-TARGET_RATE = 1e5            # grasps per second
+TARGET_RATE = 5e5            # grasps per second
 
 
 def grasps_4_spatial(n: int, seed: int = 0, mu: float = 0.5) -> list[Grasp]:
@@ -52,13 +57,26 @@ def grasps_4_spatial(n: int, seed: int = 0, mu: float = 0.5) -> list[Grasp]:
     return out
 
 
+def ring_grasp(k: int, model: str, z: float = 0.0, **params: float) -> Grasp:
+    """``k`` contacts at equal angles on the unit sphere at height ``z``, radial normals."""
+    th = 2 * np.pi * np.arange(k) / k
+    P = np.column_stack([np.cos(th), np.sin(th), np.full(k, z)])
+    P /= np.linalg.norm(P, axis=1, keepdims=True)
+    return Grasp.from_contacts(P, P, model, **params)
+
+
 def _ray_peer(g: Grasp, task: TaskEllipsoid, n_dirs: int = 200):
     x = cp.Variable(g.n)
     t = cp.Variable()
     u = cp.Parameter(6)
     cons = [g.G @ x == task.centre + t * (task.A @ u), cp.norm(x) <= 1]
-    for i in range(g.n_contacts):
-        cons.append(cp.norm(x[3 * i:3 * i + 2]) <= g.cones[i].mu * x[3 * i + 2])
+    o = g.offsets
+    for i, c in enumerate(g.cones):
+        xi = x[o[i]:o[i + 1]]
+        if c.dim == 3:                                   # point contact with friction
+            cons.append(cp.norm(xi[:2]) <= c.mu * xi[2])
+        else:                                            # elliptic soft finger
+            cons.append(cp.norm(cp.hstack([xi[:2] / c.mu, xi[3:] / c.gamma])) <= xi[2])
     prob = cp.Problem(cp.Maximize(t), cons)
     U = np.random.default_rng(1).normal(size=(n_dirs, 6))
     U /= np.linalg.norm(U, axis=1, keepdims=True)
@@ -96,6 +114,46 @@ def bench_mu_w() -> None:
     r0 = mu_w(grasps[0], task, with_cones=True, rtol=1e-2)
     print(f"   grasp 0: bracket [{r0.lower:.5f}, {r0.upper:.5f}], 200-ray brute force "
           f"{brute:.5f} (an upper estimate only)")
+
+
+def bench_mu_w_symmetric(rounds: int = 3, calls: int = 8) -> None:
+    """The symmetric spatial grasps with second-order cones (the hard cases)."""
+    unit = TaskEllipsoid(np.eye(6), space="wrench")
+    aniso = TaskEllipsoid.from_axes(np.eye(6), [1.0, 1.0, 2.0, 0.3, 0.3, 0.2], space="wrench")
+    cases = [("3 point, 120 deg, equator", ring_grasp(3, "point", mu=0.5)),
+             ("4 soft, 90 deg, equator", ring_grasp(4, "soft", mu=0.5, gamma=0.1)),
+             ("3 point, 0.2 below", ring_grasp(3, "point", z=-0.2, mu=0.5)),
+             ("4 soft, 0.2 below", ring_grasp(4, "soft", z=-0.2, mu=0.5, gamma=0.1))]
+    rows = []
+    notes = []
+    for name, g in cases:
+        for tname, task in (("unit", unit), ("aniso", aniso)):
+            times, res = [], []
+            for _ in range(rounds):
+                mu_w(g, task, with_cones=True, rtol=1e-2)          # warm
+                for _ in range(calls):
+                    t0 = time.perf_counter()
+                    res.append(mu_w(g, task, with_cones=True, rtol=1e-2))
+                    times.append(time.perf_counter() - t0)
+            ours = Timing(f"{name}, {tname}", float(np.median(times)),
+                          float(np.percentile(times, 99)), len(times))
+            peer_run = _ray_peer(g, task)
+            t0 = time.perf_counter()
+            brute = peer_run()
+            peer = Timing("CVXPY 200 rays (no bound)", time.perf_counter() - t0,
+                          time.perf_counter() - t0, 1)
+            rows.append((ours, peer))
+            r = res[-1]
+            notes.append(f"   {name}, {tname}: median {ours.median * 1e3:.0f} ms "
+                         f"({'PASS' if ours.median <= TARGET_MU_W else 'FAIL'});  bracket "
+                         f"[{r.lower:.5f}, {r.upper:.5f}], gap "
+                         f"{max((b.upper - b.lower) / b.upper for b in res):.1e}, hull "
+                         f"{'none' if all(b.n_facets == 0 for b in res) else 'used'};  "
+                         f"200 rays {brute:.5f}")
+    print_table("certified mu_w (rtol 1e-2), symmetric grasps with second-order cones",
+                rows)
+    for line in notes:
+        print(line)
 
 
 def cube_frictionless_18() -> Grasp:
@@ -152,23 +210,25 @@ def bench_closed_forms(n: int = 100_000) -> None:
         M = wt.A @ np.linalg.inv(Gi @ Gi.T) @ wt.A
         np.linalg.eigvalsh(M)[-1] ** -0.5 / np.linalg.norm(Ji, 2)
 
-    dt = np.inf
-    for _ in range(3):                       # best of three (the machine may be shared)
+    dts = []
+    for _ in range(5):                       # median of five (the machine may be shared)
         t0 = time.perf_counter()
         mt, mw, _ = performance_measure_batch(G, J, wt, tt)
-        dt = min(dt, time.perf_counter() - t0)
+        dts.append(time.perf_counter() - t0)
     Jd = rng.normal(size=(n // 10, 12, 12)) + 4 * np.eye(12)
     dt_dense = np.inf
-    for _ in range(3):                       # best of three, as above
+    for _ in range(3):                       # best of three
         t0 = time.perf_counter()
         performance_measure_batch(G[: n // 10], Jd, wt, tt)
         dt_dense = min(dt_dense, time.perf_counter() - t0)
     rate_dense = (n // 10) / dt_dense
-    ours = Timing(f"mu_t + mu_w, batch of {n}", dt / n, dt / n, n)
+    dt = float(np.median(dts))
+    ours = Timing(f"mu_t + mu_w, batch of {n}", dt / n, max(dts) / n, 5)
     peer = measure_sequence("per-grasp numpy", loop_peer, n=2000)
     print_table("vectorised closed forms (eqs. 4.12, 4.13, 4.15), per grasp", [(ours, peer)])
     rate = n / dt
-    print(f"   {rate:,.0f} four-contact spatial grasps/s (target >= {TARGET_RATE:,.0f}): "
+    print(f"   {rate:,.0f} four-contact spatial grasps/s, median of five (best "
+          f"{n / min(dts):,.0f}; target >= {TARGET_RATE:,.0f}): "
           f"{'PASS' if rate >= TARGET_RATE else 'FAIL'};  finite: "
           f"{bool(np.all(np.isfinite(mt)) and np.all(np.isfinite(mw)))};  with a dense "
           f"12 x 12 J_h: {rate_dense:,.0f} grasps/s")
@@ -198,23 +258,30 @@ def bench_eigensolver(n: int = 100_000) -> None:
                       lambda S=S: batched._eig_extreme(S, True), N)
         peer = _timed("np.linalg.eigvalsh", lambda S=S: np.linalg.eigvalsh(S), N)
         rows.append((ours, peer))
+        if p == 3:                                       # the finger blocks' closed form
+            E = [S[:, i, j] for i, j in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))]
+            errs.append(float(np.max(np.abs(batched._sym3_max(*E) - ref[:, -1]) / scale)))
+            rows.append((_timed(f"trigonometric 3x3, {N}", lambda E=E: batched._sym3_max(*E),
+                                N), peer))
     print_table("batched extreme eigenvalues, per matrix", rows)
     print(f"   max |error| / |S|_F against eigvalsh: {max(errs):.1e}")
     # the closed forms with either kernel (the same grasps as bench_closed_forms)
     G, J, wt, tt, _ = _closed_form_stack(n)
 
-    def eigvalsh_extreme(S: np.ndarray, largest: bool = True) -> np.ndarray:
-        return np.linalg.eigvalsh(S)[:, -1 if largest else 0]
+    def eigvalsh_soa(S: np.ndarray, sign, orig=None) -> np.ndarray:
+        w = np.linalg.eigvalsh(np.moveaxis(S, -1, 0))
+        sg = np.broadcast_to(sign, w.shape[:1])
+        return np.where(sg > 0, w[:, -1], w[:, 0])
 
     ours = _timed(f"mu_t + mu_w, {n} grasps", lambda: performance_measure_batch(G, J, wt, tt),
                   n, repeats=5)
-    kernel = batched._eig_extreme
-    batched._eig_extreme = eigvalsh_extreme
+    kernel = batched._eig_extreme_soa
+    batched._eig_extreme_soa = eigvalsh_soa
     try:
         peer = _timed("the same with eigvalsh", lambda: performance_measure_batch(G, J, wt, tt),
                       n, repeats=5)
     finally:
-        batched._eig_extreme = kernel
+        batched._eig_extreme_soa = kernel
     print_table("vectorised closed forms with the Laguerre kernel vs with eigvalsh, per grasp",
                 [(ours, peer)])
     print(f"   {1 / ours.median:,.0f} grasps/s with the kernel, {1 / peer.median:,.0f} with "
@@ -258,6 +325,7 @@ def bench_epsilon() -> None:
 
 
 def main() -> None:
+    bench_mu_w_symmetric()
     bench_mu_w()
     bench_mu_w_cube()
     bench_closed_forms()

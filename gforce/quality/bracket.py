@@ -216,28 +216,30 @@ def _sdp_stage(W: _ReachableSet, A: np.ndarray, A_inv: np.ndarray, Z0: np.ndarra
         Zs, Fs = np.vstack([Z0, R]), np.concatenate([f0, fr])
         starts = np.argsort(Fs)[:16]
         # near a minimiser is enough here (to ~1e-2): the cell's hint then refines it
-        extra.append(_descend(evaluate, Zs[starts].copy(), Fs[starts].copy(), min(iters, 20)))
+        extra.append(_descend(evaluate, Zs[starts].copy(), Fs[starts].copy(), min(iters, 10)))
         low, hint, n_sdp = 0.0, None, 0
-        for _ in range(2):
-            # the cell of the best direction holds one minimiser; re-centred once if the
-            # bound falls short
+        for attempt in range(2):
+            # the cell of the best direction holds one minimiser; re-centred once, with
+            # the full Hermitian pairs, if the bound falls short
+            sdp.hermitian = attempt > 0
             centre = best["z"].copy()
             cdir = centre + 0.03 * rng.normal(size=d)
             lo, hint, ns = cell_bound(sdp, syms, cdir / np.linalg.norm(cdir))
             low, n_sdp = max(low, lo), n_sdp + ns
-            if best["f"] - low <= rtol * best["f"] or hint is None:
+            if hint is None:
+                break
+            evaluate(np.array([hint, -hint]))     # the relaxation's minimiser: a sharp upper
+            if best["f"] - low <= rtol * best["f"]:
                 break
             Z = np.array([best["z"], hint, -hint])
             F, _, _ = evaluate(Z)
             starts = np.argsort(F)[:2]
             extra.append(_descend(evaluate, Z[starts].copy(), F[starts].copy(), iters))
-            if np.linalg.norm(best["z"] - centre) < 1e-3:
-                break
     else:
         cert = sdp.solve()
         low, hint, n_sdp = sdp.bound(cert), None if cert is None else cert.hint, 1
-    if hint is not None:                  # the relaxation's minimiser: a sharp upper bound
-        evaluate(np.array([hint, -hint]))
+        if hint is not None:                  # the relaxation's minimiser: a sharp upper
+            evaluate(np.array([hint, -hint]))
     if best["f"] - low > rtol * best["f"]:
         Z = np.array([best["z"]] if hint is None else [best["z"], hint, -hint])
         F, _, _ = evaluate(Z)

@@ -58,6 +58,8 @@ _I2 = np.eye(2)
 _PAULI = (np.eye(2, dtype=complex), np.diag([1.0, -1.0]).astype(complex),
           np.array([[0, 1], [1, 0]], dtype=complex), np.array([[0, -1j], [1j, 0]]))
 _KRON = np.array([[np.kron(a, b) for b in _PAULI] for a in _PAULI])     # (4, 4, 4, 4)
+#: the basis permutation of C^2 x C^2 that swaps the two factors
+_SWAP = np.array([0, 2, 1, 3])
 #: relative size of the smallest eigenvalue a certificate must keep
 _MARGIN = 1e-12
 
@@ -184,11 +186,10 @@ class Certificate:
             else:
                 Ua = lifts[ka][1] if ka in lifts else _PAULI[0]
                 Ub = lifts[kb][1] if kb in lifts else _PAULI[0]
-                U = np.kron(Ua, Ub)
+                U = (Ua[:, None, :, None] * Ub[None, :, None, :]).reshape(4, 4)   # Ua x Ub
                 lam = U @ v @ U.conj().T
                 if na > nb:                                   # swap the tensor factors
-                    P = np.kron(np.eye(2), np.eye(2))[[0, 2, 1, 3]]
-                    lam = P @ lam @ P.T
+                    lam = lam[_SWAP][:, _SWAP]
                     na, nb = nb, na
                 out.append((na, nb, lam))
         return replace(self, items=target_items, blocks=tuple(out), hint=None)
@@ -200,10 +201,14 @@ class LorentzSDP:
     ``W`` a :class:`~gforce.quality.reachable._ReachableSet` with the L2 norm, ``A_inv``
     (d, d) the inverse task structure matrix.  :meth:`solve` gives a checked
     :class:`Certificate` for a cone of directions ``{z : l . z >= 0 for l in
-    functionals}`` (none: every direction).
+    functionals}`` (none: every direction).  ``hermitian=False`` restricts the ``Lambda``
+    of pairs with a 4-entry Lorentz block (elliptic soft fingers) to real symmetric
+    matrices: a third cheaper, and weaker (it drops the products of a torsion entry with
+    the other entries); :attr:`hermitian` may be switched between solves.
     """
 
-    def __init__(self, W: _ReachableSet, A_inv: np.ndarray) -> None:
+    def __init__(self, W: _ReachableSet, A_inv: np.ndarray, hermitian: bool = True) -> None:
+        self.hermitian = hermitian
         M = A_inv @ W.G
         self.scale = float(np.linalg.norm(M, 2)) ** 2
         Mn = M / math.sqrt(self.scale) if self.scale > 0 else M
@@ -347,7 +352,7 @@ class LorentzSDP:
                 add(nn, soc, "w", X + np.swapaxes(X, 1, 2))
             else:
                 ma, mb = ia.rows.shape[0], ib.rows.shape[0]
-                basis, Nb, emb = _pair_basis(ma, mb)
+                basis, Nb, emb = _pair_basis(ma, mb, self.hermitian)
                 X = np.einsum("pi,vpq,qj->vij", ia.rows, Nb, ib.rows)
                 add(a, b, "L", X + np.swapaxes(X, 1, 2), (basis, emb))
         return layout, (np.concatenate(mats) if mats else np.zeros((0, self.nt, self.nt))), \
@@ -449,14 +454,16 @@ class LorentzSDP:
 _BASES: dict = {}
 
 
-def _pair_basis(ma: int, mb: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _pair_basis(ma: int, mb: int, hermitian: bool = True
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For a pair of Lorentz items: the ``Lambda`` basis (V, 4, 4) (complex Hermitian as
-    soon as one item has 4 entries), the bilinear forms it gives (V, ma, mb) and the map
-    from its parameters to the PSD-triangle vector of the real embedding (svec, V);
-    cached."""
-    key = (ma, mb)
+    soon as one item has 4 entries, unless ``hermitian=False``), the bilinear forms it
+    gives (V, ma, mb) and the map from its parameters to the PSD-triangle vector of the
+    real embedding (svec, V); cached."""
+    cplx = hermitian and (ma > 3 or mb > 3)
+    key = (ma, mb, cplx)
     if key not in _BASES:
-        basis = np.array(_lambda_basis(ma > 3 or mb > 3))
+        basis = np.array(_lambda_basis(cplx))
         emb = np.array([_embed(B) for B in basis])
         er, ec, es = _svec_index(emb.shape[1])
         _BASES[key] = (basis, np.array([lorentz_pairing(B, ma, mb) for B in basis]),
