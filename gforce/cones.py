@@ -272,8 +272,12 @@ def project_soft_elliptic(X: np.ndarray, mu: ArrayLike, gamma: ArrayLike) -> np.
     soft-finger cone ``|(f_t / mu, m_n / gamma)| <= f_n``; returns (..., 4).
 
     KKT: ``z = z0 / (1 + lam / (a^2 n))``, ``n = n0 + lam`` with ``z = (f_t, m_n)``,
-    ``a = (mu, mu, gamma)``; ``|z/a| / n`` decreases in ``lam``, so ``lam`` is found by
-    bisection (vectorised, to rounding level).
+    ``a = (mu, mu, gamma)``, and ``lam > max(0, -n0)`` the root of ``|v(lam)| = 1``,
+    ``v_i = w_i / (b_i + lam)``, ``w_i = a_i z0_i / (1 + a_i^2)``, ``b_i = a_i^2 n0 / (1 +
+    a_i^2)`` -- the trust-region secular equation: ``1 / |v|`` is concave and increasing
+    there, so Newton's iteration on ``1 / |v| - 1`` from the left end increases
+    monotonically to the root, quadratically (vectorised; to rounding level, with
+    bisection's bracket kept as a safeguard).
     """
     X = np.asarray(X, dtype=float)
     z0 = X[..., [0, 1, 3]]
@@ -283,23 +287,36 @@ def project_soft_elliptic(X: np.ndarray, mu: ArrayLike, gamma: ArrayLike) -> np.
     a = np.stack([mu_b, mu_b, gam_b], axis=-1)
     inside = np.linalg.norm(z0 / a, axis=-1) <= n0
     polar = np.linalg.norm(z0 * a, axis=-1) <= -n0
+    c = 1.0 + a * a
+    w = a * z0 / c
+    b = np.broadcast_to(a * a * n0[..., None] / c, w.shape)
     lo = np.maximum(0.0, -n0)
-    hi = np.maximum(1.0, np.abs(n0)) + np.linalg.norm(z0 / a, axis=-1)
-
-    def f_minus_1(lam: np.ndarray) -> np.ndarray:
-        n = n0 + lam
-        den = a * a * n[..., None] + lam[..., None]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return np.linalg.norm(a * z0 / den, axis=-1) - 1.0
-
-    for _ in range(110):
-        mid = 0.5 * (lo + hi)
-        pos = f_minus_1(mid) > 0
-        lo = np.where(pos, mid, lo)
-        hi = np.where(pos, hi, mid)
-    lam = hi
-    n = n0 + lam
-    z = z0 * (a * a * n[..., None]) / (a * a * n[..., None] + lam[..., None])
+    hi = lo + np.linalg.norm(w, axis=-1) + np.max(np.abs(b), axis=-1)   # |v(hi)| <= 1
+    # at n0 = 0 every b_i vanishes and the root is |w| exactly
+    lam = np.where(n0 != 0, lo, np.linalg.norm(w, axis=-1))
+    live = ~(inside | polar)
+    lam, hi = np.broadcast_to(lam, live.shape).copy(), np.broadcast_to(hi, live.shape)
+    idx = np.flatnonzero(live.ravel())
+    lam_f, hi_f = lam.reshape(-1), hi.reshape(-1)
+    w_f, b_f = w.reshape(-1, 3), b.reshape(-1, 3)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for _ in range(60):
+            if idx.size == 0:
+                break
+            x = lam_f[idx]
+            den = b_f[idx] + x[:, None]
+            m = den.min(axis=-1, keepdims=True)          # > 0 inside the domain
+            u = w_f[idx] * (m / den)                    # v m, without overflow
+            un = np.sqrt(np.einsum("ij,ij->i", u, u))
+            inv = m[:, 0] / un                          # 1 / |v|
+            dinv = np.einsum("ij,ij->i", u, u / den) * m[:, 0] / un ** 3    # d(1/|v|)/dlam
+            step = (1.0 - inv) / dinv
+            xn = np.minimum(x + np.where(np.isfinite(step), np.maximum(step, 0.0), 0.0),
+                            hi_f[idx])
+            lam_f[idx] = xn
+            idx = idx[xn - x > 4.0 * np.finfo(float).eps * np.maximum(xn, 1e-300)]
+        n = n0 + lam                                    # (0 / 0 only where inside / polar)
+        z = z0 * (a * a * n[..., None]) / (a * a * n[..., None] + lam[..., None])
     out = np.stack([z[..., 0], z[..., 1], n, z[..., 2]], axis=-1)
     out = np.where(inside[..., None], X, out)
     return np.where(polar[..., None], 0.0, out)

@@ -493,3 +493,21 @@ def test_kinds_and_mu_zero_rays():
     # within tol by the distance although the margin is -inf
     np.testing.assert_array_equal(stack.contains(X, 1e-9), [[True, True]])
     np.testing.assert_array_equal(stack.contains(X, 0.0), [[True, False]])
+
+
+@pytest.mark.parametrize("mu,gamma", [(0.5, 0.1), (1e-3, 5.0), (4.0, 1e-3)])
+def test_elliptic_projection_edge_rows_against_cvxpy(mu, gamma):
+    """The secular-equation Newton iteration of the elliptic soft-finger projection on the
+    rows that stress it: f_n = 0 exactly, f_n << 0 (near the polar cone), f_n tiny,
+    tangential part tiny, and far-apart axes ``mu``, ``gamma``."""
+    cone = ContactCone(CM.SOFT_FINGER, mu=mu, gamma=gamma)
+    rng = np.random.default_rng(13)
+    X = rng.normal(size=(12, 4)) * 3.0
+    X[0:3, 2] = 0.0
+    X[3:6, 2] = -np.abs(X[3:6, 2]) * 40.0
+    X[6:8, 2] = 1e-200
+    X[8:10, :2] *= 1e-12
+    P = ConeStack([cone]).project(X)
+    for x, p in zip(X, P, strict=True):
+        assert_projection_matches_cvxpy(cone, x, p)
+        np.testing.assert_allclose(cone.project(x), p, rtol=0, atol=1e-12)
