@@ -210,11 +210,22 @@ def bench_closed_forms(n: int = 100_000) -> None:
         M = wt.A @ np.linalg.inv(Gi @ Gi.T) @ wt.A
         np.linalg.eigvalsh(M)[-1] ** -0.5 / np.linalg.norm(Ji, 2)
 
-    dts = []
-    for _ in range(5):                       # median of five (the machine may be shared)
-        t0 = time.perf_counter()
+    from gforce.quality import _closed_kernel, batched
+
+    engine = "C kernel" if _closed_kernel.kernel() is not None else "NumPy (no compiler)"
+    dts, cpus, dts_np = [], [], []
+    for _ in range(5):                       # median of five, interleaved (a shared machine)
+        t0, c0 = time.perf_counter(), time.process_time()
         mt, mw, _ = performance_measure_batch(G, J, wt, tt)
         dts.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+        batched._KERNEL = False
+        try:
+            t0 = time.perf_counter()
+            mt_np, mw_np, _ = performance_measure_batch(G, J, wt, tt)
+            dts_np.append(time.perf_counter() - t0)
+        finally:
+            batched._KERNEL = True
     Jd = rng.normal(size=(n // 10, 12, 12)) + 4 * np.eye(12)
     dt_dense = np.inf
     for _ in range(3):                       # best of three
@@ -222,14 +233,18 @@ def bench_closed_forms(n: int = 100_000) -> None:
         performance_measure_batch(G[: n // 10], Jd, wt, tt)
         dt_dense = min(dt_dense, time.perf_counter() - t0)
     rate_dense = (n // 10) / dt_dense
-    dt = float(np.median(dts))
-    ours = Timing(f"mu_t + mu_w, batch of {n}", dt / n, max(dts) / n, 5)
+    dt, dt_np = float(np.median(dts)), float(np.median(dts_np))
+    ours = Timing(f"mu_t + mu_w, batch of {n} ({engine})", dt / n, max(dts) / n, 5)
+    numpy_path = Timing("the NumPy batch path", dt_np / n, max(dts_np) / n, 5)
     peer = measure_sequence("per-grasp numpy", loop_peer, n=2000)
-    print_table("vectorised closed forms (eqs. 4.12, 4.13, 4.15), per grasp", [(ours, peer)])
+    print_table("vectorised closed forms (eqs. 4.12, 4.13, 4.15), per grasp",
+                [(ours, peer), (ours, numpy_path)])
     rate = n / dt
-    print(f"   {rate:,.0f} four-contact spatial grasps/s, median of five (best "
-          f"{n / min(dts):,.0f}; target >= {TARGET_RATE:,.0f}): "
-          f"{'PASS' if rate >= TARGET_RATE else 'FAIL'};  finite: "
+    dev = max(float(np.max(np.abs(mt / mt_np - 1))), float(np.max(np.abs(mw / mw_np - 1))))
+    print(f"   {rate:,.0f} four-contact spatial grasps/s, wall-clock median of five (best "
+          f"{n / min(dts):,.0f}; CPU time {n / float(np.median(cpus)):,.0f}/s; target >= "
+          f"{TARGET_RATE:,.0f}): {'PASS' if rate >= TARGET_RATE else 'FAIL'};  NumPy batch "
+          f"path {n / dt_np:,.0f}/s, max relative difference {dev:.1e};  finite: "
           f"{bool(np.all(np.isfinite(mt)) and np.all(np.isfinite(mw)))};  with a dense "
           f"12 x 12 J_h: {rate_dense:,.0f} grasps/s")
 
@@ -273,19 +288,21 @@ def bench_eigensolver(n: int = 100_000) -> None:
         sg = np.broadcast_to(sign, w.shape[:1])
         return np.where(sg > 0, w[:, -1], w[:, 0])
 
-    ours = _timed(f"mu_t + mu_w, {n} grasps", lambda: performance_measure_batch(G, J, wt, tt),
-                  n, repeats=5)
     kernel = batched._eig_extreme_soa
-    batched._eig_extreme_soa = eigvalsh_soa
+    batched._KERNEL = False                  # the NumPy batch path (not the C kernel)
     try:
+        ours = _timed(f"mu_t + mu_w, {n} grasps",
+                      lambda: performance_measure_batch(G, J, wt, tt), n, repeats=5)
+        batched._eig_extreme_soa = eigvalsh_soa
         peer = _timed("the same with eigvalsh", lambda: performance_measure_batch(G, J, wt, tt),
                       n, repeats=5)
     finally:
         batched._eig_extreme_soa = kernel
-    print_table("vectorised closed forms with the Laguerre kernel vs with eigvalsh, per grasp",
+        batched._KERNEL = True
+    print_table("NumPy batch path of the closed forms: Laguerre kernel vs eigvalsh, per grasp",
                 [(ours, peer)])
-    print(f"   {1 / ours.median:,.0f} grasps/s with the kernel, {1 / peer.median:,.0f} with "
-          f"eigvalsh (target >= {TARGET_RATE:,.0f})")
+    print(f"   {1 / ours.median:,.0f} grasps/s with the Laguerre kernel, {1 / peer.median:,.0f} "
+          f"with eigvalsh")
 
 
 def bench_epsilon() -> None:

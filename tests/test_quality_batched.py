@@ -90,3 +90,57 @@ def test_extreme_eigenvalue_kernel_matches_lapack():
             got = _eig_extreme(S, largest)
             assert np.all(np.abs(got - ref[:, col]) <= 1e-13 * scale + 1e-300)
 
+
+
+def test_compiled_kernel_equals_numpy_path(monkeypatch):
+    """The C kernel of the block-diagonal closed forms against the NumPy path (and both
+    against LAPACK's per-grasp formula): dense and diagonal tasks, a singular finger and
+    a zero finger block (flagged, settled by the NumPy path), 2- and 3-joint fingers."""
+    from gforce.quality import _closed_kernel, batched
+
+    if _closed_kernel.kernel() is None:
+        pytest.skip("no C compiler: the NumPy path is the only one")
+    rng = np.random.default_rng(23)
+    grasps = [random_grasp(rng, planar=False, models=["point"] * 4, k=4) for _ in range(40)]
+    Gs = np.stack([g.G for g in grasps])
+    for p in (3, 2):
+        J = np.zeros((40, 12, 12))
+        for f in range(12 // p):
+            J[:, p * f:p * f + p, p * f:p * f + p] = rng.normal(size=(40, p, p))
+        J[3, 0:p, 0:p] = 0.0
+        J[3, 0, 0] = 1.0                              # singular finger
+        for wt, tt in ((random_task(rng, 6), random_task(rng, 6, space="twist")),
+                       (TaskEllipsoid.from_axes(np.eye(6), [1, 1, 2, .3, .3, .2]),
+                        TaskEllipsoid(np.eye(6), space="twist"))):
+            got = performance_measure_batch(Gs, J, wt, tt)
+            monkeypatch.setattr(batched, "_KERNEL", False)
+            ref = performance_measure_batch(Gs, J, wt, tt)
+            monkeypatch.setattr(batched, "_KERNEL", True)
+            for a, b in zip(got, ref, strict=True):
+                np.testing.assert_allclose(a, b, rtol=1e-12)
+            for i in (0, 3, 17):
+                pm = performance_measure(grasps[i].with_hand_jacobian(J[i]), wt, tt)
+                assert got[0][i] == pytest.approx(pm.mu_t, rel=1e-10)
+                assert got[1][i] == pytest.approx(pm.mu_w_lower, rel=1e-10)
+    mt, mw, bad = _closed_kernel.closed_forms(Gs, np.ascontiguousarray(J), *batched._square_blocks(
+        batched._finger_blocks(J)), None, np.eye(6))
+    assert mw is None and 3 in bad                   # the singular finger is flagged
+
+
+def test_without_the_kernel_the_numpy_path_answers(monkeypatch):
+    from gforce.quality import _closed_kernel
+
+    rng = np.random.default_rng(24)
+    Gs = np.stack([random_grasp(rng, planar=False, models=["point"] * 4, k=4).G
+                   for _ in range(10)])
+    J = np.zeros((10, 12, 12))
+    for f in range(4):
+        J[:, 3 * f:3 * f + 3, 3 * f:3 * f + 3] = rng.normal(size=(10, 3, 3))
+    wt, tt = random_task(rng, 6), random_task(rng, 6, space="twist")
+    got = performance_measure_batch(Gs, J, wt, tt)
+    monkeypatch.setitem(_closed_kernel._STATE, "lib", None)       # as without a compiler
+    assert _closed_kernel.closed_forms(Gs, J, np.zeros((4, 3), int), np.zeros((4, 3), int),
+                                       None, None) is None
+    ref = performance_measure_batch(Gs, J, wt, tt)
+    for a, b in zip(got, ref, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12)

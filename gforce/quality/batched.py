@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from .._validate import as_array
+from . import _closed_kernel
 from .closed_forms import _measure_in_image, _nonzero_sigma_max
 from .ellipsoids import TaskEllipsoid, _check_space
 from .performance import check_gamma, pm_from
@@ -68,6 +69,8 @@ def _gram(M: np.ndarray) -> np.ndarray:
 _EPS = float(np.finfo(float).eps)
 #: grasps per chunk of the vectorised closed forms: (6, 6, chunk) stacks stay in cache
 _CHUNK = 4096
+#: use the compiled kernel of the closed forms where it is available (False: NumPy only)
+_KERNEL = True
 
 
 def _tridiag_soa(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -443,6 +446,10 @@ def _fast_closed(Gs: np.ndarray, Js: np.ndarray | None, blocks: Blocks,
     Both extreme eigenvalues come from one call of :func:`_eig_extreme_soa` (LAPACK's
     accuracy) on the two 6 x 6 stacks side by side.  A chunk with a singular finger block
     goes through the general path (pseudo-inverse).
+
+    The same per grasp in C (:mod:`._closed_kernel`: Householder and Laguerre as above,
+    Gauss-Jordan block inverses) when it could be built and ``_KERNEL`` is true; the
+    grasps it flags (a singular block, no convergence) take the NumPy path.
     """
     if Js is None or (wt is not None and not wt.centred) or \
             (tt is not None and not tt.centred):
@@ -451,6 +458,25 @@ def _fast_closed(Gs: np.ndarray, Js: np.ndarray | None, blocks: Blocks,
     if sq is None:
         return None
     R, C = sq
+    if _KERNEL:
+        res = _closed_kernel.closed_forms(Gs, Js, R, C, None if wt is None else wt.A_inv,
+                                          None if tt is None else tt.A.T)
+        if res is not None:
+            mt, mw, bad = res
+            if bad.size:                          # the NumPy path settles (or raises)
+                rt, rw = _fast_closed_numpy(Gs[bad], Js[bad], blocks, R, C, wt, tt)
+                if mt is not None:
+                    mt[bad] = rt
+                if mw is not None:
+                    mw[bad] = rw
+            return mt, mw
+    return _fast_closed_numpy(Gs, Js, blocks, R, C, wt, tt)
+
+
+def _fast_closed_numpy(Gs: np.ndarray, Js: np.ndarray, blocks: Blocks, R: np.ndarray,
+                       C: np.ndarray, wt: TaskEllipsoid | None, tt: TaskEllipsoid | None
+                       ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """:func:`_fast_closed` in NumPy, chunk by chunk (the reference of the kernel)."""
     k, p = R.shape
     N, d = Gs.shape[:2]
     mt = None if tt is None else np.empty(N)

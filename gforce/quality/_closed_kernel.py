@@ -1,0 +1,118 @@
+"""The compiled kernel of the batched closed forms (``_closed_kernel.c``), through ctypes.
+
+Built once per machine with the C compiler the codegen backend uses
+(:func:`gforce.forces.codegen.find_compiler`) into that backend's cache root's sibling
+``quality``, keyed by the source, compiler and flags; loaded from there afterwards.  If
+no compiler is found or the build fails, :func:`kernel` returns None, says why once
+(``logging``, warning level) and :mod:`.batched` keeps its NumPy path -- the reference,
+which also serves every grasp the kernel flags.  ``GFORCE_QUALITY_KERNEL=numpy`` turns
+the kernel off.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import logging
+import os
+import subprocess
+import sys
+import tempfile
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["closed_forms", "kernel"]
+
+log = logging.getLogger(__name__)
+
+_ABI = 1
+_FLAGS = ("-std=c99", "-O3", "-fPIC", "-shared", "-fno-math-errno")
+_LIB = "libgforce_quality.so"
+_STATE: dict = {}
+
+
+def _source() -> str:
+    return resources.files(__package__).joinpath("_closed_kernel.c").read_text()
+
+
+def _build() -> ctypes.CDLL:
+    from ..forces.codegen import cache_root, find_compiler
+
+    src = _source()
+    cmd = find_compiler()
+    key = hashlib.sha256("\0".join([src, " ".join(cmd), " ".join(_FLAGS), sys.platform,
+                                    str(_ABI)]).encode()).hexdigest()[:24]
+    root = Path(cache_root()).parent / "quality"
+    lib = root / key / _LIB
+    if not lib.exists():
+        root.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{key}.tmp-", dir=root))
+        (tmp / "kernel.c").write_text(src)
+        proc = subprocess.run([*cmd, *_FLAGS, "-o", str(tmp / _LIB), str(tmp / "kernel.c"),
+                               "-lm"], capture_output=True, text=True, timeout=300)
+        if proc.returncode != 0:
+            raise OSError(f"the C compiler failed ({' '.join(cmd)}, exit {proc.returncode}): "
+                          f"{(proc.stderr or proc.stdout).strip()[:500]}")
+        try:
+            os.rename(tmp, root / key)             # atomic; a concurrent builder may win
+        except OSError:
+            pass
+    cdll = ctypes.CDLL(str(lib))
+    cdll.gf_ck_abi.restype = ctypes.c_int
+    if cdll.gf_ck_abi() != _ABI:
+        raise OSError(f"{lib} has ABI {cdll.gf_ck_abi()}, expected {_ABI}")
+    fn = cdll.gf_closed_forms
+    fn.restype = ctypes.c_int
+    fn.argtypes = [ctypes.c_int] * 4 + [ctypes.c_void_p] * 2 + [ctypes.c_int] * 2 + \
+        [ctypes.c_void_p] * 7
+    return cdll
+
+
+def kernel() -> ctypes.CDLL | None:
+    """The loaded kernel, built on first use; None (said once) if it cannot be had."""
+    if "lib" not in _STATE:
+        _STATE["lib"] = None
+        if os.environ.get("GFORCE_QUALITY_KERNEL", "").lower() == "numpy":
+            return None
+        try:
+            _STATE["lib"] = _build()
+        except Exception as exc:  # noqa: BLE001 - any failure leaves the NumPy path
+            log.warning("gforce.quality: the compiled closed-form kernel is unavailable "
+                        "(%s); the NumPy path is used", exc)
+    return _STATE["lib"]
+
+
+def _ptr(a: np.ndarray | None) -> int | None:
+    return None if a is None else a.ctypes.data
+
+
+def closed_forms(Gs: np.ndarray, Js: np.ndarray, R: np.ndarray, C: np.ndarray,
+                 A_inv: np.ndarray | None, Bt: np.ndarray | None
+                 ) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray] | None:
+    """``(mu_t, mu_w, flagged)`` of the stack by the kernel, or None without it.
+
+    ``Gs`` (N, d, n), ``Js`` (N, n, m) C-contiguous float64; ``R``, ``C`` (k, p) the
+    finger blocks' rows and columns; ``A_inv`` the wrench task's ``A^{-1}`` and ``Bt``
+    the twist task's ``B^T`` ((d, d), or None for a measure not asked).  ``flagged``
+    holds the indices the kernel could not settle (their entries are unset).
+    """
+    lib = kernel()
+    if lib is None:
+        return None
+    N, d, n = Gs.shape
+    m = Js.shape[2]
+    k, p = R.shape
+    Ri = np.ascontiguousarray(R, dtype=np.intc)
+    Ci = np.ascontiguousarray(C, dtype=np.intc)
+    Aw = None if A_inv is None else np.ascontiguousarray(A_inv, dtype=float)
+    Bc = None if Bt is None else np.ascontiguousarray(Bt, dtype=float)
+    mt = None if Bt is None else np.empty(N)
+    mw = None if A_inv is None else np.empty(N)
+    flag = np.zeros(N, dtype=np.int8)
+    nf = lib.gf_closed_forms(N, d, n, m, _ptr(Gs), _ptr(Js), k, p, _ptr(Ri), _ptr(Ci),
+                             _ptr(Aw), _ptr(Bc), _ptr(mt), _ptr(mw), _ptr(flag))
+    if nf < 0:
+        return None
+    return mt, mw, np.flatnonzero(flag)
