@@ -4,10 +4,9 @@ sphere's equator and 0.2 below it -- against an independent CVXPY ray-shooting e
 
 from __future__ import annotations
 
-import cvxpy as cp
 import numpy as np
 import pytest
-from quality_helpers import random_grasp
+from quality_helpers import RayShooter, random_grasp
 from scipy.optimize import minimize
 
 from gforce.grasp import Grasp
@@ -36,31 +35,11 @@ def hard_grasps() -> dict[str, Grasp]:
     }
 
 
-class Rays:
+class Rays(RayShooter):
     """rho(u) = max {t : G x = t A u, |x| <= 1, x in K}: the ray from 0 along A u leaves
     W = G(K ∩ B) at t = rho(u), so min_u rho(u) = alpha* (eq. 4.11 without the divisor).
-    The cones are written out here, in CVXPY: point ``|f_t| <= mu f_n``, elliptic soft
-    ``|(f_t / mu, m_n / gamma)| <= f_n``."""
-
-    def __init__(self, g: Grasp, task: TaskEllipsoid) -> None:
-        self.x = cp.Variable(g.n)
-        self.t = cp.Variable()
-        self.u = cp.Parameter(6)
-        cons = [g.G @ self.x == self.t * (task.A @ self.u), cp.norm(self.x) <= 1]
-        o = g.offsets
-        for i, c in enumerate(g.cones):
-            xi = self.x[o[i]:o[i + 1]]
-            if c.dim == 3:
-                cons.append(cp.norm(xi[:2]) <= c.mu * xi[2])
-            else:
-                cons.append(cp.norm(cp.hstack([xi[:2] / c.mu, xi[3:] / c.gamma])) <= xi[2])
-        self.prob = cp.Problem(cp.Maximize(self.t), cons)
-
-    def __call__(self, u: np.ndarray) -> float:
-        self.u.value = u / np.linalg.norm(u)
-        self.prob.solve(solver=cp.CLARABEL)
-        assert self.prob.status == cp.OPTIMAL, self.prob.status
-        return float(self.t.value)
+    The cones are written out in CVXPY (:func:`quality_helpers.cvx_force_set`): point
+    ``|f_t| <= mu f_n``, elliptic soft ``|(f_t / mu, m_n / gamma)| <= f_n``."""
 
     def estimate(self, start: np.ndarray, rng: np.random.Generator) -> float:
         """min of rho over 30 random rays and a local search from ``start``."""

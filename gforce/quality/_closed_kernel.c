@@ -232,6 +232,22 @@ static int invert(int p, const double *J, double *inv)
     return 1;
 }
 
+/* M (d, q) = A X for a task matrix A (d, d) (row scalings if it is diagonal) */
+static void task_rows(int d, int q, const double *A, int diag, const double *X, double *M)
+{
+    if (diag) {
+        for (int a = 0; a < d; ++a)
+            for (int c = 0; c < q; ++c) M[a * q + c] = A[a * d + a] * X[a * q + c];
+        return;
+    }
+    for (int a = 0; a < d; ++a)
+        for (int c = 0; c < q; ++c) {
+            double acc = 0.0;
+            for (int s = 0; s < d; ++s) acc += A[a * d + s] * X[s * q + c];
+            M[a * q + c] = acc;
+        }
+}
+
 /* mu_t (if Bt) and mu_w (if Aw) of N grasps; G (N, d, n), J (N, n, m); R, C (k, p);
    Aw = A^{-1} of the wrench task, Bt = B^T of the twist task (d, d) row-major or NULL.
    Returns the number of flagged grasps, or -1 if a dimension exceeds the kernel's. */
@@ -256,16 +272,7 @@ int gf_closed_forms(int N, int d, int n, int m, const double *G, const double *J
         double M[GF_DMAX * GF_NMAX], Nb[GF_DMAX * GF_NMAX];
         double Jb[GF_PMAX * GF_PMAX], inv[GF_PMAX * GF_PMAX];
         if (Aw) {
-            if (aw_diag)
-                for (int a = 0; a < d; ++a)
-                    for (int c = 0; c < n; ++c) M[a * n + c] = Aw[a * d + a] * g[a * n + c];
-            else
-                for (int a = 0; a < d; ++a)
-                    for (int c = 0; c < n; ++c) {
-                        double acc = 0.0;
-                        for (int s = 0; s < d; ++s) acc += Aw[a * d + s] * g[s * n + c];
-                        M[a * n + c] = acc;
-                    }
+            task_rows(d, n, Aw, aw_diag, g, M);
             double lam = gram_extreme(d, n, M, -1, &ok);
             double s2 = 0.0;
             for (int b = 0; b < k; ++b) {
@@ -293,16 +300,7 @@ int gf_closed_forms(int N, int d, int n, int m, const double *G, const double *J
                     }
             }
             if (ok) {
-                if (bt_diag)
-                    for (int a = 0; a < d; ++a)
-                        for (int c = 0; c < kp; ++c) M[a * kp + c] = Bt[a * d + a] * Nb[a * kp + c];
-                else
-                    for (int a = 0; a < d; ++a)
-                        for (int c = 0; c < kp; ++c) {
-                            double acc = 0.0;
-                            for (int s = 0; s < d; ++s) acc += Bt[a * d + s] * Nb[s * kp + c];
-                            M[a * kp + c] = acc;
-                        }
+                task_rows(d, kp, Bt, bt_diag, Nb, M);
                 double lam = gram_extreme(d, kp, M, 1, &ok);
                 if (!(lam > 0.0) || !isfinite(lam)) ok = 0;
                 else mt[i] = 1.0 / sqrt(lam);
