@@ -128,13 +128,14 @@ def bench_mu_w_symmetric(rounds: int = 3, calls: int = 8) -> None:
     notes = []
     for name, g in cases:
         for tname, task in (("unit", unit), ("aniso", aniso)):
-            times, res = [], []
+            times, cpus, res = [], [], []
             for _ in range(rounds):
                 mu_w(g, task, with_cones=True, rtol=1e-2)          # warm
                 for _ in range(calls):
-                    t0 = time.perf_counter()
+                    t0, c0 = time.perf_counter(), time.process_time()
                     res.append(mu_w(g, task, with_cones=True, rtol=1e-2))
                     times.append(time.perf_counter() - t0)
+                    cpus.append(time.process_time() - c0)
             ours = Timing(f"{name}, {tname}", float(np.median(times)),
                           float(np.percentile(times, 99)), len(times))
             peer_run = _ray_peer(g, task)
@@ -145,7 +146,8 @@ def bench_mu_w_symmetric(rounds: int = 3, calls: int = 8) -> None:
             rows.append((ours, peer))
             r = res[-1]
             notes.append(f"   {name}, {tname}: median {ours.median * 1e3:.0f} ms "
-                         f"({'PASS' if ours.median <= TARGET_MU_W else 'FAIL'});  bracket "
+                         f"({'PASS' if ours.median <= TARGET_MU_W else 'FAIL'}; CPU time "
+                         f"{float(np.median(cpus)) * 1e3:.0f} ms);  bracket "
                          f"[{r.lower:.5f}, {r.upper:.5f}], gap "
                          f"{max((b.upper - b.lower) / b.upper for b in res):.1e}, hull "
                          f"{'none' if all(b.n_facets == 0 for b in res) else 'used'};  "

@@ -15,6 +15,7 @@ import ctypes
 import hashlib
 import logging
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -49,16 +50,20 @@ def _build() -> ctypes.CDLL:
     if not lib.exists():
         root.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{key}.tmp-", dir=root))
-        (tmp / "kernel.c").write_text(src)
-        proc = subprocess.run([*cmd, *_FLAGS, "-o", str(tmp / _LIB), str(tmp / "kernel.c"),
-                               "-lm"], capture_output=True, text=True, timeout=300)
-        if proc.returncode != 0:
-            raise OSError(f"the C compiler failed ({' '.join(cmd)}, exit {proc.returncode}): "
-                          f"{(proc.stderr or proc.stdout).strip()[:500]}")
         try:
+            (tmp / "kernel.c").write_text(src)
+            proc = subprocess.run([*cmd, *_FLAGS, "-o", str(tmp / _LIB),
+                                   str(tmp / "kernel.c"), "-lm"],
+                                  capture_output=True, text=True, timeout=300)
+            if proc.returncode != 0:
+                raise OSError(f"the C compiler failed ({' '.join(cmd)}, exit "
+                              f"{proc.returncode}): {(proc.stderr or proc.stdout).strip()[:500]}")
             os.rename(tmp, root / key)             # atomic; a concurrent builder may win
         except OSError:
-            pass
+            if not lib.exists():
+                raise
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
     cdll = ctypes.CDLL(str(lib))
     cdll.gf_ck_abi.restype = ctypes.c_int
     if cdll.gf_ck_abi() != _ABI:
