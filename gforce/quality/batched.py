@@ -464,7 +464,7 @@ def _fast_closed(Gs: np.ndarray, Js: np.ndarray | None, blocks: Blocks,
         if res is not None:
             mt, mw, bad = res
             if bad.size:                          # the NumPy path settles (or raises)
-                rt, rw = _fast_closed_numpy(Gs[bad], Js[bad], blocks, R, C, wt, tt)
+                rt, rw = _fast_closed_numpy(Gs[bad], Js[bad], blocks, R, C, wt, tt, bad)
                 if mt is not None:
                     mt[bad] = rt
                 if mw is not None:
@@ -474,9 +474,11 @@ def _fast_closed(Gs: np.ndarray, Js: np.ndarray | None, blocks: Blocks,
 
 
 def _fast_closed_numpy(Gs: np.ndarray, Js: np.ndarray, blocks: Blocks, R: np.ndarray,
-                       C: np.ndarray, wt: TaskEllipsoid | None, tt: TaskEllipsoid | None
+                       C: np.ndarray, wt: TaskEllipsoid | None, tt: TaskEllipsoid | None,
+                       indices: np.ndarray | None = None
                        ) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """:func:`_fast_closed` in NumPy, chunk by chunk (the reference of the kernel)."""
+    """:func:`_fast_closed` in NumPy, chunk by chunk (the reference of the kernel);
+    ``indices``: the caller's grasp numbers of a selected stack (for error messages)."""
     k, p = R.shape
     N, d = Gs.shape[:2]
     mt = None if tt is None else np.empty(N)
@@ -518,7 +520,7 @@ def _fast_closed_numpy(Gs: np.ndarray, Js: np.ndarray, blocks: Blocks, R: np.nda
             lam = _eig_extreme_soa(S, sign, orig)
         if wt is not None:
             s2 = _block_sigma2_soa(Jb).max(axis=0)
-            s = _nonzero_sigma_max(np.sqrt(np.maximum(s2, 0.0)), "J_h", i)
+            s = _nonzero_sigma_max(np.sqrt(np.maximum(s2, 0.0)), "J_h", i, indices)
             mw[sl] = np.sqrt(np.maximum(lam[:c], 0.0)) / s
         if tt is not None:
             lt = lam[-c:] if ok else None

@@ -188,15 +188,19 @@ def mu_t(grasp: Grasp, twist_task: TaskEllipsoid) -> ClosedFormMeasure:
                              task.weights, "mu_t", 1.0)
 
 
-def _nonzero_sigma_max(s: Any, argument: str, first_index: int = 0) -> Any:
+def _nonzero_sigma_max(s: Any, argument: str, first_index: int = 0,
+                       indices: np.ndarray | None = None) -> Any:
     """``sigma_max(J_h)`` (a float, or (N,) for a stack) checked non-zero: the divisor of
     ``mu_w`` (eqs. 4.11, 4.13).  Raises :class:`~gforce.errors.ValidationError` naming
-    ``argument`` (and, for a stack, the first zero grasp's index plus ``first_index``)."""
+    ``argument`` (and, for a stack, the first zero grasp's index plus ``first_index``,
+    mapped through ``indices`` if the stack is a selection of the caller's)."""
     bad = np.flatnonzero(np.asarray(s) == 0)
     if bad.size:
+        j = first_index + int(bad[0])
         raise ValidationError(argument, "hand Jacobian is zero: mu_w (eq. 4.11) divides by "
                               "sigma_max(J_h)",
-                              index=None if np.ndim(s) == 0 else first_index + int(bad[0]))
+                              index=None if np.ndim(s) == 0 else
+                              (j if indices is None else int(indices[j])))
     return s
 
 
