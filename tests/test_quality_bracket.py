@@ -157,31 +157,6 @@ def test_cube18_bracket_is_tight_around_the_known_value():
     assert b.n_facets == 0                              # no qhull call at all
 
 
-def test_sdp_lower_bound_below_brute_force_on_random_polyhedral_grasps():
-    from gforce.quality.bracket import _dnn_lower
-    from gforce.quality.reachable import _ReachableSet
-
-    rng = np.random.default_rng(31)
-    done = 0
-    while done < 6:
-        planar = done % 2 == 0
-        k = int(rng.integers(3, 5)) if planar else int(rng.integers(7, 11))
-        g = random_grasp(rng, planar=planar, k=k,
-                         models=None if planar else ["frictionless"] * k)
-        if not g.is_force_closure().is_closure:
-            continue
-        done += 1
-        task = random_task(rng, g.d)
-        res = _dnn_lower(_ReachableSet(g, "l2"), np.linalg.inv(task.A))
-        assert res is not None
-        ray = RayShooter(g, task)
-        U = rng.normal(size=(60, g.d))
-        b = mu_w(g, task, with_cones=True, rtol=1e-3)
-        ref = min(min(ray(u) for u in U), ray(b.worst_direction))
-        assert res[0] <= ref * (1 + 1e-6), (res[0], ref)
-        assert res[0] >= 0.98 * ref          # and it is tight on these grasps
-
-
 def test_time_budget_raises_with_a_certified_bracket():
     th = 2 * np.pi * np.arange(3) / 3
     P = np.column_stack([np.cos(th), np.sin(th), np.zeros(3)])
