@@ -252,6 +252,17 @@ def test_set_coordinates_bad_input():
 # ---------------------------------------------------------------------------
 
 
+def moving(system, s, V):
+    """``(RollingDynamics, its grasp state, dq, the update)`` at ``s`` with the object
+    moving at ``V`` and the joints following (``J_h dq = G^T V``)."""
+    rd = RollingDynamics(system, compiled=False)
+    st = rd.state
+    st.update(s.q, s.pose, touch_tol=None)
+    st.set_coordinates(s.contact_coords)
+    dq = np.linalg.solve(st.J_h, st.G.T @ V)
+    return rd, st, dq, rd.update(s.q, dq, s.pose, V, s.contact_coords)
+
+
 @pytest.mark.parametrize("name", ["planar", "sphere", "box"])
 def test_G_dot_and_c_h_against_finite_differences(name):
     """Along ``q(t) = q + t q' + t^2 q''/2``, ``g(t) = g exp(t V + t^2 V'/2)`` and the
@@ -261,13 +272,8 @@ def test_G_dot_and_c_h_against_finite_differences(name):
     ``c_h`` (the fixed-contact formula) leaves a first-order error."""
     system = HANDS[name]()
     s, planar = system.initial_state(), system.planar
-    rd = RollingDynamics(system, compiled=False)
     V, Vd = random_twist(system), random_twist(system, 1.0)
-    st = rd.state
-    st.update(s.q, s.pose, touch_tol=None)
-    st.set_coordinates(s.contact_coords)
-    dq = np.linalg.solve(st.J_h, st.G.T @ V)
-    r = rd.update(s.q, dq, s.pose, V, s.contact_coords)
+    rd, st, dq, r = moving(system, s, V)
     Gd, c_h = r.G_dot.copy(), r.c_h.copy()
     fixed_c_h = rd.dynamics.update(s.q, dq, s.pose, V).c_h.copy()
     rates = [x.as_vector() for x in r.rates]
@@ -311,13 +317,8 @@ def test_the_G_plus_G_dot_term_keeps_e_f_in_the_moving_null_space():
     it is ``O(h)``."""
     system = spatial_hand("box")
     s = system.initial_state()
-    rd = RollingDynamics(system, compiled=False)
     V = random_twist(system, 1.0)
-    st = rd.state
-    st.update(s.q, s.pose, touch_tol=None)
-    st.set_coordinates(s.contact_coords)
-    dq = np.linalg.solve(st.J_h, st.G.T @ V)
-    r = rd.update(s.q, dq, s.pose, V, s.contact_coords)
+    rd, st, dq, r = moving(system, s, V)
     A, P = r.Gp_Gdot.copy(), r.P_eta.copy()
     e0 = P @ RNG.standard_normal(r.G.shape[1])
     rates = [x.as_vector() for x in r.rates]

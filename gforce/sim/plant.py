@@ -437,6 +437,19 @@ class Plant:
         return ep, ev
 
     # -- dynamics -------------------------------------------------------------------
+    def object_forces(self, R: np.ndarray, V: np.ndarray,
+                      wrench: np.ndarray | None = None) -> np.ndarray:
+        """The object's side of eq. 5.17 without the contact forces (d,), body frame:
+        gravity (``R`` (pd, pd) the object's rotation), minus the bias wrench
+        ``(w x m v, w x I w)`` at the body twist ``V``, plus ``wrench`` (N, N m)."""
+        pd = self.pdim
+        F = np.zeros(self.d)
+        F[:pd] = self.mass * (R.T @ self.gravity[:pd])
+        F -= object_bias_wrench(self.mass, self.inertia, V)
+        if wrench is not None:
+            F += wrench
+        return F
+
     def accelerations(self, s: PlantState, tau: np.ndarray,
                       wrench: np.ndarray | None = None) -> Accelerations:
         """Accelerations and contact forces at state ``s`` under joint torques
@@ -498,12 +511,7 @@ class Plant:
             K[r, m:nv] = AV
             K[m:nv, r] = AV.T
             rhs[r] = -(cf - co) - 2.0 * om * (vf - vo) - om * om * (p - po)
-        F = np.zeros(d)
-        F[:pd] = self.mass * (R.T @ self.gravity[:pd])
-        F -= object_bias_wrench(self.mass, self.inertia, s.V)
-        if wrench is not None:
-            F += wrench
-        rhs[m:nv] = F
+        rhs[m:nv] = self.object_forces(R, s.V, wrench)
         sol = solve_constrained(K, rhs, nv, s.q)
         lam = sol[nv:].reshape(self.k, pd)
         x = np.concatenate([self.R_pc(s.g, i).T @ lam[i] for i in range(self.k)])

@@ -81,7 +81,6 @@ from .plant import (
     PlantState,
     _cross,
     _cross_matrix,
-    object_bias_wrench,
     point_velocity,
     solve_constrained,
 )
@@ -378,12 +377,7 @@ class RollingPlant(Plant):
             dv, dp = (v_f - v_o)[:pd], (c_f - c_o)[:pd]
             rhs[r] = -(cf - co)[:pd] - 2.0 * om * dv - om * om * dp
             gap, slip = max(gap, float(np.sqrt(dp @ dp))), max(slip, float(np.sqrt(dv @ dv)))
-        F = np.zeros(d)
-        F[:pd] = self.mass * (R.T @ self.gravity[:pd])
-        F -= object_bias_wrench(self.mass, self.inertia, s.V)
-        if wrench is not None:
-            F += wrench
-        rhs[m:nv] = F
+        rhs[m:nv] = self.object_forces(R, s.V, wrench)
         sol = solve_constrained(K, rhs, self._nv, s.q)
         lam = sol[nv:].reshape(self.k, pd)
         x = np.concatenate([(R @ frames[i]).T @ lam[i] for i in range(self.k)])
