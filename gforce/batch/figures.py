@@ -1,6 +1,10 @@
 """Figures and tables as bytes: PNG plots (matplotlib's object API, no pyplot state)
 and CSV tables, drawn from a run's arrays after the run, never inside it.
 
+Line and panel plots draw on a figure built once per layout and reused
+(:func:`gforce.sim.plots.reused_figure`): a batch's jobs draw the same picture
+with new numbers, and a figure's axes and ticks cost more than its curves.
+
 >>> t = csv_table(["t", "x"], np.array([[0.0, 1.0], [0.1, np.nan]]))
 >>> t.decode().splitlines()
 ['t,x', '0.0,1.0', '0.1,']
@@ -15,6 +19,8 @@ import io
 from collections.abc import Mapping, Sequence
 
 import numpy as np
+
+from ..sim.plots import png_bytes, reused_figure
 
 __all__ = ["csv_table", "line_plot", "panel_plot", "heatmap_plot", "new_figure", "png_bytes"]
 
@@ -41,13 +47,6 @@ def new_figure(rows: int = 1, width: float = 7.0, height: float = 3.0):
     return fig, axes
 
 
-def png_bytes(fig, dpi: int = 100) -> bytes:
-    """The figure as PNG bytes."""
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
-    return buf.getvalue()
-
-
 def line_plot(x: np.ndarray, series: Mapping[str, np.ndarray], xlabel: str, ylabel: str,
               title: str, *, zero: bool = False) -> bytes:
     """One axes of labelled curves as PNG bytes."""
@@ -57,14 +56,18 @@ def line_plot(x: np.ndarray, series: Mapping[str, np.ndarray], xlabel: str, ylab
 def panel_plot(x: np.ndarray, panels: Sequence[tuple[str, Mapping[str, np.ndarray]]],
                xlabel: str, title: str, *, zero: bool = False) -> bytes:
     """Stacked axes, one per ``(ylabel, {label: y})`` panel, sharing ``x``; PNG bytes."""
-    fig, axes = new_figure(len(panels))
+    rows = len(panels)
+    fig, grid = reused_figure(("panels", rows), rows, 1, (7.0, 3.0 * rows),
+                              margins=(0.77, 0.21, 0.3, 0.5), hspace=0.35)
+    axes = grid[:, 0]
     for ax, (ylabel, series) in zip(axes, panels, strict=True):
         for label, y in series.items():
             ax.plot(x, y, label=label, lw=1.2)
         if zero:
             ax.axhline(0.0, color="0.5", lw=0.8, ls="--")
+        ax.relim()
+        ax.autoscale_view()
         ax.set_ylabel(ylabel)
-        ax.grid(True, alpha=0.3)
         if 1 < len(series) <= 12:
             ax.legend(fontsize=7, ncol=min(len(series), 4))
     axes[-1].set_xlabel(xlabel)
