@@ -50,6 +50,18 @@ __all__ = ["BatchReport", "BatchError", "SchedulerUnreachable", "connect", "run_
 WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
               "MPLBACKEND": "Agg"}
 
+#: Dask settings of a local cluster (its scheduler, nannies and workers).  Dask's
+#: defaults wake every process every 20 ms (the event-loop watchdog), sample each
+#: worker's stack every 10 ms (the profiler), poll memory every 100 ms and system
+#: metrics every 500 ms: measured idle, about 0.14 of a core on a 2-worker cluster --
+#: 7 % of a 2-core machine taken from the jobs.  These make it about 0.02.
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+}
+
 
 class BatchError(GforceError):
     """The batch engine could not run (a cluster that does not start)."""
@@ -122,27 +134,35 @@ def connect(scheduler: str | None = None, workers: int | None = None, *,
                              f"({_said(exc)}); its workers need gforce installed, and at "
                              "least one worker") from None
         return client, None
+    import dask
+
     n = default_workers() if workers is None else workers
-    try:
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR,
-                               env=WORKER_ENV)
-    except Exception as exc:  # noqa: BLE001 - Dask's start-up errors, said plainly
-        raise BatchError(f"could not start a local Dask cluster of {n} workers "
-                         f"({_said(exc)}); a script that calls run_batch "
-                         "needs the `if __name__ == '__main__':` guard") from None
-    client = Client(cluster)
+    with dask.config.set(LOCAL_CLUSTER_CONFIG):
+        try:
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR,
+                                   env=WORKER_ENV)
+        except Exception as exc:  # noqa: BLE001 - Dask's start-up errors, said plainly
+            raise BatchError(f"could not start a local Dask cluster of {n} workers "
+                             f"({_said(exc)}); a script that calls run_batch "
+                             "needs the `if __name__ == '__main__':` guard") from None
+        client = Client(cluster)
     client.run(warm_worker)
     return client, cluster
 
 
 def warm_worker() -> None:
-    """Import what every job needs (the solvers, the plots), once per worker process,
-    before the first job -- so that jobs' timings are the jobs'."""
+    """Import what every job needs (the solvers, the plots) and draw one plot (fonts,
+    the reused figure), once per worker process before its first job -- so that the
+    first jobs' timings are the jobs' and the cluster's start-up is its own."""
+    import numpy as np
+
     from ..forces import ForceAllocator  # noqa: F401
     from . import analyses, figures  # noqa: F401
 
-    figures.new_figure()
+    t = np.linspace(0.0, 1.0, 11)
+    figures.panel_plot(t, [("y", {"a": t, "b": t}), ("z", {"c": t, "d": -t})], "t (s)",
+                       "warm-up", zero=True)
 
 
 def run_and_write(job: Job, out_dir: str) -> JobOutput:

@@ -33,7 +33,7 @@ def analysis_names(job: Job) -> list[str]:
 
 def run_job(job: Job) -> JobOutput:
     """Run every analysis of ``job``; a failure is recorded, never raised."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.thread_time()
     results: list[AnalysisResult] = []
     error: dict[str, Any] | None = None
     build_s = 0.0
@@ -55,7 +55,7 @@ def run_job(job: Job) -> JobOutput:
         where = f"{tb[-1].filename}:{tb[-1].lineno}" if tb else ""
         error = {"analysis": None, "type": type(exc).__name__, "message": str(exc),
                  "where": where}
-    total = time.perf_counter() - t0
+    total, cpu = time.perf_counter() - t0, time.thread_time() - c0
     files: dict[str, bytes] = {}
     for r in results:
         files.update(r.files)
@@ -74,7 +74,7 @@ def run_job(job: Job) -> JobOutput:
                       "files": sorted(r.files), "elapsed_s": r.elapsed, "summary": r.summary}
                      for r in results],
         "summary": [line for r in results for line in r.summary],
-        "timing": {"build_s": build_s, "total_s": total},
+        "timing": {"build_s": build_s, "total_s": total, "cpu_s": cpu},
         "settings": job.data,
         "versions": versions(),
         "files": sorted(files),
