@@ -36,6 +36,7 @@ __all__ = [
     "SolverError",
     "InfeasibleWrench",
     "SpecError",
+    "spec_message",
 ]
 
 
@@ -192,7 +193,17 @@ class InfeasibleWrench(GforceError):
 
 
 class SpecError(ValidationError):
-    """A problem file is invalid: names the file, line and field."""
+    """A problem file is invalid: names the file, line, column and field.
+
+    ``line`` and ``column`` are 1-based; the message reads
+    ``file:line:column: field.path: message`` (the parts that are known).
+
+    >>> print(SpecError("must be > 0 kg, got -1", file="p.yaml", line=3, column=7,
+    ...                 field="object.mass"))
+    p.yaml:3:7: object.mass: must be > 0 kg, got -1
+    >>> print(SpecError("not found", file="p.yaml"))
+    p.yaml: not found
+    """
 
     def __init__(
         self,
@@ -200,16 +211,33 @@ class SpecError(ValidationError):
         *,
         file: str | None = None,
         line: int | None = None,
+        column: int | None = None,
         field: str = "",
         value: Any = None,
     ) -> None:
         self.file = file
         self.line = line
+        self.column = column
         self.field = field
-        loc = ""
-        if file is not None:
-            loc = f"{file}:{line}: " if line is not None else f"{file}: "
-        ValueError.__init__(self, f"{loc}{field}: {message}" if field else f"{loc}{message}")
+        self.message = message
+        ValueError.__init__(self, spec_message(message, file, line, column, field))
         self.argument = field
         self.index = None
         self.value = value
+
+
+def spec_message(message: str, file: str | None = None, line: int | None = None,
+                 column: int | None = None, field: str = "") -> str:
+    """``file:line:column: field: message``, leaving out the parts not known (a
+    column without a line, or a line without a file, is left out too).
+
+    >>> spec_message("bad", "p.yaml", 2, None, "mu")
+    'p.yaml:2: mu: bad'
+    """
+    loc = ""
+    if file is not None:
+        loc = file
+        if line is not None:
+            loc += f":{line}" + (f":{column}" if column is not None else "")
+        loc += ": "
+    return f"{loc}{field}: {message}" if field else f"{loc}{message}"

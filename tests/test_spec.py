@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
+from gforce.errors import SpecError
 from gforce.models import two_finger_planar
 from gforce.spec import SpecErrors, json_schema, load_problem, parse_yaml
 from gforce.spec.urdf import URDFError, read_urdf, read_urdf_text
@@ -124,6 +125,19 @@ def test_every_schema_error_of_a_file_at_once(tmp_path):
     text = (tmp_path / "p.yaml").read_text().splitlines()
     for i in issues:       # each position is inside the file, on the value it names
         assert 1 <= i["line"] <= len(text) and 1 <= i["col"] <= len(text[i["line"] - 1]) + 1
+
+
+def test_the_first_issue_is_the_spec_errors_location(tmp_path):
+    bad = BASE.replace("planar: true", "planar: true\n  colour: red")
+    with pytest.raises(SpecError) as ei:        # the base class carries the column
+        load_problem(str(_write(tmp_path, bad)))
+    e = ei.value
+    assert isinstance(e, SpecErrors) and isinstance(e, ValueError)
+    assert (e.file, e.line, e.column, e.field) == (str(tmp_path / "p.yaml"), 9, 3,
+                                                  "object.colour")
+    base = SpecError("unknown field", file="q.yaml", line=4, column=2, field="a.b")
+    assert str(base) == "q.yaml:4:2: a.b: unknown field" and base.column == 2
+    assert str(SpecError("no such file", file="q.yaml")) == "q.yaml: no such file"
 
 
 def test_missing_fields_and_suggestions(tmp_path):

@@ -17,7 +17,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
-from ..errors import SpecError
+from ..errors import SpecError, spec_message
 
 __all__ = ["SpecIssue", "SpecErrors", "format_path"]
 
@@ -58,14 +58,14 @@ class SpecIssue:
     message: str
 
     def __str__(self) -> str:
-        return f"{self.file}:{self.line}:{self.column}: {self.field}: {self.message}"
+        return spec_message(self.message, self.file, self.line, self.column, self.field)
 
 
 class SpecErrors(SpecError):
     """All the problems of one file at once (a :class:`~gforce.errors.SpecError`).
 
     ``issues`` is the list of :class:`SpecIssue`, sorted by position; ``str()``
-    prints one a line.  ``file``, ``line`` and ``field`` are the first issue's.
+    prints one a line.  ``file``, ``line``, ``column`` and ``field`` are the first issue's.
     """
 
     def __init__(self, issues: Iterable[SpecIssue]) -> None:
@@ -74,8 +74,8 @@ class SpecErrors(SpecError):
             raise ValueError("SpecErrors needs at least one issue")
         self.issues: list[SpecIssue] = found
         first = found[0]
-        super().__init__(first.message, file=first.file, line=first.line, field=first.field)
-        self.column = first.column
+        super().__init__(first.message, file=first.file, line=first.line,
+                         column=first.column, field=first.field)
         self.args = ("\n".join(str(i) for i in found),)
 
     def __str__(self) -> str:
