@@ -10,11 +10,20 @@ time (median and p99, measured inside each job) and the engine's per-job overhea
 wall time x workers minus the jobs' own compute time, per job: for the serial engine
 writing the job's folder and the summary, for Dask also scheduling, pickling, shipping
 the results back and the idle tail of the last jobs.
+
+Wall times on a shared machine follow its load; the engine's CPU time per job (this
+process's and the workers' processes' CPU while the jobs ran, minus the jobs' own CPU
+time) hardly does, and is printed too, with the load average at the start and end of
+each round.  Linux gives each session (autogroup) a fair share of the cores, and the
+workers of a local cluster are in the session of the process that starts them: on a
+machine busy with other sessions a batch's workers share one session's CPU, and no
+number of workers beats the serial run by much.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import tempfile
 from pathlib import Path
@@ -32,9 +41,10 @@ SWEEP = ROOT / "problems" / "friction_sweep.yaml"
 TARGET_SPEEDUP = 1.6
 
 
-def _round(jobs, folder: Path, serial: bool, workers: int) -> tuple[float, float, float, list]:
+def _round(jobs, folder: Path, serial: bool, workers: int
+           ) -> tuple[float, float, float, list, float]:
     """``(wall s without the cluster's start-up and shut-down, those two s, summed job
-    compute s, per-job compute s)`` of one batch."""
+    compute s, per-job compute s, engine CPU s per job)`` of one batch."""
     shutil.rmtree(folder, ignore_errors=True)
     rep = run_batch(jobs, str(folder), serial=serial, workers=workers, progress=False)
     assert rep.ok and rep.ran == len(jobs), "the benchmark batch failed"
@@ -45,7 +55,7 @@ def _round(jobs, folder: Path, serial: bool, workers: int) -> tuple[float, float
         r = json.loads((folder / jid / "result.json").read_text())
         per_job.append(float(r["timing"]["total_s"]))
     return rep.wall_s - rep.startup_s - rep.shutdown_s, rep.startup_s + rep.shutdown_s, \
-        rep.compute_s, per_job
+        rep.compute_s, per_job, rep.engine_cpu_s / len(jobs)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -57,16 +67,24 @@ def main(argv: list[str] | None = None) -> None:
     n = len(jobs)
     tmp = Path(tempfile.mkdtemp(prefix="gforce-bench-batch-"))
     serial, dask, startup, oh_s, oh_d, per_job = [], [], [], [], [], []
+    cpu_s, cpu_d, loads = [], [], []
     try:
-        for _ in range(args.rounds):
-            w, _, comp, pj = _round(jobs, tmp / "serial", True, 1)
+        for r in range(args.rounds):
+            load0 = os.getloadavg()[0]
+            w, _, comp, pj, c = _round(jobs, tmp / "serial", True, 1)
             serial.append(w)
             oh_s.append((w - comp) / n)
+            cpu_s.append(c)
             per_job += pj
-            w, st, comp, _ = _round(jobs, tmp / "dask", False, args.workers)
+            w, st, comp, _, c = _round(jobs, tmp / "dask", False, args.workers)
             dask.append(w)
             startup.append(st)
             oh_d.append((w * args.workers - comp) / n)
+            cpu_d.append(c)
+            loads.append((load0, os.getloadavg()[0]))
+            print(f"round {r + 1}: serial {serial[-1]:.2f} s, dask {dask[-1]:.2f} s "
+                  f"({serial[-1] / dask[-1]:.2f}x); load average {load0:.1f} -> "
+                  f"{loads[-1][1]:.1f}", flush=True)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     ts, td = float(np.median(serial)), float(np.median(dask))
@@ -83,6 +101,10 @@ def main(argv: list[str] | None = None) -> None:
           f"{1e3 * job.p99:.1f} ms")
     print(f"{'engine overhead per job, serial':<36}{1e3 * np.median(oh_s):9.2f} ms")
     print(f"{'engine overhead per job, dask':<36}{1e3 * np.median(oh_d):9.2f} ms")
+    print(f"{'engine CPU per job, serial / dask':<36}{1e3 * np.median(cpu_s):9.2f} ms / "
+          f"{1e3 * np.median(cpu_d):.2f} ms")
+    print(f"{'load average (start -> end of rounds)':<36}"
+          + ", ".join(f"{a:.1f}->{b:.1f}" for a, b in loads) + f"  on {os.cpu_count()} cores")
     if speedup < TARGET_SPEEDUP:
         print(f"NOTE: speed-up below the {TARGET_SPEEDUP}x target (a loaded machine?)")
 

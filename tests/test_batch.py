@@ -91,6 +91,11 @@ def test_dask_batch_equals_serial(tmp_path):
     mus = sorted({m for m, _ in by})
     assert by[(mus[0], 0.0)] > by[(mus[-1], 0.0)]
     assert (tmp_path / "dask" / "summary.csv").read_text().count("\n") == 26
+    # the CPU accounts: the jobs' own CPU time (each job's, summed), the engine's besides
+    for rep, folder in ((serial, "serial"), (dask, "dask")):
+        cpu = sum(r["timing"]["cpu_s"] for r in _results(tmp_path / folder).values())
+        assert rep.job_cpu_s == pytest.approx(cpu, rel=1e-9) and 0.0 < cpu
+        assert 0.0 <= rep.engine_cpu_s < rep.job_cpu_s
 
 
 @pytest.mark.slow

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import glob
 import logging
+import math
 import os
 import shutil
 import sys
@@ -43,7 +44,7 @@ from .runner import run_job
 from .summary import summary_csv, summary_row
 
 __all__ = ["BatchReport", "BatchError", "SchedulerUnreachable", "connect", "run_batch",
-           "run_and_write", "default_workers", "warm_worker"]
+           "run_and_write", "default_workers", "warm_worker", "process_cpu"]
 
 #: what each local worker process's environment gets (one BLAS thread: the workers are
 #: the parallelism)
@@ -74,7 +75,13 @@ class SchedulerUnreachable(BatchError):
 @dataclass
 class BatchReport:
     """How a batch went: job counts, the summary rows, the wall time and the jobs' summed
-    compute time (s); ``startup`` and ``shutdown`` the Dask cluster's (in the wall time)."""
+    compute time (s); ``startup`` and ``shutdown`` the Dask cluster's (in the wall time).
+
+    ``job_cpu_s`` is the jobs' summed CPU time and ``engine_cpu_s`` the CPU time the
+    engine spent besides (s) while the jobs ran -- this process's (scheduler, client,
+    progress, writing) and, on a cluster, the workers' processes' (Dask's machinery,
+    pickling, writing): unlike wall times, these hardly change with the machine's load.
+    """
 
     out_dir: str
     total: int
@@ -89,6 +96,8 @@ class BatchReport:
     startup_s: float = 0.0
     shutdown_s: float = 0.0
     job_ids: list[str] = field(default_factory=list)
+    job_cpu_s: float = 0.0
+    engine_cpu_s: float = 0.0
 
     @property
     def ok(self) -> bool:
@@ -149,6 +158,20 @@ def connect(scheduler: str | None = None, workers: int | None = None, *,
         client = Client(cluster)
     client.run(warm_worker)
     return client, cluster
+
+
+def process_cpu() -> float:
+    """This process's CPU time (s, every thread, user and system)."""
+    return time.process_time()
+
+
+def _workers_cpu(client: Any) -> float:
+    """The summed :func:`process_cpu` of the client's workers (s); NaN if a worker
+    does not answer (the batch's accounting is then unknown, the batch goes on)."""
+    try:
+        return float(sum(client.run(process_cpu).values()))
+    except Exception:  # noqa: BLE001 - a lost worker: no CPU figure, no failure
+        return float("nan")
 
 
 def warm_worker() -> None:
@@ -217,14 +240,16 @@ def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
 
     bar = tqdm(total=len(todo), desc="gforce", unit="job", disable=not progress or not todo,
                file=sys.stderr, dynamic_ncols=True)
-    compute = 0.0
+    compute = job_cpu = 0.0
     failed = 0
     startup = shutdown = 0.0
 
     def finish(o: JobOutput, written: bool = False) -> None:
-        nonlocal compute, failed
+        nonlocal compute, job_cpu, failed
         folder = os.path.join(out, o.job_id) if written else write_output(out, o)
-        compute += float(o.result.get("timing", {}).get("total_s") or 0.0)
+        timing = o.result.get("timing", {})
+        compute += float(timing.get("total_s") or 0.0)
+        job_cpu += float(timing.get("cpu_s") or 0.0)
         failed += o.status != "ok"
         bar.update(1)
         if failed:
@@ -233,10 +258,13 @@ def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
             on_output(o, folder)
 
     engine, n_workers = "serial", 1
+    cpu = 0.0
     try:
         if serial or not todo:
+            c0 = process_cpu()
             for j in todo:
                 finish(run_job(j))
+            cpu = process_cpu() - c0
         else:
             t0 = time.perf_counter()
             client, cluster = connect(scheduler, workers, connect_timeout=connect_timeout)
@@ -250,6 +278,7 @@ def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
                 # folders themselves (atomically) and send back the result document only;
                 # a remote cluster's workers send the files and this process writes them
                 local = cluster is not None
+                c0 = process_cpu() + _workers_cpu(client)
                 futures = client.map(run_and_write if local else run_job, todo,
                                      *([[out] * len(todo)] if local else []),
                                      key=[f"gforce-{j.id}" for j in todo], pure=False)
@@ -261,6 +290,7 @@ def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
                         o, written = _failed(by_key[fut.key], exc), False
                     finish(o, written)
                     fut.release()
+                cpu = process_cpu() + _workers_cpu(client) - c0
             finally:
                 t_close = time.perf_counter()
                 client.close()
@@ -277,4 +307,5 @@ def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
     failed_total = sum(r.get("status") != "ok" for r in rows)
     return BatchReport(out, len(unique), len(todo), skipped, failed_total, rows,
                        time.perf_counter() - t_start, compute, engine, n_workers, startup,
-                       shutdown, list(unique))
+                       shutdown, list(unique), job_cpu,
+                       math.nan if math.isnan(cpu) else max(0.0, cpu - job_cpu))
