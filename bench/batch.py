@@ -103,7 +103,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{'engine overhead per job, dask':<36}{1e3 * np.median(oh_d):9.2f} ms")
     print(f"{'engine CPU per job, serial / dask':<36}{1e3 * np.median(cpu_s):9.2f} ms / "
           f"{1e3 * np.median(cpu_d):.2f} ms")
-    print(f"{'load average (start -> end of rounds)':<36}"
+    print(f"{'load average, each round':<36}"
           + ", ".join(f"{a:.1f}->{b:.1f}" for a, b in loads) + f"  on {os.cpu_count()} cores")
     if speedup < TARGET_SPEEDUP:
         print(f"NOTE: speed-up below the {TARGET_SPEEDUP}x target (a loaded machine?)")
