@@ -95,7 +95,10 @@ def test_dask_batch_equals_serial(tmp_path):
     for rep, folder in ((serial, "serial"), (dask, "dask")):
         cpu = sum(r["timing"]["cpu_s"] for r in _results(tmp_path / folder).values())
         assert rep.job_cpu_s == pytest.approx(cpu, rel=1e-9) and 0.0 < cpu
-        assert 0.0 <= rep.engine_cpu_s < rep.job_cpu_s
+        assert 0.0 <= rep.engine_cpu_s and math.isfinite(rep.engine_cpu_s)
+    # serially the engine costs little beside 25 jobs (on Dask its idle cost grows with
+    # the wall time, which machine load stretches: no bound there)
+    assert serial.engine_cpu_s < serial.job_cpu_s
 
 
 @pytest.mark.slow

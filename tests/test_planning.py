@@ -30,6 +30,18 @@ def test_example_4_3_optimum(example_4_3, objective):
     assert plan.grasp.J_h.shape == (4, 4)
 
 
+def test_example_4_3_exact_delta_moves_the_optimum(example_4_3):
+    """Errata E21: with the exact K^-1 Sigma = diag(0.8, 5/7, 0.02) mu_t peaks at
+    0.464 rad, outside +-0.01 of the printed 0.475 that the rounded 0.7 reproduces."""
+    _, wrench, twist, family = example_4_3
+    exact = TaskEllipsoid.from_axes(np.eye(3), [0.8, 5.0 / 7.0, 0.02], space="twist")
+    printed = plan_grasp(family, (0.3, 0.7), wrench, twist, 0.5, objective="mu_t", n_sweep=81)
+    moved = plan_grasp(family, (0.3, 0.7), wrench, exact, 0.5, objective="mu_t", n_sweep=81)
+    assert printed.optimum[0] == pytest.approx(0.4725, abs=2e-3)
+    assert moved.optimum[0] == pytest.approx(0.464, abs=2e-3)
+    assert abs(moved.optimum[0] - 0.475) > 0.01
+
+
 def test_example_4_3_mu_w_follows_sigma_max_of_the_hand_jacobian(example_4_3):
     """G is held constant, so mu_w * sigma_max(J_h) is constant along the family."""
     hand, wrench, twist, _ = example_4_3
