@@ -31,9 +31,10 @@ velocity-product term ``ad_{-xi_i^i dtheta_i}(...)``; eqs. (2.52), (2.54),
 right only when the joint axis passes through the origin of ``C_i``; in
 general ``tau_i = <xi_i^i, (F_i, N_i)>`` (the twist-wrench pairing).
 
+Joints and link inertias come from :mod:`gforce.joints` (re-exported here).
 Two engines compute the same numbers (to round-off; tested to 1e-12): the
-NumPy code of this module, the reference, and the compiled C kernel of
-:mod:`gforce._chain_kernel` (the same algorithms), which a chain uses when it
+NumPy functions of :mod:`gforce._chain_numpy`, the reference, and the compiled
+C kernel of :mod:`gforce._chain_kernel` (the same algorithms), which a chain uses when it
 is available (a C compiler or a cached build; :attr:`Chain.engine`,
 :meth:`Chain.set_engine`).  :meth:`Chain.kinematics` gives a control tick's
 pose, Jacobians, ``M`` and ``N`` in one call into reusable buffers.
@@ -62,7 +63,8 @@ from typing import Any
 import numpy as np
 
 from . import _chain_kernel, lie
-from ._validate import as_array, as_float_array, as_real, check_finite
+from . import _chain_numpy as _np
+from ._validate import as_array, as_float_array, check_finite
 from .errors import (
     BackendUnavailable,
     InvalidTwist,
@@ -70,6 +72,15 @@ from .errors import (
     NotARigidTransform,
     ShapeError,
     ValidationError,
+)
+from .joints import (
+    PRISMATIC,
+    REVOLUTE,
+    _rigid_body_parts,
+    joint_type,
+    prismatic_twist,
+    revolute_twist,
+    spatial_inertia,
 )
 
 __all__ = [
@@ -84,10 +95,6 @@ __all__ = [
     "GRAVITY",
 ]
 
-REVOLUTE = "R"
-PRISMATIC = "P"
-
-_TWIST_TOL = 1e-9
 GRAVITY = (0.0, 0.0, -9.81)  # m/s^2, base frame, the default of the dynamics methods
 _DEFAULT_GRAVITY = GRAVITY
 _DEFAULT_GRAVITY_ARRAY = np.array(GRAVITY)
@@ -95,156 +102,11 @@ _DEFAULT_GRAVITY_ARRAY.setflags(write=False)
 _EYE3 = np.eye(3)
 _F64 = np.dtype(np.float64)
 
-# hat(c) = reshape(c @ _HAT9, (3, 3)) for c of shape (..., 3).
-_HAT9 = np.zeros((3, 9))
-for _k, (_i, _j, _s) in enumerate(
-    [(1, 2, -1.0), (2, 1, 1.0), (2, 0, -1.0), (0, 2, 1.0), (0, 1, -1.0), (1, 0, 1.0)]
-):
-    _HAT9[_k // 2, 3 * _i + _j] = _s
-del _k, _i, _j, _s
-
-# ad_xi = reshape(xi @ _AD36, (6, 6)) for xi = (v, w) of shape (..., 6):
-# ad_xi = [[hat(w), hat(v)], [0, hat(w)]].
-_AD36 = np.zeros((6, 36))
-for _k in range(3):
-    _h = _HAT9[_k].reshape(3, 3)
-    _blk = np.zeros((6, 6))
-    _blk[:3, 3:] = _h
-    _AD36[_k] = _blk.ravel()
-    _blk = np.zeros((6, 6))
-    _blk[:3, :3] = _h
-    _blk[3:, 3:] = _h
-    _AD36[3 + _k] = _blk.ravel()
-del _k, _h, _blk
 
 
 # --------------------------------------------------------------------------- #
 # Small pure functions                                                         #
 # --------------------------------------------------------------------------- #
-
-
-def revolute_twist(axis: Any, point: Any) -> np.ndarray:
-    """Unit revolute twist ``(-w x q, w)`` (6,) of eq. (2.29).
-
-    ``axis`` (3,) is normalised to ``w``; ``point`` (3,) m is any point ``q``
-    on the joint axis.
-
-    >>> revolute_twist([0, 0, 2.0], [1.0, 0, 0])
-    array([ 0., -1.,  0.,  0.,  0.,  1.])
-    """
-    w = as_array(axis, "axis", (3,))
-    q = as_array(point, "point", (3,))
-    nw = math.sqrt(float(w @ w))
-    if nw < 1e-12:
-        raise InvalidTwist("axis", "a revolute axis must be non-zero")
-    w = w / nw
-    return np.concatenate([np.cross(q, w), w])
-
-
-def prismatic_twist(axis: Any) -> np.ndarray:
-    """Unit prismatic twist ``(v, 0)`` (6,) of eq. (2.29); ``axis`` (3,) is normalised.
-
-    >>> prismatic_twist([0, 3.0, 0])
-    array([0., 1., 0., 0., 0., 0.])
-    """
-    v = as_array(axis, "axis", (3,))
-    nv = math.sqrt(float(v @ v))
-    if nv < 1e-12:
-        raise InvalidTwist("axis", "a prismatic axis must be non-zero")
-    return np.concatenate([v / nv, np.zeros(3)])
-
-
-def joint_type(xi: Any, *, index: int | None = None, tol: float = _TWIST_TOL) -> str:
-    """``"R"`` for a unit revolute twist (``|w| = 1``, ``w . v = 0``), ``"P"`` for a
-    unit prismatic one (``w = 0``, ``|v| = 1``); otherwise :class:`InvalidTwist`
-    naming ``twists`` and the joint ``index``."""
-    xi = as_array(xi, "twists", (6,))
-    v, w = xi[:3], xi[3:]
-    nw = math.sqrt(float(w @ w))
-    nv = math.sqrt(float(v @ v))
-    if abs(nw - 1.0) <= tol:
-        pitch = float(w @ v)
-        if abs(pitch) <= tol:
-            return REVOLUTE
-        raise InvalidTwist(
-            "twists",
-            f"revolute twist must have zero pitch (w . v = 0), got w . v = {pitch:.3e}",
-            index=index,
-            value=xi.tolist(),
-        )
-    if nw <= tol:
-        if abs(nv - 1.0) <= tol:
-            return PRISMATIC
-        raise InvalidTwist(
-            "twists",
-            f"prismatic twist (w = 0) must have |v| = 1, got |v| = {nv:.6g}",
-            index=index,
-            value=xi.tolist(),
-        )
-    raise InvalidTwist(
-        "twists",
-        f"neither a unit revolute (|w| = 1) nor a prismatic (w = 0) twist: |w| = {nw:.6g}",
-        index=index,
-        value=xi.tolist(),
-    )
-
-
-def spatial_inertia(mass: float, inertia: Any, com: Any = None) -> np.ndarray:
-    """Spatial inertia (6, 6), ``(v, w)`` order, of a rigid body about a frame's origin.
-
-    ``mass`` kg; ``inertia`` (3, 3) kg m^2 (or a scalar ``I``, meaning ``I * I3``)
-    is the rotational inertia about the centre of mass in the frame's axes;
-    ``com`` (3,) m the centre of mass in the frame (default the origin).
-    Returns ``[[m I3, -m hat(c)], [m hat(c), I_c - m hat(c)^2]]`` so that the
-    kinetic energy is ``0.5 xi^T G xi`` for the body twist ``xi`` (eq. 2.58).
-
-    >>> spatial_inertia(2.0, 0.5)[[0, 3], [0, 3]]
-    array([2. , 0.5])
-    """
-    m = as_real(mass, "mass", lo=0.0, lo_open=True)
-    Ic = as_float_array(inertia, "inertia")
-    Ic = Ic * _EYE3 if Ic.ndim == 0 else as_array(Ic, "inertia", (3, 3))
-    check_finite(Ic, "inertia")
-    c = np.zeros(3) if com is None else as_array(com, "com", (3,))
-    C = lie.hat(c)
-    G = np.zeros((6, 6))
-    G[:3, :3] = m * _EYE3
-    G[:3, 3:] = -m * C
-    G[3:, :3] = m * C
-    G[3:, 3:] = Ic - m * (C @ C)
-    return G
-
-
-def _rigid_body_parts(G: np.ndarray, index: int) -> tuple[float, np.ndarray, np.ndarray]:
-    """Mass, centre of mass (3,) and inertia about the CoM (3, 3) of a spatial inertia.
-
-    Validates that ``G`` (6, 6) is symmetric, positive definite and of
-    rigid-body form ``[[m I3, -m hat(c)], [m hat(c), I_o]]``.
-    """
-    name = "link_inertias"
-    scale = max(1.0, float(np.max(np.abs(G))))
-    if float(np.max(np.abs(G - G.T))) > 1e-9 * scale:
-        raise ValidationError(name, "spatial inertia must be symmetric", index=index)
-    m = float(G[0, 0])
-    if float(np.max(np.abs(G[:3, :3] - m * _EYE3))) > 1e-9 * scale:
-        raise ValidationError(
-            name, "upper-left block must be m * I3 (a rigid body's mass)", index=index
-        )
-    B = G[3:, :3]  # = m hat(c)
-    if float(np.max(np.abs(B + B.T))) > 1e-9 * scale:
-        raise ValidationError(
-            name, "coupling block must be m * hat(c) (skew-symmetric)", index=index
-        )
-    try:
-        np.linalg.cholesky(G)
-    except np.linalg.LinAlgError:
-        raise ValidationError(
-            name, "spatial inertia must be positive definite", index=index
-        ) from None
-    c = lie.vee(B) / m
-    C = lie.hat(c)
-    Ic = G[3:, 3:] + m * (C @ C)
-    return m, c, 0.5 * (Ic + Ic.T)
 
 
 def _as_stack(x: Any, name: str, shape: tuple[int | None, ...]) -> np.ndarray:
@@ -273,25 +135,6 @@ def _check_pose(g: Any, name: str, index: int | None = None) -> np.ndarray:
         msg = str(exc).split(": ", 1)[-1]
         raise NotARigidTransform(name, msg, index=index) from None
     return g
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product ``a_k x b_k`` of (k, 3) arrays, as ``hat(a_k) b_k``
-    (a few times cheaper than ``np.cross`` for small k)."""
-    k = a.shape[0]
-    return ((a @ _HAT9).reshape(k, 3, 3) @ b[:, :, None])[:, :, 0]
-
-
-def _inv_adjoint_apply(g: np.ndarray, X: np.ndarray) -> np.ndarray:
-    """``Ad_{g^-1} X`` (6, k) for twists stacked as the columns of X (6, k):
-    ``(R^T (v - p x w), R^T w)``."""
-    Rt = g[:3, :3].T
-    P = (g[:3, 3] @ _HAT9).reshape(3, 3)
-    out = np.empty(X.shape)
-    W = X[3:]
-    np.matmul(Rt, W, out=out[3:])
-    np.matmul(Rt, X[:3] - P @ W, out=out[:3])
-    return out
 
 
 class _Kinematics:
@@ -641,7 +484,7 @@ class Chain:
     @property
     def body_twists(self) -> np.ndarray:
         """(n, 6) joint twists at home in the tool frame, ``Ad_{g(0)^-1} xi_i``."""
-        return _inv_adjoint_apply(self._home, self._S.T).T
+        return _np.inv_adjoint_apply(self._home, self._S.T).T
 
     @property
     def home(self) -> np.ndarray:
@@ -799,22 +642,7 @@ class Chain:
         if cache is not None and cache.key == key:
             return cache
         n = self._n
-        coef = self._coef0.copy()  # (n, 1, 4): (1, sin q, 1 - cos q, q)
-        coef[:, 0, 1] = np.sin(q)
-        coef[:, 0, 2] = 1.0 - np.cos(q)
-        coef[:, 0, 3] = q
-        E = self._E0.copy()  # (n, 4, 4), bottom rows [0 0 0 1]
-        E[:, :3] = (coef @ self._B).reshape(n, 3, 4)
-        T = self._T0.copy()  # T[0] = I
-        T[1] = E[0]
-        for i in range(1, n):
-            np.matmul(T[i], E[i], out=T[i + 1])
-        # Spatial Jacobian column i = Ad_{T_{i-1}} xi_i: (R v + p x R w, R w).
-        RVW = T[:n, :3, :3] @ self._VW  # (n, 3, 2)
-        Jsr = np.empty((n, 6))
-        Rw = RVW[:, :, 1]
-        Jsr[:, 3:] = Rw
-        Jsr[:, :3] = RVW[:, :, 0] + _cross(T[:n, :3, 3], Rw)
+        T, Jsr = _np.forward_pass(q, self._coef0, self._B, self._E0, self._T0, self._VW)
         kin = _Kinematics(key, T, Jsr, T[n] @ self._home)
         self._cache = kin
         return kin
@@ -844,7 +672,7 @@ class Chain:
         kin = self._kin(q)
         if frame == "body":
             if kin.Jb is None:
-                kin.Jb = _inv_adjoint_apply(kin.g, kin.Js)
+                kin.Jb = _np.inv_adjoint_apply(kin.g, kin.Js)
             return kin.Jb.copy()
         if frame == "space":
             return kin.Js.copy()
@@ -859,15 +687,12 @@ class Chain:
         """
         kin = self._kin(q)
         dq = self._vec(dq, "dq")
-        Jsr = kin.Jsr
-        V = (Jsr * dq[:, None]).cumsum(axis=0)  # (n, 6) spatial link velocities
-        adV = (V @ _AD36).reshape(self._n, 6, 6)
-        dJsr = (adV @ Jsr[:, :, None])[:, :, 0]
+        dJsr, V = _np.spatial_jacobian_dot(kin.Jsr, dq)
         if frame == "space":
             return np.ascontiguousarray(dJsr.T)
         if frame == "body":
-            adT = (V[-1] @ _AD36).reshape(6, 6)
-            return _inv_adjoint_apply(kin.g, dJsr.T - adT @ kin.Js)
+            adT = (V[-1] @ _np.AD36).reshape(6, 6)
+            return _np.inv_adjoint_apply(kin.g, dJsr.T - adT @ kin.Js)
         raise ValidationError("frame", f"must be 'body' or 'space', got {frame!r}")
 
     def planar_fk(self, q: Any) -> np.ndarray:
@@ -910,17 +735,7 @@ class Chain:
         """
         if kin.Gs is not None:
             return kin.Gs
-        n = self._n
-        TL = kin.T[1:] @ self._Lc  # CoM frames at q
-        R = TL[:, :3, :3]
-        c = TL[:, :3, 3]
-        H = (c @ _HAT9).reshape(n, 3, 3)
-        mH = self._m[:, None, None] * H
-        Gs = np.empty((n, 6, 6))
-        Gs[:, :3, :3] = self._mI
-        Gs[:, :3, 3:] = -mH
-        Gs[:, 3:, :3] = mH
-        Gs[:, 3:, 3:] = R @ self._Ic @ R.transpose(0, 2, 1) - mH @ H
+        Gs = _np.spatial_link_inertias(kin.T, self._Lc, self._m, self._mI, self._Ic)
         kin.Gs = Gs
         return Gs
 
@@ -943,12 +758,7 @@ class Chain:
         if eng is not None:
             eng.run(_chain_kernel.MASS)
             return eng.M
-        Gs = self._inertias(kin)
-        Cc = Gs[::-1].cumsum(axis=0)[::-1]  # composite inertias
-        Jsr = kin.Jsr
-        Y = (Cc @ Jsr[:, :, None])[:, :, 0]
-        P = Y @ kin.Js
-        return np.where(self._lower, P, P.T)
+        return _np.composite_mass_matrix(self._inertias(kin), kin.Jsr, self._lower)
 
     def _gravity(self, gravity: Any) -> np.ndarray:
         if gravity is _DEFAULT_GRAVITY:
@@ -957,10 +767,7 @@ class Chain:
 
     def _ftip_spatial(self, kin: _Kinematics, f_tip: Any) -> np.ndarray:
         """Tool wrench (f, m) in the tool frame -> base coordinates, ``Ad_{g^-1}^T F``."""
-        F = as_array(f_tip, "f_tip", (6,))
-        R, p = kin.g[:3, :3], kin.g[:3, 3]
-        f = R @ F[:3]
-        return np.concatenate([f, np.cross(p, f) + R @ F[3:]])
+        return _np.tool_wrench_in_base(kin.g, as_array(f_tip, "f_tip", (6,)))
 
     def _rnea(
         self, kin: _Kinematics, dq: np.ndarray, ddq: np.ndarray | None, g: np.ndarray,
@@ -976,24 +783,8 @@ class Chain:
         eng = self._engine
         if eng is not None:
             return self._rnea_compiled(eng, dq, ddq, g, f_tip)
-        n = self._n
-        Jsr = kin.Jsr
-        Gs = self._inertias(kin)
-        VA = np.empty((n, 6, 2))  # columns: spatial velocity V_i, acceleration A_i
-        V = VA[:, :, 0]
-        (Jsr * dq[:, None]).cumsum(axis=0, out=V)
-        adV = (V @ _AD36).reshape(n, 6, 6)
-        Ac = (adV @ Jsr[:, :, None])[:, :, 0] * dq[:, None]
-        if ddq is not None:
-            Ac += Jsr * ddq[:, None]
-        Ac.cumsum(axis=0, out=VA[:, :, 1])
-        VA[:, :3, 1] -= g
-        GVA = Gs @ VA
-        F = GVA[:, :, 1] - (adV.transpose(0, 2, 1) @ GVA[:, :, :1])[:, :, 0]
-        W = F[::-1].cumsum(axis=0)[::-1]
-        if f_tip is not None:
-            W += self._ftip_spatial(kin, f_tip)
-        return np.einsum("ij,ij->i", Jsr, W)
+        F_tip = None if f_tip is None else self._ftip_spatial(kin, f_tip)
+        return _np.newton_euler(kin.Jsr, self._inertias(kin), dq, ddq, g, F_tip)
 
     @staticmethod
     def _write_gravity(eng: _chain_kernel.ChainKernel, g: np.ndarray) -> None:
@@ -1149,7 +940,7 @@ class Chain:
         np.copyto(out.pose, kin.g)
         np.copyto(out.J_space, kin.Js)
         if kin.Jb is None:
-            kin.Jb = _inv_adjoint_apply(kin.g, kin.Js)
+            kin.Jb = _np.inv_adjoint_apply(kin.g, kin.Js)
         np.copyto(out.J_body, kin.Jb)
         out.N = None
         if self._has_inertia:
