@@ -21,7 +21,7 @@ with the solver's own status.  It never returns None or an unchecked ``x``.
 ...     ForceAllocator(alloc.problem, backend="nope")
 ... except ValueError as e:
 ...     print(e)
-unknown force-allocation backend 'nope'; registered: clarabel, cvxpy, qp, codegen
+unknown force-allocation backend 'nope'; registered: clarabel, cvxpy, qp, codegen, fast
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ from .problem import _F64, ForceProblem
 from .solution import ForceSolution
 
 __all__ = ["BACKENDS", "DEFAULT_BACKEND", "ForceAllocator", "available_backends",
-           "backend_class", "allocate"]
+           "backend_class", "allocate", "default_backend"]
 
 #: Registered backends: name -> module (each module's ``BACKEND`` is the class).
 BACKENDS: dict[str, str] = {
@@ -47,10 +47,27 @@ BACKENDS: dict[str, str] = {
     "cvxpy": "gforce.forces.cvxpy_backend",
     "qp": "gforce.forces.qp_backend",
     "codegen": "gforce.forces.codegen",
+    "fast": "gforce.forces.fast",
 }
 
-#: The backend :class:`ForceAllocator` uses when none is named.
-DEFAULT_BACKEND = "clarabel"
+#: The backend :class:`ForceAllocator` uses when none is named: ``"fast"`` where its
+#: compiled library loads (a C compiler, or a cached build), else ``"clarabel"``
+#: (:func:`default_backend`; the choice is made once, when this is first read).
+DEFAULT_BACKEND = "auto"
+
+
+def default_backend() -> str:
+    """The backend ``"auto"`` means: ``"fast"`` if its library loads or builds here, else
+    ``"clarabel"`` (decided once per process; a solution's ``backend`` says which ran)."""
+    global _DEFAULT
+    if _DEFAULT is None:
+        from .fast import library_available
+
+        _DEFAULT = "fast" if library_available() else "clarabel"
+    return _DEFAULT
+
+
+_DEFAULT: str | None = None
 
 
 def backend_class(name: str) -> type[Backend]:
@@ -68,6 +85,8 @@ def backend_class(name: str) -> type[Backend]:
 def _registered(name: str) -> type[Backend]:
     """The class registered as ``name``, imported but not checked for availability
     (its constructor checks, knowing its options)."""
+    if name == "auto":
+        name = default_backend()
     if not isinstance(name, str) or name not in BACKENDS:
         raise UnknownBackend(f"unknown force-allocation backend {name!r}; registered: "
                              f"{', '.join(BACKENDS)}")
@@ -103,8 +122,9 @@ class ForceAllocator:
     problem:
         The structure and options (:meth:`ForceProblem.from_grasp`).
     backend:
-        A registered name (``"clarabel"`` default, ``"cvxpy"``, ``"qp"``,
-        ``"codegen"``) -- see :func:`available_backends`.
+        A registered name (``"clarabel"``, ``"cvxpy"``, ``"qp"``, ``"codegen"``,
+        ``"fast"``) -- see :func:`available_backends` -- or ``"auto"`` (default:
+        :func:`default_backend`, ``"fast"`` where it can run, else ``"clarabel"``).
     check_tol:
         Absolute tolerance of the per-tick check, scaled by ``1 + ||w||_inf``:
         a solution whose wrench, range, cone or limit residual exceeds it
@@ -117,6 +137,8 @@ class ForceAllocator:
                  check_tol: float = 1e-6, **options: Any) -> None:
         if not isinstance(problem, ForceProblem):
             raise TypeError(f"problem: expected a ForceProblem, got {type(problem).__name__}")
+        if backend == "auto":
+            backend = default_backend()
         cls = _registered(backend)
         self.problem = problem
         self.backend_name = backend
@@ -124,6 +146,8 @@ class ForceAllocator:
         self.backend: Backend = cls(problem, **options)
         self._warm = False
         self.ticks = 0
+        # a backend's one-call tick (checks, solve and check together), tried first
+        self._fused = getattr(self.backend, "fused_solve", None)
 
     @property
     def edges(self) -> int | None:
@@ -141,6 +165,13 @@ class ForceAllocator:
         :class:`~gforce.errors.SolverError`, or a
         :class:`~gforce.errors.ValidationError` for numbers that do not fit the structure.
         """
+        fused = self._fused
+        if fused is not None:
+            sol = fused(G, w, J_h, x_ref, tau0, self.tol)
+            if sol is not None:
+                self._warm = True
+                self.ticks += 1
+                return sol
         clock = time.perf_counter
         t_start = clock()
         p = self.problem
@@ -183,6 +214,17 @@ class ForceAllocator:
         self._warm = True
         self.ticks += 1
         return sol
+
+    def solve_many(self, G: Any, W: Any) -> Any:
+        """Solve ``T`` ticks at once: ``G`` (d, n) or (T, d, n), ``W`` (T, d).
+
+        Returns a :class:`~gforce.forces.batch.ForceBatch` (forces, per-tick
+        status, iterations, residuals); the ``fast`` backend runs the whole loop
+        in C.  See :mod:`gforce.forces.batch`.
+        """
+        from .batch import solve_many
+
+        return solve_many(self, G, W)
 
     def __repr__(self) -> str:
         return f"ForceAllocator({self.backend_name!r}, {self.problem.describe()})"

@@ -1,0 +1,567 @@
+"""The ``fast`` backend: a structure-exploiting interior point in C, one library for all problems.
+
+The method (after Boyd & Wegbreit, "Fast computation of optimal contact
+forces", IEEE T-RO 23(6), 2007) solves the problem's conic QP
+(:class:`~gforce.forces.layout.ConicLayout`, Clarabel's standard form) by a
+homogeneous self-dual interior point with Nesterov-Todd scaling and a
+Mehrotra predictor-corrector.  Its Newton systems are never formed whole:
+
+* every contact's cone rows (its friction cone, margin, normal-force limits,
+  and the auxiliary variable of ``max_margin`` / ``min_max_normal``) are
+  eliminated first through the Cholesky factor of that contact's own
+  ``dim x dim`` block ``B_i = P_i + C_i^T W_i^-2 C_i`` (block-diagonal cone
+  scaling);
+* what couples contacts -- the equalities ``G x = w`` (and ``N^T x = 0``),
+  the torque-limit and budget rows, the auxiliary variable -- is left in a
+  small quasi-definite Schur complement of ``d + n_r + (torque and budget
+  rows) + (0 or 1)`` rows, factored densely.
+
+So an iteration costs ``O(k)`` small kernels plus one ``6 x 6`` (spatial) or
+``3 x 3`` (planar) factorisation.  The source (``fast_solver.c``, package
+data) reads the problem's structure at run time: **one** library, compiled
+once through :mod:`gforce._cbuild` and cached, serves every problem (no
+per-structure build).
+
+Infeasibility is detected by the solver itself: the self-dual embedding ends
+with a Farkas certificate ``A^T z = 0, b^T z < 0, z in C*``, whose wrench
+part the allocator turns into a checked :class:`~gforce.errors.InfeasibleWrench`
+(:mod:`gforce.forces.certificate`).  There is **no fallback** to another
+backend: a tick without a verdict raises :class:`~gforce.errors.SolverError`.
+
+Per tick the allocator calls :meth:`FastBackend.fused_solve` first: input
+checks, the default ``track`` reference ``G^+ w + x_o^d``, the solve and the
+allocator's residual check (wrench, range, cone margins, limits, with the
+allocator's tolerance) all happen in one C call; Python only copies ``G`` and
+``w`` into preallocated buffers and builds the :class:`ForceSolution`.  Any
+tick it does not answer (other argument types, a given ``J_h`` or ``tau0``,
+an infeasible or failed tick) takes the allocator's ordinary path, which
+checks and explains.  :meth:`FastBackend.solve_many` runs a whole batch of
+ticks in one C loop (:meth:`~gforce.forces.allocator.ForceAllocator.solve_many`).
+
+Warm start (option ``warm_start``, default True): the next tick starts from
+the previous tick's solution pushed back into the interior of the cones
+(by ``warm_shift`` times the identity), instead of the cold-start least-squares
+point.
+
+Options: ``tol`` (gap and feasibility tolerance, default 1e-10), ``max_iter``
+(60), ``warm_start`` (True), ``warm_shift`` (1e-2, relative to the data's scale),
+``refine`` (iterative-refinement steps, 2), ``cache_dir`` (path),
+``compile_timeout`` (s).
+
+>>> import tempfile
+>>> import numpy as np
+>>> from gforce.grasp import Grasp
+>>> from gforce.forces import ForceProblem, ForceAllocator
+>>> g = Grasp.from_contacts([[1, 0, 0], [-1, 0, 0], [0, 1, 0]],
+...                         [[1, 0, 0], [-1, 0, 0], [0, 1, 0]], "point", mu=0.6)
+>>> alloc = ForceAllocator(ForceProblem.from_grasp(g, "track", squeeze=3.0), backend="fast")
+>>> sol = alloc.solve(g.G, [0, 0, -1.0, 0, 0, 0])
+>>> sol.backend, bool(sol.wrench_residual < 1e-9)
+('fast', True)
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import math
+import os
+import time
+from importlib import resources
+from typing import Any
+
+import numpy as np
+
+from .. import _cbuild
+from ..errors import BackendError, ValidationError
+from ..cones import ContactModel
+from .backend import FAILED, INFEASIBLE, OPTIMAL, Backend, RawResult
+from .problem import _F64, TickData
+from .solution import ForceSolution
+
+__all__ = ["ABI_VERSION", "BACKEND", "FastBackend", "FastStructure", "library",
+           "library_available"]
+
+#: Version of the C interface (``gf_fast_abi``); part of the cache key.
+ABI_VERSION = 1
+_C_FILE = "fast_solver.c"
+_COMPONENT = "fast"
+_LIB = "libgforce_fast.so"
+_STATUS = {1: "solved", 2: "primal_infeasible", 3: "max_iterations", 4: "numerical_error",
+           5: "no_default_reference"}
+_INFO = 8
+_MAXD = 8
+_MODEL_CODE = {ContactModel.FRICTIONLESS: 0, ContactModel.PLANAR_FRICTIONLESS: 0,
+               ContactModel.PLANAR_POINT_WITH_FRICTION: 1,
+               ContactModel.POINT_WITH_FRICTION: 2}
+_CHECK_KEYS = ("wrench", "range", "cone", "normal", "torque", "budget")
+_P = ctypes.c_void_p
+
+
+@functools.cache
+def _source() -> str:
+    return resources.files(__package__).joinpath(_C_FILE).read_text(encoding="utf-8")
+
+
+class _Lib:
+    """The loaded library's entry points (ctypes, argument types set once)."""
+
+    def __init__(self, cache_dir: str | os.PathLike | None, timeout: float) -> None:
+        def check(lib: ctypes.CDLL) -> None:
+            lib.gf_fast_abi.restype = ctypes.c_int
+            if lib.gf_fast_abi() != ABI_VERSION:
+                raise OSError(f"the library has ABI {lib.gf_fast_abi()}, expected {ABI_VERSION}")
+
+        self.lib, self.build = _cbuild.build_library(
+            _source(), component=_COMPONENT, lib_name=_LIB, abi=ABI_VERSION,
+            cache_dir=cache_dir, check=check, timeout=timeout)
+        L = self.lib
+        for name, args, res in (
+                ("gf_fast_work_size", [_P], ctypes.c_int),
+                ("gf_fast_data_size", [_P], ctypes.c_int),
+                ("gf_fast_solve", [_P] * 6, ctypes.c_int),
+                ("gf_fast_tick", [_P] * 8 + [ctypes.c_int], ctypes.c_int),
+                ("gf_fast_many", [_P] * 8 + [ctypes.c_int] * 2 + [_P, ctypes.c_int] + [_P] * 3,
+                 None),
+                ("gf_fast_check", [_P] * 7, ctypes.c_double),
+                ("gf_fast_margins", [_P] * 4, None),
+                ("gf_fast_reset", [_P] * 2, None)):
+            fn = getattr(L, name)
+            fn.argtypes = args
+            fn.restype = res
+            setattr(self, name[3:], fn)
+
+
+_LIBS: dict[str | None, _Lib] = {}
+
+
+def library(cache_dir: str | os.PathLike | None = None,
+            timeout: float = _cbuild.DEFAULT_TIMEOUT) -> _Lib:
+    """The compiled solver library (built once per cache, then loaded from it).
+
+    Raises :class:`~gforce.errors.CompilerUnavailable` (nothing cached and no
+    compiler) or :class:`~gforce._cbuild.BuildError`.
+    """
+    key = None if cache_dir is None else os.fspath(cache_dir)
+    lib = _LIBS.get(key)
+    if lib is None:
+        lib = _LIBS[key] = _Lib(cache_dir, timeout)
+    return lib
+
+
+def library_available() -> bool:
+    """Whether the library loads here (from the default cache, or built now by a compiler)."""
+    try:
+        library()
+    except BackendError:
+        return False
+    return True
+
+
+class FastStructure:
+    """One problem's structure in the C solver's arrays, and the per-tick buffers.
+
+    Built once from a :class:`~gforce.forces.layout.ConicLayout`: ``st``
+    (int32: dimensions, contacts, cone blocks, row classes), ``cst`` (the
+    constant cone-row coefficients), ``cc`` (margin, squeeze, ``mu``/``gamma``
+    for the check) and ``data`` (one buffer with the views ``E`` (p, n),
+    ``bE`` (p,), ``q`` (nv,), ``Pd`` (nv,), ``Ug`` (ng, n), ``hg`` (ng,),
+    ``hl`` (ml,)).  ``perm`` maps the solver's cone rows back to the layout's
+    rows (for certificates).
+    """
+
+    def __init__(self, problem: Any, layout: Any, lib: _Lib) -> None:
+        p, lay = problem, layout
+        n, k, d = p.n, p.k, p.d
+        if lay.wrench_rows != slice(0, d):
+            raise BackendError("fast: the layout has no wrench rows first")
+        nv = lay.n_var
+        naux = nv - n
+        A = lay.dense_A(lay.A.data)
+        pattern = np.zeros(A.shape, dtype=bool)
+        pattern[lay.rows, lay.cols] = True
+        b = lay.b_base
+        n_eq = lay.n_eq
+        offs = p.offsets
+        contact_of = np.repeat(np.arange(k), np.diff(offs))
+        # cone rows of the layout: nonneg rows one by one, soc blocks whole
+        blocks: list[tuple[int, int, int, list[int], int]] = []  # kind, q, contact, rows, cls
+        globals_: list[tuple[int, int]] = []                    # layout row, class
+        r = n_eq
+        fnorm = set()
+        nlin_end = lay.torque_rows.start - k * ((p.f_min is not None) + (p.f_max is not None))
+        fnorm = set(range(nlin_end, lay.torque_rows.start))
+        torque = set(range(lay.torque_rows.start, lay.torque_rows.stop))
+        for kind, size in lay.cones:
+            if kind == "zero":
+                continue
+            if kind == "nonneg":
+                for row in range(r, r + size):
+                    cols = np.flatnonzero(pattern[row])
+                    xc = cols[cols < n]
+                    if xc.size == 0:
+                        blocks.append((0, 1, -1, [row], 0))
+                    elif np.all(contact_of[xc] == contact_of[xc[0]]):
+                        blocks.append((0, 1, int(contact_of[xc[0]]), [row],
+                                       1 if row in fnorm else 0))
+                    else:
+                        if naux and pattern[row, n]:
+                            raise BackendError("fast: a coupling row involves the auxiliary "
+                                               "variable")
+                        globals_.append((row, 3 if row in torque else 4))
+            else:
+                rows = list(range(r, r + size))
+                cs = {int(contact_of[c]) for row in rows for c in np.flatnonzero(pattern[row])
+                      if c < n}
+                if len(cs) != 1:
+                    raise BackendError("fast: a second-order cone spans several contacts")
+                blocks.append((1, size, cs.pop(), rows, 0))
+            r += size
+        dims = np.diff(offs)
+        if dims.max(initial=1) > _MAXD:
+            raise BackendError(f"fast: contacts of more than {_MAXD} components")
+        ml = sum(q for _, q, _, _, _ in blocks)
+        ng = len(globals_)
+        pe = n_eq
+        rows_of = np.zeros(k, dtype=int)
+        for _, q, ct, _, _ in blocks:
+            if ct >= 0:
+                rows_of[ct] += q
+        # objectives without curvature in x take the dense path (see fast_solver.c)
+        dense = int(bool(np.any(lay.P.diagonal()[:n] == 0.0)) if lay.P.nnz else True)
+        st = [n, naux, pe, len(blocks), ng, k, d, ml, int((rows_of + np.diff(offs)).max()),
+              dense]
+        for i, cone in enumerate(p.cones):
+            model = _MODEL_CODE.get(cone.model)
+            if model is None:
+                model = 3 if cone.elliptic else 4
+            st += [int(offs[i]), int(dims[i]), model, int(p.normals[i])]
+        cst: list[float] = []
+        perm = []
+        hl = []
+        r0 = 0
+        for kind, q, ct, rows, cls in blocks:
+            st += [kind, q, ct, r0, len(cst), cls]
+            cols = (list(range(int(offs[ct]), int(offs[ct + 1]))) if ct >= 0 else [])
+            blk = A[np.ix_(rows, cols)] if cols else np.zeros((q, 0))
+            cst += blk.ravel().tolist()
+            cst += (A[rows, n].tolist() if naux else [0.0] * q)
+            perm += rows
+            hl += b[rows].tolist()
+            r0 += q
+        for row, cls in globals_:
+            st.append(cls)
+            perm.append(row)
+        self.st = np.array(st, dtype=np.int32)
+        self.cst = np.array(cst if cst else [0.0])
+        self.perm = np.array(perm, dtype=int)
+        self.n, self.nv, self.p, self.ml, self.ng, self.k, self.d = n, nv, pe, ml, ng, k, d
+        self.mc = ml + ng
+        cc = [p.margin, 0.0] + p.squeeze.tolist()
+        for cone in p.cones:
+            cc += [cone.mu, cone.gamma if cone.gamma is not None else 0.0]
+        self.cc = np.array(cc)
+        self.data = np.zeros(lib.fast_data_size(self.st.ctypes.data))
+        o = 0
+        views = []
+        for shape in ((pe, n), (pe,), (nv,), (nv,), (ng, n), (ng,), (ml,)):
+            size = int(np.prod(shape))
+            views.append(self.data[o:o + size].reshape(shape))
+            o += size
+        self.E, self.bE, self.q, self.Pd, self.Ug, self.hg, self.hl = views
+        # constant data
+        self.E[...] = A[:n_eq, :n]
+        self.bE[...] = b[:n_eq]
+        self.q[...] = lay.q_base
+        P = lay.P.diagonal()
+        self.Pd[...] = P
+        g_rows = [row for row, _ in globals_]
+        self.Ug[...] = A[g_rows, :n] if ng else np.zeros((0, n))
+        self.hg[...] = b[g_rows] if ng else np.zeros(0)
+        self.hl[...] = hl
+        self.g_rows = g_rows
+        self.work = np.zeros(lib.fast_work_size(self.st.ctypes.data))
+        self.out = np.zeros(nv + pe + 2 * self.mc + _INFO + d * d + d)
+        self.chk = np.zeros(7 + k + n)
+        self.settings = np.zeros(9)
+
+
+class FastBackend(Backend):
+    """Force allocation by the structure-exploiting interior point (module docstring).
+
+    Attributes
+    ----------
+    layout:
+        The problem's :class:`~gforce.forces.layout.ConicLayout`.
+    structure:
+        Its :class:`FastStructure`.
+    build:
+        The library's :class:`~gforce._cbuild.BuildInfo`.
+    """
+
+    name = "fast"
+    exact = True
+    defaults = {"tol": 1e-10, "max_iter": 60, "warm_start": True, "warm_shift": 1e-2,
+                "refine": 4, "static_reg": 1e-8, "cache_dir": None, "compile_timeout": _cbuild.DEFAULT_TIMEOUT}
+
+    @classmethod
+    def available(cls) -> None:
+        """Raise :class:`~gforce.errors.BackendError` unless the library loads or builds here."""
+        library()
+
+    def _check_available(self) -> None:
+        """Nothing before the build (the constructor loads or builds the library)."""
+
+    def __init__(self, problem: Any, **options: Any) -> None:
+        super().__init__(problem, **options)
+        o = self.options
+        for name in ("warm_start",):
+            if not isinstance(o[name], bool):
+                raise ValidationError(name, f"must be True or False, got {o[name]!r}",
+                                      value=o[name])
+        ws = o["warm_shift"]
+        if (isinstance(ws, bool) or not isinstance(ws, (int, float)) or not math.isfinite(ws)
+                or not 0 < ws < 1e3):
+            raise ValidationError("warm_shift", f"must be a number in (0, 1e3), got {ws!r}",
+                                  value=ws)
+        rf = o["refine"]
+        if isinstance(rf, bool) or not isinstance(rf, (int, np.integer)) or not 0 <= rf <= 10:
+            raise ValidationError("refine", f"must be an integer in [0, 10], got {rf!r}",
+                                  value=rf)
+        self._lib = lib = library(o["cache_dir"], o["compile_timeout"])
+        self.build = lib.build
+        self.layout = lay = problem.layout()
+        self.structure = S = FastStructure(problem, lay, lib)
+        tol = float(o["tol"])
+        S.settings[:] = (o["max_iter"], tol, tol, tol, 1e-9, o["static_reg"], rf, 0.0, ws)
+        self._warm_opt = o["warm_start"]
+        self._shift = float(ws)
+        ptr = lambda a: a.ctypes.data  # noqa: E731
+        self._ptrs = (ptr(S.st), ptr(S.cst), ptr(S.cc), ptr(S.data), ptr(S.work),
+                      ptr(S.settings), ptr(S.out), ptr(S.chk))
+        self._tick_fn = lib.fast_tick
+        self._solve_fn = lib.fast_solve
+        n, m, d = problem.n, problem.m, problem.d
+        self._n, self._d, self._k = n, d, problem.k
+        self._G = S.E[:d]
+        self._w = S.bE[:d]
+        self._N = S.E[d:] if S.p > d else None
+        self._track = lay.objective == "track"
+        self._negw = -problem.weights
+        self._aux = S.nv > n
+        self._info_at = S.nv + S.p + 2 * S.mc
+        # torque rows: +J^T (tau_max) and -J^T (tau_min) in the global rows, in layout order
+        self._jp = self._jm = None
+        gpos = {row: i for i, row in enumerate(S.g_rows)}
+        if problem.tau_max is not None:
+            rows = [gpos[r] for r in range(lay._tmax_rows.start, lay._tmax_rows.stop)]
+            self._jp = (slice(rows[0], rows[-1] + 1), problem.tau_max.copy())
+        if problem.tau_min is not None:
+            rows = [gpos[r] for r in range(lay._tmin_rows.start, lay._tmin_rows.stop)]
+            self._jm = (slice(rows[0], rows[-1] + 1), problem.tau_min.copy())
+        self._scale = 1.0
+        self._last_ok = False
+        # the fused per-tick path: the problem's own G^+ is formed in C when G G^T is
+        # positive definite, the structure has no J_h-dependent rows, and nothing rescales
+        self._fused_ok = (problem.range_rank is None and not problem.has_torque_limits)
+        self._G_key: bytes | None = None
+        self._G_copy: np.ndarray | None = None
+        self._J_default = problem.J_h
+        self._shape_G, self._shape_w, self._shape_x = (d, n), (d,), (n,)
+        self._q = S.q[:n]
+        self._xr_at = 7 + self._k
+        self._zeros_m = np.zeros(m)
+        self._frr = problem.G_full_row_rank
+        self._check_mapping()
+
+    # -- per-tick data -----------------------------------------------------------------
+    def _write(self, tick: TickData) -> None:
+        """Write one tick's numbers into the solver's data buffer."""
+        self._G[...] = tick.G
+        self._w[...] = tick.w
+        if self._N is not None:
+            self._N[...] = tick.N.T
+        S = self.structure
+        if self._jp is not None:
+            rows, tmax = self._jp
+            S.Ug[rows] = tick.J_h.T
+            np.subtract(tmax, tick.tau0, out=S.hg[rows])
+        if self._jm is not None:
+            rows, tmin = self._jm
+            np.negative(tick.J_h.T, out=S.Ug[rows])
+            np.subtract(tick.tau0, tmin, out=S.hg[rows])
+        if self._track:
+            np.multiply(self._negw, tick.x_ref, out=S.q[:self._n])
+
+    def _check_mapping(self) -> None:
+        """Check, once, that :meth:`_write` reproduces the layout's own ``fill_dense``."""
+        p, lay, S = self.problem, self.layout, self.structure
+        rng = np.random.default_rng(0)
+        n, m, d = p.n, p.m, p.d
+        tick = TickData(G=rng.normal(size=(d, n)), w=rng.normal(size=d),
+                        J_h=rng.normal(size=(n, m)),
+                        N=rng.normal(size=(n, p.n_range)) if p.n_range else None,
+                        x_ref=rng.normal(size=n) if self._track else None,
+                        tau0=rng.normal(size=m), Gpw=np.zeros(n))
+        saved = S.data.copy()
+        self._write(tick)
+        q, A, b = lay.fill_dense(tick)
+        ne = lay.n_eq
+        ok = (np.array_equal(S.q, q) and np.array_equal(S.E, A[:ne, :n])
+              and np.array_equal(S.bE, b[:ne])
+              and np.array_equal(S.Ug, A[S.g_rows, :n] if S.ng else np.zeros((0, n)))
+              and np.array_equal(S.hg, b[S.g_rows] if S.ng else np.zeros(0))
+              and np.array_equal(S.hl, b[S.perm[:S.ml]]))
+        S.data[:] = saved
+        if not ok:
+            raise BackendError("fast: the per-tick data mapping disagrees with the layout's "
+                               "fill_dense (the layout's row order changed); please report")
+
+    # -- the backend protocol --------------------------------------------------------
+    def solve(self, tick: TickData, warm_start: bool = True) -> RawResult:
+        """Solve one tick (never raises for infeasibility; see the backend protocol)."""
+        S = self.structure
+        self._write(tick)
+        self._G_key = None          # the fused path's G is no longer in the buffer
+        S.settings[7] = 1.0 if (warm_start and self._warm_opt and self._last_ok) else 0.0
+        t0 = time.perf_counter()
+        code = self._solve_fn(*self._ptrs[:2], self._ptrs[3], self._ptrs[4], self._ptrs[5],
+                              self._ptrs[6])
+        elapsed = time.perf_counter() - t0
+        out = S.out
+        it = int(out[self._info_at + 1])
+        n = self._n
+        self._last_ok = code == 1
+        if code == 1:
+            return RawResult(OPTIMAL, out[:n].copy(), float(out[n]) if self._aux else None,
+                             "solved", it, elapsed)
+        status = _STATUS[code]
+        if code == 2:
+            return RawResult(INFEASIBLE, solver_status=status, iterations=it,
+                             solve_time=elapsed, **self._farkas(tick))
+        return RawResult(FAILED, solver_status=status, iterations=it, solve_time=elapsed)
+
+    def fused_solve(self, G: Any, w: Any, J_h: Any, x_ref: Any, tau0: Any, check_tol: float
+                    ) -> ForceSolution | None:
+        """One tick in one C call: checks, default reference, solve and the allocator's check.
+
+        Called by :meth:`ForceAllocator.solve <gforce.forces.allocator.ForceAllocator.solve>`
+        before its ordinary path.  Returns the checked :class:`ForceSolution`, or None
+        for any tick it does not answer itself -- arguments other than C-contiguous
+        float64 arrays of the right shapes, a given ``J_h`` or ``tau0``, non-finite
+        numbers, a structure with ``J_h``-dependent rows, an infeasible or failed solve,
+        a check that does not pass -- which the ordinary path then checks, solves
+        and explains.  ``check_tol`` is the allocator's absolute tolerance (scaled by
+        ``1 + ||w||_inf`` as there).
+        """
+        if J_h is not None or tau0 is not None or not self._fused_ok:
+            return None
+        if (type(G) is not np.ndarray or G.dtype is not _F64 or G.shape != self._shape_G
+                or type(w) is not np.ndarray or w.dtype is not _F64
+                or w.shape != self._shape_w):
+            return None
+        clock = time.perf_counter
+        t_start = clock()
+        key = G.tobytes()
+        if key != self._G_key:
+            v = G.reshape(-1)
+            if not math.isfinite(v @ v):
+                return None
+            Gc = G.copy()
+            Gc.setflags(write=False)
+            self._G[...] = Gc
+            self._G_copy, self._G_key = Gc, key
+        wc = w.copy()
+        if not math.isfinite(wc @ wc):
+            return None
+        self._w[...] = wc
+        flags = 0
+        xr = None
+        if self._track:
+            if x_ref is None:
+                flags = 1
+            else:
+                if (type(x_ref) is not np.ndarray or x_ref.dtype is not _F64
+                        or x_ref.shape != self._shape_x):
+                    return None
+                xr = x_ref.copy()
+                if not math.isfinite(xr @ xr):
+                    return None
+                np.multiply(self._negw, xr, out=self._q)
+        elif x_ref is not None:
+            return None
+        S = self.structure
+        S.settings[7] = 1.0 if (self._warm_opt and self._last_ok) else 0.0
+        t0 = clock()
+        code = self._tick_fn(*self._ptrs, flags)
+        t1 = clock()
+        if code != 1:
+            self._last_ok = False
+            return None
+        wl = wc.tolist()
+        tol = check_tol * (1.0 + max(max(wl), -min(wl)))
+        chk = S.chk
+        if not chk[6] <= tol:
+            self._last_ok = False
+            return None
+        self._last_ok = True
+        out = S.out
+        n = self._n
+        r = chk[:6].tolist()
+        if flags:
+            xr = chk[self._xr_at:self._xr_at + n].copy()
+        tick = TickData(self._G_copy, wc, self._J_default, None, xr, self._zeros_m, None,
+                        self._frr, None)
+        return ForceSolution._make(
+            out[:n].copy(), chk[7:7 + self._k].copy(),
+            {"wrench": r[0], "range": r[1], "cone": r[2], "normal": r[3], "torque": r[4],
+             "budget": r[5]},
+            int(out[self._info_at + 1]), t1 - t0, clock() - t_start, "fast", "solved", tol,
+            float(out[n]) if self._aux else None, self.problem, tick)
+
+    def solve_many(self, G: np.ndarray, W: np.ndarray, check_tol: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Solve a batch of ticks in one C loop (checked arrays, see
+        :meth:`ForceAllocator.solve_many <gforce.forces.allocator.ForceAllocator.solve_many>`).
+
+        ``G`` (d, n) for every tick or (T, d, n), ``W`` (T, d), both C-contiguous
+        float64 and finite.  Returns ``(X (T, n), code (T,), iterations (T,),
+        worst residual (T,), tolerance (T,))``; a tick whose code is not 1
+        (solved) or whose residual exceeds its tolerance has NaN forces.
+        """
+        if not self._fused_ok:
+            raise ValidationError(
+                "backend", "the fast backend's batch loop needs a structure without J_h-"
+                "dependent rows (range constraint, torque limits)")
+        T = W.shape[0]
+        S = self.structure
+        X = np.empty((T, self._n))
+        stat = np.empty((T, 3))
+        gstride = self._d * self._n if G.ndim == 3 else 0
+        S.settings[7] = 1.0 if self._warm_opt else 0.0
+        self._lib.fast_reset(self._ptrs[0], self._ptrs[4])
+        self._lib.fast_many(*self._ptrs, 1 if self._track else 0, T, G.ctypes.data, gstride,
+                            W.ctypes.data, X.ctypes.data, stat.ctypes.data)
+        self._last_ok = False
+        self._G_key = None          # the loop overwrote the data buffer's G
+        code = stat[:, 0].astype(int)
+        tol = check_tol * (1.0 + np.abs(W).max(axis=1))
+        bad = (code != 1) | ~(stat[:, 2] <= tol)
+        X[bad] = np.nan
+        return X, code, stat[:, 1].astype(int), stat[:, 2], tol
+
+    def _farkas(self, tick: TickData) -> dict:
+        """The certificate in the layout's rows, split for the allocator."""
+        from .clarabel_backend import farkas_parts
+
+        S, lay = self.structure, self.layout
+        out = S.out
+        nv, pe, mc = S.nv, S.p, S.mc
+        zeta = np.zeros(lay.n_rows)
+        zeta[:pe] = out[nv:nv + pe]
+        zeta[S.perm] = out[nv + pe:nv + pe + mc]
+        q, A_data, b = lay.fill(tick)
+        return farkas_parts(zeta, b, lay.wrench_rows, lay.row_contact, self.problem.k)
+
+
+BACKEND = FastBackend

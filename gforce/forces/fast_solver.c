@@ -1,0 +1,1318 @@
+/* gforce fast: a structure-exploiting interior-point method for contact-force problems.
+ *
+ * After Boyd & Wegbreit, "Fast computation of optimal contact forces" (IEEE T-RO 23(6),
+ * 2007): the equality G x = w is eliminated through a small Schur complement whose
+ * every other block is one contact's, so an iteration costs O(k) small dense kernels.
+ *
+ * Problem (Clarabel's standard form, variables v = (x, a), a the 0 or 1 auxiliary):
+ *   minimise 1/2 v'Pv + q'v   (P diagonal)
+ *   subject to  E v = bE                       (p rows: G x = w, N^T x = 0; dense in x)
+ *               h_j - A_j v in K_j             (local blocks: rows of one contact and a,
+ *                                               or of a alone; K_j an orthant row or a SOC)
+ *               hg - Ug x >= 0                 (ng global rows: torques, the budget)
+ *
+ * Method: the homogeneous self-dual embedding of Clarabel's QP form (x, z, s, tau,
+ * kappa), Nesterov-Todd scaling W (W z = W^-1 s = lam), Mehrotra predictor-corrector.
+ * The Newton system [P, A'; A, -W^2] is solved by eliminating every local block's
+ * dz (W^-1 A_j is kept), then every contact's dx through the Cholesky factor of its
+ * own (dim x dim) block B_c = P_c + sum_j A_j' W_j^-2 A_j, which leaves the
+ * quasi-definite Schur complement S (ng + p + n_aux square):
+ *   S = M' B^-1 M + diag(D_g^-1, delta, -h_aa),  M = [Ug', E', F],
+ * factored by a dense LDL' without pivoting (ordering: positive block first).
+ * Iterative refinement on the unregularised system recovers the regularisation.
+ *
+ * Stopping (all relative to the data): primal and dual residuals of (x/tau, z/tau)
+ * below eps_feas, duality gap below eps_abs or eps_rel; primal infeasibility when
+ * b'z < 0 and ||A'z|| <= eps_inf |b'z| (a Farkas certificate, scaled to b'z = -1).
+ *
+ * Structure (int array st), constant coefficients (double array cst), per-tick data
+ * (double array data) and the workspace are owned by the caller: the code is
+ * reentrant, and one compiled library serves every problem structure.
+ */
+#include <math.h>
+#include <string.h>
+#ifdef GF_DEBUG
+#include <stdio.h>
+#endif
+
+#define GF_FAST_ABI 1
+#define MAXD 8            /* largest contact dimension */
+#ifndef GF_REFINE_T
+#define GF_REFINE_T 1
+#endif
+#ifndef GF_REFINE_A
+#define GF_REFINE_A 0
+#endif
+
+/* st layout */
+enum {
+    S_N = 0, S_NAUX, S_P, S_NB, S_NG, S_K, S_D, S_ML, S_RMAX, S_DENSE, S_HDR
+};
+/* contacts: S_HDR + 4 c : offset, dim, model, normal (absolute index) */
+/* blocks: after contacts, 6 j: kind (0 orthant row, 1 soc), size, contact (-1: aux only),
+ *         row start (local rows), coefficient offset (cst), check class */
+/* global rows: after blocks, 1 g: check class (3 torque, 4 budget, 0 none) */
+
+typedef struct {
+    int n, naux, nv, p, nb, ng, k, d, ml, mc, nc, deg, rmax, dense, nk;
+    const int *con, *blk, *gcls;
+} gf_dims;
+
+static void dims_of(const int *st, gf_dims *D) {
+    D->n = st[S_N]; D->naux = st[S_NAUX]; D->p = st[S_P]; D->nb = st[S_NB];
+    D->ng = st[S_NG]; D->k = st[S_K]; D->d = st[S_D]; D->ml = st[S_ML];
+    D->rmax = st[S_RMAX];
+    D->dense = st[S_DENSE];
+    D->nv = D->n + D->naux;
+    D->mc = D->ml + D->ng;
+    D->nc = D->ng + D->p + D->naux;
+    D->nk = D->nv + D->p + D->mc;
+    D->con = st + S_HDR;
+    D->blk = D->con + 4 * D->k;
+    D->gcls = D->blk + 6 * D->nb;
+    {
+        int j, deg = D->ng;
+        for (j = 0; j < D->nb; ++j) deg += (D->blk[6 * j] == 0) ? D->blk[6 * j + 1] : 1;
+        D->deg = deg;
+    }
+}
+
+/* data layout: E (p x n) | bE (p) | q (nv) | Pd (nv) | Ug (ng x n) | hg (ng) | hl (ml) */
+typedef struct {
+    const double *E, *bE, *q, *Pd, *Ug, *hg, *hl;
+} gf_data;
+
+static void data_of(const gf_dims *D, const double *data, gf_data *X) {
+    X->E = data;
+    X->bE = X->E + D->p * D->n;
+    X->q = X->bE + D->p;
+    X->Pd = X->q + D->nv;
+    X->Ug = X->Pd + D->nv;
+    X->hg = X->Ug + D->ng * D->n;
+    X->hl = X->hg + D->ng;
+}
+
+int gf_fast_data_size(const int *st) {
+    gf_dims D;
+    dims_of(st, &D);
+    return D.p * D.n + D.p + 2 * D.nv + D.ng * D.n + D.ng + D.ml;
+}
+
+/* workspace (doubles), carved in this order */
+typedef struct {
+    double *v, *y, *z, *s;          /* iterate: v (nv), y (p), z, s (mc: local then global) */
+    double tau, kap;
+    double *wv, *eta, *lam, *lamdet; /* scaling: wv (mc), eta, lamdet (nb), lam (mc) */
+    double *Ws;                     /* W^-1 [A_j] per block, same layout as cst */
+    double *Bl;                     /* per contact Cholesky factor (MAXD x MAXD) */
+    double *Rb, *cnt, *iL;          /* per contact QR rows (rmax x MAXD), row counts, 1/L_ii */
+    double *Kd, *piv;               /* dense path: the scaled KKT's LU factors, pivots */
+    double *Y;                      /* B^-1 M (n x nc) */
+    double *S, *Sd;                 /* Schur (nc x nc), LDL factor, its D */
+    double *Fa;                     /* F (n) for the aux column */
+    double haa;
+    double *rx, *rz, *rt1;          /* residuals (nv, p + mc) */
+    double *x1, *z1, *x2, *z2;      /* KKT solutions (nv, p + mc) */
+    double *z1t, *z2t, *zt;         /* their scaled dz: W dz on the cone rows */
+    double *dv, *dzz, *ds, *dva, *dza, *dsa;
+    double *rc, *t1, *t2, *t3, *t4;
+    double *rhox, *rhoz, *ex, *ez, *cx, *cz, *u, *ur;
+    double *q1, *q2, *q3;           /* scratch of reduced_solve */
+    double *bv, *by, *bzz, *bss;    /* best iterate */
+    double *prev;                   /* warm start: v, y, z, s of the last solve */
+} gf_work;
+
+static int work_of(const gf_dims *D, double *w, gf_work *W) {
+    int nv = D->nv, p = D->p, mc = D->mc, nb = D->nb > 0 ? D->nb : 1, n = D->n;
+    int nc = D->nc > 0 ? D->nc : 1, mz = p + mc;
+    double *o = w;
+#define TAKE(f, sz) do { W->f = o; o += (sz); } while (0)
+    TAKE(v, nv); W->y = o; o += p; TAKE(z, mc); TAKE(s, mc);
+    TAKE(wv, mc); TAKE(eta, nb); TAKE(lam, mc); TAKE(lamdet, nb);
+    TAKE(Ws, 0);    /* sized below */
+    {
+        int j, tot = 0;
+        for (j = 0; j < D->nb; ++j) {
+            int c = D->blk[6 * j + 2], dim = c >= 0 ? D->con[4 * c + 1] : 0;
+            tot += D->blk[6 * j + 1] * (dim + 1);
+        }
+        o += tot;
+    }
+    TAKE(Bl, D->k * MAXD * MAXD); TAKE(Rb, D->k * D->rmax * MAXD); TAKE(cnt, D->k); TAKE(iL, D->k * MAXD);
+    TAKE(Kd, D->dense ? D->nk * D->nk : 0); TAKE(piv, D->dense ? D->nk : 0); TAKE(Y, n * nc); TAKE(S, nc * nc); TAKE(Sd, nc);
+    TAKE(Fa, n);
+    TAKE(rx, nv); TAKE(rz, mz); TAKE(rt1, nv);
+    TAKE(x1, nv); TAKE(z1, mz); TAKE(x2, nv); TAKE(z2, mz);
+    TAKE(z1t, mz); TAKE(z2t, mz); TAKE(zt, mz);
+    TAKE(dv, nv); TAKE(dzz, mz); TAKE(ds, mc); TAKE(dva, nv); TAKE(dza, mz); TAKE(dsa, mc);
+    TAKE(rc, mc); TAKE(t1, mz); TAKE(t2, mz); TAKE(t3, mz); TAKE(t4, mz);
+    TAKE(rhox, nv); TAKE(rhoz, mz); TAKE(ex, nv); TAKE(ez, mz); TAKE(cx, nv); TAKE(cz, mz);
+    TAKE(u, nc); TAKE(ur, nc);
+    TAKE(q1, nv + mz); TAKE(q2, mz); TAKE(q3, mz);
+    TAKE(bv, nv); TAKE(by, p); TAKE(bzz, mc); TAKE(bss, mc);
+    TAKE(prev, nv + p + 2 * mc + 2);
+#undef TAKE
+    return (int)(o - w);
+}
+
+int gf_fast_work_size(const int *st) {
+    gf_dims D;
+    gf_work W;
+    static double base[1];
+    dims_of(st, &D);
+    return work_of(&D, base, &W) + 8;
+}
+
+int gf_fast_abi(void) { return GF_FAST_ABI; }
+
+static double dot(const double *a, const double *b, int n) {
+    double s = 0.0;
+    int i;
+    for (i = 0; i < n; ++i) s += a[i] * b[i];
+    return s;
+}
+
+static double nrminf(const double *a, int n) {
+    double m = 0.0;
+    int i;
+    for (i = 0; i < n; ++i) {
+        double t = fabs(a[i]);
+        if (t > m) m = t;
+    }
+    return m;
+}
+
+/* ---- the constraint operator ------------------------------------------------------ */
+
+/* out (p + mc) = [E v ; A_l v ; Ug x] with coefficients coef (cst or Ws) for local rows */
+static void amul(const gf_dims *D, const gf_data *X, const double *coef, const double *v,
+                 double *out) {
+    int i, j, r, c;
+    const int n = D->n;
+    for (i = 0; i < D->p; ++i) out[i] = dot(X->E + i * n, v, n);
+    out += D->p;
+    for (j = 0; j < D->nb; ++j) {
+        const int *b = D->blk + 6 * j;
+        int q = b[1], ct = b[2], r0 = b[3], dim = ct >= 0 ? D->con[4 * ct + 1] : 0;
+        const double *a = coef + b[4];
+        const double *xv = ct >= 0 ? v + D->con[4 * ct] : v;
+        double av = D->naux ? v[n] : 0.0;
+        for (r = 0; r < q; ++r) {
+            double t = a[q * dim + r] * av;
+            for (c = 0; c < dim; ++c) t += a[r * dim + c] * xv[c];
+            out[r0 + r] = t;
+        }
+    }
+    out += D->ml;
+    for (i = 0; i < D->ng; ++i) out[i] = dot(X->Ug + i * n, v, n);
+}
+
+/* out (nv) = A' z, z = (y (p), zl (ml), zg (ng)) */
+static void atmul(const gf_dims *D, const gf_data *X, const double *coef, const double *z,
+                  double *out) {
+    int i, j, r, c;
+    const int n = D->n;
+    for (c = 0; c < D->nv; ++c) out[c] = 0.0;
+    for (i = 0; i < D->p; ++i) {
+        const double *e = X->E + i * n;
+        double t = z[i];
+        if (t != 0.0) for (c = 0; c < n; ++c) out[c] += e[c] * t;
+    }
+    z += D->p;
+    for (j = 0; j < D->nb; ++j) {
+        const int *b = D->blk + 6 * j;
+        int q = b[1], ct = b[2], r0 = b[3], dim = ct >= 0 ? D->con[4 * ct + 1] : 0;
+        const double *a = coef + b[4];
+        double *xo = ct >= 0 ? out + D->con[4 * ct] : out;
+        for (r = 0; r < q; ++r) {
+            double t = z[r0 + r];
+            for (c = 0; c < dim; ++c) xo[c] += a[r * dim + c] * t;
+            if (D->naux) out[n] += a[q * dim + r] * t;
+        }
+    }
+    z += D->ml;
+    for (i = 0; i < D->ng; ++i) {
+        const double *u = X->Ug + i * n;
+        double t = z[i];
+        if (t != 0.0) for (c = 0; c < n; ++c) out[c] += u[c] * t;
+    }
+}
+
+/* ---- cones ------------------------------------------------------------------------ */
+/* the cone rows (local blocks then global orthant rows) are indexed 0..mc-1 */
+
+#define FOR_BLOCKS(D, j, kind, r0, q)                                                \
+    for (j = 0; j < (D)->nb + (D)->ng; ++j)                                          \
+        if ((j < (D)->nb ? (kind = (D)->blk[6 * j], q = (D)->blk[6 * j + 1],           \
+                            r0 = (D)->blk[6 * j + 3])                                \
+                         : (kind = 0, q = 1, r0 = (D)->ml + j - (D)->nb)),            \
+            1)
+
+/* y = W v (inv = 0) or W^-1 v (inv = 1) */
+static void apply_w(const gf_dims *D, const gf_work *W, const double *v, double *y, int inv) {
+    int j, i, kind, r0, q;
+    FOR_BLOCKS(D, j, kind, r0, q) {
+        const double *wb = W->wv + r0;
+        if (kind == 0) {
+            if (inv) for (i = 0; i < q; ++i) y[r0 + i] = v[r0 + i] / wb[i];
+            else for (i = 0; i < q; ++i) y[r0 + i] = v[r0 + i] * wb[i];
+        } else {
+            double a = wb[0], e = W->eta[j], qv = 0.0, v0 = v[r0], c;
+            for (i = 1; i < q; ++i) qv += wb[i] * v[r0 + i];
+            if (inv) {
+                y[r0] = (a * v0 - qv) / e;
+                c = -v0 + qv / (1.0 + a);
+                for (i = 1; i < q; ++i) y[r0 + i] = (v[r0 + i] + c * wb[i]) / e;
+            } else {
+                y[r0] = e * (a * v0 + qv);
+                c = v0 + qv / (1.0 + a);
+                for (i = 1; i < q; ++i) y[r0 + i] = e * (v[r0 + i] + c * wb[i]);
+            }
+        }
+    }
+}
+
+/* Nesterov-Todd scaling at interior (s, z); lam = W z.  0 if not interior. */
+static int nt_scaling(const gf_dims *D, gf_work *W) {
+    int j, i, kind, r0, q;
+    const double *s = W->s, *z = W->z;
+    FOR_BLOCKS(D, j, kind, r0, q) {
+        if (kind == 0) {
+            for (i = 0; i < q; ++i) {
+                if (!(s[r0 + i] > 0.0) || !(z[r0 + i] > 0.0)) return 0;
+                W->wv[r0 + i] = sqrt(s[r0 + i] / z[r0 + i]);
+                W->lam[r0 + i] = sqrt(s[r0 + i] * z[r0 + i]);
+            }
+        } else {
+            double s1 = sqrt(dot(s + r0 + 1, s + r0 + 1, q - 1));
+            double z1 = sqrt(dot(z + r0 + 1, z + r0 + 1, q - 1));
+            double sr = (s[r0] - s1) * (s[r0] + s1), zr = (z[r0] - z1) * (z[r0] + z1);
+            double sn, zn, sz, g, c, s0, z0, f;
+            if (!(sr > 0.0) || !(zr > 0.0) || !(s[r0] > 0.0) || !(z[r0] > 0.0)) return 0;
+            sn = sqrt(sr);
+            zn = sqrt(zr);
+            sz = dot(s + r0, z + r0, q) / (sn * zn);
+            g = sqrt(0.5 * (1.0 + sz));
+            W->wv[r0] = (s[r0] / sn + z[r0] / zn) / (2.0 * g);
+            for (i = 1; i < q; ++i) W->wv[r0 + i] = (s[r0 + i] / sn - z[r0 + i] / zn) / (2.0 * g);
+            W->eta[j] = sqrt(sn / zn);
+            c = sqrt(sn * zn);
+            s0 = s[r0] / sn;
+            z0 = z[r0] / zn;
+            f = c / (s0 + z0 + 2.0 * g);
+            W->lam[r0] = g * c;
+            for (i = 1; i < q; ++i)
+                W->lam[r0 + i] = f * ((g + z0) * s[r0 + i] / sn + (g + s0) * z[r0 + i] / zn);
+            W->lamdet[j] = sn * zn;
+        }
+    }
+    return 1;
+}
+
+/* u = lam \ v (Jordan division) */
+static void jordan_div(const gf_dims *D, const gf_work *W, const double *v, double *u) {
+    int j, i, kind, r0, q;
+    const double *lam = W->lam;
+    FOR_BLOCKS(D, j, kind, r0, q) {
+        if (kind == 0) {
+            for (i = 0; i < q; ++i) u[r0 + i] = v[r0 + i] / lam[r0 + i];
+        } else {
+            double l0 = lam[r0], u0 = (l0 * v[r0] - dot(lam + r0 + 1, v + r0 + 1, q - 1))
+                                      / W->lamdet[j];
+            u[r0] = u0;
+            for (i = 1; i < q; ++i) u[r0 + i] = (v[r0 + i] - u0 * lam[r0 + i]) / l0;
+        }
+    }
+}
+
+static void jordan_prod(const gf_dims *D, const double *u, const double *v, double *out) {
+    int j, i, kind, r0, q;
+    FOR_BLOCKS(D, j, kind, r0, q) {
+        if (kind == 0) {
+            for (i = 0; i < q; ++i) out[r0 + i] = u[r0 + i] * v[r0 + i];
+        } else {
+            double d = dot(u + r0, v + r0, q);
+            for (i = 1; i < q; ++i) out[r0 + i] = u[r0] * v[r0 + i] + v[r0] * u[r0 + i];
+            out[r0] = d;
+        }
+    }
+}
+
+/* largest a in (0, amax] with u + a d in K (u interior) */
+static double max_step(const gf_dims *D, const double *u, const double *d, double amax) {
+    int j, i, kind, r0, q;
+    double a = amax;
+    FOR_BLOCKS(D, j, kind, r0, q) {
+        if (kind == 0) {
+            for (i = 0; i < q; ++i)
+                if (d[r0 + i] < 0.0) {
+                    double t = -u[r0 + i] / d[r0 + i];
+                    if (t < a) a = t;
+                }
+        } else {
+            double u1 = sqrt(dot(u + r0 + 1, u + r0 + 1, q - 1));
+            double qa = d[r0] * d[r0], qb = u[r0] * d[r0], qc = (u[r0] - u1) * (u[r0] + u1);
+            double disc, rt, qq, t;
+            for (i = 1; i < q; ++i) {
+                qa -= d[r0 + i] * d[r0 + i];
+                qb -= u[r0 + i] * d[r0 + i];
+            }
+            if (d[r0] < 0.0) {
+                t = -u[r0] / d[r0];
+                if (t < a) a = t;
+            }
+            if (!(qc > 0.0)) return 0.0;
+            if (qa == 0.0) {
+                if (qb < 0.0) {
+                    t = -qc / (2.0 * qb);
+                    if (t < a) a = t;
+                }
+                continue;
+            }
+            disc = qb * qb - qa * qc;
+            if (disc < 0.0) continue;
+            rt = sqrt(disc);
+            qq = (qb >= 0.0) ? -(qb + rt) : (-qb + rt);
+            t = qq / qa;
+            if (t > 0.0 && t < a) a = t;
+            if (qq != 0.0) {
+                t = qc / qq;
+                if (t > 0.0 && t < a) a = t;
+            }
+        }
+    }
+    return a;
+}
+
+/* u += (1 + alpha) e if u is not interior (alpha: its distance outside) */
+static void shift_into_cone(const gf_dims *D, double *u) {
+    int j, i, kind, r0, q;
+    double alpha = -1e300, sh;
+    FOR_BLOCKS(D, j, kind, r0, q) {
+        if (kind == 0) {
+            for (i = 0; i < q; ++i)
+                if (-u[r0 + i] > alpha) alpha = -u[r0 + i];
+        } else {
+            double t = sqrt(dot(u + r0 + 1, u + r0 + 1, q - 1)) - u[r0];
+            if (t > alpha) alpha = t;
+        }
+    }
+    if (alpha < -1e-8) return;
+    sh = 1.0 + (alpha > 0.0 ? alpha : 0.0);
+    FOR_BLOCKS(D, j, kind, r0, q) {
+        if (kind == 0) for (i = 0; i < q; ++i) u[r0 + i] += sh;
+        else u[r0] += sh;
+    }
+}
+
+/* ---- factorisation ---------------------------------------------------------------- */
+
+/* x := L^-1 x and x := L^-T x (L lower, MAXD stride, iL its inverted diagonal) */
+static void lower_solve(const double *L, const double *iL, int dim, double *x) {
+    int i, k;
+    for (i = 0; i < dim; ++i) {
+        double s = x[i];
+        for (k = 0; k < i; ++k) s -= L[i * MAXD + k] * x[k];
+        x[i] = s * iL[i];
+    }
+}
+
+static void upper_solve(const double *L, const double *iL, int dim, double *x) {
+    int i, k;
+    for (i = dim - 1; i >= 0; --i) {
+        double s = x[i];
+        for (k = i + 1; k < dim; ++k) s -= L[k * MAXD + i] * x[k];
+        x[i] = s * iL[i];
+    }
+}
+
+/* the scaled local coefficients Ws = W^-1 A_j (ident: Ws = A_j) */
+static void scale_blocks(const gf_dims *D, gf_work *W, const double *cst, int ident) {
+    int j, i, c;
+    for (j = 0; j < D->nb; ++j) {
+        const int *b = D->blk + 6 * j;
+        int kind = b[0], q = b[1], ct = b[2], r0 = b[3], dim = ct >= 0 ? D->con[4 * ct + 1] : 0;
+        int cols = dim + 1;      /* the x columns, then the aux column (stored column-last) */
+        const double *a = cst + b[4];
+        double *o = W->Ws + b[4];
+        /* coefficients: rows r, x columns a[r*dim + c], aux a[q*dim + r] */
+        if (ident) {
+            memcpy(o, a, sizeof(double) * q * cols);
+            continue;
+        }
+        if (kind == 0) {
+            for (i = 0; i < q; ++i) {
+                double sc = 1.0 / W->wv[r0 + i];
+                for (c = 0; c < dim; ++c) o[i * dim + c] = a[i * dim + c] * sc;
+                o[q * dim + i] = a[q * dim + i] * sc;
+            }
+        } else {
+            const double *wb = W->wv + r0;
+            double al = wb[0], ie = 1.0 / W->eta[j], ia = 1.0 / (1.0 + al);
+            for (c = 0; c <= dim; ++c) {
+                /* column c of the block: entries col(r) */
+#define COL(r) (c < dim ? a[(r) * dim + c] : a[q * dim + (r)])
+#define OUT(r) (*(c < dim ? &o[(r) * dim + c] : &o[q * dim + (r)]))
+                double qv = 0.0, v0 = COL(0), cc;
+                for (i = 1; i < q; ++i) qv += wb[i] * COL(i);
+                OUT(0) = (al * v0 - qv) * ie;
+                cc = -v0 + qv * ia;
+                for (i = 1; i < q; ++i) OUT(i) = (COL(i) + cc * wb[i]) * ie;
+#undef COL
+#undef OUT
+            }
+        }
+    }
+}
+
+/* column jj of M for contact ct: rows off..off+dim-1 */
+static void m_column(const gf_dims *D, const gf_data *X, const gf_work *W, int ct, int jj,
+                     double *col) {
+    int off = D->con[4 * ct], dim = D->con[4 * ct + 1], r;
+    const int n = D->n;
+    if (jj < D->ng) {
+        for (r = 0; r < dim; ++r) col[r] = X->Ug[jj * n + off + r];
+    } else if (jj < D->ng + D->p) {
+        int i = jj - D->ng;
+        for (r = 0; r < dim; ++r) col[r] = X->E[i * n + off + r];
+    } else {
+        for (r = 0; r < dim; ++r) col[r] = W->Fa[off + r];
+    }
+}
+
+/* factor the reduced system at the current scaling (ident: W = I) */
+static void factor(const gf_dims *D, const gf_data *X, gf_work *W, const double *cst,
+                   int ident, double preg, double dreg) {
+    int ct, j, r, c, a;
+    const int nc = D->nc;
+    double *S = W->S;
+    scale_blocks(D, W, cst, ident);
+    /* contact blocks B_c = R_c'R_c by a Householder QR of the stacked rows
+     * [sqrt(P_c + preg); W_j^-1 A_j (every local block j of c)] -- never the squared
+     * matrix, whose smallest eigenvalues rounding would lose -- and the aux coupling
+     * F = sum_j Ws_j' wa_j, h_aa */
+    {
+        const int rmax = D->rmax;
+        double *cnt = W->cnt;
+        for (ct = 0; ct < D->k; ++ct) {
+            int dim = D->con[4 * ct + 1], off = D->con[4 * ct];
+            double *R = W->Rb + ct * rmax * MAXD;
+            for (r = 0; r < dim; ++r) {
+                for (c = 0; c < dim; ++c) R[r * MAXD + c] = 0.0;
+                R[r * MAXD + r] = sqrt(X->Pd[off + r] + preg);
+            }
+            cnt[ct] = dim;
+        }
+        for (c = 0; c < D->n; ++c) W->Fa[c] = 0.0;
+        W->haa = D->naux ? X->Pd[D->n] + preg : 0.0;
+        for (j = 0; j < D->nb; ++j) {
+            const int *b = D->blk + 6 * j;
+            int q = b[1], ctt = b[2], dim = ctt >= 0 ? D->con[4 * ctt + 1] : 0;
+            const double *o = W->Ws + b[4], *oa = o + q * dim;
+            if (D->naux) W->haa += dot(oa, oa, q);
+            if (ctt < 0) continue;
+            {
+                double *R = W->Rb + ctt * rmax * MAXD, *F = W->Fa + D->con[4 * ctt];
+                int m0 = (int)cnt[ctt];
+                for (r = 0; r < q; ++r) {
+                    const double *row = o + r * dim;
+                    for (a = 0; a < dim; ++a) {
+                        R[(m0 + r) * MAXD + a] = row[a];
+                        if (D->naux) F[a] += row[a] * oa[r];
+                    }
+                }
+                cnt[ctt] = m0 + q;
+            }
+        }
+        for (ct = 0; ct < D->k; ++ct) {
+            int dim = D->con[4 * ct + 1], m = (int)cnt[ct], i, l;
+            double *R = W->Rb + ct * rmax * MAXD, *B = W->Bl + ct * MAXD * MAXD;
+            for (l = 0; l < dim; ++l) {
+                /* Householder reflection zeroing column l below the diagonal */
+                double nrm = 0.0, alpha, v0, beta;
+                for (i = l; i < m; ++i) nrm += R[i * MAXD + l] * R[i * MAXD + l];
+                nrm = sqrt(nrm);
+                if (nrm == 0.0) continue;
+                alpha = R[l * MAXD + l] > 0.0 ? -nrm : nrm;
+                v0 = R[l * MAXD + l] - alpha;
+                beta = -1.0 / (alpha * v0);        /* 2 / (v'v) with v = (v0, R[l+1:, l]) */
+                R[l * MAXD + l] = v0;
+                for (c = l + 1; c < dim; ++c) {
+                    double t = 0.0;
+                    for (i = l; i < m; ++i) t += R[i * MAXD + l] * R[i * MAXD + c];
+                    t *= beta;
+                    for (i = l; i < m; ++i) R[i * MAXD + c] -= t * R[i * MAXD + l];
+                }
+                R[l * MAXD + l] = alpha;
+            }
+            /* B holds L = R' (lower), diagonal made positive */
+            for (i = 0; i < dim; ++i) {
+                double sg = R[i * MAXD + i] < 0.0 ? -1.0 : 1.0;
+                for (c = i; c < dim; ++c) B[c * MAXD + i] = sg * R[i * MAXD + c];
+                if (!(B[i * MAXD + i] > 1e-150)) B[i * MAXD + i] = 1e-150;
+                W->iL[ct * MAXD + i] = 1.0 / B[i * MAXD + i];
+            }
+        }
+    }
+    /* Schur complement: S = M' B^-1 M + diag = Z'Z + diag, Z = L^-1 M (kept in Y) */
+    for (r = 0; r < nc * nc; ++r) S[r] = 0.0;
+    for (ct = 0; ct < D->k; ++ct) {
+        int dim = D->con[4 * ct + 1], off = D->con[4 * ct];
+        const double *B = W->Bl + ct * MAXD * MAXD, *iL = W->iL + ct * MAXD;
+        double colbuf[MAXD];
+        for (j = 0; j < nc; ++j) {
+            double *y = W->Y + j;      /* Y row-major n x nc: Y[(off + r) * nc + j] */
+            m_column(D, X, W, ct, j, colbuf);
+            lower_solve(B, iL, dim, colbuf);
+            for (r = 0; r < dim; ++r) y[(off + r) * nc] = colbuf[r];
+        }
+        for (r = 0; r < dim; ++r) {
+            const double *z = W->Y + (off + r) * nc;
+            for (j = 0; j < nc; ++j) {
+                double t = z[j];
+                if (t == 0.0) continue;
+                for (a = 0; a <= j; ++a) S[j * nc + a] += t * z[a];
+            }
+        }
+    }
+    for (j = 0; j < D->ng; ++j) {
+        int r0 = D->ml + j;
+        S[j * nc + j] += ident ? 1.0 : W->wv[r0] * W->wv[r0];    /* D^-1 = W^2 */
+    }
+    for (j = D->ng; j < D->ng + D->p; ++j) S[j * nc + j] += dreg;
+    if (D->naux) S[(nc - 1) * nc + nc - 1] -= W->haa;
+    /* LDL' in place (lower), no pivoting: quasi-definite ordering */
+    for (j = 0; j < nc; ++j) {
+        double dj = S[j * nc + j], sgn = (D->naux && j == nc - 1) ? -1.0 : 1.0;
+        for (a = 0; a < j; ++a) dj -= S[j * nc + a] * S[j * nc + a] * W->Sd[a];
+        if (!(dj * sgn > dreg)) dj = sgn * dreg;
+        W->Sd[j] = dj;
+        for (r = j + 1; r < nc; ++r) {
+            double t = S[r * nc + j];
+            for (a = 0; a < j; ++a) t -= S[r * nc + a] * S[j * nc + a] * W->Sd[a];
+            S[r * nc + j] = t / dj;
+        }
+    }
+}
+
+/* The dense path (objectives without curvature in x: max_margin, min_max_normal).  Their
+ * contacts' blocks B_c have eigenvalues of the order of the barrier parameter, which make
+ * the Schur complement too ill-conditioned for 1e-9 accuracy; instead the whole scaled
+ * system (unknowns dx, dy, dzt)
+ *   [P + preg, E',     Ws' ] [dx ]   [rx ]
+ *   [E,        -delta, 0   ] [dy ] = [ry ]
+ *   [Ws,       0,      -I  ] [dzt]   [rzt]
+ * is factored by Gaussian elimination with partial pivoting (nk = nv + p + mc square). */
+static void factor_dense(const gf_dims *D, const gf_data *X, gf_work *W, const double *cst,
+                         int ident, double preg, double dreg) {
+    const int nk = D->nk, nv = D->nv, p = D->p, n = D->n, ml = D->ml;
+    int i, j, r, c, l;
+    double *K = W->Kd;
+    scale_blocks(D, W, cst, ident);
+    for (i = 0; i < nk * nk; ++i) K[i] = 0.0;
+    for (c = 0; c < nv; ++c) K[c * nk + c] = X->Pd[c] + preg;
+    for (i = 0; i < p; ++i) {
+        int row = nv + i;
+        for (c = 0; c < n; ++c) {
+            K[row * nk + c] = X->E[i * n + c];
+            K[c * nk + row] = X->E[i * n + c];
+        }
+        K[row * nk + row] = -dreg;
+    }
+    for (j = 0; j < D->nb; ++j) {
+        const int *b = D->blk + 6 * j;
+        int q = b[1], ct = b[2], r0 = b[3], dim = ct >= 0 ? D->con[4 * ct + 1] : 0;
+        int off = ct >= 0 ? D->con[4 * ct] : 0;
+        const double *o = W->Ws + b[4];
+        for (r = 0; r < q; ++r) {
+            int row = nv + p + r0 + r;
+            for (c = 0; c < dim; ++c) {
+                K[row * nk + off + c] = o[r * dim + c];
+                K[(off + c) * nk + row] = o[r * dim + c];
+            }
+            if (D->naux) {
+                K[row * nk + n] = o[q * dim + r];
+                K[n * nk + row] = o[q * dim + r];
+            }
+            K[row * nk + row] = -1.0;
+        }
+    }
+    for (j = 0; j < D->ng; ++j) {
+        int row = nv + p + ml + j;
+        double sc = ident ? 1.0 : 1.0 / W->wv[ml + j];
+        for (c = 0; c < n; ++c) {
+            K[row * nk + c] = X->Ug[j * n + c] * sc;
+            K[c * nk + row] = X->Ug[j * n + c] * sc;
+        }
+        K[row * nk + row] = -1.0;
+    }
+    for (l = 0; l < nk; ++l) {
+        int pr = l;
+        double big = fabs(K[l * nk + l]), pv;
+        for (r = l + 1; r < nk; ++r)
+            if (fabs(K[r * nk + l]) > big) {
+                big = fabs(K[r * nk + l]);
+                pr = r;
+            }
+        W->piv[l] = pr;
+        if (pr != l)
+            for (c = 0; c < nk; ++c) {
+                double t = K[l * nk + c];
+                K[l * nk + c] = K[pr * nk + c];
+                K[pr * nk + c] = t;
+            }
+        pv = K[l * nk + l];
+        if (fabs(pv) < 1e-300) pv = K[l * nk + l] = 1e-300;
+        for (r = l + 1; r < nk; ++r) {
+            double f = K[r * nk + l] / pv;
+            if (f == 0.0) continue;
+            K[r * nk + l] = f;
+            for (c = l + 1; c < nk; ++c) K[r * nk + c] -= f * K[l * nk + c];
+        }
+    }
+}
+
+static void dense_solve(const gf_dims *D, gf_work *W, const double *rx, const double *rzt,
+                        double *dx, double *dzt) {
+    const int nk = D->nk, nv = D->nv, mz = D->p + D->mc;
+    int i, l;
+    double *u = W->q1;
+    const double *K = W->Kd;
+    memcpy(u, rx, sizeof(double) * nv);
+    memcpy(u + nv, rzt, sizeof(double) * mz);
+    for (l = 0; l < nk; ++l) {       /* the row interchanges first (LAPACK order) */
+        int pr = (int)W->piv[l];
+        if (pr != l) {
+            double t = u[l];
+            u[l] = u[pr];
+            u[pr] = t;
+        }
+    }
+    for (l = 0; l < nk; ++l)
+        for (i = l + 1; i < nk; ++i) u[i] -= K[i * nk + l] * u[l];
+    for (l = nk - 1; l >= 0; --l) {
+        double t = u[l];
+        for (i = l + 1; i < nk; ++i) t -= K[l * nk + i] * u[i];
+        u[l] = t / K[l * nk + l];
+    }
+    memcpy(dx, u, sizeof(double) * nv);
+    memcpy(dzt, u + nv, sizeof(double) * mz);
+}
+
+/* Solve the regularised reduced system in scaled form: rows of the cones in the
+ * variables dzt = W dz with right-hand side rzt = W^-1 rz (equality rows unscaled):
+ *   P dx + E'dy + Ws'dzt = rx,   E dx - delta dy = ry,   Ws dx - dzt = rzt. */
+static void reduced_solve(const gf_dims *D, gf_work *W, int ident,
+                          const double *rx, const double *rzt, double *dx, double *dzt) {
+    const int n = D->n, nc = D->nc, p = D->p, ml = D->ml;
+    int j, r, c, ct, a;
+    double *rho = W->q1, *u = W->u;
+    const double *tz = rzt + p;
+    /* rho = rx + sum_j Ws_j' tz_j  (local rows only) */
+    for (c = 0; c < D->nv; ++c) rho[c] = rx[c];
+    for (j = 0; j < D->nb; ++j) {
+        const int *b = D->blk + 6 * j;
+        int q = b[1], ctt = b[2], r0 = b[3], dim = ctt >= 0 ? D->con[4 * ctt + 1] : 0;
+        const double *o = W->Ws + b[4];
+        double *xo = ctt >= 0 ? rho + D->con[4 * ctt] : rho;
+        for (r = 0; r < q; ++r) {
+            double t = tz[r0 + r];
+            for (c = 0; c < dim; ++c) xo[c] += o[r * dim + c] * t;
+            if (D->naux) rho[n] += o[q * dim + r] * t;
+        }
+    }
+    /* rho_c := L_c^-1 rho_c; rhs_u = Z' rho_x - (rho_g, rho_y, rho_a), rho_g = W_g rzt_g */
+    for (ct = 0; ct < D->k; ++ct) {
+        int dim = D->con[4 * ct + 1], off = D->con[4 * ct];
+        lower_solve(W->Bl + ct * MAXD * MAXD, W->iL + ct * MAXD, dim, rho + off);
+    }
+    for (j = 0; j < nc; ++j) u[j] = 0.0;
+    for (c = 0; c < n; ++c) {
+        const double *yr = W->Y + c * nc;
+        double t = rho[c];
+        for (j = 0; j < nc; ++j) u[j] += yr[j] * t;
+    }
+    for (j = 0; j < D->ng; ++j) u[j] -= ident ? tz[ml + j] : W->wv[ml + j] * tz[ml + j];
+    for (j = 0; j < p; ++j) u[D->ng + j] -= rzt[j];
+    if (D->naux) u[nc - 1] -= rho[n];
+    /* LDL' solve */
+    for (j = 0; j < nc; ++j) {
+        double t = u[j];
+        for (a = 0; a < j; ++a) t -= W->S[j * nc + a] * u[a];
+        u[j] = t;
+    }
+    for (j = 0; j < nc; ++j) u[j] /= W->Sd[j];
+    for (j = nc - 1; j >= 0; --j) {
+        double t = u[j];
+        for (a = j + 1; a < nc; ++a) t -= W->S[a * nc + j] * u[a];
+        u[j] = t;
+    }
+    /* dx = L^-T (L^-1 rho - Z u) */
+    for (ct = 0; ct < D->k; ++ct) {
+        int dim = D->con[4 * ct + 1], off = D->con[4 * ct];
+        for (r = 0; r < dim; ++r) {
+            const double *yr = W->Y + (off + r) * nc;
+            double t = rho[off + r];
+            for (j = 0; j < nc; ++j) t -= yr[j] * u[j];
+            dx[off + r] = t;
+        }
+        upper_solve(W->Bl + ct * MAXD * MAXD, W->iL + ct * MAXD, dim, dx + off);
+    }
+    if (D->naux) dx[n] = u[nc - 1];
+    /* dzt: equality rows u_y, global rows W_g u_g, local rows Ws dx - rzt */
+    for (j = 0; j < p; ++j) dzt[j] = u[D->ng + j];
+    for (j = 0; j < D->ng; ++j) dzt[p + ml + j] = ident ? u[j] : W->wv[ml + j] * u[j];
+    for (j = 0; j < D->nb; ++j) {
+        const int *b = D->blk + 6 * j;
+        int q = b[1], ctt = b[2], r0 = b[3], dim = ctt >= 0 ? D->con[4 * ctt + 1] : 0;
+        const double *o = W->Ws + b[4];
+        const double *xv = ctt >= 0 ? dx + D->con[4 * ctt] : dx;
+        for (r = 0; r < q; ++r) {
+            double t = D->naux ? o[q * dim + r] * dx[n] : 0.0;
+            for (c = 0; c < dim; ++c) t += o[r * dim + c] * xv[c];
+            dzt[p + r0 + r] = t - tz[r0 + r];
+        }
+    }
+}
+
+/* the scaled, unregularised system applied to (dx, dzt) */
+static void kkt_mul(const gf_dims *D, const gf_data *X, gf_work *W, int ident,
+                    const double *dx, const double *dzt, double *ox, double *ozt) {
+    int c, r;
+    const int p = D->p, ml = D->ml;
+    double *tmp = W->q2;
+    memcpy(tmp, dzt, sizeof(double) * (p + D->mc));
+    if (!ident) for (r = 0; r < D->ng; ++r) tmp[p + ml + r] /= W->wv[ml + r];
+    atmul(D, X, W->Ws, tmp, ox);
+    for (c = 0; c < D->nv; ++c) ox[c] += X->Pd[c] * dx[c];
+    amul(D, X, W->Ws, dx, ozt);
+    if (!ident) for (r = 0; r < D->ng; ++r) ozt[p + ml + r] /= W->wv[ml + r];
+    for (r = 0; r < D->mc; ++r) ozt[p + r] -= dzt[p + r];
+}
+
+/* K [dx; dz] = [rx; rz] (unscaled right-hand side), solved in scaled form with refinement;
+ * returns dx, dz and dzt = W dz (cone rows; equality rows equal dz) */
+static void kkt_solve(const gf_dims *D, const gf_data *X, gf_work *W, int ident,
+                      const double *rx, const double *rz, double *dx, double *dz, double *dzt,
+                      int refine) {
+    int it, c;
+    const int nv = D->nv, p = D->p, mz = D->p + D->mc;
+    double prev = HUGE_VAL, bn, t, *rzt = W->q3;
+    memcpy(rzt, rz, sizeof(double) * p);
+    if (ident) memcpy(rzt + p, rz + p, sizeof(double) * D->mc);
+    else apply_w(D, W, rz + p, rzt + p, 1);
+    bn = nrminf(rx, nv);
+    t = nrminf(rzt, mz);
+    if (t > bn) bn = t;
+    if (D->dense) dense_solve(D, W, rx, rzt, dx, dzt);
+    else reduced_solve(D, W, ident, rx, rzt, dx, dzt);
+    for (it = 0; it < refine; ++it) {
+        double en;
+        kkt_mul(D, X, W, ident, dx, dzt, W->ex, W->ez);
+        for (c = 0; c < nv; ++c) W->ex[c] = rx[c] - W->ex[c];
+        for (c = 0; c < mz; ++c) W->ez[c] = rzt[c] - W->ez[c];
+        en = nrminf(W->ex, nv);
+        t = nrminf(W->ez, mz);
+        if (t > en) en = t;
+        if (en <= 1e-15 * (1.0 + bn) || !(en < prev)) break;
+        prev = en;
+        if (D->dense) dense_solve(D, W, W->ex, W->ez, W->cx, W->cz);
+        else reduced_solve(D, W, ident, W->ex, W->ez, W->cx, W->cz);
+        for (c = 0; c < nv; ++c) dx[c] += W->cx[c];
+        for (c = 0; c < mz; ++c) dzt[c] += W->cz[c];
+    }
+    memcpy(dz, dzt, sizeof(double) * p);
+    if (ident) memcpy(dz + p, dzt + p, sizeof(double) * D->mc);
+    else apply_w(D, W, dzt + p, dz + p, 1);
+}
+
+/* ---- the solve -------------------------------------------------------------------- */
+
+/* settings: [0] max_iter, [1] eps_abs, [2] eps_rel, [3] eps_feas, [4] eps_inf,
+ *           [5] static regularisation, [6] refinement steps, [7] warm start (0/1),
+ *           [8] warm start's shift into the interior, relative to 1 + ||b||
+ * info (out): [0] status, [1] iterations, [2] pobj, [3] dobj, [4] pres, [5] dres,
+ *             [6] gap, [7] tau/kappa
+ * out: x, aux (nv) | y (p) | z (mc) | s (mc) | info (8)
+ * status: 1 solved, 2 primal infeasible (y, z: A'z = 0, b'z = -1), 3 iteration limit,
+ *         4 numerical trouble (the best iterate is returned) */
+int gf_fast_solve(const int *st, const double *cst, const double *data, double *work,
+                  const double *settings, double *out) {
+    gf_dims D;
+    gf_data X;
+    gf_work W;
+    int max_iter = (int)settings[0], refine = (int)settings[6], warm = (int)settings[7];
+    int refine_t = GF_REFINE_T < refine ? GF_REFINE_T : refine, refine_a = GF_REFINE_A < refine ? GF_REFINE_A : refine;
+    double eps_abs = settings[1], eps_rel = settings[2], eps_feas = settings[3];
+    double eps_inf = settings[4], reg = settings[5];
+    int nv, p, mc, mz, it, c, r, status = 3;
+    double nb, nq, best = HUGE_VAL, pobj = 0, dobj = 0, pres = 0, dres = 0, gap = 0;
+    double *b;
+    dims_of(st, &D);
+    data_of(&D, data, &X);
+    work_of(&D, work, &W);
+    nv = D.nv; p = D.p; mc = D.mc; mz = p + mc;
+    b = W.rhoz;       /* b = (bE, hl, hg) */
+    memcpy(b, X.bE, sizeof(double) * p);
+    memcpy(b + p, X.hl, sizeof(double) * D.ml);
+    memcpy(b + p + D.ml, X.hg, sizeof(double) * D.ng);
+    nb = nrminf(b, mz);
+    nq = nrminf(X.q, nv);
+    {
+        double pm = 0.0;
+        for (c = 0; c < nv; ++c) if (X.Pd[c] > pm) pm = X.Pd[c];
+        reg = reg * (1.0 + pm);
+    }
+
+    if (warm && W.prev[nv + p + 2 * mc] > 0.0) {
+        /* the previous tick's solution, pushed back into the interior */
+        double *pv = W.prev, mu0;
+        memcpy(W.v, pv, sizeof(double) * nv);
+        memcpy(W.y, pv + nv, sizeof(double) * p);
+        memcpy(W.z, pv + nv + p, sizeof(double) * mc);
+        memcpy(W.s, pv + nv + p + mc, sizeof(double) * mc);
+        mu0 = settings[8] * (1.0 + nb);
+        {
+            int j, i, kind, r0, q;
+            FOR_BLOCKS(&D, j, kind, r0, q) {
+                if (kind == 0) {
+                    for (i = 0; i < q; ++i) {
+                        W.s[r0 + i] += mu0;
+                        W.z[r0 + i] += mu0;
+                    }
+                } else {
+                    W.s[r0] += mu0;
+                    W.z[r0] += mu0;
+                }
+            }
+        }
+        W.tau = 1.0;
+        W.kap = mu0;
+    } else {
+        /* cold start: min 1/2 v'Pv + q'v + 1/2 ||s||^2 s.t. Ev = bE, A v + s = h */
+        if (D.dense) factor_dense(&D, &X, &W, cst, 1, reg, reg);
+        else factor(&D, &X, &W, cst, 1, reg, reg);
+        for (c = 0; c < nv; ++c) W.rt1[c] = -X.q[c];
+        kkt_solve(&D, &X, &W, 1, W.rt1, b, W.v, W.dzz, W.zt, refine);
+        memcpy(W.y, W.dzz, sizeof(double) * p);
+        for (r = 0; r < mc; ++r) {
+            W.s[r] = -W.dzz[p + r];
+            W.z[r] = W.dzz[p + r];
+        }
+        shift_into_cone(&D, W.s);
+        shift_into_cone(&D, W.z);
+        W.tau = 1.0;
+        W.kap = 1.0;
+    }
+
+    for (it = 0;; ++it) {
+        double tau = W.tau, kap = W.kap, vpv = 0.0, qv, bz, sz, mu, nAz;
+        /* residuals: rx = P v + A'z + q tau, rz = A v + s - b tau, rt = q'v + b'z + kap + v'Pv/tau */
+        atmul(&D, &X, cst, W.y, W.rx);  /* z vector (y, zl, zg) is contiguous */
+        nAz = nrminf(W.rx, nv);
+        for (c = 0; c < nv; ++c) {
+            vpv += W.v[c] * X.Pd[c] * W.v[c];
+            W.rx[c] += X.Pd[c] * W.v[c] + X.q[c] * tau;
+        }
+        amul(&D, &X, cst, W.v, W.rz);
+        for (r = 0; r < p; ++r) W.rz[r] -= b[r] * tau;
+        for (r = 0; r < mc; ++r) W.rz[p + r] += W.s[r] - b[p + r] * tau;
+        qv = dot(X.q, W.v, nv);
+        bz = dot(b, W.y, mz);
+        sz = dot(W.s, W.z, mc);
+        mu = (sz + tau * kap) / (D.deg + 1);
+        if (!isfinite(vpv + qv + bz + sz + tau + kap + dot(W.rx, W.rx, nv) +
+                      dot(W.rz, W.rz, mz))) {
+            status = 4;
+            break;
+        }
+        pobj = (0.5 * vpv / tau + qv) / tau;
+        dobj = (-0.5 * vpv / tau - bz) / tau;
+        gap = fabs(pobj - dobj);
+        pres = nrminf(W.rz, mz) / tau;
+        dres = nrminf(W.rx, nv) / tau;
+        {
+            double m = fabs(pobj) < fabs(dobj) ? fabs(pobj) : fabs(dobj);
+            double scale_p = 1.0 + nb, scale_d = 1.0 + nq;
+            double meas, sc = m > 1.0 ? m : 1.0;
+            if (pres <= eps_feas * scale_p && dres <= eps_feas * scale_d &&
+                (gap <= eps_abs || gap <= eps_rel * m) && sz / (tau * tau) <= eps_abs + eps_rel * sc) {
+                status = 1;
+                break;
+            }
+            meas = pres / scale_p;
+            if (dres / scale_d > meas) meas = dres / scale_d;
+            if (gap / sc > meas) meas = gap / sc;
+            if (meas < best) {
+                best = meas;
+                for (c = 0; c < nv; ++c) W.bv[c] = W.v[c] / tau;
+                for (c = 0; c < p; ++c) W.by[c] = W.y[c] / tau;
+                for (c = 0; c < mc; ++c) {
+                    W.bzz[c] = W.z[c] / tau;
+                    W.bss[c] = W.s[c] / tau;
+                }
+            }
+        }
+#ifdef GF_DEBUG
+        fprintf(stderr, "it %2d pobj %.10e dobj %.10e pres %.2e dres %.2e gap %.2e tau %.2e kap %.2e sz %.2e\n",
+                it, pobj, dobj, pres, dres, gap, tau, kap, sz);
+#endif
+        /* primal infeasibility: b'z < 0 and A'z ~ 0 (z in K* throughout) */
+        if (bz < 0.0 && nAz <= eps_inf * (-bz) && tau < kap) {
+            status = 2;
+            break;
+        }
+        if (it >= max_iter) {
+            status = 3;
+            break;
+        }
+        if (!nt_scaling(&D, &W)) {
+            status = 4;
+            break;
+        }
+        if (D.dense) factor_dense(&D, &X, &W, cst, 0, reg, reg);
+        else factor(&D, &X, &W, cst, 0, reg, reg);
+        /* the tau column: K [x2; z2] = [-q; b] */
+        for (c = 0; c < nv; ++c) W.rt1[c] = -X.q[c];
+        kkt_solve(&D, &X, &W, 0, W.rt1, b, W.x2, W.z2, W.z2t, refine_t);
+        {
+            double denom, c1, dtau, dkap, rt, rctau, sigma, alpha, aa;
+            double xpx = vpv / (tau * tau), pass;
+            int pass_i;
+            /* (q + 2 P xi)' x2 + b' z2 - kap/tau - xi'P xi */
+            double c2 = dot(b, W.z2, mz);
+            for (c = 0; c < nv; ++c) c2 += (X.q[c] + 2.0 * X.Pd[c] * W.v[c] / tau) * W.x2[c];
+            denom = c2 - kap / tau - xpx;
+#ifdef GF_DEBUG
+            fprintf(stderr, "   x2 %.2e z2 %.2e c2 %.3e denom %.3e haa %.3e wv %.2e lam %.2e S00 %.2e\n", nrminf(W.x2, nv), nrminf(W.z2, mz), c2, denom, W.haa, nrminf(W.wv, mc), nrminf(W.lam, mc), W.Sd[0]);
+            { int ii; for (ii = 0; ii < D.nc; ++ii) fprintf(stderr, " %.2e", W.Sd[ii]); fprintf(stderr, "\n"); }
+#endif
+            rt = qv + bz + kap + vpv / tau;
+            sigma = 0.0;
+            aa = 0.0;
+            dtau = dkap = 0.0;
+            for (pass_i = 0; pass_i < 2; ++pass_i) {
+                double one_m = pass_i == 0 ? 1.0 : 1.0 - sigma;
+                /* complementarity target rc (cones) and rctau */
+                jordan_prod(&D, W.lam, W.lam, W.rc);
+                for (r = 0; r < mc; ++r) W.rc[r] = -W.rc[r];
+                rctau = -tau * kap;
+                if (pass_i == 1) {
+                    int j, kind, r0, q;
+                    apply_w(&D, &W, W.dsa, W.t1, 1);
+                    apply_w(&D, &W, W.dza + p, W.t2, 0);
+                    jordan_prod(&D, W.t1, W.t2, W.t3);
+                    for (r = 0; r < mc; ++r) W.rc[r] -= W.t3[r];
+                    FOR_BLOCKS(&D, j, kind, r0, q) {
+                        int i;
+                        if (kind == 0) for (i = 0; i < q; ++i) W.rc[r0 + i] += sigma * mu;
+                        else W.rc[r0] += sigma * mu;
+                    }
+                    rctau += -dtau * dkap + sigma * mu;
+                }
+                /* rhs: [-(1-s) rx ; -(1-s) rz - W u (cone rows)], u = lam \ rc (kept in ds) */
+                jordan_div(&D, &W, W.rc, W.ds);
+                apply_w(&D, &W, W.ds, W.t2, 0);
+                for (c = 0; c < nv; ++c) W.rhox[c] = -one_m * W.rx[c];
+                for (r = 0; r < p; ++r) W.t4[r] = -one_m * W.rz[r];
+                for (r = 0; r < mc; ++r) W.t4[p + r] = -one_m * W.rz[p + r] - W.t2[r];
+                kkt_solve(&D, &X, &W, 0, W.rhox, W.t4, W.x1, W.z1, W.z1t, pass_i == 0 ? refine_a : refine);
+                c1 = dot(b, W.z1, mz);
+                for (c = 0; c < nv; ++c) c1 += (X.q[c] + 2.0 * X.Pd[c] * W.v[c] / tau) * W.x1[c];
+                dtau = (-one_m * rt - rctau / tau - c1) / denom;
+                {
+                    double *dvv = pass_i == 0 ? W.dva : W.dv, *dz = pass_i == 0 ? W.dza : W.dzz;
+                    double *dss = pass_i == 0 ? W.dsa : W.ds;
+                    for (c = 0; c < nv; ++c) dvv[c] = W.x1[c] + dtau * W.x2[c];
+                    for (r = 0; r < mz; ++r) dz[r] = W.z1[r] + dtau * W.z2[r];
+                    /* ds from the primal rows, A dv + ds = -(1-s) rz + b dtau: exact
+                     * primal feasibility of the step whatever the scaling's condition */
+                    amul(&D, &X, cst, dvv, W.t2);
+                    for (r = 0; r < mc; ++r)
+                        dss[r] = -one_m * W.rz[p + r] + b[p + r] * dtau - W.t2[p + r];
+                }
+                dkap = (rctau - kap * dtau) / tau;
+                if (pass_i == 0) {
+                    aa = max_step(&D, W.s, W.dsa, 1.0);
+                    pass = max_step(&D, W.z, W.dza + p, aa);
+                    if (pass < aa) aa = pass;
+                    if (dtau < 0.0 && -tau / dtau < aa) aa = -tau / dtau;
+                    if (dkap < 0.0 && -kap / dkap < aa) aa = -kap / dkap;
+                    sigma = 1.0 - aa;
+                    sigma = sigma * sigma * sigma;
+                }
+            }
+            alpha = max_step(&D, W.s, W.ds, 1.0 / 0.99);
+            pass = max_step(&D, W.z, W.dzz + p, alpha);
+            if (pass < alpha) alpha = pass;
+            if (dtau < 0.0 && -tau / dtau < alpha) alpha = -tau / dtau;
+            if (dkap < 0.0 && -kap / dkap < alpha) alpha = -kap / dkap;
+            alpha *= 0.99;
+            if (alpha > 1.0) alpha = 1.0;
+#ifdef GF_DEBUG
+            fprintf(stderr, "   aff %.3e sigma %.3e alpha %.3e dtau %.3e\n", aa, sigma, alpha, dtau);
+            {
+                double e1 = 0, e2 = 0, e3 = 0;
+                amul(&D, &X, cst, W.dv, W.t4);
+                for (r = 0; r < p; ++r) { double t = fabs(W.t4[r] - b[r] * dtau + (1 - sigma) * W.rz[r]); if (t > e1) e1 = t; }
+                for (r = 0; r < mc; ++r) { double t = fabs(W.t4[p + r] + W.ds[r] - b[p + r] * dtau + (1 - sigma) * W.rz[p + r]); if (t > e2) e2 = t; }
+                atmul(&D, &X, cst, W.dzz, W.t3);
+                for (c = 0; c < nv; ++c) { double t = fabs(W.t3[c] + X.Pd[c] * W.dv[c] + X.q[c] * dtau + (1 - sigma) * W.rx[c]); if (t > e3) e3 = t; }
+                fprintf(stderr, "   lin residuals: eq %.2e cone %.2e dual %.2e  |dv| %.2e |dz| %.2e\n", e1, e2, e3, nrminf(W.dv, nv), nrminf(W.dzz, mz));
+            }
+#endif
+            if (!(alpha > 1e-12) || !isfinite(dot(W.dv, W.dv, nv) + dot(W.dzz, W.dzz, mz) +
+                                             dtau * dtau + dkap * dkap)) {
+                status = 4;
+                break;
+            }
+            for (c = 0; c < nv; ++c) W.v[c] += alpha * W.dv[c];
+            for (r = 0; r < mz; ++r) W.y[r] += alpha * W.dzz[r];   /* y then z contiguous */
+            for (r = 0; r < mc; ++r) W.s[r] += alpha * W.ds[r];
+            W.tau += alpha * dtau;
+            W.kap += alpha * dkap;
+        }
+    }
+    {
+        double *x = out, *y = x + nv, *z = y + p, *s = z + mc, *info = s + mc;
+        double tau = W.tau;
+        if (status == 1) {
+            for (c = 0; c < nv; ++c) x[c] = W.v[c] / tau;
+            for (c = 0; c < p; ++c) y[c] = W.y[c] / tau;
+            for (c = 0; c < mc; ++c) {
+                z[c] = W.z[c] / tau;
+                s[c] = W.s[c] / tau;
+            }
+            /* remember for a warm start */
+            memcpy(W.prev, x, sizeof(double) * nv);
+            memcpy(W.prev + nv, y, sizeof(double) * p);
+            memcpy(W.prev + nv + p, z, sizeof(double) * mc);
+            memcpy(W.prev + nv + p + mc, s, sizeof(double) * mc);
+            W.prev[nv + p + 2 * mc] = 1.0;
+        } else if (status == 2) {
+            double sc = -1.0 / dot(b, W.y, mz);
+            for (c = 0; c < nv; ++c) x[c] = 0.0;
+            for (c = 0; c < p; ++c) y[c] = W.y[c] * sc;
+            for (c = 0; c < mc; ++c) {
+                z[c] = W.z[c] * sc;
+                s[c] = 0.0;
+            }
+            W.prev[nv + p + 2 * mc] = 0.0;
+        } else {
+            if (best < HUGE_VAL) {
+                memcpy(x, W.bv, sizeof(double) * nv);
+                memcpy(y, W.by, sizeof(double) * p);
+                memcpy(z, W.bzz, sizeof(double) * mc);
+                memcpy(s, W.bss, sizeof(double) * mc);
+            } else {
+                for (c = 0; c < nv + p + 2 * mc; ++c) x[c] = 0.0;
+            }
+            W.prev[nv + p + 2 * mc] = 0.0;
+        }
+        info[0] = status;
+        info[1] = it;
+        info[2] = pobj;
+        info[3] = dobj;
+        info[4] = pres;
+        info[5] = dres;
+        info[6] = gap;
+        info[7] = W.tau / (W.kap > 0 ? W.kap : 1e-300);
+    }
+    return status;
+}
+
+/* forget the warm start */
+void gf_fast_reset(const int *st, double *work) {
+    gf_dims D;
+    gf_work W;
+    dims_of(st, &D);
+    work_of(&D, work, &W);
+    W.prev[D.nv + D.p + 2 * D.mc] = 0.0;
+}
+
+
+/* ---- the allocator's check, per tick ---------------------------------------------- */
+
+/* cc layout: [0] delta (cone margin), [1] check classes present (unused), then
+ * squeeze (n), then (mu, gamma) per contact (2k).
+ * contact models (st): 0 frictionless, 1 planar point, 2 point, 3 soft elliptic,
+ * 4 soft product.  Local block check class (st): 1 a normal-force limit row. */
+
+static double tangent_term(double v, double coef) {
+    /* |v| / coef, with the limit coef = 0: 0 if v == 0 else inf */
+    if (coef > 0.0) return fabs(v) / coef;
+    return v == 0.0 ? 0.0 : HUGE_VAL;
+}
+
+/* cone margins f_n - h(x_i) (k) of x, in the (safety-scaled) exact cones */
+void gf_fast_margins(const int *st, const double *cc, const double *x, double *out) {
+    gf_dims D;
+    int c;
+    dims_of(st, &D);
+    for (c = 0; c < D.k; ++c) {
+        const int *ci = D.con + 4 * c;
+        const double *xi = x + ci[0];
+        double mu = cc[2 + D.n + 2 * c], ga = cc[3 + D.n + 2 * c], h = 0.0, fn = x[ci[3]];
+        switch (ci[2]) {
+        case 0: h = 0.0; break;
+        case 1: h = tangent_term(xi[0], mu); break;
+        case 2: {
+            double t = sqrt(xi[0] * xi[0] + xi[1] * xi[1]);
+            h = tangent_term(t, mu);
+            break;
+        }
+        case 3: {
+            double t = sqrt(xi[0] * xi[0] + xi[1] * xi[1]);
+            double a = tangent_term(t, mu), b = tangent_term(xi[3], ga);
+            h = (isinf(a) || isinf(b)) ? HUGE_VAL : sqrt(a * a + b * b);
+            break;
+        }
+        default: {
+            double t = sqrt(xi[0] * xi[0] + xi[1] * xi[1]);
+            double a = tangent_term(t, mu), b = tangent_term(xi[3], ga);
+            h = a > b ? a : b;
+        }
+        }
+        out[c] = fn - h;
+    }
+}
+
+/* the allocator's residuals at x (n): res = [wrench, range, cone, normal, torque, budget],
+ * margins (k); returns the largest (inf if x is not finite) */
+double gf_fast_check(const int *st, const double *cst, const double *cc, const double *data,
+                     const double *x, double *res, double *margins) {
+    gf_dims D;
+    gf_data X;
+    int i, j, r, c;
+    double wr = 0.0, rg = 0.0, cone, nrm = 0.0, trq = 0.0, bud = 0.0, mm = HUGE_VAL, worst;
+    dims_of(st, &D);
+    data_of(&D, data, &X);
+    for (c = 0; c < D.n; ++c)
+        if (!isfinite(x[c])) {
+            for (i = 0; i < 6; ++i) res[i] = HUGE_VAL;
+            for (i = 0; i < D.k; ++i) margins[i] = -HUGE_VAL;
+            return HUGE_VAL;
+        }
+    for (i = 0; i < D.p; ++i) {
+        double t = fabs(dot(X.E + i * D.n, x, D.n) - (i < D.d ? X.bE[i] : 0.0));
+        if (i < D.d) { if (t > wr) wr = t; }
+        else if (t > rg) rg = t;
+    }
+    gf_fast_margins(st, cc, x, margins);
+    for (i = 0; i < D.k; ++i) if (margins[i] < mm) mm = margins[i];
+    cone = cc[0] - mm;
+    if (cone != cone) cone = HUGE_VAL;
+    else if (cone < 0.0) cone = 0.0;
+    for (j = 0; j < D.nb; ++j) {
+        const int *b = D.blk + 6 * j;
+        int q = b[1], ct = b[2], r0 = b[3], dim = ct >= 0 ? D.con[4 * ct + 1] : 0;
+        const double *a = cst + b[4];
+        if (b[5] != 1 || ct < 0) continue;
+        for (r = 0; r < q; ++r) {
+            double t = -X.hl[r0 + r];
+            for (c = 0; c < dim; ++c) t += a[r * dim + c] * x[D.con[4 * ct] + c];
+            if (t > nrm) nrm = t;
+        }
+    }
+    for (i = 0; i < D.ng; ++i) {
+        double t = dot(X.Ug + i * D.n, x, D.n) - X.hg[i];
+        if (D.gcls[i] == 3 && t > trq) trq = t;
+        if (D.gcls[i] == 4 && t > bud) bud = t;
+    }
+    res[0] = wr; res[1] = rg; res[2] = cone; res[3] = nrm; res[4] = trq; res[5] = bud;
+    worst = wr;
+    for (i = 1; i < 6; ++i) if (res[i] > worst) worst = res[i];
+    if (!isfinite(worst)) worst = HUGE_VAL;
+    return worst;
+}
+
+/* track's default reference: q = -W (G^+ w + squeeze) with G = E[:d], w = bE[:d];
+ * G^+ w = G'(G G')^-1 w by a Cholesky factorisation (work: d*d + d).  0 if G G' is not
+ * numerically positive definite (the caller then computes G^+ itself). */
+int gf_fast_track_ref(const int *st, const double *cc, double *data, double *work,
+                      double *xref) {
+    gf_dims D;
+    gf_data X;
+    int d, n, i, j, l;
+    double *A = work, *u;
+    dims_of(st, &D);
+    data_of(&D, data, &X);
+    d = D.d; n = D.n;
+    u = A + d * d;
+    for (i = 0; i < d; ++i)
+        for (j = 0; j <= i; ++j) A[i * d + j] = dot(X.E + i * n, X.E + j * n, n);
+    for (i = 0; i < d; ++i) {
+        for (j = 0; j <= i; ++j) {
+            double s = A[i * d + j];
+            for (l = 0; l < j; ++l) s -= A[i * d + l] * A[j * d + l];
+            if (i == j) {
+                if (!(s > 1e-13 * (1.0 + A[i * d + i]))) return 0;
+                A[i * d + i] = sqrt(s);
+            } else {
+                A[i * d + j] = s / A[j * d + j];
+            }
+        }
+    }
+    for (i = 0; i < d; ++i) {
+        double s = X.bE[i];
+        for (l = 0; l < i; ++l) s -= A[i * d + l] * u[l];
+        u[i] = s / A[i * d + i];
+    }
+    for (i = d - 1; i >= 0; --i) {
+        double s = u[i];
+        for (l = i + 1; l < d; ++l) s -= A[l * d + i] * u[l];
+        u[i] = s / A[i * d + i];
+    }
+    for (j = 0; j < n; ++j) {
+        double s = cc[2 + j];
+        for (i = 0; i < d; ++i) s += X.E[i * n + j] * u[i];
+        xref[j] = s;
+        ((double *)X.q)[j] = -X.Pd[j] * s;
+    }
+    return 1;
+}
+
+/* ---- one tick and many ------------------------------------------------------------ */
+
+/* flags: 1 compute track's default reference (q and xref from G, w, squeeze).
+ * chk (out): res (6), worst, then margins (k), then xref (n).
+ * Returns the solve status, or 5 if the default reference could not be formed. */
+int gf_fast_tick(const int *st, const double *cst, const double *cc, double *data,
+                 double *work, const double *settings, double *out, double *chk, int flags) {
+    gf_dims D;
+    int status;
+    dims_of(st, &D);
+    if (flags & 1) {
+        if (!gf_fast_track_ref(st, cc, data, out + D.nv + D.p + 2 * D.mc + 8,
+                               chk + 7 + D.k))
+            return 5;
+    }
+    status = gf_fast_solve(st, cst, data, work, settings, out);
+    if (status == 1)
+        chk[6] = gf_fast_check(st, cst, cc, data, out, chk, chk + 7);
+    return status;
+}
+
+/* nt ticks in a loop: G (d x n) from Gs + i * gstride (gstride 0: one G for all), w from
+ * ws + i * d; x into xs + i * n; status, iterations and the check's worst residual per
+ * tick into stat (3 per tick).  Warm starts follow settings[7]. */
+void gf_fast_many(const int *st, const double *cst, const double *cc, double *data,
+                  double *work, const double *settings, double *out, double *chk,
+                  int flags, int nt, const double *Gs, int gstride, const double *ws,
+                  double *xs, double *stat) {
+    gf_dims D;
+    int i, c;
+    double *E = data, *bE;
+    dims_of(st, &D);
+    bE = data + D.p * D.n;
+    for (i = 0; i < nt; ++i) {
+        int status;
+        if (i == 0 || gstride) memcpy(E, Gs + (long)i * gstride, sizeof(double) * D.d * D.n);
+        memcpy(bE, ws + (long)i * D.d, sizeof(double) * D.d);
+        status = gf_fast_tick(st, cst, cc, data, work, settings, out, chk, flags);
+        for (c = 0; c < D.n; ++c) xs[(long)i * D.n + c] = status == 1 ? out[c] : NAN;
+        stat[3 * i] = status;
+        stat[3 * i + 1] = out[D.nv + D.p + 2 * D.mc + 1];
+        stat[3 * i + 2] = status == 1 ? chk[6] : HUGE_VAL;
+    }
+}
