@@ -34,7 +34,7 @@ from ..errors import InfeasibleWrench, ShapeError, SolverError
 __all__ = ["ForceBatch", "solve_many"]
 
 #: ``ForceBatch.status`` values by the fast backend's status code.
-_CODES = {1: "optimal", 2: "infeasible", 3: "failed", 4: "failed", 5: "failed"}
+_CODES = {1: "optimal", 2: "infeasible", 3: "failed", 4: "failed", 5: "failed", 6: "optimal"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -114,8 +114,9 @@ def solve_many(alloc: Any, G: Any, W: Any) -> ForceBatch:
     if loop is not None and getattr(backend, "_fused_ok", False):
         X, code, its, worst, tol = loop(Ga, Wa, alloc.tol)
         status = np.array([_CODES.get(int(c), "failed") for c in code], dtype=object)
-        status[(code == 1) & ~(worst <= tol)] = "failed"
-        return ForceBatch(X, status.astype(str), its, np.where(code == 1, worst, np.inf), tol,
+        ok = status == "optimal"
+        status[ok & ~(worst <= tol)] = "failed"
+        return ForceBatch(X, status.astype(str), its, np.where(ok, worst, np.inf), tol,
                           alloc.backend_name, time.perf_counter() - t0)
     T, n = Wa.shape[0], alloc.problem.n
     X = np.full((T, n), np.nan)

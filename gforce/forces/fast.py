@@ -43,10 +43,17 @@ the previous tick's solution pushed back into the interior of the cones
 (by ``warm_shift`` times the identity), instead of the cold-start least-squares
 point.
 
-Options: ``tol`` (gap and feasibility tolerance, default 1e-10), ``max_iter``
-(60), ``warm_start`` (True), ``warm_shift`` (1e-2, relative to the data's scale),
-``refine`` (iterative-refinement steps, 2), ``cache_dir`` (path),
+Options: ``tol`` (gap and feasibility tolerance, relative, default 1e-11),
+``max_iter`` (60), ``warm_start`` (True), ``warm_shift`` (1e-2, relative to
+``1 + ||b||``), ``refine`` (at most this many iterative-refinement steps per
+solve, 4), ``static_reg`` (1e-8, relative), ``cache_dir`` (path),
 ``compile_timeout`` (s).
+
+Statuses: ``"solved"``; ``"solved_reduced"`` when the iterations stalled (an
+iteration limit, or no further progress in floating point) with the best
+iterate within 1e3 times ``tol`` -- still checked by the allocator like any
+answer; ``"primal_infeasible"``; otherwise the tick fails
+(:class:`~gforce.errors.SolverError`).
 
 >>> import tempfile
 >>> import numpy as np
@@ -73,8 +80,8 @@ from typing import Any
 import numpy as np
 
 from .. import _cbuild
-from ..errors import BackendError, ValidationError
 from ..cones import ContactModel
+from ..errors import BackendError, ValidationError
 from .backend import FAILED, INFEASIBLE, OPTIMAL, Backend, RawResult
 from .problem import _F64, TickData
 from .solution import ForceSolution
@@ -88,13 +95,17 @@ _C_FILE = "fast_solver.c"
 _COMPONENT = "fast"
 _LIB = "libgforce_fast.so"
 _STATUS = {1: "solved", 2: "primal_infeasible", 3: "max_iterations", 4: "numerical_error",
-           5: "no_default_reference"}
+           5: "no_default_reference", 6: "solved_reduced"}
+#: Codes of a returned solution: solved, or stalled within 1e3 times the tolerance.
+_SOLVED = (1, 6)
 _INFO = 8
 _MAXD = 8
 _MODEL_CODE = {ContactModel.FRICTIONLESS: 0, ContactModel.PLANAR_FRICTIONLESS: 0,
                ContactModel.PLANAR_POINT_WITH_FRICTION: 1,
                ContactModel.POINT_WITH_FRICTION: 2}
-_CHECK_KEYS = ("wrench", "range", "cone", "normal", "torque", "budget")
+#: The solver's infeasibility test ||A^T z|| <= eps |b^T z| (a loose test is safe: the
+#: allocator verifies every certificate independently before it raises).
+_EPS_INF = 1e-7
 _P = ctypes.c_void_p
 
 
@@ -188,7 +199,6 @@ class FastStructure:
         blocks: list[tuple[int, int, int, list[int], int]] = []  # kind, q, contact, rows, cls
         globals_: list[tuple[int, int]] = []                    # layout row, class
         r = n_eq
-        fnorm = set()
         nlin_end = lay.torque_rows.start - k * ((p.f_min is not None) + (p.f_max is not None))
         fnorm = set(range(nlin_end, lay.torque_rows.start))
         torque = set(range(lay.torque_rows.start, lay.torque_rows.stop))
@@ -301,8 +311,9 @@ class FastBackend(Backend):
 
     name = "fast"
     exact = True
-    defaults = {"tol": 1e-10, "max_iter": 60, "warm_start": True, "warm_shift": 1e-2,
-                "refine": 4, "static_reg": 1e-8, "cache_dir": None, "compile_timeout": _cbuild.DEFAULT_TIMEOUT}
+    defaults = {"tol": 1e-11, "max_iter": 60, "warm_start": True, "warm_shift": 1e-2,
+                "refine": 4, "static_reg": 1e-8, "cache_dir": None,
+                "compile_timeout": _cbuild.DEFAULT_TIMEOUT}
 
     @classmethod
     def available(cls) -> None:
@@ -333,7 +344,7 @@ class FastBackend(Backend):
         self.layout = lay = problem.layout()
         self.structure = S = FastStructure(problem, lay, lib)
         tol = float(o["tol"])
-        S.settings[:] = (o["max_iter"], tol, tol, tol, 1e-9, o["static_reg"], rf, 0.0, ws)
+        S.settings[:] = (o["max_iter"], tol, tol, tol, _EPS_INF, o["static_reg"], rf, 0.0, ws)
         self._warm_opt = o["warm_start"]
         self._shift = float(ws)
         ptr = lambda a: a.ctypes.data  # noqa: E731
@@ -432,9 +443,9 @@ class FastBackend(Backend):
         it = int(out[self._info_at + 1])
         n = self._n
         self._last_ok = code == 1
-        if code == 1:
+        if code in _SOLVED:
             return RawResult(OPTIMAL, out[:n].copy(), float(out[n]) if self._aux else None,
-                             "solved", it, elapsed)
+                             _STATUS[code], it, elapsed)
         status = _STATUS[code]
         if code == 2:
             return RawResult(INFEASIBLE, solver_status=status, iterations=it,
@@ -495,7 +506,7 @@ class FastBackend(Backend):
         t0 = clock()
         code = self._tick_fn(*self._ptrs, flags)
         t1 = clock()
-        if code != 1:
+        if code != 1 and code != 6:
             self._last_ok = False
             return None
         wl = wc.tolist()
@@ -504,7 +515,7 @@ class FastBackend(Backend):
         if not chk[6] <= tol:
             self._last_ok = False
             return None
-        self._last_ok = True
+        self._last_ok = code == 1
         out = S.out
         n = self._n
         r = chk[:6].tolist()
@@ -516,7 +527,7 @@ class FastBackend(Backend):
             out[:n].copy(), chk[7:7 + self._k].copy(),
             {"wrench": r[0], "range": r[1], "cone": r[2], "normal": r[3], "torque": r[4],
              "budget": r[5]},
-            int(out[self._info_at + 1]), t1 - t0, clock() - t_start, "fast", "solved", tol,
+            int(out[self._info_at + 1]), t1 - t0, clock() - t_start, "fast", _STATUS[code], tol,
             float(out[n]) if self._aux else None, self.problem, tick)
 
     def solve_many(self, G: np.ndarray, W: np.ndarray, check_tol: float
@@ -546,7 +557,7 @@ class FastBackend(Backend):
         self._G_key = None          # the loop overwrote the data buffer's G
         code = stat[:, 0].astype(int)
         tol = check_tol * (1.0 + np.abs(W).max(axis=1))
-        bad = (code != 1) | ~(stat[:, 2] <= tol)
+        bad = ~np.isin(code, _SOLVED) | ~(stat[:, 2] <= tol)
         X[bad] = np.nan
         return X, code, stat[:, 1].astype(int), stat[:, 2], tol
 

@@ -37,6 +37,15 @@
 
 #define GF_FAST_ABI 1
 #define MAXD 8            /* largest contact dimension */
+#ifndef GF_REDUCED
+#define GF_REDUCED 1e3
+#endif
+#ifndef GF_EPS_INF_STALL
+#define GF_EPS_INF_STALL 1e-4
+#endif
+#ifndef GF_REFINE_EPS
+#define GF_REFINE_EPS 1e-15
+#endif
 #ifndef GF_REFINE_T
 #define GF_REFINE_T 1
 #endif
@@ -814,7 +823,7 @@ static void kkt_solve(const gf_dims *D, const gf_data *X, gf_work *W, int ident,
         en = nrminf(W->ex, nv);
         t = nrminf(W->ez, mz);
         if (t > en) en = t;
-        if (en <= 1e-15 * (1.0 + bn) || !(en < prev)) break;
+        if (en <= GF_REFINE_EPS * (1.0 + bn) || !(en < prev)) break;
         prev = en;
         if (D->dense) dense_solve(D, W, W->ex, W->ez, W->cx, W->cz);
         else reduced_solve(D, W, ident, W->ex, W->ez, W->cx, W->cz);
@@ -835,7 +844,8 @@ static void kkt_solve(const gf_dims *D, const gf_data *X, gf_work *W, int ident,
  *             [6] gap, [7] tau/kappa
  * out: x, aux (nv) | y (p) | z (mc) | s (mc) | info (8)
  * status: 1 solved, 2 primal infeasible (y, z: A'z = 0, b'z = -1), 3 iteration limit,
- *         4 numerical trouble (the best iterate is returned) */
+ *         4 numerical trouble (the best iterate is returned), 6 stalled (iteration limit or
+ *         numerical trouble) with the best iterate within GF_REDUCED times the tolerance */
 int gf_fast_solve(const int *st, const double *cst, const double *data, double *work,
                   const double *settings, double *out) {
     gf_dims D;
@@ -906,7 +916,7 @@ int gf_fast_solve(const int *st, const double *cst, const double *data, double *
     }
 
     for (it = 0;; ++it) {
-        double tau = W.tau, kap = W.kap, vpv = 0.0, qv, bz, sz, mu, nAz;
+        double tau = W.tau, kap = W.kap, vpv = 0.0, qv, bz, sz, mu, nAz, nAv, nPv;
         /* residuals: rx = P v + A'z + q tau, rz = A v + s - b tau, rt = q'v + b'z + kap + v'Pv/tau */
         atmul(&D, &X, cst, W.y, W.rx);  /* z vector (y, zl, zg) is contiguous */
         nAz = nrminf(W.rx, nv);
@@ -915,6 +925,12 @@ int gf_fast_solve(const int *st, const double *cst, const double *data, double *
             W.rx[c] += X.Pd[c] * W.v[c] + X.q[c] * tau;
         }
         amul(&D, &X, cst, W.v, W.rz);
+        nAv = nrminf(W.rz, mz);
+        nPv = 0.0;
+        for (c = 0; c < nv; ++c) {
+            double t = fabs(X.Pd[c] * W.v[c]);
+            if (t > nPv) nPv = t;
+        }
         for (r = 0; r < p; ++r) W.rz[r] -= b[r] * tau;
         for (r = 0; r < mc; ++r) W.rz[p + r] += W.s[r] - b[p + r] * tau;
         qv = dot(X.q, W.v, nv);
@@ -933,7 +949,9 @@ int gf_fast_solve(const int *st, const double *cst, const double *data, double *
         dres = nrminf(W.rx, nv) / tau;
         {
             double m = fabs(pobj) < fabs(dobj) ? fabs(pobj) : fabs(dobj);
-            double scale_p = 1.0 + nb, scale_d = 1.0 + nq;
+            /* residuals relative to the largest term of their equation (as Clarabel) */
+            double scale_p = fmax(1.0, fmax(nb, fmax(nAv, nrminf(W.s, mc)) / tau));
+            double scale_d = fmax(1.0, fmax(nq, fmax(nAz, nPv) / tau));
             double meas, sc = m > 1.0 ? m : 1.0;
             if (pres <= eps_feas * scale_p && dres <= eps_feas * scale_d &&
                 (gap <= eps_abs || gap <= eps_rel * m) && sz / (tau * tau) <= eps_abs + eps_rel * sc) {
@@ -954,8 +972,8 @@ int gf_fast_solve(const int *st, const double *cst, const double *data, double *
             }
         }
 #ifdef GF_DEBUG
-        fprintf(stderr, "it %2d pobj %.10e dobj %.10e pres %.2e dres %.2e gap %.2e tau %.2e kap %.2e sz %.2e\n",
-                it, pobj, dobj, pres, dres, gap, tau, kap, sz);
+        fprintf(stderr, "it %2d pobj %.10e dobj %.10e pres %.2e dres %.2e gap %.2e tau %.2e kap %.2e sz %.2e cert %.2e bz %.2e\n",
+                it, pobj, dobj, pres, dres, gap, tau, kap, sz, nAz / fabs(bz), bz);
 #endif
         /* primal infeasibility: b'z < 0 and A'z ~ 0 (z in K* throughout) */
         if (bz < 0.0 && nAz <= eps_inf * (-bz) && tau < kap) {
@@ -983,10 +1001,6 @@ int gf_fast_solve(const int *st, const double *cst, const double *data, double *
             double c2 = dot(b, W.z2, mz);
             for (c = 0; c < nv; ++c) c2 += (X.q[c] + 2.0 * X.Pd[c] * W.v[c] / tau) * W.x2[c];
             denom = c2 - kap / tau - xpx;
-#ifdef GF_DEBUG
-            fprintf(stderr, "   x2 %.2e z2 %.2e c2 %.3e denom %.3e haa %.3e wv %.2e lam %.2e S00 %.2e\n", nrminf(W.x2, nv), nrminf(W.z2, mz), c2, denom, W.haa, nrminf(W.wv, mc), nrminf(W.lam, mc), W.Sd[0]);
-            { int ii; for (ii = 0; ii < D.nc; ++ii) fprintf(stderr, " %.2e", W.Sd[ii]); fprintf(stderr, "\n"); }
-#endif
             rt = qv + bz + kap + vpv / tau;
             sigma = 0.0;
             aa = 0.0;
@@ -1049,18 +1063,6 @@ int gf_fast_solve(const int *st, const double *cst, const double *data, double *
             if (dkap < 0.0 && -kap / dkap < alpha) alpha = -kap / dkap;
             alpha *= 0.99;
             if (alpha > 1.0) alpha = 1.0;
-#ifdef GF_DEBUG
-            fprintf(stderr, "   aff %.3e sigma %.3e alpha %.3e dtau %.3e\n", aa, sigma, alpha, dtau);
-            {
-                double e1 = 0, e2 = 0, e3 = 0;
-                amul(&D, &X, cst, W.dv, W.t4);
-                for (r = 0; r < p; ++r) { double t = fabs(W.t4[r] - b[r] * dtau + (1 - sigma) * W.rz[r]); if (t > e1) e1 = t; }
-                for (r = 0; r < mc; ++r) { double t = fabs(W.t4[p + r] + W.ds[r] - b[p + r] * dtau + (1 - sigma) * W.rz[p + r]); if (t > e2) e2 = t; }
-                atmul(&D, &X, cst, W.dzz, W.t3);
-                for (c = 0; c < nv; ++c) { double t = fabs(W.t3[c] + X.Pd[c] * W.dv[c] + X.q[c] * dtau + (1 - sigma) * W.rx[c]); if (t > e3) e3 = t; }
-                fprintf(stderr, "   lin residuals: eq %.2e cone %.2e dual %.2e  |dv| %.2e |dz| %.2e\n", e1, e2, e3, nrminf(W.dv, nv), nrminf(W.dzz, mz));
-            }
-#endif
             if (!(alpha > 1e-12) || !isfinite(dot(W.dv, W.dv, nv) + dot(W.dzz, W.dzz, mz) +
                                              dtau * dtau + dkap * dkap)) {
                 status = 4;
@@ -1072,6 +1074,16 @@ int gf_fast_solve(const int *st, const double *cst, const double *data, double *
             W.tau += alpha * dtau;
             W.kap += alpha * dkap;
         }
+    }
+    if (status == 3 || status == 4) {
+        /* stalled with tau -> 0: a looser Farkas test on the last iterate (the
+         * allocator verifies every certificate independently before it raises) */
+        double bz = dot(b, W.y, mz);
+        atmul(&D, &X, cst, W.y, W.rt1);
+        if (bz < 0.0 && W.tau < 1e-3 * W.kap && nrminf(W.rt1, nv) <= GF_EPS_INF_STALL * (-bz))
+            status = 2;
+        else if (best <= GF_REDUCED * (eps_feas > eps_rel ? eps_feas : eps_rel))
+            status = 6;     /* stalled within GF_REDUCED times the tolerance: the best iterate */
     }
     {
         double *x = out, *y = x + nv, *z = y + p, *s = z + mc, *info = s + mc;
@@ -1288,7 +1300,7 @@ int gf_fast_tick(const int *st, const double *cst, const double *cc, double *dat
             return 5;
     }
     status = gf_fast_solve(st, cst, data, work, settings, out);
-    if (status == 1)
+    if (status == 1 || status == 6)
         chk[6] = gf_fast_check(st, cst, cc, data, out, chk, chk + 7);
     return status;
 }
@@ -1310,9 +1322,10 @@ void gf_fast_many(const int *st, const double *cst, const double *cc, double *da
         if (i == 0 || gstride) memcpy(E, Gs + (long)i * gstride, sizeof(double) * D.d * D.n);
         memcpy(bE, ws + (long)i * D.d, sizeof(double) * D.d);
         status = gf_fast_tick(st, cst, cc, data, work, settings, out, chk, flags);
-        for (c = 0; c < D.n; ++c) xs[(long)i * D.n + c] = status == 1 ? out[c] : NAN;
+        for (c = 0; c < D.n; ++c)
+            xs[(long)i * D.n + c] = (status == 1 || status == 6) ? out[c] : NAN;
         stat[3 * i] = status;
         stat[3 * i + 1] = out[D.nv + D.p + 2 * D.mc + 1];
-        stat[3 * i + 2] = status == 1 ? chk[6] : HUGE_VAL;
+        stat[3 * i + 2] = (status == 1 || status == 6) ? chk[6] : HUGE_VAL;
     }
 }
