@@ -885,6 +885,8 @@ def test_one_tolerance_option_in_every_backend(backend):
         assert st.tol_gap_abs == st.tol_gap_rel == st.tol_feas == 1e-7
     elif backend == "cvxpy":
         assert b.solver_options == {"tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7, "tol_feas": 1e-7}
+    elif backend == "fast":         # gap (absolute, relative) and feasibility
+        assert b.structure.settings[1:4].tolist() == [1e-7] * 3
     else:
         a.solve(g.G, np.zeros(6))
         assert b.tol == 1e-7 and b._model.settings["primal_tol"] == 1e-7   # daqp's own

@@ -14,7 +14,7 @@ end that way has NaN forces and says why in ``status``.
 >>> from gforce.forces import ForceAllocator, ForceProblem
 >>> g = Grasp.from_contacts([[1, 0, 0], [-1, 0, 0], [0, 1, 0]],
 ...                         [[1, 0, 0], [-1, 0, 0], [0, 1, 0]], "point", mu=0.6)
->>> alloc = ForceAllocator(ForceProblem.from_grasp(g, "track", squeeze=2.0))
+>>> alloc = ForceAllocator(ForceProblem.from_grasp(g, "track", squeeze=2.0, f_max=10.0))
 >>> W = np.zeros((3, 6)); W[:, 2] = [-1.0, -2.0, -50.0]      # the last needs too much
 >>> batch = alloc.solve_many(g.G, W)
 >>> batch.status.tolist(), bool(np.isnan(batch.x[2]).all())
