@@ -40,11 +40,11 @@ ticks in one C loop (:meth:`~gforce.forces.allocator.ForceAllocator.solve_many`)
 
 Warm start (option ``warm_start``, default True): the next tick starts from
 the previous tick's solution pushed back into the interior of the cones
-(by ``warm_shift`` times the identity), instead of the cold-start least-squares
+(by ``warm_shift (1 + ||b||)`` times the identity), instead of the cold-start least-squares
 point.
 
 Options: ``tol`` (gap and feasibility tolerance, relative, default 1e-11),
-``max_iter`` (60), ``warm_start`` (True), ``warm_shift`` (1e-2, relative to
+``max_iter`` (60), ``warm_start`` (True), ``warm_shift`` (1e-4, relative to
 ``1 + ||b||``), ``refine`` (at most this many iterative-refinement steps per
 solve, 4), ``static_reg`` (1e-8, relative), ``cache_dir`` (path),
 ``compile_timeout`` (s).
@@ -136,7 +136,8 @@ class _Lib:
                  None),
                 ("gf_fast_check", [_P] * 7, ctypes.c_double),
                 ("gf_fast_margins", [_P] * 4, None),
-                ("gf_fast_reset", [_P] * 2, None)):
+                ("gf_fast_reset", [_P] * 2, None),
+                ("gf_fast_tick_packed", [_P], ctypes.c_int)):
             fn = getattr(L, name)
             fn.argtypes = args
             fn.restype = res
@@ -292,8 +293,8 @@ class FastStructure:
         self.g_rows = g_rows
         self.work = np.zeros(lib.fast_work_size(self.st.ctypes.data))
         self.out = np.zeros(nv + pe + 2 * self.mc + _INFO + d * d + d)
-        self.chk = np.zeros(7 + k + n)
-        self.settings = np.zeros(9)
+        self.chk = np.zeros(8 + k + n)
+        self.settings = np.zeros(11)
 
 
 class FastBackend(Backend):
@@ -311,7 +312,7 @@ class FastBackend(Backend):
 
     name = "fast"
     exact = True
-    defaults = {"tol": 1e-11, "max_iter": 60, "warm_start": True, "warm_shift": 1e-2,
+    defaults = {"tol": 1e-11, "max_iter": 60, "warm_start": True, "warm_shift": 1e-4,
                 "refine": 4, "static_reg": 1e-8, "cache_dir": None,
                 "compile_timeout": _cbuild.DEFAULT_TIMEOUT}
 
@@ -344,13 +345,17 @@ class FastBackend(Backend):
         self.layout = lay = problem.layout()
         self.structure = S = FastStructure(problem, lay, lib)
         tol = float(o["tol"])
-        S.settings[:] = (o["max_iter"], tol, tol, tol, _EPS_INF, o["static_reg"], rf, 0.0, ws)
+        S.settings[:] = (o["max_iter"], tol, tol, tol, _EPS_INF, o["static_reg"], rf, 0.0, ws,
+                         0.0, 0.0)
         self._warm_opt = o["warm_start"]
         self._shift = float(ws)
         ptr = lambda a: a.ctypes.data  # noqa: E731
         self._ptrs = (ptr(S.st), ptr(S.cst), ptr(S.cc), ptr(S.data), ptr(S.work),
                       ptr(S.settings), ptr(S.out), ptr(S.chk))
         self._tick_fn = lib.fast_tick
+        self._packed = (ctypes.c_void_p * 8)(*self._ptrs)
+        self._packed_fn = lib.fast_tick_packed
+        self._packed_arg = ctypes.cast(self._packed, ctypes.c_void_p)
         self._solve_fn = lib.fast_solve
         n, m, d = problem.n, problem.m, problem.d
         self._n, self._d, self._k = n, d, problem.k
@@ -380,7 +385,9 @@ class FastBackend(Backend):
         self._J_default = problem.J_h
         self._shape_G, self._shape_w, self._shape_x = (d, n), (d,), (n,)
         self._q = S.q[:n]
-        self._xr_at = 7 + self._k
+        self._xr_at = 8 + self._k
+        self._flags = -1.0
+        self._tol = None
         self._zeros_m = np.zeros(m)
         self._frr = problem.G_full_row_rank
         self._check_mapping()
@@ -474,23 +481,19 @@ class FastBackend(Backend):
         clock = time.perf_counter
         t_start = clock()
         key = G.tobytes()
-        if key != self._G_key:
-            v = G.reshape(-1)
-            if not math.isfinite(v @ v):
-                return None
+        if key != self._G_key:          # finiteness is checked in C, every tick
             Gc = G.copy()
             Gc.setflags(write=False)
             self._G[...] = Gc
             self._G_copy, self._G_key = Gc, key
         wc = w.copy()
-        if not math.isfinite(wc @ wc):
-            return None
         self._w[...] = wc
-        flags = 0
+        S = self.structure
+        flags = 0.0
         xr = None
         if self._track:
             if x_ref is None:
-                flags = 1
+                flags = 1.0
             else:
                 if (type(x_ref) is not np.ndarray or x_ref.dtype is not _F64
                         or x_ref.shape != self._shape_x):
@@ -501,34 +504,34 @@ class FastBackend(Backend):
                 np.multiply(self._negw, xr, out=self._q)
         elif x_ref is not None:
             return None
-        S = self.structure
-        S.settings[7] = 1.0 if (self._warm_opt and self._last_ok) else 0.0
+        st = S.settings
+        if flags != self._flags or check_tol != self._tol:
+            st[9] = self._flags = flags
+            st[10] = self._tol = check_tol
+        st[7] = 1.0 if (self._warm_opt and self._last_ok) else 0.0
         t0 = clock()
-        code = self._tick_fn(*self._ptrs, flags)
+        code = self._packed_fn(self._packed_arg)
         t1 = clock()
         if code != 1 and code != 6:
             self._last_ok = False
-            return None
-        wl = wc.tolist()
-        tol = check_tol * (1.0 + max(max(wl), -min(wl)))
-        chk = S.chk
-        if not chk[6] <= tol:
-            self._last_ok = False
+            if code == 7:
+                self._G_key = None      # not finite: the ordinary path names the argument
             return None
         self._last_ok = code == 1
-        out = S.out
+        chk = S.chk
+        r = chk[:8].tolist()
         n = self._n
-        r = chk[:6].tolist()
+        out = S.out
         if flags:
             xr = chk[self._xr_at:self._xr_at + n].copy()
         tick = TickData(self._G_copy, wc, self._J_default, None, xr, self._zeros_m, None,
                         self._frr, None)
         return ForceSolution._make(
-            out[:n].copy(), chk[7:7 + self._k].copy(),
+            out[:n].copy(), chk[8:8 + self._k].copy(),
             {"wrench": r[0], "range": r[1], "cone": r[2], "normal": r[3], "torque": r[4],
              "budget": r[5]},
-            int(out[self._info_at + 1]), t1 - t0, clock() - t_start, "fast", _STATUS[code], tol,
-            float(out[n]) if self._aux else None, self.problem, tick)
+            int(out[self._info_at + 1]), t1 - t0, clock() - t_start, "fast", _STATUS[code],
+            r[7], float(out[n]) if self._aux else None, self.problem, tick)
 
     def solve_many(self, G: np.ndarray, W: np.ndarray, check_tol: float
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -49,6 +49,9 @@
 #ifndef GF_REFINE_T
 #define GF_REFINE_T 1
 #endif
+#ifndef GF_REFINE_C
+#define GF_REFINE_C 8
+#endif
 #ifndef GF_REFINE_A
 #define GF_REFINE_A 0
 #endif
@@ -823,6 +826,9 @@ static void kkt_solve(const gf_dims *D, const gf_data *X, gf_work *W, int ident,
         en = nrminf(W->ex, nv);
         t = nrminf(W->ez, mz);
         if (t > en) en = t;
+#ifdef GF_DEBUG
+        fprintf(stderr, "      refine %d: residual %.2e (rhs %.2e)\n", it, en, bn);
+#endif
         if (en <= GF_REFINE_EPS * (1.0 + bn) || !(en < prev)) break;
         prev = en;
         if (D->dense) dense_solve(D, W, W->ex, W->ez, W->cx, W->cz);
@@ -839,7 +845,8 @@ static void kkt_solve(const gf_dims *D, const gf_data *X, gf_work *W, int ident,
 
 /* settings: [0] max_iter, [1] eps_abs, [2] eps_rel, [3] eps_feas, [4] eps_inf,
  *           [5] static regularisation, [6] refinement steps, [7] warm start (0/1),
- *           [8] warm start's shift into the interior, relative to 1 + ||b||
+ *           [8] warm start's shift into the interior, relative to 1 + ||b||,
+ *           [9], [10] (gf_fast_tick_packed) the tick's flags and the check's tolerance
  * info (out): [0] status, [1] iterations, [2] pobj, [3] dobj, [4] pres, [5] dres,
  *             [6] gap, [7] tau/kappa
  * out: x, aux (nv) | y (p) | z (mc) | s (mc) | info (8)
@@ -853,6 +860,7 @@ int gf_fast_solve(const int *st, const double *cst, const double *data, double *
     gf_work W;
     int max_iter = (int)settings[0], refine = (int)settings[6], warm = (int)settings[7];
     int refine_t = GF_REFINE_T < refine ? GF_REFINE_T : refine, refine_a = GF_REFINE_A < refine ? GF_REFINE_A : refine;
+    int refine_c = D.dense ? refine : (GF_REFINE_C < refine ? GF_REFINE_C : refine);
     double eps_abs = settings[1], eps_rel = settings[2], eps_feas = settings[3];
     double eps_inf = settings[4], reg = settings[5];
     int nv, p, mc, mz, it, c, r, status = 3;
@@ -1030,7 +1038,7 @@ int gf_fast_solve(const int *st, const double *cst, const double *data, double *
                 for (c = 0; c < nv; ++c) W.rhox[c] = -one_m * W.rx[c];
                 for (r = 0; r < p; ++r) W.t4[r] = -one_m * W.rz[r];
                 for (r = 0; r < mc; ++r) W.t4[p + r] = -one_m * W.rz[p + r] - W.t2[r];
-                kkt_solve(&D, &X, &W, 0, W.rhox, W.t4, W.x1, W.z1, W.z1t, pass_i == 0 ? refine_a : refine);
+                kkt_solve(&D, &X, &W, 0, W.rhox, W.t4, W.x1, W.z1, W.z1t, pass_i == 0 ? refine_a : refine_c);
                 c1 = dot(b, W.z1, mz);
                 for (c = 0; c < nv; ++c) c1 += (X.q[c] + 2.0 * X.Pd[c] * W.v[c] / tau) * W.x1[c];
                 dtau = (-one_m * rt - rctau / tau - c1) / denom;
@@ -1287,7 +1295,7 @@ int gf_fast_track_ref(const int *st, const double *cc, double *data, double *wor
 /* ---- one tick and many ------------------------------------------------------------ */
 
 /* flags: 1 compute track's default reference (q and xref from G, w, squeeze).
- * chk (out): res (6), worst, then margins (k), then xref (n).
+ * chk (out): res (6), worst, the tolerance (gf_fast_tick_packed), margins (k), xref (n).
  * Returns the solve status, or 5 if the default reference could not be formed. */
 int gf_fast_tick(const int *st, const double *cst, const double *cc, double *data,
                  double *work, const double *settings, double *out, double *chk, int flags) {
@@ -1296,12 +1304,40 @@ int gf_fast_tick(const int *st, const double *cst, const double *cc, double *dat
     dims_of(st, &D);
     if (flags & 1) {
         if (!gf_fast_track_ref(st, cc, data, out + D.nv + D.p + 2 * D.mc + 8,
-                               chk + 7 + D.k))
+                               chk + 8 + D.k))
             return 5;
     }
     status = gf_fast_solve(st, cst, data, work, settings, out);
     if (status == 1 || status == 6)
-        chk[6] = gf_fast_check(st, cst, cc, data, out, chk, chk + 7);
+        chk[6] = gf_fast_check(st, cst, cc, data, out, chk, chk + 8);
+    return status;
+}
+
+/* gf_fast_tick with its arguments packed (one pointer: the cheapest call from Python),
+ * settings[9] the flags, plus the allocator's input and output checks: the finiteness
+ * of G and w (7 if not), and worst residual <= settings[10] (1 + ||w||_inf), the
+ * tolerance written to chk[7] (8 if the check fails). */
+int gf_fast_tick_packed(void **a) {
+    const int *st = (const int *)a[0];
+    double *data = (double *)a[3], *chk = (double *)a[7];
+    const double *settings = (const double *)a[5];
+    gf_dims D;
+    int i, status;
+    double wn = 0.0, fin = 0.0;
+    dims_of(st, &D);
+    for (i = 0; i < D.d * D.n; ++i) fin += data[i] * 0.0;
+    for (i = 0; i < D.d; ++i) {
+        double t = data[D.p * D.n + i];
+        fin += t * 0.0;
+        if (fabs(t) > wn) wn = fabs(t);
+    }
+    if (fin != 0.0) return 7;           /* NaN: some entry was inf or nan */
+    status = gf_fast_tick(st, (const double *)a[1], (const double *)a[2], data,
+                          (double *)a[4], settings, (double *)a[6], chk, (int)settings[9]);
+    if (status == 1 || status == 6) {
+        chk[7] = settings[10] * (1.0 + wn);
+        if (!(chk[6] <= chk[7])) return 8;
+    }
     return status;
 }
 
