@@ -195,16 +195,88 @@ def peer_rebuilt(g: Grasp):
     return solve
 
 
-def peer_dpp(g: Grasp):
+def peer_dpp(g: Grasp, objective: str = "track"):
     x = cp.Variable(g.n)
     Gp, wp, rp = cp.Parameter((g.d, g.n)), cp.Parameter(g.d), cp.Parameter(g.n)
     pr = cp.Problem(cp.Minimize(0.5 * cp.sum_squares(x - rp)), [Gp @ x == wp] + _cvx_cones(g, x))
+    track = objective == "track"
+    rp.value = np.zeros(g.n)
 
     def solve(G, w):
-        Gp.value, wp.value, rp.value = G, w, _x_ref(g, G, w)
+        Gp.value, wp.value = G, w
+        if track:
+            rp.value = _x_ref(g, G, w)
         pr.solve(solver="CLARABEL")
         return x.value
     return solve
+
+
+def _squeeze(g: Grasp) -> np.ndarray:
+    xo = np.zeros(g.n)
+    xo[g.offsets[:-1] + np.array([c.normal_index for c in g.cones])] = SQUEEZE
+    return xo
+
+
+def peer_cvxpygen(g: Grasp, objective: str, workdir: str, name: str,
+                  tol: float | None = None):
+    """CVXPYgen + QOCOGEN: C generated for the same problem family, called directly.
+
+    The code goes to ``workdir`` (a temporary directory, never the repository) and is
+    compiled and imported as a Python extension; per tick only ``G`` (when it changed)
+    and ``w`` are written into its parameter struct and its ``solve`` is called.
+    ``track`` is generated as ``1/2 ||x - x_o^d||^2``, which on ``G x = w`` differs from
+    ``1/2 ||x - G^+ w - x_o^d||^2`` by a constant (``x . G^+ w = w . (G G^T)^-1 w``), so
+    the generated solver needs no pseudo-inverse per tick and has the same minimiser.
+    Returns ``(solve, note)`` or ``(None, why)``.
+    """
+    try:
+        from cvxpygen import cpg
+    except ImportError as exc:
+        return None, f"cvxpygen not installed ({exc})"
+    import importlib
+    import os
+    import sys
+
+    x = cp.Variable(g.n, name="x")
+    Gp, wp = cp.Parameter((g.d, g.n), name="G"), cp.Parameter(g.d, name="w")
+    xo = _squeeze(g) if objective == "track" else np.zeros(g.n)
+    pr = cp.Problem(cp.Minimize(0.5 * cp.sum_squares(x - xo)), [Gp @ x == wp] + _cvx_cones(g, x))
+    cwd = os.getcwd()
+    t0 = time.perf_counter()
+    try:
+        os.chdir(workdir)
+        cpg.generate_code(pr, code_dir=name, solver="QOCO", prefix=name, wrapper=True)
+    except Exception as exc:      # a failed generation or build: no peer row
+        return None, f"cvxpygen failed ({type(exc).__name__}: {exc})"
+    finally:
+        os.chdir(cwd)
+    if workdir not in sys.path:
+        sys.path.insert(0, workdir)
+    mod = importlib.import_module(f"{name}.cpg_module")
+    note = f"generated and built in {time.perf_counter() - t0:.0f} s"
+    try:
+        if tol is None:
+            raise AttributeError
+        mod.set_solver_abstol(tol)
+        mod.set_solver_reltol(tol)
+        note += f", QOCO abstol = reltol = {tol:g}"
+    except AttributeError:
+        note += ", QOCO's default tolerances"
+    upd = getattr(mod, f"{name}_cpg_updated")()
+    par = getattr(mod, f"{name}_cpg_params")()
+    last = [None]
+
+    def solve(G, w):
+        if G is not last[0]:
+            par.G = G.ravel(order="F").tolist()
+            upd.G = True
+            last[0] = G
+        else:
+            upd.G = False
+        par.w = w.tolist()
+        upd.w = True
+        return np.array(mod.solve(upd, par).cpg_prim.x)
+    return solve, note
 
 
 # ---------------------------------------------------------------------------
@@ -283,8 +355,14 @@ def robustness_problem(g: Grasp, objective: str) -> ForceProblem:
 
 
 def robustness(T: int, ks: list[int], backends: list[str], objectives: list[str],
-               moving: bool = False) -> dict[tuple[str, str, int], dict[str, float]]:
-    """Per cent of ticks in each :data:`STATUS_CLASSES` entry, keyed ``(backend, objective, k)``."""
+               moving: bool = False, reference: bool = False
+               ) -> dict[tuple[str, str, int], dict[str, float]]:
+    """Per cent of ticks in each :data:`STATUS_CLASSES` entry, keyed ``(backend, objective, k)``.
+
+    ``reference``: also solve every tick with clarabel (tol 1e-12) and count the ticks on
+    which the backend's objective is within 1e-9 (1 + |f|) of clarabel's (both infeasible
+    counts as agreement) -- the column ``1e-9 agree``.
+    """
     from gforce.errors import InfeasibleWrench, SolverError
 
     out: dict[tuple[str, str, int], dict[str, float]] = {}
@@ -292,7 +370,7 @@ def robustness(T: int, ks: list[int], backends: list[str], objectives: list[str]
           f"per cent; max_margin budget 3k N")
     print(f"{'backend':<10}{'objective':<16}{'k':>3}" + "".join(f"{c:>11}" for c in
                                                                    STATUS_CLASSES)
-          + f"{'iters med':>11}")
+          + f"{'iters med':>11}" + (f"{'1e-9 agree':>12}" if reference else ""))
     for b in backends:
         for obj in objectives:
             for k in ks:
@@ -309,15 +387,29 @@ def robustness(T: int, ks: list[int], backends: list[str], objectives: list[str]
                     continue
                 counts = dict.fromkeys(STATUS_CLASSES, 0)
                 its = []
+                ref = (ForceAllocator(alloc.problem, "clarabel", tol=1e-12, max_iter=200)
+                       if reference else None)
+                agree = 0
                 for G, w in zip(Gs, ws, strict=True):
+                    f_ref = None
+                    if ref is not None:
+                        try:
+                            f_ref = ref.solve(G, w).objective
+                        except InfeasibleWrench:
+                            f_ref = "infeasible"
+                        except SolverError:
+                            f_ref = "failed"
                     try:
                         sol = alloc.solve(G, w)
                     except InfeasibleWrench:
                         counts["infeasible"] += 1
+                        agree += f_ref == "infeasible"
                         continue
                     except SolverError:
                         counts["failed"] += 1
                         continue
+                    if isinstance(f_ref, float):
+                        agree += abs(sol.objective - f_ref) <= 1e-9 * (1 + abs(f_ref))
                     # a tick another backend solved (codegen's fallback) says so in .backend
                     counts["fallback" if sol.backend != b
                            else status_class(sol.solver_status)] += 1
@@ -326,8 +418,116 @@ def robustness(T: int, ks: list[int], backends: list[str], objectives: list[str]
                 out[(b, obj, k)] = pct
                 print(f"{b:<10}{obj:<16}{k:>3}" + "".join(f"{pct[c]:10.1f}%" for c in
                                                           STATUS_CLASSES)
-                      + f"{float(np.median(its)) if its else float('nan'):11.0f}")
+                      + f"{float(np.median(its)) if its else float('nan'):11.0f}"
+                      + (f"{100.0 * agree / T:11.2f}%" if reference else ""))
     return out
+
+
+# ---------------------------------------------------------------------------
+# the fast path: the fast backend against CVXPY DPP and CVXPYgen + QOCOGEN, several runs
+# ---------------------------------------------------------------------------
+def _runs_timing(name: str, fn, T: int, runs: int) -> tuple[Timing, list[Timing]]:
+    """Median over ``runs`` of the per-run medians and p99s (each run: ``timed``)."""
+    ts = [timed(name, fn, T) for _ in range(runs)]
+    return Timing(name, float(np.median([t.median for t in ts])),
+                  float(np.median([t.p99 for t in ts])), T * runs), ts
+
+
+def fast_path(T: int, runs: int, ks: list[int], batch_ticks: int) -> None:
+    """The fast backend's rows: k = ks (track), the planar hand, k = 4 min_norm, k = 4
+    with G new every tick (track and min_norm), and the batch throughput -- each against
+    CVXPY DPP and CVXPYgen + QOCOGEN generated for the same problem in this run."""
+    import tempfile
+
+    workdir = tempfile.mkdtemp(prefix="gforce-cvxpygen-")
+    g_planar, _ = planar_hand()
+    cases = [(f"k={k} track", random_grasp(k, seed=k), "track", False, 100 + k) for k in ks]
+    cases += [("planar hand track", g_planar, "track", False, 7)]
+    if 4 in ks:
+        g4 = random_grasp(4, seed=4)
+        cases += [("k=4 min_norm", g4, "min_norm", False, 104),
+                  ("k=4 moving G track", g4, "track", True, 104),
+                  ("k=4 moving G min_norm", g4, "min_norm", True, 104)]
+    print(f"\n== fast path: median / p99 over {runs} runs of {T} ticks each (each figure the "
+          f"median of the runs' medians / p99s); code generated in {workdir}")
+    peers_of: dict[tuple, tuple] = {}
+    results: dict[str, dict[str, Timing]] = {}
+    agree: dict[str, float] = {}
+    for label, g, objective, moving, seed in cases:
+        problem = ForceProblem.from_grasp(g, objective, **({"squeeze": SQUEEZE}
+                                                           if objective == "track" else {}))
+        if moving:
+            Gs, ws = moving_grasp(g, T + 50, seed)
+        else:
+            ws = trajectory(g, T + 50, seed)
+            Gs = [g.G] * len(ws)
+        key = (id(g), objective)
+        if key not in peers_of:
+            name = f"gf_{len(peers_of)}"
+            cg, note = peer_cvxpygen(g, objective, workdir, name)
+            print(f"  {label}: CVXPYgen + QOCOGEN {note}")
+            peers_of[key] = (cg, peer_dpp(g, objective))
+        cg, dpp = peers_of[key]
+        alloc = ForceAllocator(problem, "fast")
+        contenders = [("fast", lambda i, a=alloc, G=Gs, W=ws: a.solve(G[i], W[i]))]
+        if cg is not None:
+            contenders.append(("cvxpygen+qocogen", lambda i, f=cg, G=Gs, W=ws: f(G[i], W[i])))
+        contenders.append(("cvxpy DPP", lambda i, f=dpp, G=Gs, W=ws: f(G[i], W[i])))
+        res = {}
+        for cname, fn in contenders:
+            res[cname], _ = _runs_timing(f"{label} {cname}", fn, T, runs)
+        results[label] = res
+        sol = alloc.solve(Gs[7], ws[7])
+        assert sol.backend == "fast", sol.backend
+        if cg is not None:
+            agree[label] = float(np.max(np.abs(cg(Gs[7], ws[7]) - sol.x)))
+    for label, res in results.items():
+        peer = res.get("cvxpygen+qocogen") or res["cvxpy DPP"]
+        print_table(f"{label} (speed-up against {peer.name.split(' ', 2)[-1]})",
+                    [(t, peer if t is not peer else None) for t in res.values()])
+        if label in agree:
+            print(f"  |x_fast - x_cvxpygen|_inf at tick 7: {agree[label]:.1e}")
+
+    # -- batch throughput at k = 4 ------------------------------------------------------
+    g = random_grasp(4, seed=4)
+    problem = ForceProblem.from_grasp(g, "track", squeeze=SQUEEZE)
+    W = np.array(trajectory(g, batch_ticks, 104))
+    alloc = ForceAllocator(problem, "fast")
+    rates = []
+    for _ in range(runs):
+        batch = alloc.solve_many(g.G, W)
+        assert batch.solved.all()
+        rates.append(batch_ticks / batch.elapsed)
+    rate = float(np.median(rates))
+    cg = peers_of.get((id(g4), "track"), (None,))[0] if 4 in ks else None
+    peer_rate = None
+    if cg is not None:
+        n_peer = min(batch_ticks, 5000)
+        prates = []
+        for _ in range(runs):
+            t0 = time.perf_counter()
+            for w in W[:n_peer]:
+                cg(g4.G, w)
+            prates.append(n_peer / (time.perf_counter() - t0))
+        peer_rate = float(np.median(prates))
+    print(f"\n== batch (k = 4, track, {batch_ticks} ticks, loop in C): fast solve_many "
+          f"{rate:,.0f} solves/s (median of {runs} runs; target >= 200,000)"
+          + (f"; CVXPYgen + QOCOGEN in a Python loop {peer_rate:,.0f} solves/s "
+             f"({rate / peer_rate:.1f}x)" if peer_rate else ""))
+
+    # -- targets ------------------------------------------------------------------------
+    print("\n== targets (k = 4: median <= 10 us, p99 <= 25 us, from Python, checks included)")
+    for label in ("k=4 track", "k=4 min_norm", "k=4 moving G track", "k=4 moving G min_norm"):
+        if label in results:
+            t = results[label]["fast"]
+            ok = t.median <= 10e-6 and t.p99 <= 25e-6
+            print(f"  {label:<24} median {t.median * 1e6:6.1f} us, p99 {t.p99 * 1e6:6.1f} us: "
+                  f"{'MET' if ok else 'NOT MET'}")
+    if "k=4 track" in results and "k=16 track" in results:
+        r = results["k=16 track"]["fast"].median / results["k=4 track"]["fast"].median
+        print(f"  t(16)/t(4) = {r:.2f} (target <= 3): {'MET' if r <= 3 else 'NOT MET'}")
+    print(f"  batch {rate:,.0f} solves/s (target >= 200,000): "
+          f"{'MET' if rate >= 2e5 else 'NOT MET'}")
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -346,16 +546,31 @@ def main(argv: list[str] | None = None) -> None:
                     help="backends to run (default: every available one)")
     ap.add_argument("--moving", action="store_true",
                     help="--robustness: a new G every tick (the moving grasp)")
+    ap.add_argument("--reference", action="store_true",
+                    help="--robustness: compare every tick's objective with clarabel's")
+    ap.add_argument("--fast-path", action="store_true",
+                    help="only the fast backend's rows against CVXPY DPP and CVXPYgen + "
+                         "QOCOGEN (k = 2, 4, 8, 16, planar, moving G, batch), --runs times")
+    ap.add_argument("--runs", type=int, default=3, help="--fast-path: runs per row (3)")
+    ap.add_argument("--batch-ticks", type=int, default=20000,
+                    help="--fast-path: ticks of the batch throughput row (20000)")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     avail = available_backends()
     backends = [b for b in (args.backends.split(",") if args.backends else
-                            ("clarabel", "cvxpy", "qp", "codegen")) if b in avail]
+                            ("clarabel", "cvxpy", "qp", "codegen", "fast")) if b in avail]
+    if args.fast_path:
+        t_start = time.perf_counter()
+        fast_path(args.ticks or 2000, args.runs,
+                  [int(k) for k in (args.ks or "2,4,8,16").split(",")], args.batch_ticks)
+        print(f"total benchmark time {time.perf_counter() - t_start:.0f} s")
+        return
     if args.robustness:
         T = args.ticks or 1000
         ks = [int(k) for k in (args.ks or "2,3,4,6,8").split(",")]
         t_start = time.perf_counter()
-        robustness(T, ks, backends, args.objectives.split(","), moving=args.moving)
+        robustness(T, ks, backends, args.objectives.split(","), moving=args.moving,
+                   reference=args.reference)
         print(f"total time {time.perf_counter() - t_start:.0f} s")
         return
     T = args.ticks or 2000

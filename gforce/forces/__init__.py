@@ -20,9 +20,10 @@ once from the grasp's structure, then solve per tick with new numbers:
 Modules: :mod:`.problem` (structure, options, per-tick data), :mod:`.layout`
 (the canonical conic form), :mod:`.backend` (the backend protocol),
 :mod:`.solution`, :mod:`.allocator` (registry, :class:`ForceAllocator`),
-:mod:`.certificate` (checked infeasibility certificates), and one module per
-backend: :mod:`.clarabel_backend`, :mod:`.cvxpy_backend`,
-:mod:`.qp_backend`, :mod:`.codegen`.
+:mod:`.certificate` (checked infeasibility certificates), :mod:`.batch` (many
+ticks at once, ``ForceAllocator.solve_many``), and one module per backend:
+:mod:`.clarabel_backend`, :mod:`.cvxpy_backend`, :mod:`.qp_backend`,
+:mod:`.codegen`, :mod:`.fast` (the default where its compiled library loads).
 """
 
 from __future__ import annotations
