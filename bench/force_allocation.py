@@ -359,9 +359,11 @@ def robustness(T: int, ks: list[int], backends: list[str], objectives: list[str]
                ) -> dict[tuple[str, str, int], dict[str, float]]:
     """Per cent of ticks in each :data:`STATUS_CLASSES` entry, keyed ``(backend, objective, k)``.
 
-    ``reference``: also solve every tick with clarabel (tol 1e-12) and count the ticks on
-    which the backend's objective is within 1e-9 (1 + |f|) of clarabel's (both infeasible
-    counts as agreement) -- the column ``1e-9 agree``.
+    ``reference``: also solve every tick with clarabel (tol 1e-12, no equilibration: the
+    most accurate setting on these problems) and count the ticks on which the backend's
+    objective is within 1e-9 (1 + |f|) of clarabel's, or below it with every residual
+    <= 1e-9 (1 + ||w||) (a better admissible point than clarabel's "AlmostSolved" one);
+    both infeasible counts as agreement -- the column ``1e-9 agree``.
     """
     from gforce.errors import InfeasibleWrench, SolverError
 
@@ -387,8 +389,8 @@ def robustness(T: int, ks: list[int], backends: list[str], objectives: list[str]
                     continue
                 counts = dict.fromkeys(STATUS_CLASSES, 0)
                 its = []
-                ref = (ForceAllocator(alloc.problem, "clarabel", tol=1e-12, max_iter=200)
-                       if reference else None)
+                ref = (ForceAllocator(alloc.problem, "clarabel", tol=1e-12, max_iter=200,
+                                      equilibrate=False) if reference else None)
                 agree = 0
                 for G, w in zip(Gs, ws, strict=True):
                     f_ref = None
@@ -409,7 +411,9 @@ def robustness(T: int, ks: list[int], backends: list[str], objectives: list[str]
                         counts["failed"] += 1
                         continue
                     if isinstance(f_ref, float):
-                        agree += abs(sol.objective - f_ref) <= 1e-9 * (1 + abs(f_ref))
+                        f, scale = sol.objective, 1 + float(np.max(np.abs(w)))
+                        agree += (abs(f - f_ref) <= 1e-9 * (1 + abs(f_ref))
+                                  or (f < f_ref and sol.max_residual <= 1e-9 * scale))
                     # a tick another backend solved (codegen's fallback) says so in .backend
                     counts["fallback" if sol.backend != b
                            else status_class(sol.solver_status)] += 1
