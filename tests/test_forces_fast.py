@@ -422,3 +422,27 @@ def test_bad_input_is_named():
             ForceAllocator(a.problem, "fast", **{name: value})
     with pytest.raises(ValidationError, match="options"):
         ForceAllocator(a.problem, "fast", fallback=True)
+
+
+def test_without_the_library_the_default_is_clarabel_and_says_so_once(monkeypatch):
+    """No compiler and nothing cached: the default falls back to clarabel with one warning."""
+    from gforce.errors import CompilerUnavailable
+    from gforce.forces import allocator
+
+    def no_library(*args, **kwargs):
+        raise CompilerUnavailable("no C compiler (simulated)")
+
+    monkeypatch.setattr(fast, "library", no_library)
+    monkeypatch.setattr(fast, "_UNAVAILABLE_WARNED", False)
+    monkeypatch.setattr(allocator, "_DEFAULT", None)
+    with pytest.warns(RuntimeWarning, match="simulated.*default backend is clarabel"):
+        assert allocator.default_backend() == "clarabel"
+    g = Grasp.from_contacts([[1, 0, 0], [-1, 0, 0], [0, 1, 0]],
+                            [[1, 0, 0], [-1, 0, 0], [0, 1, 0]], "point", mu=0.6)
+    sol = ForceAllocator(ForceProblem.from_grasp(g, "track")).solve(g.G, [0, 0, -1.0, 0, 0, 0])
+    assert sol.backend == "clarabel"
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")          # said once: not again
+        assert not fast.library_available()

@@ -38,6 +38,9 @@ an infeasible or failed tick) takes the allocator's ordinary path, which
 checks and explains.  :meth:`FastBackend.solve_many` runs a whole batch of
 ticks in one C loop (:meth:`~gforce.forces.allocator.ForceAllocator.solve_many`).
 
+One backend instance owns its workspace and must not be used by two threads at
+once (separate instances are independent).
+
 Warm start (option ``warm_start``, default True): the next tick starts from
 the previous tick's solution pushed back into the interior of the cones
 (by ``warm_shift (1 + ||b||)`` times the identity), instead of the cold-start least-squares
@@ -74,6 +77,7 @@ import functools
 import math
 import os
 import time
+import warnings
 from importlib import resources
 from typing import Any
 
@@ -162,12 +166,24 @@ def library(cache_dir: str | os.PathLike | None = None,
 
 
 def library_available() -> bool:
-    """Whether the library loads here (from the default cache, or built now by a compiler)."""
+    """Whether the library loads here (from the default cache, or built now by a compiler).
+
+    The first time it cannot, a :class:`RuntimeWarning` says why (once per process);
+    the allocator's default then is ``clarabel``.
+    """
+    global _UNAVAILABLE_WARNED
     try:
         library()
-    except BackendError:
+    except BackendError as exc:
+        if not _UNAVAILABLE_WARNED:
+            _UNAVAILABLE_WARNED = True
+            warnings.warn(f"the fast force-allocation backend is unavailable ({exc}); "
+                          f"the default backend is clarabel", RuntimeWarning, stacklevel=2)
         return False
     return True
+
+
+_UNAVAILABLE_WARNED = False
 
 
 class FastStructure:
