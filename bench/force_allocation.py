@@ -465,7 +465,7 @@ def fast_path(T: int, runs: int, ks: list[int], batch_ticks: int) -> None:
         else:
             ws = trajectory(g, T + 50, seed)
             Gs = [g.G] * len(ws)
-        key = (id(g), objective)
+        key = (g.G.tobytes(), objective)      # one generated peer per grasp and objective
         if key not in peers_of:
             name = f"gf_{len(peers_of)}"
             cg, note = peer_cvxpygen(g, objective, workdir, name)
@@ -503,7 +503,7 @@ def fast_path(T: int, runs: int, ks: list[int], batch_ticks: int) -> None:
         assert batch.solved.all()
         rates.append(batch_ticks / batch.elapsed)
     rate = float(np.median(rates))
-    cg = peers_of.get((id(g4), "track"), (None,))[0] if 4 in ks else None
+    cg = peers_of.get((g4.G.tobytes(), "track"), (None,))[0] if 4 in ks else None
     peer_rate = None
     if cg is not None:
         n_peer = min(batch_ticks, 5000)
