@@ -372,7 +372,15 @@ def test_solve_many_matches_solve_and_moving_grasps():
 
 
 def test_default_backend_is_fast_here_and_says_so():
+    import gforce.forces
+    from gforce.forces import DEFAULT_BACKEND, allocator
+
     assert default_backend() == "fast"
+    # the constant is a registered name (callers label rows and pick backends by it)
+    assert DEFAULT_BACKEND == allocator.DEFAULT_BACKEND == gforce.forces.DEFAULT_BACKEND == "fast"
+    assert DEFAULT_BACKEND in allocator.available_backends()
+    with pytest.raises(AttributeError, match="NO_SUCH"):
+        gforce.forces.NO_SUCH  # noqa: B018
     g = Grasp.from_contacts([[1, 0, 0], [-1, 0, 0], [0, 1, 0]],
                             [[1, 0, 0], [-1, 0, 0], [0, 1, 0]], "point", mu=0.6)
     a = ForceAllocator(ForceProblem.from_grasp(g, "track"))
@@ -437,6 +445,7 @@ def test_without_the_library_the_default_is_clarabel_and_says_so_once(monkeypatc
     monkeypatch.setattr(allocator, "_DEFAULT", None)
     with pytest.warns(RuntimeWarning, match="simulated.*default backend is clarabel"):
         assert allocator.default_backend() == "clarabel"
+    assert allocator.DEFAULT_BACKEND == "clarabel"
     g = Grasp.from_contacts([[1, 0, 0], [-1, 0, 0], [0, 1, 0]],
                             [[1, 0, 0], [-1, 0, 0], [0, 1, 0]], "point", mu=0.6)
     sol = ForceAllocator(ForceProblem.from_grasp(g, "track")).solve(g.G, [0, 0, -1.0, 0, 0, 0])

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 from .allocator import (
     BACKENDS,
-    DEFAULT_BACKEND,
     ForceAllocator,
     allocate,
     available_backends,
@@ -39,6 +38,15 @@ from .allocator import (
 from .backend import Backend, RawResult
 from .problem import OBJECTIVES, ForceProblem, TickData
 from .solution import ForceSolution
+
+
+def __getattr__(name: str) -> str:
+    """``DEFAULT_BACKEND``, resolved when first read (:func:`.allocator.default_backend`)."""
+    if name == "DEFAULT_BACKEND":
+        from .allocator import default_backend
+
+        return default_backend()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [
     "BACKENDS",

@@ -38,7 +38,7 @@ from .certificate import infeasible_wrench
 from .problem import _F64, ForceProblem
 from .solution import ForceSolution
 
-__all__ = ["BACKENDS", "DEFAULT_BACKEND", "ForceAllocator", "available_backends",
+__all__ = ["AUTO", "BACKENDS", "ForceAllocator", "available_backends",
            "backend_class", "allocate", "default_backend"]
 
 #: Registered backends: name -> module (each module's ``BACKEND`` is the class).
@@ -50,10 +50,17 @@ BACKENDS: dict[str, str] = {
     "fast": "gforce.forces.fast",
 }
 
-#: The backend :class:`ForceAllocator` uses when none is named: ``"fast"`` where its
-#: compiled library loads (a C compiler, or a cached build), else ``"clarabel"``
-#: (:func:`default_backend`; the choice is made once, when this is first read).
-DEFAULT_BACKEND = "auto"
+#: The name :class:`ForceAllocator` takes when no backend is named: :func:`default_backend`.
+AUTO = "auto"
+
+
+def __getattr__(name: str) -> str:
+    """``DEFAULT_BACKEND``: the backend :class:`ForceAllocator` uses when none is named,
+    a registered name -- ``"fast"`` where its compiled library loads (a C compiler, or a
+    cached build), else ``"clarabel"`` (:func:`default_backend`, decided when first read)."""
+    if name == "DEFAULT_BACKEND":
+        return default_backend()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def default_backend() -> str:
@@ -85,7 +92,7 @@ def backend_class(name: str) -> type[Backend]:
 def _registered(name: str) -> type[Backend]:
     """The class registered as ``name``, imported but not checked for availability
     (its constructor checks, knowing its options)."""
-    if name == "auto":
+    if name == AUTO:
         name = default_backend()
     if not isinstance(name, str) or name not in BACKENDS:
         raise UnknownBackend(f"unknown force-allocation backend {name!r}; registered: "
@@ -133,11 +140,11 @@ class ForceAllocator:
         Passed to the backend (each backend's docstring lists its options).
     """
 
-    def __init__(self, problem: ForceProblem, backend: str = DEFAULT_BACKEND, *,
+    def __init__(self, problem: ForceProblem, backend: str = AUTO, *,
                  check_tol: float = 1e-6, **options: Any) -> None:
         if not isinstance(problem, ForceProblem):
             raise TypeError(f"problem: expected a ForceProblem, got {type(problem).__name__}")
-        if backend == "auto":
+        if backend == AUTO:
             backend = default_backend()
         cls = _registered(backend)
         self.problem = problem
@@ -230,7 +237,7 @@ class ForceAllocator:
         return f"ForceAllocator({self.backend_name!r}, {self.problem.describe()})"
 
 
-def allocate(grasp: Any, w: Any, objective: str = "track", *, backend: str = DEFAULT_BACKEND,
+def allocate(grasp: Any, w: Any, objective: str = "track", *, backend: str = AUTO,
              x_ref: Any = None, tau0: Any = None, backend_options: dict | None = None,
              **problem_options: Any) -> ForceSolution:
     """One-shot convenience: build the problem and allocator for ``grasp`` and solve once.
