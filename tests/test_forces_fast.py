@@ -306,6 +306,43 @@ def test_fused_path_equals_the_ordinary_path():
     assert a.ticks == len(W)
 
 
+def test_fused_path_with_hand_jacobian_torque_limits_and_tau0():
+    """A controller's tick: J_h, x_ref and tau0 given, torque limits -- the fused path
+    (J_h changing, the ordinary path between) equals the ordinary path and clarabel."""
+    rng = np.random.default_rng(15)
+    g = random_grasp(rng, 3, "point")
+    J1 = hand_jacobian(rng, g.n, 9)
+    J2 = J1 * (1 + 0.02 * rng.normal(size=J1.shape))     # the hand moved a little
+    X0 = interior_forces(rng, g, 24)
+    tau = X0 @ J1
+    p = ForceProblem.from_grasp(g.with_hand_jacobian(J1), "track", squeeze=1.0,
+                                tau_min=np.percentile(tau, 10, axis=0) - 0.5,
+                                tau_max=np.percentile(tau, 90, axis=0) + 0.5)
+    a, ref = ForceAllocator(p, "fast"), ForceAllocator(p, "clarabel", tol=1e-12)
+    called = []
+    fused = a._fused
+    a._fused = lambda *args: called.append(fused(*args)) or called[-1]
+    n_fused = 0
+    for t, x0 in enumerate(X0):
+        J = (J1, J2)[t % 3 == 2]
+        w, t0, xr = g.G @ x0, 0.1 * rng.normal(size=9), x0 + 0.05 * rng.normal(size=g.n)
+        Gt = g.G.tolist() if t % 5 == 4 else g.G     # a list: the ordinary path
+        try:
+            s = a.solve(Gt, w, J, xr, t0)
+        except InfeasibleWrench:
+            with pytest.raises(InfeasibleWrench):
+                ref.solve(g.G, w, J, xr, t0)
+            continue
+        r = ref.solve(g.G, w, J, xr, t0)
+        n_fused += called[-1] is not None
+        assert np.allclose(s.x, r.x, atol=1e-7), t
+        assert s.tick.J_h is not J and np.array_equal(s.tick.J_h, J)
+        assert np.array_equal(s.tick.tau0, t0) and s.tick.tau0 is not t0
+        assert s.residuals == pytest.approx(p.violations(s.x, s.tick), abs=1e-12)
+        assert np.allclose(s.tau, r.tau, atol=1e-6)
+    assert n_fused >= 15
+
+
 def test_fused_path_owns_its_arrays():
     rng = np.random.default_rng(6)
     g = random_grasp(rng, 3, "point")

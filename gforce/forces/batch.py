@@ -111,7 +111,7 @@ def solve_many(alloc: Any, G: Any, W: Any) -> ForceBatch:
     Ga, Wa = _batch_arrays(alloc.problem, G, W)
     backend = alloc.backend
     loop = getattr(backend, "solve_many", None)
-    if loop is not None and getattr(backend, "_fused_ok", False):
+    if loop is not None and getattr(backend, "_batch_ok", False):
         X, code, its, worst, tol = loop(Ga, Wa, alloc.tol)
         status = np.array([_CODES.get(int(c), "failed") for c in code], dtype=object)
         ok = status == "optimal"

@@ -32,11 +32,12 @@ Per tick the allocator calls :meth:`FastBackend.fused_solve` first: input
 checks, the default ``track`` reference ``G^+ w + x_o^d``, the solve and the
 allocator's residual check (wrench, range, cone margins, limits, with the
 allocator's tolerance) all happen in one C call; Python only copies ``G`` and
-``w`` into preallocated buffers and builds the :class:`ForceSolution`.  Any
-tick it does not answer (other argument types, a given ``J_h`` or ``tau0``,
-an infeasible or failed tick) takes the allocator's ordinary path, which
-checks and explains.  :meth:`FastBackend.solve_many` runs a whole batch of
-ticks in one C loop (:meth:`~gforce.forces.allocator.ForceAllocator.solve_many`).
+``w`` (and a given ``J_h``, ``tau0``: the torque-limit rows) into preallocated
+buffers and builds the :class:`ForceSolution`.  Any tick it does not answer
+(other argument types, a range constraint, an infeasible or failed tick)
+takes the allocator's ordinary path, which checks and explains.
+:meth:`FastBackend.solve_many` runs a whole batch of ticks in one C loop
+(:meth:`~gforce.forces.allocator.ForceAllocator.solve_many`).
 
 One backend instance owns its workspace and must not be used by two threads at
 once (separate instances are independent).
@@ -394,11 +395,18 @@ class FastBackend(Backend):
         self._scale = 1.0
         self._last_ok = False
         # the fused per-tick path: the problem's own G^+ is formed in C when G G^T is
-        # positive definite, the structure has no J_h-dependent rows, and nothing rescales
-        self._fused_ok = (problem.range_rank is None and not problem.has_torque_limits)
+        # positive definite; a given J_h and tau0 are checked here and written into the
+        # torque rows; no range constraint (its basis of N(J_h^T) is the ordinary path's)
+        self._fused_ok = problem.range_rank is None
+        # the batch loop: the structure's J_h and tau0 = 0 for every tick
+        self._batch_ok = self._fused_ok and not problem.has_torque_limits
         self._G_key: bytes | None = None
         self._G_copy: np.ndarray | None = None
         self._J_default = problem.J_h
+        self._J_key: bytes | None = None
+        self._J_copy: np.ndarray | None = None
+        self._J_in_buffer: np.ndarray | None = None   # the J_h the torque rows hold
+        self._shape_J, self._shape_t = (n, m), (m,)
         self._shape_G, self._shape_w, self._shape_x = (d, n), (d,), (n,)
         self._q = S.q[:n]
         self._xr_at = 8 + self._k
@@ -426,6 +434,21 @@ class FastBackend(Backend):
             np.subtract(tick.tau0, tmin, out=S.hg[rows])
         if self._track:
             np.multiply(self._negw, tick.x_ref, out=S.q[:self._n])
+
+    def _write_torque_rows(self, J: np.ndarray, tau0: np.ndarray) -> None:
+        """The torque-limit rows' numbers: ``+-J_h^T`` (when ``J`` changed) and the bounds."""
+        S = self.structure
+        if self._jp is not None:
+            rows, tmax = self._jp
+            if J is not self._J_in_buffer:
+                S.Ug[rows] = J.T
+            np.subtract(tmax, tau0, out=S.hg[rows])
+        if self._jm is not None:
+            rows, tmin = self._jm
+            if J is not self._J_in_buffer:
+                np.negative(J.T, out=S.Ug[rows])
+            np.subtract(tau0, tmin, out=S.hg[rows])
+        self._J_in_buffer = J
 
     def _check_mapping(self) -> None:
         """Check, once, that :meth:`_write` reproduces the layout's own ``fill_dense``."""
@@ -456,7 +479,8 @@ class FastBackend(Backend):
         """Solve one tick (never raises for infeasibility; see the backend protocol)."""
         S = self.structure
         self._write(tick)
-        self._G_key = None          # the fused path's G is no longer in the buffer
+        self._G_key = None          # the fused path's G (and J_h) are no longer in the buffer
+        self._J_in_buffer = None
         S.settings[7] = 1.0 if (warm_start and self._warm_opt and self._last_ok) else 0.0
         t0 = time.perf_counter()
         code = self._solve_fn(*self._ptrs[:2], self._ptrs[3], self._ptrs[4], self._ptrs[5],
@@ -481,14 +505,15 @@ class FastBackend(Backend):
 
         Called by :meth:`ForceAllocator.solve <gforce.forces.allocator.ForceAllocator.solve>`
         before its ordinary path.  Returns the checked :class:`ForceSolution`, or None
-        for any tick it does not answer itself -- arguments other than C-contiguous
-        float64 arrays of the right shapes, a given ``J_h`` or ``tau0``, non-finite
-        numbers, a structure with ``J_h``-dependent rows, an infeasible or failed solve,
-        a check that does not pass -- which the ordinary path then checks, solves
-        and explains.  ``check_tol`` is the allocator's absolute tolerance (scaled by
-        ``1 + ||w||_inf`` as there).
+        for any tick it does not answer itself -- arguments other than float64 arrays
+        of the right shapes, non-finite numbers, a structure with a range constraint,
+        an infeasible or failed solve, a check that does not pass -- which the ordinary
+        path then checks, solves and explains.  A given ``J_h`` (n, m) and ``tau0``
+        (m,) are copied (``J_h`` only when it changed) and, with torque limits,
+        written into the torque rows.  ``check_tol`` is the allocator's absolute
+        tolerance (scaled by ``1 + ||w||_inf`` as there).
         """
-        if J_h is not None or tau0 is not None or not self._fused_ok:
+        if not self._fused_ok:
             return None
         if (type(G) is not np.ndarray or G.dtype is not _F64 or G.shape != self._shape_G
                 or type(w) is not np.ndarray or w.dtype is not _F64
@@ -502,6 +527,32 @@ class FastBackend(Backend):
             Gc.setflags(write=False)
             self._G[...] = Gc
             self._G_copy, self._G_key = Gc, key
+        if J_h is None:
+            J = self._J_default
+        else:
+            if (type(J_h) is not np.ndarray or J_h.dtype is not _F64
+                    or J_h.shape != self._shape_J):
+                return None
+            key = J_h.tobytes()
+            if key != self._J_key:
+                v = J_h.reshape(-1)
+                if not math.isfinite(v @ v):
+                    return None
+                Jc = J_h.copy()
+                Jc.setflags(write=False)
+                self._J_copy, self._J_key = Jc, key
+            J = self._J_copy
+        if tau0 is None:
+            tau = self._zeros_m
+        else:
+            if (type(tau0) is not np.ndarray or tau0.dtype is not _F64
+                    or tau0.shape != self._shape_t):
+                return None
+            tau = tau0.copy()
+            if not math.isfinite(tau @ tau):
+                return None
+        if self._jp is not None or self._jm is not None:
+            self._write_torque_rows(J, tau)
         wc = w.copy()
         self._w[...] = wc
         S = self.structure
@@ -540,7 +591,7 @@ class FastBackend(Backend):
         out = S.out
         if flags:
             xr = chk[self._xr_at:self._xr_at + n].copy()
-        tick = TickData(self._G_copy, wc, self._J_default, None, xr, self._zeros_m, None,
+        tick = TickData(self._G_copy, wc, J, None, xr, tau, None,
                         self._frr, None)
         return ForceSolution._make(
             out[:n].copy(), chk[8:8 + self._k].copy(),
@@ -559,7 +610,7 @@ class FastBackend(Backend):
         worst residual (T,), tolerance (T,))``; a tick whose code is not 1
         (solved) or whose residual exceeds its tolerance has NaN forces.
         """
-        if not self._fused_ok:
+        if not self._batch_ok:
             raise ValidationError(
                 "backend", "the fast backend's batch loop needs a structure without J_h-"
                 "dependent rows (range constraint, torque limits)")
