@@ -17,7 +17,11 @@ Mehrotra predictor-corrector.  Its Newton systems are never formed whole:
   rows) + (0 or 1)`` rows, factored densely.
 
 So an iteration costs ``O(k)`` small kernels plus one ``6 x 6`` (spatial) or
-``3 x 3`` (planar) factorisation.  The source (``fast_solver.c``, package
+``3 x 3`` (planar) factorisation -- larger with coupling rows: torque limits add
+``2 m`` rows to the Schur complement (a cubic cost in ``m``), and ``max_margin`` /
+``min_max_normal`` factor their whole KKT system densely (cubic in ``k``; the
+per-contact elimination loses too much accuracy there, see ``fast_solver.c``).
+The source (``fast_solver.c``, package
 data) reads the problem's structure at run time: **one** library, compiled
 once through :mod:`gforce._cbuild` and cached, serves every problem (no
 per-structure build).
