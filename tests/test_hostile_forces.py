@@ -89,6 +89,10 @@ OPTIONS = {
            {"solver": STR, "edges": INT, "regularization": POS, "tol": POS}),
     "codegen": ({"tol": 1e-12, "max_iter": 50, "fallback": True},
                 {"tol": POS, "max_iter": INT, "fallback": BOOL}),
+    "fast": ({"tol": 1e-11, "max_iter": 60, "warm_start": True, "warm_shift": 1e-4,
+              "refine": 4, "static_reg": 1e-8},
+             {"tol": POS, "max_iter": INT, "warm_start": BOOL, "warm_shift": POS,
+              "refine": INT, "static_reg": POS}),
 }
 
 

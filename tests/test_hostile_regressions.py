@@ -39,7 +39,7 @@ from gforce.planning import plan_grasp
 from gforce.quality import TaskEllipsoid, epsilon, mu_t, mu_t_batch, mu_w
 from gforce.subspaces import left_null_basis
 
-EXACT = [b for b in ("clarabel", "cvxpy", "codegen") if b in available_backends()]
+EXACT = [b for b in ("clarabel", "cvxpy", "codegen", "fast") if b in available_backends()]
 ALL = list(available_backends())
 
 THREE = np.array([[1.0, 0, 0], [-1.0, 0, 0], [0, 1.0, 0]])

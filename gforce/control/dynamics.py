@@ -61,8 +61,9 @@ from typing import Any
 
 import numpy as np
 
-from .. import chain as _chain
 from .. import lie
+from .._chain_numpy import AD36 as _AD36
+from .._chain_numpy import HAT9 as _HAT9
 from ..cones import wrench_basis
 from ..grasp import GraspState
 from .system import HandObjectSystem
@@ -78,7 +79,6 @@ __all__ = [
 
 _EYE3 = np.eye(3)
 # hat(c) = reshape(c @ _HAT9, (3, 3)); ad_xi = reshape(xi @ _AD36, (6, 6)): the chain's tables
-_HAT9, _AD36 = _chain._HAT9, _chain._AD36
 
 
 def object_inertia(mass: float, inertia: np.ndarray | float, planar: bool) -> np.ndarray:

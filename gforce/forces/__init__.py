@@ -20,16 +20,16 @@ once from the grasp's structure, then solve per tick with new numbers:
 Modules: :mod:`.problem` (structure, options, per-tick data), :mod:`.layout`
 (the canonical conic form), :mod:`.backend` (the backend protocol),
 :mod:`.solution`, :mod:`.allocator` (registry, :class:`ForceAllocator`),
-:mod:`.certificate` (checked infeasibility certificates), and one module per
-backend: :mod:`.clarabel_backend`, :mod:`.cvxpy_backend`,
-:mod:`.qp_backend`, :mod:`.codegen`.
+:mod:`.certificate` (checked infeasibility certificates), :mod:`.batch` (many
+ticks at once, ``ForceAllocator.solve_many``), and one module per backend:
+:mod:`.clarabel_backend`, :mod:`.cvxpy_backend`, :mod:`.qp_backend`,
+:mod:`.codegen`, :mod:`.fast` (the default where its compiled library loads).
 """
 
 from __future__ import annotations
 
 from .allocator import (
     BACKENDS,
-    DEFAULT_BACKEND,
     ForceAllocator,
     allocate,
     available_backends,
@@ -38,6 +38,15 @@ from .allocator import (
 from .backend import Backend, RawResult
 from .problem import OBJECTIVES, ForceProblem, TickData
 from .solution import ForceSolution
+
+
+def __getattr__(name: str) -> str:
+    """``DEFAULT_BACKEND``, resolved when first read (:func:`.allocator.default_backend`)."""
+    if name == "DEFAULT_BACKEND":
+        from .allocator import default_backend
+
+        return default_backend()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [
     "BACKENDS",

@@ -21,7 +21,7 @@ with the solver's own status.  It never returns None or an unchecked ``x``.
 ...     ForceAllocator(alloc.problem, backend="nope")
 ... except ValueError as e:
 ...     print(e)
-unknown force-allocation backend 'nope'; registered: clarabel, cvxpy, qp, codegen
+unknown force-allocation backend 'nope'; registered: clarabel, cvxpy, qp, codegen, fast
 """
 
 from __future__ import annotations
@@ -37,11 +37,13 @@ from ..errors import BackendUnavailable, GforceError, SolverError, UnknownBacken
 from .backend import FAILED, INFEASIBLE, Backend
 from .certificate import find_certificate, infeasible_wrench
 from .problem import _F64, ForceProblem
-from .scaling import Scaling
+from .scaling import BAND_BITS, Scaling
 from .solution import ForceSolution
 
-__all__ = ["BACKENDS", "DEFAULT_BACKEND", "ForceAllocator", "available_backends",
-           "backend_class", "allocate"]
+__all__ = ["AUTO", "BACKENDS", "ForceAllocator", "available_backends",
+           "backend_class", "allocate", "default_backend"]
+
+_BAND0_TOP = float(2 ** BAND_BITS)   # band 0 of the scaling: magnitudes [1, 256) N
 
 #: Registered backends: name -> module (each module's ``BACKEND`` is the class).
 BACKENDS: dict[str, str] = {
@@ -49,10 +51,34 @@ BACKENDS: dict[str, str] = {
     "cvxpy": "gforce.forces.cvxpy_backend",
     "qp": "gforce.forces.qp_backend",
     "codegen": "gforce.forces.codegen",
+    "fast": "gforce.forces.fast",
 }
 
-#: The backend :class:`ForceAllocator` uses when none is named.
-DEFAULT_BACKEND = "clarabel"
+#: The name :class:`ForceAllocator` takes when no backend is named: :func:`default_backend`.
+AUTO = "auto"
+
+
+def __getattr__(name: str) -> str:
+    """``DEFAULT_BACKEND``: the backend :class:`ForceAllocator` uses when none is named,
+    a registered name -- ``"fast"`` where its compiled library loads (a C compiler, or a
+    cached build), else ``"clarabel"`` (:func:`default_backend`, decided when first read)."""
+    if name == "DEFAULT_BACKEND":
+        return default_backend()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def default_backend() -> str:
+    """The backend ``"auto"`` means: ``"fast"`` if its library loads or builds here, else
+    ``"clarabel"`` (decided once per process; a solution's ``backend`` says which ran)."""
+    global _DEFAULT
+    if _DEFAULT is None:
+        from .fast import library_available
+
+        _DEFAULT = "fast" if library_available() else "clarabel"
+    return _DEFAULT
+
+
+_DEFAULT: str | None = None
 
 
 def backend_class(name: str) -> type[Backend]:
@@ -70,6 +96,8 @@ def backend_class(name: str) -> type[Backend]:
 def _registered(name: str) -> type[Backend]:
     """The class registered as ``name``, imported but not checked for availability
     (its constructor checks, knowing its options)."""
+    if name == AUTO:
+        name = default_backend()
     if not isinstance(name, str) or name not in BACKENDS:
         raise UnknownBackend(f"unknown force-allocation backend {name!r}; registered: "
                              f"{', '.join(BACKENDS)}")
@@ -105,8 +133,9 @@ class ForceAllocator:
     problem:
         The structure and options (:meth:`ForceProblem.from_grasp`).
     backend:
-        A registered name (``"clarabel"`` default, ``"cvxpy"``, ``"qp"``,
-        ``"codegen"``) -- see :func:`available_backends`.
+        A registered name (``"clarabel"``, ``"cvxpy"``, ``"qp"``, ``"codegen"``,
+        ``"fast"``) -- see :func:`available_backends` -- or ``"auto"`` (default:
+        :func:`default_backend`, ``"fast"`` where it can run, else ``"clarabel"``).
     check_tol:
         Relative tolerance of the per-tick check, in (0, 1): a solution whose
         wrench, range, cone or limit residual exceeds ``check_tol`` times the
@@ -118,11 +147,13 @@ class ForceAllocator:
         Passed to the backend (each backend's docstring lists its options).
     """
 
-    def __init__(self, problem: ForceProblem, backend: str = DEFAULT_BACKEND, *,
+    def __init__(self, problem: ForceProblem, backend: str = AUTO, *,
                  check_tol: float = 1e-6, **options: Any) -> None:
         if not isinstance(problem, ForceProblem):
             raise ValidationError("problem", f"expected a ForceProblem (ForceProblem.from_grasp"
                                   f"), got {type(problem).__name__}", value=problem)
+        if backend == AUTO:
+            backend = default_backend()
         cls = _registered(backend)
         self.problem = problem
         self.backend_name = backend
@@ -137,6 +168,16 @@ class ForceAllocator:
         self._backends: dict[int, Backend] = {j0: self.backend}
         self._warm = False
         self.ticks = 0
+        # a backend's one-call tick (checks, solve and check together), tried first on
+        # ticks that need no scaling: unit geometry (L = 1) and a magnitude in band 0
+        # (F = 1: |w|, |x_ref| and the floor within [1, 256) N, or all zero)
+        fused = getattr(self.backend, "fused_solve", None)
+        self._fused = fused if (sc.unit_geometry and j0 == 0) else None
+        self._fused_track = sc.track
+        self._fused_floor = sc.floor
+        # track without x_ref: the default reference G^+ w + x_o^d, at least |x_o^d|
+        sq = np.asarray(problem.squeeze, dtype=float) if sc.track else np.zeros(0)
+        self._fused_squeeze = float(np.max(np.abs(sq), initial=0.0))
 
     @property
     def edges(self) -> int | None:
@@ -170,6 +211,20 @@ class ForceAllocator:
         the grasp's lever arm; ``x`` is reported in N (N m), checked to within
         ``check_tol`` of the tick's own scale.
         """
+        fused = self._fused
+        if fused is not None and type(w) is np.ndarray and w.dtype is _F64 and w.size:
+            a = max(float(w.max()), -float(w.min()), self._fused_floor)
+            if self._fused_track:
+                if type(x_ref) is np.ndarray and x_ref.dtype is _F64 and x_ref.size:
+                    a = max(a, float(x_ref.max()), -float(x_ref.min()))
+                elif x_ref is None:
+                    a = max(a, self._fused_squeeze)
+            if a == 0.0 or 1.0 <= a < _BAND0_TOP:
+                sol = fused(G, w, J_h, x_ref, tau0, self.tol)
+                if sol is not None:
+                    self._warm = True
+                    self.ticks += 1
+                    return sol
         clock = time.perf_counter
         t_start = clock()
         p = self.problem
@@ -238,11 +293,22 @@ class ForceAllocator:
         self.ticks += 1
         return sol
 
+    def solve_many(self, G: Any, W: Any) -> Any:
+        """Solve ``T`` ticks at once: ``G`` (d, n) or (T, d, n), ``W`` (T, d).
+
+        Returns a :class:`~gforce.forces.batch.ForceBatch` (forces, per-tick
+        status, iterations, residuals); the ``fast`` backend runs the whole loop
+        in C.  See :mod:`gforce.forces.batch`.
+        """
+        from .batch import solve_many
+
+        return solve_many(self, G, W)
+
     def __repr__(self) -> str:
         return f"ForceAllocator({self.backend_name!r}, {self.problem.describe()})"
 
 
-def allocate(grasp: Any, w: Any, objective: str = "track", *, backend: str = DEFAULT_BACKEND,
+def allocate(grasp: Any, w: Any, objective: str = "track", *, backend: str = AUTO,
              x_ref: Any = None, tau0: Any = None, backend_options: dict | None = None,
              **problem_options: Any) -> ForceSolution:
     """One-shot convenience: build the problem and allocator for ``grasp`` and solve once.
