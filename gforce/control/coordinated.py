@@ -138,6 +138,12 @@ class CoordinatedController:
         The least :func:`~gforce.control.dynamics.jacobian_measure` of a
         finger's block of ``J_h`` accepted; below it the tick raises
         :class:`~gforce.control.errors.SingularHandJacobian`.
+    compiled:
+        Run the tick through the compiled law of :class:`~gforce.control.kernel.LawKernel`
+        (``None``, the default: when the dynamics are compiled and the
+        parametrisation is one of :mod:`gforce.control.orientation`'s; ``False``:
+        the NumPy reference law, :meth:`reference_tick`).  Both give the same
+        torques to round-off; :attr:`compiled` says which runs.
     """
 
     def __init__(self, system: HandObjectSystem, trajectory: Trajectory, gains: Gains, *,
@@ -148,7 +154,7 @@ class CoordinatedController:
                  margin: float = 0.0, safety: float = 1.0, torque_limit: Any = None,
                  f_max: Any = None, on_infeasible: str = "raise",
                  null_space: tuple[float, float] | str | None = None, q_rest: Any = None,
-                 singular_tol: float = 1e-6) -> None:
+                 singular_tol: float = 1e-6, compiled: bool | None = None) -> None:
         if not isinstance(system, HandObjectSystem):
             raise ValidationError("system", f"expected a HandObjectSystem, got "
                                   f"{type(system).__name__}", value=system)
@@ -243,9 +249,35 @@ class CoordinatedController:
             raise ValidationError("allocation", "margin, safety, torque_limit, f_max and "
                                   "backend apply to allocation='socp' only")
         self._margin, self._safety = float(margin), float(safety)
+        self._mshape, self._dshape = (m,), (d,)
+        self._law = None if compiled is False else self._compile_law()
         self.reset()
 
     # -- construction helpers ----------------------------------------------------
+    def _compile_law(self) -> Any:
+        """The compiled law bound to the dynamics' kernel, or None (NumPy reference)."""
+        from .kernel import PARAMETRISATION_CODES, LawKernel
+
+        dyn = self.dynamics
+        code = PARAMETRISATION_CODES.get(type(self.param).__name__)
+        if not dyn.compiled or code is None or type(self.param).__module__ != \
+                "gforce.control.orientation":
+            return None
+        kp, kv, qr = (0.0, 0.0, self.system.q_nominal) if self._null is None else self._null
+        law = LawKernel(dyn._kernel, law=1 if self.law == "thm5.1" else 2,
+                        thesis=self.law == "thm5.2" and self._null is None, param=code,
+                        G=dyn.G, G_pinv=dyn.G_pinv, M_o=dyn.M_o, Kp=self.gains.Kp,
+                        Kv=self.gains.Kv, kp=kp, kv=kv, q_rest=qr,
+                        rpy_tol=getattr(self.param, "singular_tol", 0.0),
+                        measure_tol=self.singular_tol)
+        law.x_od[:] = self._xod
+        return law
+
+    @property
+    def compiled(self) -> bool:
+        """True if the tick runs the compiled law (else the NumPy reference law)."""
+        return self._law is not None
+
     def _check_law_shape(self, grasp: Any) -> None:
         dyn = self.dynamics
         for i in range(self.system.k):
@@ -307,11 +339,46 @@ class CoordinatedController:
         """Joint torques (m,) N m at time ``t`` (s) for the measured ``state``.
 
         Checks the state's shapes and finiteness (cheaply; ``pose`` is not checked
-        to be a rigid motion), then runs the law; the :class:`ControlTick` is in
-        :attr:`last`.  Raises :class:`~gforce.control.errors.SingularHandJacobian`,
+        to be a rigid motion), then runs the law -- compiled (:attr:`compiled`) or
+        :meth:`reference_tick`; the :class:`ControlTick` is in :attr:`last`.
+        Raises :class:`~gforce.control.errors.SingularHandJacobian`,
         :class:`~gforce.control.errors.OrientationSingularity` or (policy
         ``"raise"``) :class:`~gforce.control.errors.AllocationInfeasible`, each
         with ``t``.
+        """
+        law = self._law
+        if law is None:
+            return self.reference_tick(t, state)
+        t_start = time.perf_counter()
+        q, dq, V, g = state.q, state.dq, state.twist, state.pose
+        ms = self._mshape
+        if (type(q) is not np.ndarray or q.shape != ms or type(dq) is not np.ndarray
+                or dq.shape != ms or type(V) is not np.ndarray or V.shape != self._dshape
+                or type(g) is not np.ndarray or g.shape != (4, 4)):
+            return self.reference_tick(t, state)     # converts, or names the argument
+        hk = law.hand
+        hk._q[:] = q
+        hk._dq[:] = dq
+        hk._pose[:] = g
+        hk._tw[:] = V
+        ref = self.trajectory.at(t)
+        law.g_d[:] = ref[0]
+        law.V_d[:] = ref[1]
+        law.A_d[:] = ref[2]
+        if self._squeeze_fn is not None:
+            law.x_od[:] = self.desired_internal_force(t)
+        if self._KI is not None and self._null is None and self.law == "thm5.2":
+            np.matmul(self._KI, self._integral, out=law.corr)
+        if law.run() != 0:                           # not finite, singular: the reference
+            return self.reference_tick(t, state)     # path raises the law's own error
+        return self._finish(t, state, t_start, law.w, law.x_ref, law.tau0, law.e_p.copy(),
+                            law.e_v.copy(), law.tau)
+
+    def reference_tick(self, t: float, state: HandObjectState) -> np.ndarray:
+        """The tick in NumPy: the reference the compiled law is tested against.
+
+        Same arguments, result and errors as calling the controller (it updates
+        :attr:`last` and the force loop's integral likewise).
         """
         clock = time.perf_counter
         t_start = clock()
@@ -350,6 +417,19 @@ class CoordinatedController:
             qdd = self._redundant_acceleration(terms, J, rhs, y, q, dq)
         tau0 = terms.M @ qdd
         tau0 += terms.N
+        return self._finish(t, state, t_start, w, x_ref, tau0, e_p, e_v, None)
+
+    def _finish(self, t: float, state: HandObjectState, t_start: float, w: np.ndarray,
+                x_ref: np.ndarray, tau0: np.ndarray, e_p: np.ndarray, e_v: np.ndarray,
+                tau_ref: np.ndarray | None) -> np.ndarray:
+        """Allocation, force loop and torques: ``tau = tau0 + J_h^T x``.
+
+        ``tau_ref`` (m,): ``tau0 + J_h^T x_ref`` when the caller has it (the compiled
+        law; ``x_ref``, ``tau0`` and ``tau_ref`` are then its buffers, copied here
+        when kept).
+        """
+        terms = self.dynamics.terms
+        J, G = terms.J_h, terms.G
         solution = None
         saturated = False
         infeasible = None
@@ -377,12 +457,16 @@ class CoordinatedController:
             xm = state_vector(state.contact_forces, "contact_forces", self.n)
             e_f = self._P_eta @ (xm - x_target)
         self._t_prev = t
-        tau = J.T @ x
-        tau += tau0
+        if x is x_ref and tau_ref is not None:
+            x = x_ref.copy()
+            tau = tau_ref.copy()
+        else:
+            tau = J.T @ x
+            tau += tau0
         if saturated and self._limits is not None:
             np.clip(tau, -self._limits, self._limits, out=tau)
         self._last = ControlTick(t, tau, x, solution, e_p, e_v,
-                                 e_f, clock() - t_start, saturated, infeasible)
+                                 e_f, time.perf_counter() - t_start, saturated, infeasible)
         return tau
 
     def _redundant_acceleration(self, terms: Any, J: np.ndarray, rhs: np.ndarray,
