@@ -251,6 +251,12 @@ class CoordinatedController:
         self._margin, self._safety = float(margin), float(safety)
         self._mshape, self._dshape = (m,), (d,)
         self._law = None if compiled is False else self._compile_law()
+        if compiled is True and self._law is None:
+            raise ValidationError("compiled", "the compiled law needs the compiled dynamics "
+                                  "kernel (a C compiler or a cached build) and one of "
+                                  "gforce.control.orientation's parametrisations",
+                                  value=compiled)
+        self._law_terms = self.dynamics.terms
         self.reset()
 
     # -- construction helpers ----------------------------------------------------
@@ -371,8 +377,8 @@ class CoordinatedController:
             np.matmul(self._KI, self._integral, out=law.corr)
         if law.run() != 0:                           # not finite, singular: the reference
             return self.reference_tick(t, state)     # path raises the law's own error
-        return self._finish(t, state, t_start, law.w, law.x_ref, law.tau0, law.e_p.copy(),
-                            law.e_v.copy(), law.tau)
+        return self._finish(t, state, t_start, self._law_terms, law.w, law.x_ref, law.tau0,
+                            law.e_p.copy(), law.e_v.copy(), law.tau)
 
     def reference_tick(self, t: float, state: HandObjectState) -> np.ndarray:
         """The tick in NumPy: the reference the compiled law is tested against.
@@ -417,18 +423,17 @@ class CoordinatedController:
             qdd = self._redundant_acceleration(terms, J, rhs, y, q, dq)
         tau0 = terms.M @ qdd
         tau0 += terms.N
-        return self._finish(t, state, t_start, w, x_ref, tau0, e_p, e_v, None)
+        return self._finish(t, state, t_start, terms, w, x_ref, tau0, e_p, e_v, None)
 
-    def _finish(self, t: float, state: HandObjectState, t_start: float, w: np.ndarray,
-                x_ref: np.ndarray, tau0: np.ndarray, e_p: np.ndarray, e_v: np.ndarray,
-                tau_ref: np.ndarray | None) -> np.ndarray:
+    def _finish(self, t: float, state: HandObjectState, t_start: float, terms: Any,
+                w: np.ndarray, x_ref: np.ndarray, tau0: np.ndarray, e_p: np.ndarray,
+                e_v: np.ndarray, tau_ref: np.ndarray | None) -> np.ndarray:
         """Allocation, force loop and torques: ``tau = tau0 + J_h^T x``.
 
         ``tau_ref`` (m,): ``tau0 + J_h^T x_ref`` when the caller has it (the compiled
         law; ``x_ref``, ``tau0`` and ``tau_ref`` are then its buffers, copied here
         when kept).
         """
-        terms = self.dynamics.terms
         J, G = terms.J_h, terms.G
         solution = None
         saturated = False

@@ -1,0 +1,184 @@
+"""The compiled coordinated tick (gforce.control.kernel.LawKernel) against the NumPy law.
+
+The compiled path evaluates the dynamics, the position loop and Theorem 5.1 / 5.2's
+law per finger block of ``J_h`` and ``M`` in one C call.  Here every term it
+produces is checked against the same term assembled in NumPy from the whole
+matrices (``J_h^-1``, ``J_h^+ = J_h^T (J_h J_h^T)^-1``, ``M^-1``), and its torques
+against :meth:`CoordinatedController.reference_tick`, on random states of the
+planar 2x2 hand, the spatial 3x3 hand, the redundant 3x4 box grasp and the 16-joint
+hand; then the allocation, the force loop and the errors through both paths.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from test_control_plant import consistent_state
+
+from gforce import lie
+from gforce.control import (
+    CoordinatedController,
+    Gains,
+    HandObjectState,
+    HandObjectSystem,
+    OrientationSingularity,
+    hold,
+    spatial_circle,
+    thesis_circle,
+)
+from gforce.errors import NonFiniteError, ShapeError, ValidationError
+
+SYSTEMS = {
+    "planar2x2": (HandObjectSystem.two_finger_planar, "thm5.1"),
+    "spatial3x3": (HandObjectSystem.three_finger_spatial, "thm5.1"),
+    "box3x4": (lambda: HandObjectSystem.three_finger_spatial("box", 4), "thm5.2"),
+    "hand16": (HandObjectSystem.four_finger_hand, "thm5.2"),
+}
+_cache: dict = {}
+
+
+def system_of(name):
+    if name not in _cache:
+        _cache[name] = SYSTEMS[name][0]()
+    return _cache[name]
+
+
+def trajectory_for(system):
+    if system.planar:
+        return thesis_circle(0.2, 1.2, 0.2)
+    return spatial_circle(system.obj.pose[:3, 3], 0.01, tilt=(0.1, 0.15, 0.2), omega=2.0)
+
+
+def close(a, b, rtol=1e-12):
+    """Equal to round-off: ``|a - b| <= rtol (1 + max |b|)``."""
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and float(np.abs(a - b).max()) <= rtol * (1 + np.abs(b).max())
+
+
+CASES = [(name, orient, ns) for name in SYSTEMS for orient in ("rpy", "so3")
+         for ns in ((None, "thesis", (40.0, 5.0)) if SYSTEMS[name][1] == "thm5.2" else (None,))]
+
+
+@pytest.mark.parametrize(("name", "orientation", "null_space"), CASES)
+def test_compiled_terms_equal_the_numpy_law(name, orientation, null_space):
+    system = system_of(name)
+    law = SYSTEMS[name][1]
+    traj = trajectory_for(system)
+    gains = Gains.from_damping(6.0, 0.7, d=system.d)
+    opts = {} if null_space is None else {"null_space": null_space}
+    ctl = CoordinatedController(system, traj, gains, law=law, orientation=orientation,
+                                squeeze=2.0, compiled=True, **opts)
+    ref = CoordinatedController(system, traj, gains, law=law, orientation=orientation,
+                                squeeze=2.0, compiled=False, **opts)
+    assert ctl.compiled and not ref.compiled
+    rng = np.random.default_rng(len(name) + len(orientation))
+    kp, kv = (25.0, 10.0) if null_space is None else (null_space if null_space != "thesis"
+                                                        else (None, None))
+    for k in range(6):
+        s = consistent_state(system, rng)
+        t = 0.37 * k
+        tau = ctl(t, s)
+        tau_ref = ref.reference_tick(t, s)
+        assert close(tau, tau_ref), np.abs(tau - tau_ref).max()
+        lk = ctl._law
+        # the NumPy terms, from the whole matrices
+        T = ctl.dynamics.update(s.q, s.dq, s.pose, s.twist)
+        J, G, M = T.J_h, T.G, T.M
+        d = traj.at(t)
+        V_ref, e_p, e_v = ctl.param.reference(s.pose, s.twist, d.pose, d.twist, d.accel,
+                                              gains.Kp, gains.Kv, t)
+        assert close(lk.V_ref, V_ref) and close(lk.e_p, e_p) and close(lk.e_v, e_v)
+        assert close(ctl.last.e_p, e_p) and close(ctl.last.e_v, e_v)
+        w = T.M_o @ V_ref + T.b_o
+        Gp = np.linalg.pinv(G)
+        x_ref = Gp @ w + ctl.desired_internal_force(t)
+        assert close(lk.w, w) and close(lk.x_ref, x_ref) and close(ctl.last.x, x_ref)
+        rhs = G.T @ V_ref - T.c_h
+        if law == "thm5.1":
+            qdd = np.linalg.inv(J) @ rhs
+        else:
+            Jp = J.T @ np.linalg.inv(J @ J.T)
+            if null_space == "thesis":
+                z = -np.linalg.inv(M) @ J.T @ (Gp @ T.M_o @ V_ref + ctl.desired_internal_force(t))
+            else:
+                z = -kv * s.dq - kp * (s.q - system.q_nominal)
+            qdd = Jp @ rhs + (np.eye(system.m) - Jp @ J) @ z
+        assert close(lk.qdd, qdd, 1e-10)
+        tau0 = M @ qdd + T.N
+        assert close(lk.tau0, tau0, 1e-10)
+        assert close(tau, tau0 + J.T @ x_ref, 1e-10)
+        assert tau is ctl.last.tau and ctl.last.tau is not lk.tau and ctl.last.x is not lk.x_ref
+
+
+@pytest.mark.parametrize("name", sorted(SYSTEMS))
+def test_the_tick_sequence_equals_the_reference_with_allocation_and_force_loop(name):
+    """socp allocation with torque limits, the K_I loop on measured forces, a time-varying
+    squeeze: the compiled and the reference controller agree tick after tick."""
+    system = system_of(name)
+    law = SYSTEMS[name][1]
+    traj = trajectory_for(system)
+    gains = Gains.from_damping(5.0, 0.8, d=system.d, ki=15.0)
+    n = system.n
+
+    def squeeze(t):
+        return np.full(n, 1.5 + 0.5 * math.sin(3 * t))
+
+    opts = dict(law=law, allocation="socp", backend="clarabel", squeeze=squeeze,
+                torque_limit=50.0, margin=0.05)
+    if law == "thm5.2":
+        opts["null_space"] = "thesis"                # the force loop enters eq. 5.39's y
+    ctl = CoordinatedController(system, traj, gains, **opts)
+    ref = CoordinatedController(system, traj, gains, compiled=False, **opts)
+    assert ctl.compiled and not ref.compiled
+    rng = np.random.default_rng(7)
+    for k in range(5):
+        s = consistent_state(system, rng)
+        xm = rng.standard_normal(n)
+        st = HandObjectState(s.q, s.dq, s.pose, s.twist, contact_forces=xm)
+        t = 0.001 * k
+        tau, tau_ref = ctl(t, st), ref(t, st)
+        a, b = ctl.last, ref.last
+        assert close(tau, tau_ref, 1e-8) and close(a.x, b.x, 1e-8)
+        assert close(a.e_f, b.e_f, 1e-8) and a.solution is not None
+    assert close(ctl._integral, ref._integral, 1e-8) and np.abs(ctl._integral).max() > 0
+
+
+def test_fallback_paths_and_errors_are_the_reference_ones():
+    system = system_of("spatial3x3")
+    s = system.initial_state()
+    gains = Gains.from_damping(4.0, 1.0, d=6)
+    ctl = CoordinatedController(system, trajectory_for(system), gains, squeeze=1.0)
+    assert ctl.compiled
+    tau = ctl(0.1, s).copy()
+    # lists instead of arrays: converted by the reference path, same torques
+    as_lists = HandObjectState(list(s.q), list(s.dq), s.pose.tolist(), list(s.twist))
+    assert close(ctl(0.1, as_lists), tau)
+    bad = HandObjectState(s.q.copy(), s.dq, s.pose, s.twist)
+    bad.q[4] = math.nan
+    with pytest.raises(NonFiniteError) as exc:
+        ctl(0.2, bad)
+    assert exc.value.argument == "q"
+    with pytest.raises(ShapeError) as exc:
+        ctl(0.2, HandObjectState(s.q[:5], s.dq, s.pose, s.twist))
+    assert exc.value.argument == "q"
+    pitch = lie.transform(lie.rot_y(math.pi / 2), s.pose[:3, 3])
+    sing = CoordinatedController(system, hold(pitch), gains)
+    assert sing.compiled
+    with pytest.raises(OrientationSingularity) as exc:
+        sing(0.5, s)
+    assert exc.value.t == 0.5
+
+
+def test_compiled_can_be_required_or_refused():
+    system = system_of("planar2x2")
+    traj = trajectory_for(system)
+    gains = Gains.from_damping(4.0, 1.0, d=3)
+    assert not CoordinatedController(system, traj, gains, compiled=False).compiled
+
+    class Custom(type(CoordinatedController(system, traj, gains).param)):
+        pass
+
+    assert not CoordinatedController(system, traj, gains, orientation=Custom()).compiled
+    with pytest.raises(ValidationError) as exc:
+        CoordinatedController(system, traj, gains, orientation=Custom(), compiled=True)
+    assert exc.value.argument == "compiled"
