@@ -46,7 +46,7 @@ import numpy as np
 from .. import lie
 from .._validate import as_array, as_vector
 from ..errors import ShapeError, ValidationError
-from .orientation import _cross3, _mtv, rpy_matrix, rpy_rate_dot_times, rpy_rate_times
+from .orientation import _cross3, _mtv, rpy_rate_dot_times, rpy_rate_times
 
 __all__ = [
     "TrajectoryPoint",
@@ -157,13 +157,17 @@ class SinusoidPath(Path):
             raise ValidationError("omega", f"must be finite, got {omega!r}", value=omega)
         self.omega = w
         self.phase = float(phase)
+        # (x, x', x'') stacked (3k,) = K (1, sin, cos): the coefficients, built once
+        z = np.zeros(self.k)
+        self._K = np.stack([np.concatenate([self.offset, z, z]),
+                            np.concatenate([self.a, -w * self.b, -(w * w) * self.a]),
+                            np.concatenate([self.b, w * self.a, -(w * w) * self.b])], axis=1)
 
     def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         th = self.omega * t + self.phase
-        s, c = math.sin(th), math.cos(th)
-        w = self.omega
-        osc = self.a * s + self.b * c
-        return (self.offset + osc, w * (self.a * c - self.b * s), -(w * w) * osc)
+        out = self._K @ np.array((1.0, math.sin(th), math.cos(th)))
+        k = self.k
+        return out[:k], out[k:2 * k], out[2 * k:]
 
 
 class MinimumJerkPath(Path):
@@ -277,15 +281,14 @@ class PlanarTrajectory(Trajectory):
         self.duration = path.duration
 
     def at(self, t: float) -> TrajectoryPoint:
-        x, dx, ddx = self.path.evaluate(t)
+        x, dx, ddx = (u.tolist() for u in self.path.evaluate(t))
         c, s = math.cos(x[2]), math.sin(x[2])
-        g = np.array([[c, -s, 0.0, x[0]], [s, c, 0.0, x[1]], [0.0, 0.0, 1.0, 0.0],
-                      [0.0, 0.0, 0.0, 1.0]])
-        v = np.array([c * dx[0] + s * dx[1], -s * dx[0] + c * dx[1]])
-        a = np.array([c * ddx[0] + s * ddx[1], -s * ddx[0] + c * ddx[1]])
+        v0, v1 = c * dx[0] + s * dx[1], -s * dx[0] + c * dx[1]
+        a0, a1 = c * ddx[0] + s * ddx[1], -s * ddx[0] + c * ddx[1]
         w = dx[2]
-        return TrajectoryPoint(g, np.array([v[0], v[1], w]),
-                               np.array([a[0] + w * v[1], a[1] - w * v[0], ddx[2]]))
+        out = np.array((c, -s, 0.0, x[0], s, c, 0.0, x[1], 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0,
+                        1.0, v0, v1, w, a0 + w * v1, a1 - w * v0, ddx[2]))
+        return TrajectoryPoint(out[:16].reshape(4, 4), out[16:19], out[19:])
 
 
 class RPYTrajectory(Trajectory):
@@ -308,21 +311,26 @@ class RPYTrajectory(Trajectory):
         self.duration = path.duration
 
     def at(self, t: float) -> TrajectoryPoint:
-        x, dx, ddx = self.path.evaluate(t)
-        xl, dl, al = x.tolist(), dx.tolist(), ddx.tolist()
+        xl, dl, al = (u.tolist() for u in self.path.evaluate(t))
         phi, dphi = xl[3:], dl[3:]
-        R = rpy_matrix(phi).tolist()
+        c1, s1 = math.cos(phi[0]), math.sin(phi[0])
+        c2, s2 = math.cos(phi[1]), math.sin(phi[1])
+        c3, s3 = math.cos(phi[2]), math.sin(phi[2])
+        R = ((c1 * c2, c1 * s2 * s3 - s1 * c3, c1 * s2 * c3 + s1 * s3),     # rpy_matrix
+             (s1 * c2, s1 * s2 * s3 + c1 * c3, s1 * s2 * c3 - c1 * s3),
+             (-s2, c2 * s3, c2 * c3))
         v = _mtv(R, dl)
         w = rpy_rate_times(phi, dphi)
         lin = _mtv(R, al)
         wv = _cross3(w, v)
         ang = rpy_rate_times(phi, al[3:])
         ud = rpy_rate_dot_times(phi, dphi)
-        g = np.array([[R[0][0], R[0][1], R[0][2], xl[0]], [R[1][0], R[1][1], R[1][2], xl[1]],
-                      [R[2][0], R[2][1], R[2][2], xl[2]], [0.0, 0.0, 0.0, 1.0]])
-        return TrajectoryPoint(g, np.array([v[0], v[1], v[2], w[0], w[1], w[2]]),
-                               np.array([lin[0] - wv[0], lin[1] - wv[1], lin[2] - wv[2],
-                                         ang[0] + ud[0], ang[1] + ud[1], ang[2] + ud[2]]))
+        out = np.array((R[0][0], R[0][1], R[0][2], xl[0], R[1][0], R[1][1], R[1][2], xl[1],
+                        R[2][0], R[2][1], R[2][2], xl[2], 0.0, 0.0, 0.0, 1.0,
+                        v[0], v[1], v[2], w[0], w[1], w[2],
+                        lin[0] - wv[0], lin[1] - wv[1], lin[2] - wv[2],
+                        ang[0] + ud[0], ang[1] + ud[1], ang[2] + ud[2]))
+        return TrajectoryPoint(out[:16].reshape(4, 4), out[16:22], out[22:])
 
 
 def _pose(x: Any, name: str) -> np.ndarray:
