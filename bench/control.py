@@ -60,7 +60,8 @@ from gforce.control import (
     HandObjectSystem,
 )
 from gforce.control.trajectory import spatial_circle
-from gforce.forces import DEFAULT_BACKEND, available_backends
+from gforce.forces import available_backends
+from gforce.forces.allocator import default_backend
 
 SQUEEZE = 2.0       # N along each normal (projected onto eta(G))
 MARGIN = 0.1        # N
@@ -100,6 +101,10 @@ class PeerTick:
 
     def __init__(self, system: HandObjectSystem, ctl: CoordinatedController) -> None:
         self.system, self.ctl = system, ctl
+        # Theorem 5.2 (redundant fingers): J_h^+ from NumPy's pinv and the same posture
+        # term as ours, z = -K_nv q' - K_np (q - q_nominal)
+        self.redundant = ctl.law == "thm5.2"
+        self.posture = (25.0, 10.0, system.q_nominal)
         self.param, self.traj, self.gains = ctl.param, ctl.trajectory, ctl.gains
         grasp = system.grasp()
         self.G = grasp.G
@@ -157,8 +162,9 @@ class PeerTick:
         m = self.system.m
         M = np.zeros((m, m))
         N = np.zeros(m)
-        J = np.zeros((9, m))
-        ch = np.zeros(9)
+        n = self.G.shape[1]
+        J = np.zeros((n, m))
+        ch = np.zeros(n)
         R_po, p_po = s.pose[:3, :3], s.pose[:3, 3]
         wo = R_po @ s.twist[3:]
         o = 0
@@ -190,7 +196,13 @@ class PeerTick:
         bo = np.concatenate([self.mass * (np.cross(w_, v) - R_po.T @ self.g),
                              np.cross(w_, self.Io @ w_)])
         wrench = self.Mo @ dV + bo
-        qdd = np.linalg.solve(J, self.G.T @ dV - ch)
+        if self.redundant:
+            Jp = np.linalg.pinv(J)
+            kp, kv, qr = self.posture
+            z = -kv * s.dq - kp * (s.q - qr)
+            qdd = Jp @ (self.G.T @ dV - ch) + z - Jp @ (J @ z)
+        else:
+            qdd = np.linalg.solve(J, self.G.T @ dV - ch)
         tau0 = M @ qdd + N
         self.w.value = wrench
         self.xref.value = self.Gp @ wrench + self.xod
@@ -200,13 +212,17 @@ class PeerTick:
         return tau0 + J.T @ self.x.value
 
 
-def time_round(name: str, fn, states, ticks: int) -> tuple[Timing, list[np.ndarray]]:
-    """One timed pass of ``fn(t, state)`` over ``ticks`` states (after 20 untimed ones)."""
+def time_round(name: str, fn, states, ticks: int,
+               alloc: list[float] | None = None) -> tuple[Timing, list[np.ndarray]]:
+    """One timed pass of ``fn(t, state)`` over ``ticks`` states (after 20 untimed ones);
+    a controller's allocation times (its solutions' ``total_time``) go to ``alloc``."""
     taus: list[np.ndarray] = []
 
     def tick(i: int) -> None:
         s = states[i % len(states)]
         taus.append(fn(s.t, s))
+        if alloc is not None and fn.last.solution is not None:
+            alloc.append(fn.last.solution.total_time)
 
     gc.collect()
     gc.disable()
@@ -222,6 +238,30 @@ def median_round(rounds: list[Timing]) -> Timing:
     return sorted(rounds, key=lambda r: r.median)[len(rounds) // 2]
 
 
+def section_rows(ctl: CoordinatedController, states) -> dict[str, object]:
+    """Parts of the 16-joint tick to time alone: the trajectory, and the one C call
+    (dynamics, position loop, law) with the state and the reference copied in."""
+    law = ctl._law
+    traj = ctl.trajectory
+    hk = law.hand
+
+    def trajectory_at(t: float, s: HandObjectState) -> object:
+        return traj.at(t)
+
+    def c_call(t: float, s: HandObjectState) -> int:
+        hk._q[:] = s.q
+        hk._dq[:] = s.dq
+        hk._pose[:] = s.pose
+        hk._tw[:] = s.twist
+        ref = traj.at(t)
+        law.g_d[:] = ref[0]
+        law.V_d[:] = ref[1]
+        law.A_d[:] = ref[2]
+        return law.run()
+
+    return {"  trajectory.at": trajectory_at, "  C call + trajectory.at": c_call}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--ticks", type=int, default=2000)
@@ -232,6 +272,7 @@ def main() -> None:
     sys16, traj16, gains16, states16 = setup(args.ticks, HandObjectSystem.four_finger_hand())
     opts = dict(allocation="socp", squeeze=SQUEEZE, margin=MARGIN, torque_limit=TORQUE_LIMIT)
     backends = [b for b in available_backends() if b != "cvxpy"]
+    default_be = default_backend()
     rows = {f"tick socp {be}": CoordinatedController(system, traj, gains, backend=be, **opts)
             for be in backends}
     an = CoordinatedController(system, traj, gains, squeeze=SQUEEZE)
@@ -242,52 +283,78 @@ def main() -> None:
     rows16["16-joint analytic"] = CoordinatedController(sys16, traj16, gains16, law="thm5.2",
                                                         squeeze=SQUEEZE)
     fast16 = "qp" if "qp" in backends else backends[0]          # the fastest on main
-    ref16 = CoordinatedController(sys16, traj16, gains16, backend=fast16, law="thm5.2", **opts)
-    ref16.dynamics = HandObjectDynamics(sys16, compiled=False)   # the NumPy reference path
-    rows16[f"16-joint socp {fast16}, NumPy dyn."] = ref16
+    # the NumPy reference law (compiled=False) on the compiled dynamics, and on the NumPy
+    # dynamics too (the whole reference path)
+    rows16[f"16-joint socp {fast16}, NumPy law"] = CoordinatedController(
+        sys16, traj16, gains16, backend=fast16, law="thm5.2", compiled=False, **opts)
+    ref16 = CoordinatedController(sys16, traj16, gains16, backend=fast16, law="thm5.2",
+                                  compiled=False, **opts)
+    ref16.dynamics = HandObjectDynamics(sys16, compiled=False)
+    rows16[f"16-joint socp {fast16}, all NumPy"] = ref16
     dyn16 = rows16["16-joint analytic"].dynamics
     assert dyn16.compiled, "no C compiler and no cached control kernel"
+    assert all(c.compiled for n, c in rows16.items() if "NumPy" not in n)
 
     def dyn_update(t: float, s: HandObjectState) -> np.ndarray:
         return dyn16.update(s.q, s.dq, s.pose, s.twist).N
-    peer_ctl = CoordinatedController(system, traj, gains, backend=DEFAULT_BACKEND, **opts)
+    peer_ctl = CoordinatedController(system, traj, gains, backend=default_be, **opts)
     peer_fn = PeerTick(system, peer_ctl)
-    timings: dict[str, list[Timing]] = {name: [] for name in (*rows, *rows16, "dyn16")}
+    peer16_fn = PeerTick(sys16, rows16[f"16-joint socp {default_be}"])
+    sections = section_rows(rows16["16-joint analytic"], states16)
+    timings: dict[str, list[Timing]] = {name: [] for name in (*rows, *rows16, "dyn16",
+                                                               *sections)}
+    alloc16: dict[str, list[Timing]] = {name: [] for name in rows16}
     peer_rounds: list[Timing] = []
+    peer16_rounds: list[Timing] = []
     ours_taus: list[np.ndarray] = []
     peer_taus: list[np.ndarray] = []
+    peer16_taus: list[np.ndarray] = []
     taus16: dict[str, list[np.ndarray]] = {}
     for r in range(args.rounds):
         for name, ctl in rows.items():
             tm, taus = time_round(name, ctl, states, args.ticks)
             timings[name].append(tm)
-            if r == 0 and name == f"tick socp {DEFAULT_BACKEND}":
+            if r == 0 and name == f"tick socp {default_be}":
                 ours_taus = taus
         for name, ctl in rows16.items():
-            tm, taus = time_round(name, ctl, states16, args.ticks)
+            at: list[float] = []
+            tm, taus = time_round(name, ctl, states16, args.ticks, at)
             timings[name].append(tm)
+            if at:
+                alloc16[name].append(Timing("  allocation (allocator.solve)",
+                                            float(np.median(at)),
+                                            float(np.percentile(at, 99)), len(at)))
             if r == 0:
                 taus16[name] = taus
+        for name, fn in sections.items():
+            timings[name].append(time_round(name, fn, states16, args.ticks)[0])
         timings["dyn16"].append(time_round("16-joint dynamics.update", dyn_update, states16,
                                            args.ticks)[0])
         tm, taus = time_round("mr + CVXPY DPP", peer_fn, states, args.peer_ticks)
         peer_rounds.append(tm)
         if r == 0:
             peer_taus = taus
+        tm, taus = time_round("mr + CVXPY DPP, 16 joints", peer16_fn, states16,
+                              args.peer_ticks)
+        peer16_rounds.append(tm)
+        if r == 0:
+            peer16_taus = taus
     best = {name: median_round(ts) for name, ts in timings.items()}
     peer = median_round(peer_rounds)
-    default = best[f"tick socp {DEFAULT_BACKEND}"]
+    peer16 = median_round(peer16_rounds)
+    default = best[f"tick socp {default_be}"]
     fastest_be = min(backends, key=lambda b: best[f"tick socp {b}"].median)
     fastest = best[f"tick socp {fastest_be}"]
     print(f"system: {system.name} (m = {system.m}, n = {system.hand.k * 3}), compiled "
-          f"kernel: {an.dynamics.compiled}; {args.rounds} interleaved rounds of {args.ticks} "
-          f"ticks (peer: {args.peer_ticks})")
+          f"kernel: {an.dynamics.compiled}, compiled law: {an.compiled}; {args.rounds} "
+          f"interleaved rounds of {args.ticks} ticks (peer: {args.peer_ticks}); the round "
+          f"with the median median is shown")
     print_table("one control tick, 3x3 spatial hand (Theorem 5.1, socp allocation)",
                 [(best[f"tick socp {b}"], peer) for b in backends]
-                + [(best["tick analytic (no allocation)"], None)])
+                + [(best["tick analytic (no allocation)"], peer)])
     dmax = max(float(np.abs(a - b).max()) for a, b in zip(ours_taus, peer_taus, strict=False))
     print(f"largest |tau_ours - tau_peer| over {len(peer_taus)} ticks: {dmax:.2e} N m")
-    print(f"default backend ({DEFAULT_BACKEND}): median {default.median * 1e6:.1f} us "
+    print(f"default backend ({default_be}): median {default.median * 1e6:.1f} us "
           f"(target <= 300 us) -> {'met' if default.median <= 300e-6 else 'MISSED'}; "
           f"{default.ratio_to(peer):.3g}x the peer")
     print(f"fastest backend ({fastest_be}): median {fastest.median * 1e6:.1f} us "
@@ -298,25 +365,44 @@ def main() -> None:
     # -- the 16-joint hand --------------------------------------------------------
     print(f"\nsystem: {sys16.name} (m = {sys16.m}, n = {sys16.n}, law thm5.2), compiled "
           f"kernel: {dyn16.compiled}")
-    pairs = [(best[f"16-joint socp {b}"], best[f"tick socp {b}"]) for b in backends]
-    pairs += [(best["16-joint analytic"], best["tick analytic (no allocation)"]),
-              (best[f"16-joint socp {fast16}, NumPy dyn."], best[f"16-joint socp {fast16}"]),
+    pairs = [(best[f"16-joint socp {b}"], peer16) for b in backends]
+    pairs += [(best["16-joint analytic"], peer16),
+              (best[f"16-joint socp {fast16}, NumPy law"], best[f"16-joint socp {fast16}"]),
+              (best[f"16-joint socp {fast16}, all NumPy"], best[f"16-joint socp {fast16}"]),
               (best["dyn16"], None)]
-    print_table("one control tick, 16-joint hand (peer: the 3x3 tick of the same backend; "
-                "NumPy dyn.: against the compiled tick)", pairs)
-    a, b = taus16[f"16-joint socp {fast16}"], taus16[f"16-joint socp {fast16}, NumPy dyn."]
+    print_table("one control tick, 16-joint hand (peer: mr + CVXPY DPP on the same hand; "
+                "NumPy rows: against the compiled tick of the same backend)", pairs)
+    d16p = max(float(np.abs(a - b).max()) for a, b in
+               zip(taus16[f"16-joint socp {default_be}"], peer16_taus, strict=False))
+    print(f"largest |tau_ours - tau_peer| over {len(peer16_taus)} ticks: {d16p:.2e} N m")
+    a, b = taus16[f"16-joint socp {fast16}"], taus16[f"16-joint socp {fast16}, all NumPy"]
     d16 = max(float(np.abs(x - y).max()) for x, y in zip(a, b, strict=True))
-    print(f"largest |tau_compiled - tau_NumPy dynamics| over {len(a)} ticks: {d16:.2e} N m")
+    a2 = taus16[f"16-joint socp {fast16}, NumPy law"]
+    d16l = max(float(np.abs(x - y).max()) for x, y in zip(a, a2, strict=True))
+    print(f"largest |tau_compiled - tau_NumPy| over {len(a)} ticks: law {d16l:.2e} N m, "
+          f"law and dynamics {d16:.2e} N m")
     fastest16_be = min(backends, key=lambda b: best[f"16-joint socp {b}"].median)
     t16 = best[f"16-joint socp {fastest16_be}"]
-    share = t16.median - best["16-joint analytic"].median
-    print(f"16-joint tick, fastest backend ({fastest16_be}): median {t16.median * 1e6:.1f} us "
-          f"(target <= 60 us) -> {'met' if t16.median <= 60e-6 else 'MISSED'}; the allocation's "
-          f"share ~{share * 1e6:.1f} us, the dynamics update "
-          f"{best['dyn16'].median * 1e6:.1f} us, the rest of the law "
-          f"{(best['16-joint analytic'].median - best['dyn16'].median) * 1e6:.1f} us; "
+    t_traj = best["  trajectory.at"]
+    t_c = best["  C call + trajectory.at"]
+    for be in dict.fromkeys((fastest16_be, default_be)):
+        name = f"16-joint socp {be}"
+        tk, al = best[name], median_round(alloc16[name])
+        parts = [("  trajectory.at", t_traj.median),
+                 ("  C call (dyn., loop, law)", t_c.median - t_traj.median),
+                 ("  allocation (allocator.solve)", al.median)]
+        print(f"\nwhere the 16-joint tick ({be}, median {tk.median * 1e6:.1f} us) goes "
+              f"(medians, each part timed alone in the same rounds):")
+        for label, v in parts:
+            print(f"{label:<34}{v * 1e6:10.1f}")
+        print(f"{'  the rest (Python glue, checks)':<34}"
+              f"{(tk.median - sum(v for _, v in parts)) * 1e6:10.1f}")
+    print(f"\n16-joint tick, fastest backend ({fastest16_be}): median {t16.median * 1e6:.1f} us "
+          f"(target <= 60 us) -> {'met' if t16.median <= 60e-6 else 'MISSED'}; analytic "
+          f"{best['16-joint analytic'].median * 1e6:.1f} us; "
+          f"{t16.ratio_to(peer16):.3g}x the peer; "
           f"{t16.median / best[f'tick socp {fastest16_be}'].median:.2f}x the 3x3 tick")
-    assert math.isfinite(d16) and d16 < 1e-8
+    assert math.isfinite(d16) and d16 < 1e-8 and d16l < 1e-8 and math.isfinite(d16p)
 
 
 if __name__ == "__main__":
