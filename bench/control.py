@@ -246,20 +246,17 @@ def section_rows(ctl: CoordinatedController, states) -> dict[str, object]:
     hk = law.hand
 
     def trajectory_at(t: float, s: HandObjectState) -> object:
-        return traj.at(t)
+        return traj.at_into(t, law.desired)
 
     def c_call(t: float, s: HandObjectState) -> int:
         hk._q[:] = s.q
         hk._dq[:] = s.dq
         hk._pose[:] = s.pose
         hk._tw[:] = s.twist
-        ref = traj.at(t)
-        law.g_d[:] = ref[0]
-        law.V_d[:] = ref[1]
-        law.A_d[:] = ref[2]
+        traj.at_into(t, law.desired)
         return law.run()
 
-    return {"  trajectory.at": trajectory_at, "  C call + trajectory.at": c_call}
+    return {"  trajectory.at_into": trajectory_at, "  C call + trajectory.at_into": c_call}
 
 
 def main() -> None:
@@ -383,12 +380,12 @@ def main() -> None:
           f"law and dynamics {d16:.2e} N m")
     fastest16_be = min(backends, key=lambda b: best[f"16-joint socp {b}"].median)
     t16 = best[f"16-joint socp {fastest16_be}"]
-    t_traj = best["  trajectory.at"]
-    t_c = best["  C call + trajectory.at"]
+    t_traj = best["  trajectory.at_into"]
+    t_c = best["  C call + trajectory.at_into"]
     for be in dict.fromkeys((fastest16_be, default_be)):
         name = f"16-joint socp {be}"
         tk, al = best[name], median_round(alloc16[name])
-        parts = [("  trajectory.at", t_traj.median),
+        parts = [("  trajectory.at_into", t_traj.median),
                  ("  C call (dyn., loop, law)", t_c.median - t_traj.median),
                  ("  allocation (allocator.solve)", al.median)]
         print(f"\nwhere the 16-joint tick ({be}, median {tk.median * 1e6:.1f} us) goes "

@@ -133,3 +133,16 @@ def test_bad_trajectory_input():
         RPYTrajectory(ConstantPath([0.0, 0.0, 0.0]))
     with pytest.raises(ValidationError, match="start"):
         GeodesicMinimumJerk(np.ones((4, 4)), R1, 1.0)
+
+
+@pytest.mark.parametrize("name", sorted(TRAJECTORIES))
+def test_at_into_writes_what_at_returns(name):
+    traj = TRAJECTORIES[name]
+    out = np.full(16 + 2 * traj.d, np.nan)
+    for t in (0.0, 0.35, 1.7):
+        p = traj.at(t)
+        traj.at_into(t, out)
+        assert np.array_equal(out, np.concatenate([p.pose.ravel(), p.twist, p.accel]))
+    h = hold(np.eye(4))
+    h.at_into(2.0, out[:28])
+    assert np.array_equal(out[:16], np.eye(4).ravel()) and not out[16:28].any()

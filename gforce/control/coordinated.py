@@ -367,10 +367,7 @@ class CoordinatedController:
         hk._dq[:] = dq
         hk._pose[:] = g
         hk._tw[:] = V
-        ref = self.trajectory.at(t)
-        law.g_d[:] = ref[0]
-        law.V_d[:] = ref[1]
-        law.A_d[:] = ref[2]
+        self.trajectory.at_into(t, law.desired)
         if self._squeeze_fn is not None:
             law.x_od[:] = self.desired_internal_force(t)
         if self._KI is not None and self._null is None and self.law == "thm5.2":

@@ -595,7 +595,8 @@ class LawKernel:
     measure).
 
     Per tick: the state goes into the hand kernel's input views, the desired
-    pose, twist and acceleration into :attr:`g_d`, :attr:`V_d`, :attr:`A_d` (and
+    pose, twist and acceleration into :attr:`g_d`, :attr:`V_d`, :attr:`A_d` (one
+    view of the three: :attr:`desired`, what ``Trajectory.at_into`` fills) (and
     :attr:`x_od`, :attr:`corr` -- ``K_I int e_f`` for eq. 5.39's ``y`` -- when they
     change), then :meth:`run` returns 0 (outputs in :attr:`V_ref`, :attr:`e_p`,
     :attr:`e_v`, :attr:`w`, :attr:`x_ref`, :attr:`qdd`, :attr:`tau0`, :attr:`tau`)
@@ -617,6 +618,7 @@ class LawKernel:
         self.lin = np.zeros(16 + 2 * d + 2 * n)
         self.lout = np.zeros(4 * d + n + 3 * m)
         li, lo = self.lin, self.lout
+        self.desired = li[:16 + 2 * d]
         self.g_d = li[:16].reshape(4, 4)
         self.V_d, self.A_d = li[16:16 + d], li[16 + d:16 + 2 * d]
         self.x_od, self.corr = li[16 + 2 * d:16 + 2 * d + n], li[16 + 2 * d + n:]

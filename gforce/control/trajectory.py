@@ -257,6 +257,15 @@ class Trajectory(ABC):
     def at(self, t: float) -> TrajectoryPoint:
         """The desired pose (4, 4), body twist (d,) and body acceleration (d,) at ``t`` s."""
 
+    def at_into(self, t: float, out: np.ndarray) -> None:
+        """:meth:`at` written into ``out`` (16 + 2 d,): the pose row by row, the twist,
+        the acceleration (a controller's per-tick buffer; no checks)."""
+        p = self.at(t)
+        d = self.d
+        out[:16] = p.pose.reshape(16)
+        out[16:16 + d] = p.twist
+        out[16 + d:] = p.accel
+
     def sample(self, times: Sequence[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Poses (N, 4, 4), twists (N, d) and accelerations (N, d) at ``times``."""
         pts = [self.at(float(t)) for t in times]
@@ -280,15 +289,22 @@ class PlanarTrajectory(Trajectory):
         self.path = path
         self.duration = path.duration
 
-    def at(self, t: float) -> TrajectoryPoint:
+    def _values(self, t: float) -> tuple[float, ...]:
+        """Pose (16, row major), twist and acceleration (3 each) at ``t``, as floats."""
         x, dx, ddx = (u.tolist() for u in self.path.evaluate(t))
         c, s = math.cos(x[2]), math.sin(x[2])
         v0, v1 = c * dx[0] + s * dx[1], -s * dx[0] + c * dx[1]
         a0, a1 = c * ddx[0] + s * ddx[1], -s * ddx[0] + c * ddx[1]
         w = dx[2]
-        out = np.array((c, -s, 0.0, x[0], s, c, 0.0, x[1], 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0,
-                        1.0, v0, v1, w, a0 + w * v1, a1 - w * v0, ddx[2]))
+        return (c, -s, 0.0, x[0], s, c, 0.0, x[1], 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+                v0, v1, w, a0 + w * v1, a1 - w * v0, ddx[2])
+
+    def at(self, t: float) -> TrajectoryPoint:
+        out = np.array(self._values(t))
         return TrajectoryPoint(out[:16].reshape(4, 4), out[16:19], out[19:])
+
+    def at_into(self, t: float, out: np.ndarray) -> None:
+        out[:] = self._values(t)
 
 
 class RPYTrajectory(Trajectory):
@@ -310,7 +326,8 @@ class RPYTrajectory(Trajectory):
         self.path = path
         self.duration = path.duration
 
-    def at(self, t: float) -> TrajectoryPoint:
+    def _values(self, t: float) -> tuple[float, ...]:
+        """Pose (16, row major), twist and acceleration (6 each) at ``t``, as floats."""
         xl, dl, al = (u.tolist() for u in self.path.evaluate(t))
         phi, dphi = xl[3:], dl[3:]
         c1, s1 = math.cos(phi[0]), math.sin(phi[0])
@@ -325,12 +342,18 @@ class RPYTrajectory(Trajectory):
         wv = _cross3(w, v)
         ang = rpy_rate_times(phi, al[3:])
         ud = rpy_rate_dot_times(phi, dphi)
-        out = np.array((R[0][0], R[0][1], R[0][2], xl[0], R[1][0], R[1][1], R[1][2], xl[1],
-                        R[2][0], R[2][1], R[2][2], xl[2], 0.0, 0.0, 0.0, 1.0,
-                        v[0], v[1], v[2], w[0], w[1], w[2],
-                        lin[0] - wv[0], lin[1] - wv[1], lin[2] - wv[2],
-                        ang[0] + ud[0], ang[1] + ud[1], ang[2] + ud[2]))
+        return (R[0][0], R[0][1], R[0][2], xl[0], R[1][0], R[1][1], R[1][2], xl[1],
+                R[2][0], R[2][1], R[2][2], xl[2], 0.0, 0.0, 0.0, 1.0,
+                v[0], v[1], v[2], w[0], w[1], w[2],
+                lin[0] - wv[0], lin[1] - wv[1], lin[2] - wv[2],
+                ang[0] + ud[0], ang[1] + ud[1], ang[2] + ud[2])
+
+    def at(self, t: float) -> TrajectoryPoint:
+        out = np.array(self._values(t))
         return TrajectoryPoint(out[:16].reshape(4, 4), out[16:22], out[22:])
+
+    def at_into(self, t: float, out: np.ndarray) -> None:
+        out[:] = self._values(t)
 
 
 def _pose(x: Any, name: str) -> np.ndarray:
@@ -398,6 +421,10 @@ class _Hold(Trajectory):
 
     def at(self, t: float) -> TrajectoryPoint:
         return TrajectoryPoint(self._g.copy(), self._z.copy(), self._z.copy())
+
+    def at_into(self, t: float, out: np.ndarray) -> None:
+        out[:16] = self._g.reshape(16)
+        out[16:] = 0.0
 
 
 def hold(pose: Any, planar: bool = False) -> Trajectory:
