@@ -58,6 +58,21 @@ the analytic law exactly ``x_o - x_o^d`` -- and ``x = x_target - K_I int
 e_f``, ``K_I`` (``gains.KI``) leaving ``eta(G)`` invariant (checked); without
 measurements the squeeze is fed forward and ``e_f`` is None.
 
+The tick.  ``J_h`` and ``M`` are block diagonal (finger ``i``'s joints move
+only contact ``i``), so both laws are solved per finger block: Theorem 5.1's
+``J_h^-1`` and Theorem 5.2's ``J_h^+ = J_h^T (J_h J_h^T)^-1`` (and eq. 5.39's
+``M^-1``) from each finger's own small factorisation.  By default one call of
+the compiled kernel (:class:`gforce.control.kernel.LawKernel`, built once with
+the controller) evaluates the dynamics, the position loop of the built-in
+parametrisations and that per-block law into preallocated buffers; Python
+evaluates the trajectory into the kernel's input (``Trajectory.at_into``),
+calls the allocator and forms ``tau = tau0 + J_h^T x``.  The NumPy law on the
+whole matrices stays as :meth:`CoordinatedController.reference_tick` (also the
+path of ``compiled=False``, of a custom parametrisation, of inputs that are not
+float arrays, and of every tick the kernel refuses -- a singular block, the
+roll-pitch-yaw singularity, a non-finite state -- so those raise the same
+errors); tests hold the two equal to round-off.
+
 >>> import numpy as np
 >>> from gforce.control import HandObjectSystem, Gains, hold
 >>> sys = HandObjectSystem.two_finger_planar()
@@ -68,6 +83,8 @@ measurements the squeeze is fed forward and ``e_f`` is None.
 >>> tick = ctl.last
 >>> tau.shape, np.round(tick.x, 6).tolist()          # holds the 1 kg block: 4.905 N each side
 ((4,), [4.905, 10.0, -4.905, 10.0])
+>>> bool(np.allclose(ctl.reference_tick(0.0, s), tau, rtol=1e-12, atol=1e-12))
+True
 """
 
 from __future__ import annotations

@@ -8,10 +8,15 @@ library is compiled from its source followed by the hand's), the hand
 Jacobian rows and ``c_h`` at each contact, and the object's ``C_o + N_o`` --
 the same algorithm, term for term, as the NumPy path of
 :meth:`~gforce.control.dynamics.HandObjectDynamics.update` (a test holds them
-equal to round-off).  The structure (joint types, twists, link centres of
-mass and inertias, contact frames, row selections) is packed once into two
-arrays; every tick only ``(q, q', g_po, V)`` are copied into an input buffer
-and one function is called through :mod:`ctypes`.  Fingers of any number of
+equal to round-off).  A second entry point, ``gfk_tick`` (:class:`LawKernel`),
+runs that update and then the coordinated law of
+:class:`~gforce.control.coordinated.CoordinatedController` -- the position loop
+(roll-pitch-yaw, SO(3) or planar, as :mod:`gforce.control.orientation`) and
+Theorem 5.1 / 5.2 solved per finger block of ``J_h`` and ``M`` -- in the same
+call.  The structure (joint types, twists, link centres of mass and inertias,
+contact frames, row selections; the law's constants) is packed once into arrays;
+every tick only ``(q, q', g_po, V)`` (and the desired motion) are copied into
+input buffers and one function is called through :mod:`ctypes`.  Fingers of any number of
 joints (the workspace is sized per hand).
 
 The C source is fixed (it does not depend on the hand): it is compiled once
