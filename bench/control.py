@@ -27,11 +27,16 @@ with the fastest; the ratio to the peer is printed.
 fingers are redundant -- with the same allocation) for four Allegro-like
 fingers of 4 joints holding a ball
 (:meth:`gforce.control.HandObjectSystem.four_finger_hand`) along the same kind
-of trajectory, against the 3x3 tick of the same backend in the same run; also
-the tick with the NumPy dynamics (the reference path of the compiled kernel)
-and the dynamics update alone.  Target: median <= 60 us with the fast path (the
-fastest backend; the allocation's share is what the backends on this branch
-give).  The machine is shared,
+of trajectory, with every allocation (analytic, and socp with each backend:
+clarabel, qp, codegen, fast), against the same peer stack built for that hand
+(modern_robotics per finger, ``J_h^+`` by ``numpy.linalg.pinv`` with the same
+posture term, CVXPY DPP) in the same rounds.  Also: the tick with the NumPy
+reference law (``compiled=False``) and with NumPy law and dynamics (the whole
+reference path), the dynamics update alone, and where the tick's time goes --
+``Trajectory.at_into``, the one C call (dynamics, position loop, law), the
+allocation (its solutions' ``total_time``) and the rest -- each part timed
+alone in the same rounds.  Target: median <= 60 us with the fast path (the
+fastest backend).  The machine is shared,
 so every row is timed in ``--rounds`` interleaved rounds (ours over all
 ``--ticks`` states, the peer over ``--peer-ticks`` of them) and the round with
 the median median is reported (p99 from that round).  The garbage collector
