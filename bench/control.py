@@ -244,24 +244,26 @@ def median_round(rounds: list[Timing]) -> Timing:
 
 
 def section_rows(ctl: CoordinatedController, states) -> dict[str, object]:
-    """Parts of the 16-joint tick to time alone: the trajectory, and the one C call
-    (dynamics, position loop, law) with the state and the reference copied in."""
+    """The one C call of the 16-joint tick, timed alone: the state copied in, the
+    desired motion (evaluated by the kernel itself for the sinusoid trajectory used
+    here), dynamics, position loop and law."""
     law = ctl._law
     traj = ctl.trajectory
     hk = law.hand
-
-    def trajectory_at(t: float, s: HandObjectState) -> object:
-        return traj.at_into(t, law.desired)
+    assert traj is ctl._traj_compiled, "the benchmark's trajectory is evaluated in C"
 
     def c_call(t: float, s: HandObjectState) -> int:
         hk._q[:] = s.q
         hk._dq[:] = s.dq
         hk._pose[:] = s.pose
         hk._tw[:] = s.twist
-        traj.at_into(t, law.desired)
+        law.t[0] = t
         return law.run()
 
-    return {"  trajectory.at_into": trajectory_at, "  C call + trajectory.at_into": c_call}
+    def trajectory_at_into(t: float, s: HandObjectState) -> None:
+        traj.at_into(t, law.desired)
+
+    return {"  C call": c_call, "  trajectory.at_into (Python)": trajectory_at_into}
 
 
 def main() -> None:
@@ -284,6 +286,13 @@ def main() -> None:
               for be in backends}
     rows16["16-joint analytic"] = CoordinatedController(sys16, traj16, gains16, law="thm5.2",
                                                         squeeze=SQUEEZE)
+    # without torque limits: what the exact-cone solvers cost without the 2 m torque rows
+    # (the fast solver keeps them in its Schur complement)
+    no_limits = {k: v for k, v in opts.items() if k != "torque_limit"}
+    for be in ("qp", "fast"):
+        if be in backends:
+            rows16[f"16-joint socp {be}, no tau limits"] = CoordinatedController(
+                sys16, traj16, gains16, backend=be, law="thm5.2", **no_limits)
     fast16 = "qp" if "qp" in backends else backends[0]          # the fastest on main
     # the NumPy reference law (compiled=False) on the compiled dynamics, and on the NumPy
     # dynamics too (the whole reference path)
@@ -368,6 +377,7 @@ def main() -> None:
     print(f"\nsystem: {sys16.name} (m = {sys16.m}, n = {sys16.n}, law thm5.2), compiled "
           f"kernel: {dyn16.compiled}")
     pairs = [(best[f"16-joint socp {b}"], peer16) for b in backends]
+    pairs += [(best[name], peer16) for name in rows16 if name.endswith("no tau limits")]
     pairs += [(best["16-joint analytic"], peer16),
               (best[f"16-joint socp {fast16}, NumPy law"], best[f"16-joint socp {fast16}"]),
               (best[f"16-joint socp {fast16}, all NumPy"], best[f"16-joint socp {fast16}"]),
@@ -385,13 +395,13 @@ def main() -> None:
           f"law and dynamics {d16:.2e} N m")
     fastest16_be = min(backends, key=lambda b: best[f"16-joint socp {b}"].median)
     t16 = best[f"16-joint socp {fastest16_be}"]
-    t_traj = best["  trajectory.at_into"]
-    t_c = best["  C call + trajectory.at_into"]
+    t_c = best["  C call"]
+    print(f"the trajectory in Python (Trajectory.at_into, not on the tick's path: the kernel "
+          f"evaluates this one): {best['  trajectory.at_into (Python)'].median * 1e6:.1f} us")
     for be in dict.fromkeys((fastest16_be, default_be)):
         name = f"16-joint socp {be}"
         tk, al = best[name], median_round(alloc16[name])
-        parts = [("  trajectory.at_into", t_traj.median),
-                 ("  C call (dyn., loop, law)", t_c.median - t_traj.median),
+        parts = [("  C call (traj., dyn., loop, law)", t_c.median),
                  ("  allocation (allocator.solve)", al.median)]
         print(f"\nwhere the 16-joint tick ({be}, median {tk.median * 1e6:.1f} us) goes "
               f"(medians, each part timed alone in the same rounds):")

@@ -182,3 +182,22 @@ def test_compiled_can_be_required_or_refused():
     with pytest.raises(ValidationError) as exc:
         CoordinatedController(system, traj, gains, orientation=Custom(), compiled=True)
     assert exc.value.argument == "compiled"
+
+
+@pytest.mark.parametrize("name", ["planar2x2", "spatial3x3"])
+def test_the_kernel_evaluates_sinusoid_trajectories_as_python_does(name):
+    system = system_of(name)
+    traj = trajectory_for(system)                    # thesis_circle / spatial_circle
+    gains = Gains.from_damping(4.0, 1.0, d=system.d)
+    ctl = CoordinatedController(system, traj, gains, squeeze=1.0)
+    assert ctl._traj_compiled is traj
+    other = CoordinatedController(system, hold(system.obj.pose, planar=system.planar), gains)
+    assert other.compiled and other._traj_compiled is None
+    s = system.initial_state()
+    out = np.empty(16 + 2 * system.d)
+    for t in (0.0, 0.4, 2.9):
+        ctl(t, s)
+        traj.at_into(t, out)
+        assert close(ctl._law.desired, out, 1e-14)
+    with pytest.raises(ValueError):
+        traj.path.a[0] = 1.0                         # built once: read-only

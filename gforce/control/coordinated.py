@@ -267,6 +267,7 @@ class CoordinatedController:
                                   "backend apply to allocation='socp' only")
         self._margin, self._safety = float(margin), float(safety)
         self._mshape, self._dshape = (m,), (d,)
+        self._traj_compiled: Trajectory | None = None
         self._law = None if compiled is False else self._compile_law()
         if compiled is True and self._law is None:
             raise ValidationError("compiled", "the compiled law needs the compiled dynamics "
@@ -292,9 +293,25 @@ class CoordinatedController:
                         G=dyn.G, G_pinv=dyn.G_pinv, M_o=dyn.M_o, Kp=self.gains.Kp,
                         Kv=self.gains.Kv, kp=kp, kv=kv, q_rest=qr,
                         rpy_tol=getattr(self.param, "singular_tol", 0.0),
-                        measure_tol=self.singular_tol)
+                        measure_tol=self.singular_tol, **self._compiled_trajectory())
         law.x_od[:] = self._xod
         return law
+
+    def _compiled_trajectory(self) -> dict:
+        """The kernel's own evaluation of the trajectory, where it has one: a
+        :class:`~gforce.control.trajectory.SinusoidPath` in roll-pitch-yaw or planar
+        coordinates (``thesis_circle``, ``spatial_circle``); else ``{}`` (Python's
+        ``Trajectory.at_into``)."""
+        from .trajectory import PlanarTrajectory, RPYTrajectory, SinusoidPath
+
+        traj = self.trajectory
+        code = {RPYTrajectory: 1, PlanarTrajectory: 2}.get(type(traj))
+        if code is None or type(traj.path) is not SinusoidPath:
+            return {}
+        path = traj.path
+        self._traj_compiled = traj
+        return {"desired": code, "omega": path.omega, "phase": path.phase,
+                "path_coefficients": path.coefficients}
 
     @property
     def compiled(self) -> bool:
@@ -384,7 +401,10 @@ class CoordinatedController:
         hk._dq[:] = dq
         hk._pose[:] = g
         hk._tw[:] = V
-        self.trajectory.at_into(t, law.desired)
+        if self.trajectory is self._traj_compiled:
+            law.t[0] = t                             # the kernel evaluates the path
+        else:
+            self.trajectory.at_into(t, law.desired)
         if self._squeeze_fn is not None:
             law.x_od[:] = self.desired_internal_force(t)
         if self._KI is not None and self._null is None and self.law == "thm5.2":

@@ -42,14 +42,14 @@ __all__ = ["C_SOURCE", "KERNEL_ABI", "PARAMETRISATION_CODES", "TICK_STATUS", "lo
            "pack_structure", "HandKernel", "LawKernel"]
 
 #: Version of the kernel's C interface; part of the cache key.
-KERNEL_ABI = 4
+KERNEL_ABI = 5
 _LIB = "libgforce_hand.so"
 
 _HAND_SOURCE = r"""
 /* gforce hand-object dynamics kernel (see gforce/control/kernel.py).  The chain
    functions gfc_forward, gfc_inertias, gfc_rnea and gfc_crba are gforce's chain
    kernel (gforce/_chain_kernel.c), compiled into the same library. */
-int gfk_abi(void) { return 4; }
+int gfk_abi(void) { return 5; }
 
 /* ip: k, m, n, planar, L, then per finger (10): nf, qoff, rowoff, nsel, sel[6],
        then per finger L joint types (1 revolute, 0 prismatic).
@@ -178,10 +178,14 @@ _LAW_SOURCE = r"""
    CoordinatedController.  p: the addresses of ip, dp, in, out, ws (gfk_update's), then
    lip, ldp, lin, lout:
    lip: law (1 thm5.1, 2 thm5.2), null space (0 posture, 1 eq. 5.39's), parametrisation
-        (0 planar, 1 roll-pitch-yaw, 2 SO(3)), with_torque (1: tau = tau0 + J^T x_ref).
+        (0 planar, 1 roll-pitch-yaw, 2 SO(3)), with_torque (1: tau = tau0 + J^T x_ref),
+        desired motion (0: given in lin; 1: a sinusoid path in (r, phi), RPYTrajectory;
+        2: a sinusoid path in (x, y, alpha), PlanarTrajectory).
    ldp: G[d*n], G^+[n*d], M_o[d*d], K_p[d*d], K_v[d*d], K_np, K_nv, rpy tolerance,
-        measure tolerance, q_rest[m].
-   lin: g_d[16], V_d[d], A_d[d], x_o^d[n], y correction[n] (K_I int e_f, eq. 5.39 only).
+        measure tolerance, q_rest[m], then (desired motion 1, 2) omega, phase and the
+        path's coefficients K[3 c * 3] ((x, x', x'') = K (1, sin th, cos th), c = 6 or 3).
+   lin: g_d[16], V_d[d], A_d[d], x_o^d[n], y correction[n] (K_I int e_f, eq. 5.39 only),
+        t (s; desired motion 1, 2: g_d, V_d, A_d are written from the path at t).
    lout: V'_ref[d], e_p[d], e_v[d], w[d], x_ref[n], q''_ref[m], tau0[m], tau[m].
    Returns 0; 1 a state input is not finite; 2 a finger block's measure is below the
    tolerance; 3 the orientation is at the roll-pitch-yaw singularity; 4 a block of J_h
@@ -333,6 +337,49 @@ static int gfk_reference(int param, const double *g, const double *V, const doub
     for (int i = 0; i < 3; i++) out[3 + i] = rv[i] - t3[i] - a[3 + i];
     return 0;
 }
+/* The desired pose (16, row major), body twist and acceleration of a sinusoid path
+   (x, x', x'') = K (1, sin th, cos th), th = omega t + phase (gforce.control.trajectory's
+   SinusoidPath): code 1 in (r, phi), as RPYTrajectory (eqs. 5.12-5.13); code 2 in
+   (x, y, alpha), as PlanarTrajectory. */
+static void gfk_desired(int code, const double *K, double omega, double phase, double t,
+                        double *out)
+{
+    const int c = code == 1 ? 6 : 3;
+    const double th = omega * t + phase, sn = sin(th), cs = cos(th);
+    double X[18];
+    for (int i = 0; i < 3 * c; i++) X[i] = K[3 * i] + K[3 * i + 1] * sn + K[3 * i + 2] * cs;
+    const double *x = X, *dx = X + c, *ddx = X + 2 * c;
+    if (code == 2) {
+        const double ca = cos(x[2]), sa = sin(x[2]);
+        const double v0 = ca * dx[0] + sa * dx[1], v1 = -sa * dx[0] + ca * dx[1];
+        const double a0 = ca * ddx[0] + sa * ddx[1], a1 = -sa * ddx[0] + ca * ddx[1];
+        const double w = dx[2];
+        const double o[22] = {ca, -sa, 0.0, x[0], sa, ca, 0.0, x[1], 0.0, 0.0, 1.0, 0.0,
+                              0.0, 0.0, 0.0, 1.0, v0, v1, w, a0 + w * v1, a1 - w * v0, ddx[2]};
+        memcpy(out, o, sizeof o);
+        return;
+    }
+    const double *phi = x + 3, *dphi = dx + 3;
+    const double c1 = cos(phi[0]), s1 = sin(phi[0]), c2 = cos(phi[1]), s2 = sin(phi[1]);
+    const double c3 = cos(phi[2]), s3 = sin(phi[2]);
+    const double R[9] = {c1 * c2, c1 * s2 * s3 - s1 * c3, c1 * s2 * c3 + s1 * s3,
+                         s1 * c2, s1 * s2 * s3 + c1 * c3, s1 * s2 * c3 - c1 * s3,
+                         -s2, c2 * s3, c2 * c3};
+    double v[3], w[3], lin[3], wv[3], ang[3], ud[3];
+    gfc_mtv(R, dx, v);
+    gfk_rate_times(phi, dphi, w);
+    gfc_mtv(R, ddx, lin);
+    gfc_cross(w, v, wv);
+    gfk_rate_times(phi, ddx + 3, ang);
+    gfk_rate_dot_times(phi, dphi, ud);
+    for (int i = 0; i < 3; i++) {
+        out[4 * i] = R[3 * i]; out[4 * i + 1] = R[3 * i + 1]; out[4 * i + 2] = R[3 * i + 2];
+        out[4 * i + 3] = x[i];
+        out[16 + i] = v[i]; out[19 + i] = w[i];
+        out[22 + i] = lin[i] - wv[i]; out[25 + i] = ang[i] + ud[i];
+    }
+    out[12] = 0.0; out[13] = 0.0; out[14] = 0.0; out[15] = 1.0;
+}
 /* Solve A X = B in place for an r x r A (row major, destroyed) and c right-hand columns
    of B (r x c row major): Gaussian elimination with partial pivoting; 1 if singular. */
 static int gfk_solve(double *A, int r, double *B, int c)
@@ -382,6 +429,8 @@ int gfk_tick(void *const *p)
     double *Vdot = lout, *e = Vdot + d, *ev = e + d, *w = ev + d, *xr = w + d;
     double *qdd = xr + n, *tau0 = qdd + m, *tau = tau0 + m;
     for (int f = 0; f < k; f++) if (!(mu[f] >= mtol)) return 2;
+    if (lip[4] == 1 || lip[4] == 2)
+        gfk_desired(lip[4], qr + m + 2, qr[m], qr[m + 1], corr[n], (double *)lin);
     if (gfk_reference(param, pose, tw, gd, Vd, Ad, Kp, Kv, rpy_tol, Vdot, e, ev)) return 3;
     gfk_mvd(Mo, Vdot, d, w);                                /* w = M_o V'_ref + b_o */
     for (int i = 0; i < d; i++) w[i] += bo[i];
@@ -601,7 +650,10 @@ class LawKernel:
 
     Per tick: the state goes into the hand kernel's input views, the desired
     pose, twist and acceleration into :attr:`g_d`, :attr:`V_d`, :attr:`A_d` (one
-    view of the three: :attr:`desired`, what ``Trajectory.at_into`` fills) (and
+    view of the three: :attr:`desired`, what ``Trajectory.at_into`` fills; or, with
+    ``desired`` 1 (an ``RPYTrajectory``) or 2 (a ``PlanarTrajectory``) of a
+    ``SinusoidPath`` with coefficients ``path_coefficients`` (3 c, 3), ``omega``
+    and ``phase``, only the time into :attr:`t`: the kernel evaluates the path) (and
     :attr:`x_od`, :attr:`corr` -- ``K_I int e_f`` for eq. 5.39's ``y`` -- when they
     change), then :meth:`run` returns 0 (outputs in :attr:`V_ref`, :attr:`e_p`,
     :attr:`e_v`, :attr:`w`, :attr:`x_ref`, :attr:`qdd`, :attr:`tau0`, :attr:`tau`)
@@ -611,22 +663,26 @@ class LawKernel:
     def __init__(self, hand: HandKernel, *, law: int, thesis: bool, param: int,
                  G: np.ndarray, G_pinv: np.ndarray, M_o: np.ndarray, Kp: np.ndarray,
                  Kv: np.ndarray, kp: float, kv: float, q_rest: np.ndarray, rpy_tol: float,
-                 measure_tol: float) -> None:
+                 measure_tol: float, desired: int = 0, omega: float = 0.0,
+                 phase: float = 0.0, path_coefficients: np.ndarray | None = None) -> None:
         m, n, d = hand.m, hand.n, hand.d
         self.hand = hand
-        self.lip = np.array([law, int(thesis), param, 1], dtype=np.intc)
+        self.lip = np.array([law, int(thesis), param, 1, desired], dtype=np.intc)
+        K = np.zeros(0) if path_coefficients is None else path_coefficients
         self.ldp = np.ascontiguousarray(np.concatenate([
             np.asarray(G, dtype=float).ravel(), np.asarray(G_pinv, dtype=float).ravel(),
             np.asarray(M_o, dtype=float).ravel(), np.asarray(Kp, dtype=float).ravel(),
             np.asarray(Kv, dtype=float).ravel(), [kp, kv, rpy_tol, measure_tol],
-            np.asarray(q_rest, dtype=float).ravel()]))
-        self.lin = np.zeros(16 + 2 * d + 2 * n)
+            np.asarray(q_rest, dtype=float).ravel(), [omega, phase],
+            np.asarray(K, dtype=float).ravel()]))
+        self.lin = np.zeros(16 + 2 * d + 2 * n + 1)
         self.lout = np.zeros(4 * d + n + 3 * m)
         li, lo = self.lin, self.lout
         self.desired = li[:16 + 2 * d]
         self.g_d = li[:16].reshape(4, 4)
         self.V_d, self.A_d = li[16:16 + d], li[16 + d:16 + 2 * d]
-        self.x_od, self.corr = li[16 + 2 * d:16 + 2 * d + n], li[16 + 2 * d + n:]
+        self.x_od, self.corr = li[16 + 2 * d:16 + 2 * d + n], li[16 + 2 * d + n:-1]
+        self.t = li[-1:]
         self.V_ref, self.e_p, self.e_v, self.w = (lo[i * d:(i + 1) * d] for i in range(4))
         o = 4 * d
         self.x_ref = lo[o:o + n]

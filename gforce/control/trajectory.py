@@ -143,7 +143,9 @@ class SinusoidPath(Path):
     """``x(t) = offset + a sin(omega t + phase) + b cos(omega t + phase)`` (each (k,)).
 
     ``omega`` rad/s, ``phase`` rad.  The §5.3.3 circle is ``offset = (0, c2,
-    0)``, ``a = (c1, 0, c3)``, ``b = (0, c1, 0)``, ``omega = 1``.
+    0)``, ``a = (c1, 0, c3)``, ``b = (0, c1, 0)``, ``omega = 1``.  Built once
+    (read-only arrays): ``coefficients`` (3k, 3) gives ``(x, x', x'')`` stacked
+    as ``coefficients @ (1, sin th, cos th)``, ``th = omega t + phase``.
     """
 
     def __init__(self, offset: Any, a: Any, b: Any = None, omega: float = 1.0,
@@ -159,13 +161,16 @@ class SinusoidPath(Path):
         self.phase = float(phase)
         # (x, x', x'') stacked (3k,) = K (1, sin, cos): the coefficients, built once
         z = np.zeros(self.k)
-        self._K = np.stack([np.concatenate([self.offset, z, z]),
-                            np.concatenate([self.a, -w * self.b, -(w * w) * self.a]),
-                            np.concatenate([self.b, w * self.a, -(w * w) * self.b])], axis=1)
+        self.coefficients = np.stack([np.concatenate([self.offset, z, z]),
+                                      np.concatenate([self.a, -w * self.b, -(w * w) * self.a]),
+                                      np.concatenate([self.b, w * self.a, -(w * w) * self.b])],
+                                     axis=1)
+        for arr in (self.offset, self.a, self.b, self.coefficients):
+            arr.setflags(write=False)                # built once: the path is immutable
 
     def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         th = self.omega * t + self.phase
-        out = self._K @ np.array((1.0, math.sin(th), math.cos(th)))
+        out = self.coefficients @ np.array((1.0, math.sin(th), math.cos(th)))
         k = self.k
         return out[:k], out[k:2 * k], out[2 * k:]
 
@@ -262,7 +267,7 @@ class Trajectory(ABC):
         the acceleration (a controller's per-tick buffer; no checks)."""
         p = self.at(t)
         d = self.d
-        out[:16] = p.pose.reshape(16)
+        out[:16] = np.reshape(p.pose, 16)
         out[16:16 + d] = p.twist
         out[16 + d:] = p.accel
 
