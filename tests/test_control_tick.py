@@ -201,3 +201,35 @@ def test_the_kernel_evaluates_sinusoid_trajectories_as_python_does(name):
         assert close(ctl._law.desired, out, 1e-14)
     with pytest.raises(ValueError):
         traj.path.a[0] = 1.0                         # built once: read-only
+
+
+@pytest.mark.parametrize("name", ["spatial3x3", "hand16"])
+@pytest.mark.parametrize("backend", ["clarabel", "fast"])
+def test_torque_screening_keeps_the_optimum(name, backend):
+    """Solving without the torque rows first and keeping that optimum when the limits hold
+    gives the allocation with the rows: on ticks where a limit binds and where none does."""
+    system = system_of(name)
+    law = SYSTEMS[name][1]
+    traj = trajectory_for(system)
+    gains = Gains.from_damping(5.0, 0.8, d=system.d)
+    rng = np.random.default_rng(3)
+    states = [consistent_state(system, rng) for _ in range(8)]
+    free = CoordinatedController(system, traj, gains, law=law, allocation="socp",
+                                 backend=backend, squeeze=2.0, margin=0.05)
+    peaks = [float(np.abs(free(0.1 * i, s)).max()) for i, s in enumerate(states)]
+    limit = float(np.median(peaks))                  # binds on about half of the ticks
+    opts = dict(law=law, allocation="socp", backend=backend, squeeze=2.0, margin=0.05,
+                torque_limit=limit)
+    screened = CoordinatedController(system, traj, gains, **opts)
+    full = CoordinatedController(system, traj, gains, torque_screening=False, **opts)
+    assert screened._relaxed is not None and full._relaxed is None
+    kinds = set()
+    for i, s in enumerate(states):
+        t = 0.1 * i
+        a, b = screened(t, s), full(t, s)
+        assert close(a, b, 1e-6) and np.abs(a).max() <= limit * (1 + 1e-6)
+        assert close(screened.last.x, full.last.x, 1e-6)
+        binding = peaks[i] > limit
+        assert screened.last.solution.problem.has_torque_limits == binding
+        kinds.add(binding)
+    assert kinds == {True, False}

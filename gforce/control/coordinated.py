@@ -48,6 +48,17 @@ Contact forces, from the same dynamics terms:
   allocator's verified certificate) or ``"saturate"`` (each contact's
   ``G^+ w + x_o^d`` projected onto its margin-shifted cone, the torques
   clipped to the limits; the tick is marked ``saturated``).
+  With torque limits the tick screens them (``torque_screening=True``): a
+  second allocator, on the same problem without the ``2 m`` torque rows,
+  solves first; when ``|tau0 + J_h^T x| <= torque_limit`` holds at its
+  optimum, that ``x`` is also the optimum of the problem with the rows (a
+  convex program's optimum stays optimal when constraints it satisfies are
+  added; ``track`` is strictly convex, so it is *the* optimum) and the tick
+  keeps it -- ``ControlTick.solution`` is then that allocation's
+  :class:`~gforce.forces.ForceSolution`, whose ``problem`` has no torque rows;
+  otherwise the full problem is solved (two solves on a tick where a limit
+  binds or the relaxed problem is infeasible).  Torque rows are the costly part
+  of an exact-cone solve, and limits are inactive on most ticks.
 
 The desired internal force ``x_o^d`` (``squeeze``: a scalar in N along every
 inward normal, an (n,) vector, or a callable ``t -> (n,)``) is projected onto
@@ -97,7 +108,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg.lapack import dgesv as _dgesv
 
-from ..errors import InfeasibleWrench, ShapeError, ValidationError
+from ..errors import InfeasibleWrench, ShapeError, SolverError, ValidationError
 from ..subspaces import null_basis
 from .dynamics import HandObjectDynamics
 from .errors import AllocationInfeasible, GraspConditionError, SingularHandJacobian
@@ -155,6 +166,11 @@ class CoordinatedController:
         The least :func:`~gforce.control.dynamics.jacobian_measure` of a
         finger's block of ``J_h`` accepted; below it the tick raises
         :class:`~gforce.control.errors.SingularHandJacobian`.
+    torque_screening:
+        ``socp`` with ``torque_limit`` only: solve each tick first without the
+        torque rows and keep that optimum when its torques are within the limits
+        (then it is the optimum with them too), else solve with them (module
+        docstring).
     compiled:
         Run the tick through the compiled law of :class:`~gforce.control.kernel.LawKernel`
         (``None``, the default: when the dynamics are compiled and the
@@ -171,7 +187,8 @@ class CoordinatedController:
                  margin: float = 0.0, safety: float = 1.0, torque_limit: Any = None,
                  f_max: Any = None, on_infeasible: str = "raise",
                  null_space: tuple[float, float] | str | None = None, q_rest: Any = None,
-                 singular_tol: float = 1e-6, compiled: bool | None = None) -> None:
+                 singular_tol: float = 1e-6, compiled: bool | None = None,
+                 torque_screening: bool = True) -> None:
         if not isinstance(system, HandObjectSystem):
             raise ValidationError("system", f"expected a HandObjectSystem, got "
                                   f"{type(system).__name__}", value=system)
@@ -243,6 +260,7 @@ class CoordinatedController:
 
         # the allocator: built once
         self.allocator = None
+        self._relaxed = None
         self._limits = None
         if torque_limit is not None:
             tl = np.asarray(torque_limit, dtype=float)
@@ -261,6 +279,11 @@ class CoordinatedController:
                 tau_max=self._limits, range_constraint=False)
             self.allocator = ForceAllocator(problem, backend or DEFAULT_BACKEND,
                                             **(backend_options or {}))
+            if self._limits is not None and torque_screening:
+                relaxed = ForceProblem.from_grasp(grasp, "track", margin=margin, safety=safety,
+                                                  f_max=f_max, range_constraint=False)
+                self._relaxed = ForceAllocator(relaxed, self.allocator.backend_name,
+                                               **(backend_options or {}))
         elif any(v for v in (torque_limit is not None, f_max is not None, margin != 0.0,
                              safety != 1.0, backend is not None)):
             raise ValidationError("allocation", "margin, safety, torque_limit, f_max and "
@@ -355,8 +378,9 @@ class CoordinatedController:
         self._integral = np.zeros(self.n)
         self._t_prev: float | None = None
         self._last: ControlTick | None = None
-        if self.allocator is not None:
-            self.allocator._warm = False
+        for alloc in (self.allocator, self._relaxed):
+            if alloc is not None:
+                alloc._warm = False
 
     @property
     def last(self) -> ControlTick | None:
@@ -476,7 +500,10 @@ class CoordinatedController:
             x_target = x_ref
         else:
             try:
-                solution = self.allocator.solve(G, w, J, x_ref, tau0)
+                solution = None if self._relaxed is None else self._screened(
+                    G, w, J, x_ref, tau0)
+                if solution is None:
+                    solution = self.allocator.solve(G, w, J, x_ref, tau0)
                 x_target = solution.x
             except InfeasibleWrench as exc:
                 err = AllocationInfeasible(exc, float(t))
@@ -507,6 +534,18 @@ class CoordinatedController:
         self._last = ControlTick(t, tau, x, solution, e_p, e_v,
                                  e_f, time.perf_counter() - t_start, saturated, infeasible)
         return tau
+
+    def _screened(self, G: np.ndarray, w: np.ndarray, J: np.ndarray, x_ref: np.ndarray,
+                  tau0: np.ndarray) -> Any:
+        """The allocation without torque rows if its torques keep the limits, else None."""
+        try:
+            sol = self._relaxed.solve(G, w, J, x_ref, tau0)
+        except (InfeasibleWrench, SolverError):
+            return None                  # the full problem decides (and raises its own error)
+        tau = J.T @ sol.x
+        tau += tau0
+        lim = self._limits
+        return sol if bool(np.all(np.abs(tau) <= lim)) else None
 
     def _redundant_acceleration(self, terms: Any, J: np.ndarray, rhs: np.ndarray,
                                 y: np.ndarray, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
