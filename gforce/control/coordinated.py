@@ -490,7 +490,7 @@ class CoordinatedController:
 
         ``tau_ref`` (m,): ``tau0 + J_h^T x_ref`` when the caller has it (the compiled
         law; ``x_ref``, ``tau0`` and ``tau_ref`` are then its buffers, copied here
-        when kept).
+        when kept).  A screened allocation (:meth:`_screened`) brings its own torques.
         """
         J, G = terms.J_h, terms.G
         solution = None
@@ -499,9 +499,10 @@ class CoordinatedController:
         if self.allocator is None:
             x_target = x_ref
         else:
+            tau_ref = None
             try:
-                solution = None if self._relaxed is None else self._screened(
-                    G, w, J, x_ref, tau0)
+                if self._relaxed is not None:
+                    solution, tau_ref = self._screened(G, w, J, x_ref, tau0)
                 if solution is None:
                     solution = self.allocator.solve(G, w, J, x_ref, tau0)
                 x_target = solution.x
@@ -526,6 +527,8 @@ class CoordinatedController:
         if x is x_ref and tau_ref is not None:
             x = x_ref.copy()
             tau = tau_ref.copy()
+        elif solution is not None and x is solution.x and tau_ref is not None:
+            tau = tau_ref                            # the screened allocation's own
         else:
             tau = J.T @ x
             tau += tau0
@@ -536,16 +539,18 @@ class CoordinatedController:
         return tau
 
     def _screened(self, G: np.ndarray, w: np.ndarray, J: np.ndarray, x_ref: np.ndarray,
-                  tau0: np.ndarray) -> Any:
-        """The allocation without torque rows if its torques keep the limits, else None."""
+                  tau0: np.ndarray) -> tuple[Any, np.ndarray | None]:
+        """The allocation without torque rows and its torques ``tau0 + J_h^T x`` if they
+        keep the limits, else ``(None, None)``."""
         try:
             sol = self._relaxed.solve(G, w, J, x_ref, tau0)
         except (InfeasibleWrench, SolverError):
-            return None                  # the full problem decides (and raises its own error)
+            return None, None            # the full problem decides (and raises its own error)
         tau = J.T @ sol.x
         tau += tau0
-        lim = self._limits
-        return sol if bool(np.all(np.abs(tau) <= lim)) else None
+        if bool(np.all(np.abs(tau) <= self._limits)):
+            return sol, tau
+        return None, None
 
     def _redundant_acceleration(self, terms: Any, J: np.ndarray, rhs: np.ndarray,
                                 y: np.ndarray, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
