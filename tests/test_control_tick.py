@@ -9,10 +9,13 @@ planar 2x2 hand, the spatial 3x3 hand, the redundant 3x4 box grasp and the 16-jo
 hand; then the allocation, the force loop and the errors through both paths.
 """
 
+import functools
 import math
 
 import numpy as np
 import pytest
+from test_control_coordinated import SYSTEMS as COORDINATED
+from test_control_coordinated import trajectory_for
 from test_control_plant import consistent_state
 
 from gforce import lie
@@ -23,30 +26,17 @@ from gforce.control import (
     HandObjectSystem,
     OrientationSingularity,
     hold,
-    spatial_circle,
-    thesis_circle,
 )
 from gforce.errors import NonFiniteError, ShapeError, ValidationError
 
-SYSTEMS = {
-    "planar2x2": (HandObjectSystem.two_finger_planar, "thm5.1"),
-    "spatial3x3": (HandObjectSystem.three_finger_spatial, "thm5.1"),
-    "box3x4": (lambda: HandObjectSystem.three_finger_spatial("box", 4), "thm5.2"),
-    "hand16": (HandObjectSystem.four_finger_hand, "thm5.2"),
-}
-_cache: dict = {}
+# the coordinated tests' planar 2x2, spatial 3x3 and redundant 3x4 box, and the 16-joint hand
+SYSTEMS = {"planar2x2": COORDINATED["planar"], "spatial3x3": COORDINATED["sphere3"],
+           "box3x4": COORDINATED["box4"], "hand16": (HandObjectSystem.four_finger_hand, "thm5.2")}
 
 
+@functools.cache
 def system_of(name):
-    if name not in _cache:
-        _cache[name] = SYSTEMS[name][0]()
-    return _cache[name]
-
-
-def trajectory_for(system):
-    if system.planar:
-        return thesis_circle(0.2, 1.2, 0.2)
-    return spatial_circle(system.obj.pose[:3, 3], 0.01, tilt=(0.1, 0.15, 0.2), omega=2.0)
+    return SYSTEMS[name][0]()
 
 
 def close(a, b, rtol=1e-12):
