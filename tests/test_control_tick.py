@@ -143,6 +143,8 @@ def test_fallback_paths_and_errors_are_the_reference_ones():
     # lists instead of arrays: converted by the reference path, same torques
     as_lists = HandObjectState(list(s.q), list(s.dq), s.pose.tolist(), list(s.twist))
     assert close(ctl(0.1, as_lists), tau)
+    as_objects = HandObjectState(s.q.astype(object), s.dq, s.pose, s.twist)
+    assert close(ctl(0.1, as_objects), tau)
     bad = HandObjectState(s.q.copy(), s.dq, s.pose, s.twist)
     bad.q[4] = math.nan
     with pytest.raises(NonFiniteError) as exc:

@@ -120,6 +120,8 @@ from .trajectory import Trajectory
 
 __all__ = ["CoordinatedController", "LAWS", "ALLOCATIONS"]
 
+_F64 = np.dtype(np.float64)
+
 #: The coordinated laws.
 LAWS = ("thm5.1", "thm5.2")
 #: The contact-force choices.
@@ -416,9 +418,10 @@ class CoordinatedController:
         t_start = time.perf_counter()
         q, dq, V, g = state.q, state.dq, state.twist, state.pose
         ms = self._mshape
-        if (type(q) is not np.ndarray or q.shape != ms or type(dq) is not np.ndarray
-                or dq.shape != ms or type(V) is not np.ndarray or V.shape != self._dshape
-                or type(g) is not np.ndarray or g.shape != (4, 4)):
+        if (type(q) is not np.ndarray or q.shape != ms or q.dtype is not _F64
+                or type(dq) is not np.ndarray or dq.shape != ms or dq.dtype is not _F64
+                or type(V) is not np.ndarray or V.shape != self._dshape or V.dtype is not _F64
+                or type(g) is not np.ndarray or g.shape != (4, 4) or g.dtype is not _F64):
             return self.reference_tick(t, state)     # converts, or names the argument
         hk = law.hand
         hk._q[:] = q
