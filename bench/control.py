@@ -35,7 +35,10 @@ reference law (``compiled=False``) and with NumPy law and dynamics (the whole
 reference path), the dynamics update alone, and where the tick's time goes --
 ``Trajectory.at_into``, the one C call (dynamics, position loop, law), the
 allocation (its solutions' ``total_time``) and the rest -- each part timed
-alone in the same rounds.  Target: median <= 60 us with the fast path (the
+alone in the same rounds.  The controllers screen the torque limits (the
+default ``torque_screening=True``: the allocation without the torque rows
+first, kept when its torques are within the limits); the rows "no tau limits"
+drop the limits altogether.  Target: median <= 60 us with the fast path (the
 fastest backend).  The machine is shared,
 so every row is timed in ``--rounds`` interleaved rounds (ours over all
 ``--ticks`` states, the peer over ``--peer-ticks`` of them) and the round with
