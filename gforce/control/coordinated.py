@@ -309,8 +309,8 @@ class CoordinatedController:
 
         dyn = self.dynamics
         code = PARAMETRISATION_CODES.get(type(self.param).__name__)
-        if not dyn.compiled or code is None or type(self.param).__module__ != \
-                "gforce.control.orientation":
+        if (self.law not in ("thm5.1", "thm5.2") or not dyn.compiled or code is None
+                or type(self.param).__module__ != "gforce.control.orientation"):
             return None
         kp, kv, qr = (0.0, 0.0, self.system.q_nominal) if self._null is None else self._null
         law = LawKernel(dyn._kernel, law=1 if self.law == "thm5.1" else 2,
