@@ -59,6 +59,17 @@ Contact forces, from the same dynamics terms:
   fails without an infeasibility verdict raises
   :class:`~gforce.control.errors.AllocationFailed` with the time and the
   solver's status, under either policy.
+  With torque limits the tick screens them (``torque_screening=True``): a
+  second allocator, on the same problem without the ``2 m`` torque rows,
+  solves first; when ``|tau0 + J_h^T x| <= torque_limit`` holds at its
+  optimum, that ``x`` is also the optimum of the problem with the rows (a
+  convex program's optimum stays optimal when constraints it satisfies are
+  added; ``track`` is strictly convex, so it is *the* optimum) and the tick
+  keeps it -- ``ControlTick.solution`` is then that allocation's
+  :class:`~gforce.forces.ForceSolution`, whose ``problem`` has no torque rows;
+  otherwise the full problem is solved (two solves on a tick where a limit
+  binds or the relaxed problem is infeasible).  Torque rows are the costly part
+  of an exact-cone solve, and limits are inactive on most ticks.
 
 The desired internal force ``x_o^d`` (``squeeze``: a scalar in N along every
 inward normal, an (n,) vector, or a callable ``t -> (n,)``) is projected onto
@@ -84,6 +95,21 @@ G_dot`` frozen over the period) and put into eq. 5.45 with ``e_f'`` from
 eq. 5.51 -- so the law asks for ``x_target + e_f(t)`` and the error follows
 eq. 5.51 tick by tick.  The squeeze is projected onto ``eta(G(t))`` every tick.
 
+The tick.  ``J_h`` and ``M`` are block diagonal (finger ``i``'s joints move
+only contact ``i``), so both laws are solved per finger block: Theorem 5.1's
+``J_h^-1`` and Theorem 5.2's ``J_h^+ = J_h^T (J_h J_h^T)^-1`` (and eq. 5.39's
+``M^-1``) from each finger's own small factorisation.  By default one call of
+the compiled kernel (:class:`gforce.control.kernel.LawKernel`, built once with
+the controller) evaluates the dynamics, the position loop of the built-in
+parametrisations and that per-block law into preallocated buffers; Python
+evaluates the trajectory into the kernel's input (``Trajectory.at_into``),
+calls the allocator and forms ``tau = tau0 + J_h^T x``.  The NumPy law on the
+whole matrices stays as :meth:`CoordinatedController.reference_tick` (also the
+path of ``compiled=False``, of a custom parametrisation, of inputs that are not
+float arrays, and of every tick the kernel refuses -- a singular block, the
+roll-pitch-yaw singularity, a non-finite state -- so those raise the same
+errors); tests hold the two equal to round-off.
+
 >>> import numpy as np
 >>> from gforce.control import HandObjectSystem, Gains, hold
 >>> sys = HandObjectSystem.two_finger_planar()
@@ -94,6 +120,8 @@ eq. 5.51 tick by tick.  The squeeze is projected onto ``eta(G(t))`` every tick.
 >>> tick = ctl.last
 >>> tau.shape, np.round(tick.x, 6).tolist()          # holds the 1 kg block: 4.905 N each side
 ((4,), [4.905, 10.0, -4.905, 10.0])
+>>> bool(np.allclose(ctl.reference_tick(0.0, s), tau, rtol=1e-12, atol=1e-12))
+True
 """
 
 from __future__ import annotations
@@ -128,6 +156,8 @@ from .system import HandObjectSystem
 from .trajectory import Trajectory
 
 __all__ = ["CoordinatedController", "LAWS", "ALLOCATIONS"]
+
+_F64 = np.dtype(np.float64)
 
 #: The coordinated laws.
 LAWS = ("thm5.1", "thm5.2", "thm5.3")
@@ -180,6 +210,17 @@ class CoordinatedController:
         ``thm5.3`` only: the force loop's rate ``delta`` (1/s, default 10) of
         eqs. 5.45, 5.51 (the gains' ``KI`` must be None: the theorem has no
         integral loop).
+    torque_screening:
+        ``socp`` with ``torque_limit`` only: solve each tick first without the
+        torque rows and keep that optimum when its torques are within the limits
+        (then it is the optimum with them too), else solve with them (module
+        docstring).
+    compiled:
+        Run the tick through the compiled law of :class:`~gforce.control.kernel.LawKernel`
+        (``None``, the default: when the dynamics are compiled and the
+        parametrisation is one of :mod:`gforce.control.orientation`'s; ``False``:
+        the NumPy reference law, :meth:`reference_tick`).  Both give the same
+        torques to round-off; :attr:`compiled` says which runs.
     """
 
     def __init__(self, system: HandObjectSystem, trajectory: Trajectory, gains: Gains, *,
@@ -190,7 +231,8 @@ class CoordinatedController:
                  margin: float = 0.0, safety: float = 1.0, torque_limit: Any = None,
                  f_max: Any = None, on_infeasible: str = "raise",
                  null_space: tuple[float, float] | str | None = None, q_rest: Any = None,
-                 singular_tol: float = 1e-6, delta: float | None = None) -> None:
+                 singular_tol: float = 1e-6, delta: float | None = None,
+                 compiled: bool | None = None, torque_screening: bool = True) -> None:
         if not isinstance(system, HandObjectSystem):
             raise ValidationError("system", f"expected a HandObjectSystem, got "
                                   f"{type(system).__name__}", value=system)
@@ -266,6 +308,7 @@ class CoordinatedController:
 
         # the allocator: built once
         self.allocator = None
+        self._relaxed = None
         self._limits = None
         if torque_limit is not None:
             tl = np.asarray(torque_limit, dtype=float)
@@ -284,6 +327,11 @@ class CoordinatedController:
                 tau_max=self._limits, range_constraint=False)
             self.allocator = ForceAllocator(problem, backend or DEFAULT_BACKEND,
                                             **(backend_options or {}))
+            if self._limits is not None and torque_screening:
+                relaxed = ForceProblem.from_grasp(grasp, "track", margin=margin, safety=safety,
+                                                  f_max=f_max, range_constraint=False)
+                self._relaxed = ForceAllocator(relaxed, self.allocator.backend_name,
+                                               **(backend_options or {}))
         elif any(v for v in (torque_limit is not None, f_max is not None, margin != 0.0,
                              safety != 1.0, backend is not None)):
             raise ValidationError("allocation", "margin, safety, torque_limit, f_max and "
@@ -298,9 +346,58 @@ class CoordinatedController:
             raise ValidationError("law", f"the system has rolling contacts "
                                   f"{[i for i, r in enumerate(system.rolling) if r]}: use "
                                   f"law='thm5.3' (Theorem 5.3)", value=law)
+        self._mshape, self._dshape = (m,), (d,)
+        self._traj_compiled: Trajectory | None = None
+        self._law = None if compiled is False else self._compile_law()
+        if compiled is True and self._law is None:
+            raise ValidationError("compiled", "the compiled law needs the compiled dynamics "
+                                  "kernel (a C compiler or a cached build) and one of "
+                                  "gforce.control.orientation's parametrisations",
+                                  value=compiled)
+        self._law_terms = self.dynamics.terms
         self.reset()
 
     # -- construction helpers ----------------------------------------------------
+    def _compile_law(self) -> Any:
+        """The compiled law bound to the dynamics' kernel, or None (NumPy reference)."""
+        from .kernel import PARAMETRISATION_CODES, LawKernel
+
+        dyn = self.dynamics
+        code = PARAMETRISATION_CODES.get(type(self.param).__name__)
+        if (self.law not in ("thm5.1", "thm5.2") or not dyn.compiled or code is None
+                or type(self.param).__module__ != "gforce.control.orientation"):
+            return None
+        kp, kv, qr = (0.0, 0.0, self.system.q_nominal) if self._null is None else self._null
+        law = LawKernel(dyn._kernel, law=1 if self.law == "thm5.1" else 2,
+                        thesis=self.law == "thm5.2" and self._null is None, param=code,
+                        G=dyn.G, G_pinv=dyn.G_pinv, M_o=dyn.M_o, Kp=self.gains.Kp,
+                        Kv=self.gains.Kv, kp=kp, kv=kv, q_rest=qr,
+                        rpy_tol=getattr(self.param, "singular_tol", 0.0),
+                        measure_tol=self.singular_tol, **self._compiled_trajectory())
+        law.x_od[:] = self._xod
+        return law
+
+    def _compiled_trajectory(self) -> dict:
+        """The kernel's own evaluation of the trajectory, where it has one: a
+        :class:`~gforce.control.trajectory.SinusoidPath` in roll-pitch-yaw or planar
+        coordinates (``thesis_circle``, ``spatial_circle``); else ``{}`` (Python's
+        ``Trajectory.at_into``)."""
+        from .trajectory import PlanarTrajectory, RPYTrajectory, SinusoidPath
+
+        traj = self.trajectory
+        code = {RPYTrajectory: 1, PlanarTrajectory: 2}.get(type(traj))
+        if code is None or type(traj.path) is not SinusoidPath:
+            return {}
+        path = traj.path
+        self._traj_compiled = traj
+        return {"desired": code, "omega": path.omega, "phase": path.phase,
+                "path_coefficients": path.coefficients}
+
+    @property
+    def compiled(self) -> bool:
+        """True if the tick runs the compiled law (else the NumPy reference law)."""
+        return self._law is not None
+
     def _check_law_shape(self, grasp: Any) -> None:
         dyn = self.dynamics
         for i in range(self.system.k):
@@ -341,8 +438,9 @@ class CoordinatedController:
         self._last: ControlTick | None = None
         self._prev_force: tuple | None = None          # thm5.3: (P_eta, x_target, G^+ G_dot, t)
         self.rolling_terms = None
-        if self.allocator is not None:
-            self.allocator._warm = False
+        for alloc in (self.allocator, self._relaxed):
+            if alloc is not None:
+                alloc._warm = False
 
     @property
     def last(self) -> ControlTick | None:
@@ -448,7 +546,11 @@ class CoordinatedController:
         if self.allocator is None:
             return x_ref, None, False, None
         try:
-            solution = self.allocator.solve(G, w, J, x_ref, tau0)
+            solution = None
+            if self._relaxed is not None:
+                solution, _ = self._screened(G, w, J, x_ref, tau0)
+            if solution is None:
+                solution = self.allocator.solve(G, w, J, x_ref, tau0)
             return solution.x, solution, False, None
         except InfeasibleWrench as exc:
             err = AllocationInfeasible(exc, float(t))
@@ -463,11 +565,47 @@ class CoordinatedController:
         """Joint torques (m,) N m at time ``t`` (s) for the measured ``state``.
 
         Checks the state's shapes and finiteness (cheaply; ``pose`` is not checked
-        to be a rigid motion), then runs the law; the :class:`ControlTick` is in
-        :attr:`last`.  Raises :class:`~gforce.control.errors.SingularHandJacobian`,
+        to be a rigid motion), then runs the law -- compiled (:attr:`compiled`) or
+        :meth:`reference_tick`; the :class:`ControlTick` is in :attr:`last`.
+        Raises :class:`~gforce.control.errors.SingularHandJacobian`,
         :class:`~gforce.control.errors.OrientationSingularity` or (policy
         ``"raise"``) :class:`~gforce.control.errors.AllocationInfeasible`, each
         with ``t``.
+        """
+        law = self._law
+        if law is None:
+            return self.reference_tick(t, state)
+        t_start = time.perf_counter()
+        q, dq, V, g = state.q, state.dq, state.twist, state.pose
+        ms = self._mshape
+        if (type(q) is not np.ndarray or q.shape != ms or q.dtype is not _F64
+                or type(dq) is not np.ndarray or dq.shape != ms or dq.dtype is not _F64
+                or type(V) is not np.ndarray or V.shape != self._dshape or V.dtype is not _F64
+                or type(g) is not np.ndarray or g.shape != (4, 4) or g.dtype is not _F64):
+            return self.reference_tick(t, state)     # converts, or names the argument
+        hk = law.hand
+        hk._q[:] = q
+        hk._dq[:] = dq
+        hk._pose[:] = g
+        hk._tw[:] = V
+        if self.trajectory is self._traj_compiled:
+            law.t[0] = t                             # the kernel evaluates the path
+        else:
+            self.trajectory.at_into(t, law.desired)
+        if self._squeeze_fn is not None:
+            law.x_od[:] = self.desired_internal_force(t)
+        if self._KI is not None and self._null is None and self.law == "thm5.2":
+            np.matmul(self._KI, self._integral, out=law.corr)
+        if law.run() != 0:                           # not finite, singular: the reference
+            return self.reference_tick(t, state)     # path raises the law's own error
+        return self._finish(t, state, t_start, self._law_terms, law.w, law.x_ref, law.tau0,
+                            law.e_p.copy(), law.e_v.copy(), law.tau)
+
+    def reference_tick(self, t: float, state: HandObjectState) -> np.ndarray:
+        """The tick in NumPy: the reference the compiled law is tested against.
+
+        Same arguments, result and errors as calling the controller (it updates
+        :attr:`last` and the force loop's integral likewise).
         """
         clock = time.perf_counter
         t_start = clock()
@@ -508,7 +646,39 @@ class CoordinatedController:
             qdd = self._redundant_acceleration(terms, J, rhs, y, q, dq)
         tau0 = terms.M @ qdd
         tau0 += terms.N
-        x_target, solution, saturated, infeasible = self._allocate(G, w, J, x_ref, tau0, t)
+        return self._finish(t, state, t_start, terms, w, x_ref, tau0, e_p, e_v, None)
+
+    def _finish(self, t: float, state: HandObjectState, t_start: float, terms: Any,
+                w: np.ndarray, x_ref: np.ndarray, tau0: np.ndarray, e_p: np.ndarray,
+                e_v: np.ndarray, tau_ref: np.ndarray | None) -> np.ndarray:
+        """Allocation, force loop and torques: ``tau = tau0 + J_h^T x``.
+
+        ``tau_ref`` (m,): ``tau0 + J_h^T x_ref`` when the caller has it (the compiled
+        law; ``x_ref``, ``tau0`` and ``tau_ref`` are then its buffers, copied here
+        when kept).  A screened allocation (:meth:`_screened`) brings its own torques.
+        """
+        J, G = terms.J_h, terms.G
+        solution = None
+        saturated = False
+        infeasible = None
+        if self.allocator is None:
+            x_target = x_ref
+        else:
+            tau_ref = None
+            try:
+                if self._relaxed is not None:
+                    solution, tau_ref = self._screened(G, w, J, x_ref, tau0)
+                if solution is None:
+                    solution = self.allocator.solve(G, w, J, x_ref, tau0)
+                x_target = solution.x
+            except InfeasibleWrench as exc:
+                err = AllocationInfeasible(exc, float(t))
+                if self.on_infeasible == "raise":
+                    raise err from None
+                x_target = self._saturated_forces(x_ref)
+                saturated, infeasible = True, err
+            except SolverError as exc:
+                raise AllocationFailed(exc, float(t)) from exc
         e_f = None
         x = x_target
         if state.contact_forces is not None and self._KI is not None:
@@ -521,13 +691,33 @@ class CoordinatedController:
             xm = state_vector(state.contact_forces, "contact_forces", self.n)
             e_f = self._P_eta @ (xm - x_target)
         self._t_prev = t
-        tau = J.T @ x
-        tau += tau0
+        if x is x_ref and tau_ref is not None:
+            x = x_ref.copy()
+            tau = tau_ref.copy()
+        elif solution is not None and x is solution.x and tau_ref is not None:
+            tau = tau_ref                            # the screened allocation's own
+        else:
+            tau = J.T @ x
+            tau += tau0
         if saturated and self._limits is not None:
             np.clip(tau, -self._limits, self._limits, out=tau)
         self._last = ControlTick(t, tau, x, solution, e_p, e_v,
-                                 e_f, clock() - t_start, saturated, infeasible)
+                                 e_f, time.perf_counter() - t_start, saturated, infeasible)
         return tau
+
+    def _screened(self, G: np.ndarray, w: np.ndarray, J: np.ndarray, x_ref: np.ndarray,
+                  tau0: np.ndarray) -> tuple[Any, np.ndarray | None]:
+        """The allocation without torque rows and its torques ``tau0 + J_h^T x`` if they
+        keep the limits, else ``(None, None)``."""
+        try:
+            sol = self._relaxed.solve(G, w, J, x_ref, tau0)
+        except (InfeasibleWrench, SolverError):
+            return None, None            # the full problem decides (and raises its own error)
+        tau = J.T @ sol.x
+        tau += tau0
+        if bool(np.all(np.abs(tau) <= self._limits)):
+            return sol, tau
+        return None, None
 
     def _redundant_acceleration(self, terms: Any, J: np.ndarray, rhs: np.ndarray,
                                 y: np.ndarray, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
