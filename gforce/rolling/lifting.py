@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .._validate import as_vector
+from .._validate import as_array, as_bool, as_int, as_real, as_vector
 from ..errors import SurfaceError, ValidationError
 from ..surfaces import Surface
 from .pair import RollingPair, RollingTrajectory, rolling_fields
@@ -98,6 +98,7 @@ def lift_curve(
     rtol: float = 1e-11,
     atol: float = 1e-12,
     n_out: int = 200,
+    max_evals: int = 200_000,
 ) -> RollingTrajectory:
     """The lift of a chart curve on obj1 (``on = 1``, Prop. 4.3) or obj2
     (``on = 2``, Cor. 4.1) through ``p0``: the admissible rolling motion whose
@@ -106,20 +107,34 @@ def lift_curve(
     ``curve(t)`` returns ``(u, du/dt)``; ``u(t_span[0])`` must be ``p0``'s
     coordinate on that surface (checked to 1e-9).  Returns the trajectory
     sampled at ``n_out`` times; ``u`` on the curve's surface is taken from the
-    curve itself, the others are integrated.
+    curve itself, the others are integrated.  ``rtol``, ``atol``: the integrator's
+    tolerances; more than ``max_evals`` right-hand-side evaluations (a span far longer
+    than the curve's scale) raise :class:`~gforce.errors.ValidationError`.
     """
-    if on not in (1, 2):
-        raise ValidationError("on", f"must be 1 (obj1) or 2 (obj2), got {on!r}", value=on)
+    if not isinstance(pair, RollingPair):
+        raise ValidationError("pair", f"expected a RollingPair, got {type(pair).__name__}",
+                              value=pair)
+    if not callable(curve):
+        raise ValidationError("curve", f"expected a callable t -> (u, du/dt), got "
+                              f"{type(curve).__name__}", value=curve)
+    on = as_int(on, "on", lo=1, hi=2)
+    n = as_int(n_out, "n_out", lo=2, hi=10**6)
+    rtol = as_real(rtol, "rtol", lo=0.0, hi=1.0, lo_open=True)
+    atol = as_real(atol, "atol", lo=0.0, lo_open=True)
+    budget = as_int(max_evals, "max_evals", lo=1)
     x0, ctx = pair._base(p0)
-    t0, t1 = float(t_span[0]), float(t_span[1])
-    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
-        raise ValidationError("t_span", f"need finite t0 < t1, got {t_span!r}", value=t_span)
+    t0, t1 = (float(t) for t in as_array(t_span, "t_span", (2,)))
+    if not t1 > t0:
+        raise ValidationError("t_span", f"need t0 < t1, got {t_span!r}", value=t_span)
     k = 0 if on == 1 else 2  # where the given curve sits in p
     o = 2 if on == 1 else 0  # the lifted surface coordinates
 
     def u_of(t: float) -> tuple[np.ndarray, np.ndarray]:
-        u, du = curve(t)
-        return as_vector(u, "curve(t)[0]", 2), as_vector(du, "curve(t)[1]", 2)
+        out = curve(t)
+        if not (isinstance(out, tuple | list) and len(out) == 2):
+            raise ValidationError("curve", f"curve(t) must return (u, du/dt), got "
+                                  f"{type(out).__name__}", value=out)
+        return as_vector(out[0], "curve(t)[0]", 2), as_vector(out[1], "curve(t)[1]", 2)
 
     u_start, _ = u_of(t0)
     if np.max(np.abs(u_start - x0[k : k + 2])) > 1e-9:
@@ -137,7 +152,14 @@ def lift_curve(
         x[4] = y[2]
         return x, du
 
+    evals = [0]
+
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
+        evals[0] += 1
+        if evals[0] > budget:
+            raise ValidationError("t_span", f"the lift over {t_span!r} needs more than "
+                                  f"max_evals = {budget} evaluations (stopped at t = {t:.6g})",
+                                  value=t_span)
         x, du = state(t, y)
         if not (ctx[0].contains(x[0:2]) and ctx[1].contains(x[2:4])):
             raise SurfaceError(
@@ -148,7 +170,7 @@ def lift_curve(
         d_other, dpsi = lift_rates(f1, f2, float(x[4]), du, on)
         return np.array([d_other[0], d_other[1], dpsi])
 
-    ts = np.linspace(t0, t1, int(n_out))
+    ts = np.linspace(t0, t1, n)
     y0 = np.array([x0[o], x0[o + 1], x0[4]])
     sol = solve_ivp(rhs, (t0, t1), y0, method="DOP853", rtol=rtol, atol=atol, t_eval=ts)
     if sol.status < 0:
@@ -167,9 +189,9 @@ def circle_loop(
     unless ``clockwise``), starting at ``center + (radius, 0)``; one turn per
     ``2 pi`` of ``t`` (``turns`` scales the speed)."""
     c = as_vector(center, "center", 2)
-    r = float(radius)
-    sgn = -1.0 if clockwise else 1.0
-    w = float(turns) * sgn
+    r = as_real(radius, "radius", lo=0.0)
+    sgn = -1.0 if as_bool(clockwise, "clockwise") else 1.0
+    w = as_real(turns, "turns") * sgn
 
     def curve(t: float) -> tuple[np.ndarray, np.ndarray]:
         a = w * t

@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from .._validate import as_int, as_positive
 from ..contact import ContactCoordinates
 from ..errors import SingularContactGeometry, SurfaceError, ValidationError
 from .errors import NotReachable, PlanningError
@@ -184,12 +185,14 @@ def plan_rolling(
         raise ValidationError(
             "pf", f"must be on p0's charts {(start.chart_f, start.chart_o)}, got "
             f"{(target.chart_f, target.chart_o)} (use pair.rechart to move p0)", value=pf)
-    for name, v in (("duration", duration), ("tol", tol)):
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise ValidationError(name, f"must be positive and finite, got {v!r}", value=v)
-    if not (isinstance(harmonics, int) and harmonics >= 1):
-        raise ValidationError("harmonics", f"must be an integer >= 1, got {harmonics!r}",
-                              value=harmonics)
+    duration = as_positive(duration, "duration")
+    tol = as_positive(tol, "tol")
+    max_step = as_positive(max_step, "max_step")
+    harmonics = as_int(harmonics, "harmonics", lo=1, hi=16)
+    max_iter = as_int(max_iter, "max_iter", lo=1, hi=100_000)
+    restarts = as_int(restarts, "restarts", lo=0, hi=1000)
+    rk_steps = as_int(rk_steps, "rk_steps", lo=1, hi=100_000)
+    seed = as_int(seed, "seed", lo=0)
     acc = pair.accessibility(start, depth=4)
     x0, ctx = pair._base(start)
     xf = target.as_vector()
@@ -219,8 +222,13 @@ def plan_rolling(
                 mu = 1e-6 * float(np.trace(JJ))
             accepted = False
             for _ls in range(12):  # Levenberg-Marquardt: damp until the step helps
-                step = -(J.T @ np.linalg.solve(JJ + mu * np.eye(5), r)).reshape(coef.shape)
+                try:
+                    step = -(J.T @ np.linalg.solve(JJ + mu * np.eye(5), r)).reshape(coef.shape)
+                except np.linalg.LinAlgError:      # J = 0 (a vanishing duration): no step
+                    break
                 sn = float(np.linalg.norm(step))
+                if not math.isfinite(sn):
+                    break
                 if sn > max_step:  # a trust region on the coefficients
                     step *= max_step / sn
                 c2 = coef + step

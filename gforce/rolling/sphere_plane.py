@@ -53,6 +53,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from .. import lie
+from .._validate import as_positive
 from ..contact import ContactCoordinates, angle_of_contact
 from ..errors import ValidationError
 from ..surfaces import Plane, Sphere
@@ -299,10 +300,7 @@ def plan_sphere_on_plane(p0: Any, pf: Any, radius: float = 1.0) -> SpherePlan:
     ``u2`` on the plane, m; ``psi`` rad) or 5-vectors on the first charts.
     Every target is reachable (Ex. 4.4).  See the module documentation.
     """
-    r = float(radius)
-    if not (math.isfinite(r) and r > 0.0):
-        raise ValidationError("radius", f"must be positive and finite, got {radius!r}",
-                              value=radius)
+    r = as_positive(radius, "radius")
     pair = RollingPair(Sphere(r), Plane())
     start = pair.as_coordinates(p0)
     target = pair.as_coordinates(pf)
