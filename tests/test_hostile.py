@@ -75,6 +75,8 @@ def hostile_settings(n: int) -> settings:
 
 #: Result fields that document an infinite value (an unconstrained direction).
 _INF_FIELDS = {"per_direction"}
+#: Result fields that are complex by nature (a closed loop's poles): finite, not real.
+_COMPLEX_FIELDS = {"poles"}
 #: Attribute names of results that are not numbers of the result (back references).
 _SKIP_FIELDS = {"problem", "tick", "grasp", "hand", "obj", "system", "pair", "surface",
                 "cones", "chain", "fingers", "contacts", "family", "space", "trajectory",
@@ -113,6 +115,9 @@ def finite_numbers(value: Any, where: str = "result", depth: int = 0) -> None:
             if f.name in _SKIP_FIELDS or f.name.startswith("_"):
                 continue
             v = getattr(value, f.name, None)
+            if f.name in _COMPLEX_FIELDS:
+                assert np.all(np.isfinite(v)), f"{where}.{f.name} is not finite"
+                continue
             if f.name in _INF_FIELDS:
                 assert not np.any(np.isnan(v)), f"{where}.{f.name} holds NaN"
                 continue

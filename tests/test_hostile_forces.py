@@ -10,6 +10,8 @@ certified bracket), ``epsilon``, the performance measure and the batched closed 
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -244,20 +246,25 @@ test_quality = entry_test(QUALITY)
 test_planning = entry_test(PLANNING)
 
 
+@functools.lru_cache(maxsize=1)
+def _unit_bracket() -> float:
+    """The with-cones bracket's upper bound of the unit task (computed once)."""
+    return mu_w(GRASP, TaskEllipsoid(np.eye(6)), with_cones=True, rtol=5e-2).upper
+
+
 @pytest.mark.parametrize("scale", [1e-200, 1e-155, 1e-12, 1e12, 1e155, 1e200])
 def test_task_scales(scale: float) -> None:
     """Tasks at any magnitude: the measures scale exactly (a power of two) or nearly so."""
-    for task, ref_task in ((TaskEllipsoid(scale * np.eye(6)), TaskEllipsoid(np.eye(6))),):
-        b = mu_w(GRASP, task, with_cones=True, rtol=1e-2)
-        b.check(GRASP, task)
-        assert 0 < b.lower <= b.upper
-        ref = mu_w(GRASP, ref_task, with_cones=True, rtol=1e-2)
-        assert b.upper * scale == pytest.approx(ref.upper, rel=1e-9)
-        assert float(mu_w(GRASP, task).value) * scale == pytest.approx(
-            float(mu_w(GRASP, ref_task).value), rel=1e-12)
-        t = TaskEllipsoid(scale * np.eye(6), space="twist")
-        assert float(mu_t(GRASP, t).value) * scale == pytest.approx(
-            float(mu_t(GRASP, TaskEllipsoid(np.eye(6))).value), rel=1e-12)
+    task, ref_task = TaskEllipsoid(scale * np.eye(6)), TaskEllipsoid(np.eye(6))
+    b = mu_w(GRASP, task, with_cones=True, rtol=5e-2)
+    b.check(GRASP, task)
+    assert 0 < b.lower <= b.upper
+    assert b.upper * scale == pytest.approx(_unit_bracket(), rel=1e-9)
+    assert float(mu_w(GRASP, task).value) * scale == pytest.approx(
+        float(mu_w(GRASP, ref_task).value), rel=1e-12)
+    t = TaskEllipsoid(scale * np.eye(6), space="twist")
+    assert float(mu_t(GRASP, t).value) * scale == pytest.approx(
+        float(mu_t(GRASP, TaskEllipsoid(np.eye(6))).value), rel=1e-12)
 
 
 @hostile_settings(20)

@@ -32,13 +32,12 @@ Gains that make the error model unstable raise
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from .._validate import as_array, as_vector
+from .._validate import as_array, as_int, as_real, as_vector
 from ..errors import ShapeError, ValidationError
 from .errors import UnstableGains
 
@@ -110,7 +109,7 @@ def check_force_gain(KI: Any, internal_basis: np.ndarray, tol: float = 1e-9) -> 
 
 
 def _gain_matrix(x: Any, name: str, d: int) -> np.ndarray:
-    a = np.asarray(x, dtype=float) if not isinstance(x, np.ndarray) else x
+    a = as_array(x, name)
     if a.ndim == 0:
         return float(a) * np.eye(d)
     if a.ndim == 1:
@@ -119,11 +118,8 @@ def _gain_matrix(x: Any, name: str, d: int) -> np.ndarray:
 
 
 def _per_axis(x: Any, name: str, d: int) -> np.ndarray:
-    a = np.asarray(x, dtype=float)
-    v = np.full(d, float(a)) if a.ndim == 0 else as_vector(a, name, d)
-    if not np.all(np.isfinite(v)):
-        raise ValidationError(name, "must be finite", value=v)
-    return v
+    a = as_array(x, name)
+    return np.full(d, float(a)) if a.ndim == 0 else as_vector(a, name, d)
 
 
 @dataclass(frozen=True, eq=False)
@@ -206,20 +202,25 @@ class Gains:
             if not shapes:
                 raise ValidationError("d", "give d when Kp and Kv are both scalars")
             d = shapes[0][0]
+        d = as_int(d, "d", lo=1)
         P = _gain_matrix(Kp, "Kp", d)
         V = _gain_matrix(Kv, "Kv", d)
         if ki is not None:
-            if np.isscalar(ki):
-                if not (math.isfinite(float(ki)) and float(ki) > 0):
+            if np.ndim(ki) == 0 and not isinstance(ki, str | bytes | dict):
+                ki = as_real(ki, "ki")
+                if not ki > 0:
                     raise UnstableGains("KI", f"the force-loop gain must be > 0 1/s (z' = -K_I z), "
                                         f"got {ki!r}", poles=[-float(ki)], value=ki)
             else:
-                K = np.asarray(ki, dtype=float)
+                K = as_array(ki, "ki")
                 if K.ndim != 2 or K.shape[0] != K.shape[1]:
                     raise ShapeError("KI", f"expected a scalar or a square matrix, got shape "
                                      f"{K.shape}")
                 ki = K.copy()
         poles = np.sort_complex(control.poles(error_model(P, V)))
+        if not np.all(np.isfinite(poles)):
+            raise ValidationError("Kp", "the error model's poles overflow (gains too large)",
+                                  value=P)
         if not np.all(poles.real < -_POLE_TOL):
             raise UnstableGains("Kv", f"the error model e'' + Kv e' + Kp e = 0 is not "
                                 f"asymptotically stable: poles {np.round(poles, 6).tolist()}",
@@ -233,6 +234,7 @@ class Gains:
         ``omega_n`` > 0 rad/s, ``zeta`` > 0; each pair of poles is
         ``-zeta omega_n +- omega_n sqrt(zeta^2 - 1)``.
         """
+        d = as_int(d, "d", lo=1)
         wn = _per_axis(omega_n, "omega_n", d)
         z = _per_axis(zeta, "zeta", d)
         if np.any(wn <= 0):
@@ -255,6 +257,7 @@ class Gains:
         """
         import control
 
+        d = as_int(d, "d", lo=1)
         Qm = _gain_matrix(Q, "Q", 2 * d)
         Rm = _gain_matrix(R, "R", d)
         A = np.block([[np.zeros((d, d)), np.eye(d)], [np.zeros((d, 2 * d))]])

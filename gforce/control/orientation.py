@@ -51,6 +51,7 @@ from typing import Any
 import numpy as np
 
 from .. import lie
+from .._validate import as_real, as_vector
 from .errors import OrientationSingularity
 
 __all__ = [
@@ -78,15 +79,23 @@ PARAMETRISATIONS = ("rpy", "so3")
 _SINGULAR_TOL = 1e-3
 
 
-def wrap_angle(a: float) -> float:
-    """``a`` (rad) wrapped to ``[-pi, pi)``."""
+def _wrap_angle(a: float) -> float:
     if -math.pi <= a < math.pi:
         return a
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def wrap_angle(a: float) -> float:
+    """``a`` (rad) wrapped to ``[-pi, pi)``."""
+    return _wrap_angle(as_real(a, "a"))
+
+
 def rpy_matrix(phi: Any) -> np.ndarray:
     """``R(phi) = Rz(phi_1) Ry(phi_2) Rx(phi_3)`` (3, 3), the matrix before eq. 5.1; rad."""
+    return _rpy_matrix(as_vector(phi, "phi", 3))
+
+
+def _rpy_matrix(phi: Any) -> np.ndarray:
     c1, s1 = math.cos(phi[0]), math.sin(phi[0])
     c2, s2 = math.cos(phi[1]), math.sin(phi[1])
     c3, s3 = math.cos(phi[2]), math.sin(phi[2])
@@ -100,7 +109,12 @@ def rpy_from_matrix(R: np.ndarray) -> np.ndarray:
 
     ``phi_1, phi_3`` in ``(-pi, pi]``, ``phi_2`` in ``[-pi/2, pi/2]``; at
     ``cos phi_2 = 0`` only ``phi_1 -+ phi_3`` is defined (``phi_3 = 0`` is returned).
+    ``R`` must be a rotation within :data:`gforce.lie.RIGID_TOL`.
     """
+    return _rpy_from_matrix(lie.check_rotation(R, "R", lie.RIGID_TOL))
+
+
+def _rpy_from_matrix(R: np.ndarray) -> np.ndarray:
     c2 = math.hypot(R[0][0], R[1][0])
     p2 = math.atan2(-R[2][0], c2)
     if c2 < 1e-12:
@@ -190,7 +204,15 @@ def rpy_rates(phi: Any, w: Any) -> np.ndarray:
 
 
 def so3_error(R: np.ndarray, R_d: np.ndarray) -> np.ndarray:
-    """``e_R = log(R_d^T R)`` (3,) rad: the rotation from desired to actual in the body frame."""
+    """``e_R = log(R_d^T R)`` (3,) rad: the rotation from desired to actual in the body frame.
+
+    Both must be rotations within :data:`gforce.lie.RIGID_TOL`.
+    """
+    return _so3_error(lie.check_rotation(R, "R", lie.RIGID_TOL),
+                      lie.check_rotation(R_d, "R_d", lie.RIGID_TOL))
+
+
+def _so3_error(R: np.ndarray, R_d: np.ndarray) -> np.ndarray:
     return lie._log_so3(R_d.T @ R)
 
 
@@ -262,8 +284,8 @@ class RollPitchYaw(Parametrisation):
     @staticmethod
     def _e(g: np.ndarray, phi: tuple, g_d: np.ndarray, phi_d: tuple) -> np.ndarray:
         p, pd = g[:3, 3], g_d[:3, 3]
-        return np.array([p[0] - pd[0], p[1] - pd[1], p[2] - pd[2], wrap_angle(phi[0] - phi_d[0]),
-                         phi[1] - phi_d[1], wrap_angle(phi[2] - phi_d[2])])
+        return np.array([p[0] - pd[0], p[1] - pd[1], p[2] - pd[2], _wrap_angle(phi[0] - phi_d[0]),
+                         phi[1] - phi_d[1], _wrap_angle(phi[2] - phi_d[2])])
 
     def errors(self, g: np.ndarray, V: np.ndarray, g_d: np.ndarray, V_d: np.ndarray,
                t: float | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -301,7 +323,7 @@ class RollPitchYaw(Parametrisation):
 
     def check_pose(self, g: np.ndarray, t: float | None = None,
                    argument: str = "trajectory") -> None:
-        check_rpy(rpy_from_matrix(g[:3, :3]), self.singular_tol, t, argument)
+        check_rpy(_rpy_from_matrix(g[:3, :3]), self.singular_tol, t, argument)
 
 
 class ExponentialSO3(Parametrisation):
@@ -355,7 +377,7 @@ class PlanarAngle(Parametrisation):
         R, R_d = g[:2, :2], g_d[:2, :2]
         e = np.empty(3)
         e[:2] = g[:2, 3] - g_d[:2, 3]
-        e[2] = wrap_angle(math.atan2(R[1, 0], R[0, 0]) - math.atan2(R_d[1, 0], R_d[0, 0]))
+        e[2] = _wrap_angle(math.atan2(R[1, 0], R[0, 0]) - math.atan2(R_d[1, 0], R_d[0, 0]))
         ev = np.empty(3)
         ev[:2] = R @ V[:2] - R_d @ V_d[:2]
         ev[2] = V[2] - V_d[2]

@@ -44,9 +44,9 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .. import lie
-from .._validate import as_array, as_vector
+from .._validate import as_array, as_real, as_vector
 from ..errors import ShapeError, ValidationError
-from .orientation import _cross3, _mtv, rpy_matrix, rpy_rate_dot_times, rpy_rate_times
+from .orientation import _cross3, _mtv, _rpy_matrix, rpy_rate_dot_times, rpy_rate_times
 
 __all__ = [
     "TrajectoryPoint",
@@ -152,11 +152,8 @@ class SinusoidPath(Path):
         self.k = self.offset.shape[0]
         self.a = as_vector(a, "a", self.k).copy()
         self.b = np.zeros(self.k) if b is None else as_vector(b, "b", self.k).copy()
-        w = float(omega)
-        if not math.isfinite(w):
-            raise ValidationError("omega", f"must be finite, got {omega!r}", value=omega)
-        self.omega = w
-        self.phase = float(phase)
+        self.omega = as_real(omega, "omega")
+        self.phase = as_real(phase, "phase")
 
     def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         th = self.omega * t + self.phase
@@ -178,7 +175,7 @@ class MinimumJerkPath(Path):
         self.k = self.start.shape[0]
         self.goal = as_vector(goal, "goal", self.k).copy()
         self.T = _duration(duration, "duration")
-        self.t0 = float(t0)
+        self.t0 = as_real(t0, "t0")
         self.duration = self.t0 + self.T
         self._delta = self.goal - self.start
 
@@ -311,7 +308,7 @@ class RPYTrajectory(Trajectory):
         x, dx, ddx = self.path.evaluate(t)
         xl, dl, al = x.tolist(), dx.tolist(), ddx.tolist()
         phi, dphi = xl[3:], dl[3:]
-        R = rpy_matrix(phi).tolist()
+        R = _rpy_matrix(phi).tolist()
         v = _mtv(R, dl)
         w = rpy_rate_times(phi, dphi)
         lin = _mtv(R, al)
@@ -343,7 +340,7 @@ class GeodesicMinimumJerk(Trajectory):
     def __init__(self, start: Any, goal: Any, duration: float, t0: float = 0.0) -> None:
         self.start, self.goal = _pose(start, "start"), _pose(goal, "goal")
         self.T = _duration(duration, "duration")
-        self.t0 = float(t0)
+        self.t0 = as_real(t0, "t0")
         self.duration = self.t0 + self.T
         self._dp = self.goal[:3, 3] - self.start[:3, 3]
         self._w = lie._log_so3(self.start[:3, :3].T @ self.goal[:3, :3])
@@ -405,6 +402,7 @@ def thesis_circle(c1: float, c2: float, c3: float, omega: float = 1.0) -> Planar
 
     ``c1``, ``c2`` m, ``c3`` rad, ``omega`` rad/s (the thesis: 1).
     """
+    c1, c2, c3 = as_real(c1, "c1"), as_real(c2, "c2"), as_real(c3, "c3")
     return PlanarTrajectory(SinusoidPath([0.0, c2, 0.0], [c1, 0.0, c3], [0.0, c1, 0.0], omega))
 
 
@@ -418,7 +416,7 @@ def spatial_circle(center: Any, radius: float, tilt: Any = (0.0, 0.0, 0.0), omeg
     c = as_vector(center, "center", 3)
     tl = as_vector(tilt, "tilt", 3)
     p0 = as_vector(rpy0, "rpy0", 3)
-    r = float(radius)
+    r = as_real(radius, "radius", lo=0.0)
     off = np.concatenate([c, p0])
     a = np.concatenate([[r, 0.0, 0.0], tl])
     b = np.array([0.0, r, 0.0, 0.0, 0.0, 0.0])
