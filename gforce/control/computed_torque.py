@@ -89,6 +89,9 @@ class ComputedTorque(_ChainController):
 
     def __init__(self, chain: Chain, reference: Path, gains: Gains, *,
                  gravity: Any = GRAVITY) -> None:
+        if not isinstance(chain, Chain):
+            raise ValidationError("chain", f"expected a gforce Chain, got "
+                                  f"{type(chain).__name__}", value=chain)
         super().__init__(chain, gains, gravity, chain.n)
         if not isinstance(reference, Path) or reference.k != chain.n:
             raise ValidationError("reference", f"expected a joint-space Path of dimension "

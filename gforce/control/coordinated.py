@@ -80,13 +80,14 @@ from typing import Any
 import numpy as np
 from scipy.linalg.lapack import dgesv as _dgesv
 
+from .._validate import as_array, as_real
 from ..errors import InfeasibleWrench, ShapeError, ValidationError
 from ..subspaces import null_basis
 from .dynamics import HandObjectDynamics
 from .errors import AllocationInfeasible, GraspConditionError, SingularHandJacobian
 from .gains import Gains, check_force_gain
 from .orientation import Parametrisation, parametrisation
-from .state import ControlTick, HandObjectState, state_vector
+from .state import ControlTick, HandObjectState, state_pose, state_vector
 from .system import HandObjectSystem
 from .trajectory import Trajectory
 
@@ -185,7 +186,7 @@ class CoordinatedController:
             raise GraspConditionError("system", "the grasp is not stable: G is not onto "
                                       "(Assumption 5.2)", t=None, condition="stable")
         self._check_law_shape(grasp)
-        self.singular_tol = float(singular_tol)
+        self.singular_tol = as_real(singular_tol, "singular_tol", lo=0.0)
 
         # internal forces: eta(G), the projector and the desired squeeze
         E = null_basis(dyn.G)
@@ -222,7 +223,7 @@ class CoordinatedController:
         self.allocator = None
         self._limits = None
         if torque_limit is not None:
-            tl = np.asarray(torque_limit, dtype=float)
+            tl = as_array(torque_limit, "torque_limit")
             tl = np.full(m, float(tl)) if tl.ndim == 0 else state_vector(tl, "torque_limit", m)
             if np.any(tl <= 0):
                 i = int(np.argmin(tl))
@@ -267,9 +268,7 @@ class CoordinatedController:
     def _project_squeeze(self, squeeze: Any, grasp: Any) -> np.ndarray:
         n = self.n
         if np.isscalar(squeeze):
-            s = float(squeeze)
-            if not math.isfinite(s):
-                raise ValidationError("squeeze", f"must be finite, got {squeeze!r}", value=s)
+            s = as_real(squeeze, "squeeze")
             x = np.zeros(n)
             o = grasp.offsets
             for i, c in enumerate(grasp.cones):
@@ -319,11 +318,7 @@ class CoordinatedController:
         q = state_vector(state.q, "q", m)
         dq = state_vector(state.dq, "dq", m)
         V = state_vector(state.twist, "twist", d)
-        g = state.pose
-        if type(g) is not np.ndarray or g.shape != (4, 4):
-            g = np.asarray(g, dtype=float)
-            if g.shape != (4, 4):
-                raise ShapeError("pose", f"expected shape (4, 4), got {g.shape}")
+        g = state_pose(state.pose)
         dyn = self.dynamics
         terms = dyn.update(q, dq, g, V)              # kinematics, dynamics, grasp update
         J, G = terms.J_h, terms.G

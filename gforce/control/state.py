@@ -41,10 +41,10 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from .._validate import check_finite
-from ..errors import ShapeError
+from .._validate import as_array, check_finite
+from ..errors import NonFiniteError, ShapeError
 
-__all__ = ["HandObjectState", "ControlTick", "Controller", "state_vector"]
+__all__ = ["HandObjectState", "ControlTick", "Controller", "state_pose", "state_vector"]
 
 
 def state_vector(x: Any, name: str, n: int) -> np.ndarray:
@@ -54,11 +54,30 @@ def state_vector(x: Any, name: str, n: int) -> np.ndarray:
     product tests finiteness.  Raises :class:`~gforce.errors.ShapeError` /
     :class:`~gforce.errors.NonFiniteError` naming ``name``.
     """
-    a = x if type(x) is np.ndarray and x.dtype == np.float64 else np.asarray(x, dtype=float)
+    a = x if type(x) is np.ndarray and x.dtype == np.float64 else as_array(x, name)
     if a.shape != (n,):
         raise ShapeError(name, f"expected shape ({n},), got {a.shape}")
     if not math.isfinite(a @ a):
         check_finite(a, name)
+        raise NonFiniteError(name, "overflows (its entries are too large)")
+    return a
+
+
+def state_pose(g: Any, name: str = "pose") -> np.ndarray:
+    """``g`` as a finite float (4, 4) array, cheaply (the controllers' per-tick pose check).
+
+    A float64 (4, 4) ndarray is returned as is; anything else goes through
+    :func:`~gforce._validate.as_array` (junk, complex and ragged input are refused).
+    Not checked to be a rigid motion.  Raises a :class:`~gforce.errors.ValidationError`
+    naming ``name``.
+    """
+    a = g if type(g) is np.ndarray and g.dtype == np.float64 else as_array(g, name)
+    if a.shape != (4, 4):
+        raise ShapeError(name, f"expected shape (4, 4), got {a.shape}")
+    r = a.ravel()
+    if not math.isfinite(r @ r):
+        check_finite(a, name)
+        raise NonFiniteError(name, "overflows (its entries are too large)")
     return a
 
 

@@ -103,6 +103,13 @@ def _waypoint_times(times: Any, count: int, what: str) -> np.ndarray:
     return ts.copy()
 
 
+def _time(t: Any) -> float:
+    """``t`` (s) as a finite float: a float passes at the cost of one subtraction."""
+    if type(t) is float and t - t == 0.0:
+        return t
+    return as_real(t, "t")
+
+
 def _duration(x: Any, name: str) -> float:
     if not (isinstance(x, (int, float, np.floating, np.integer)) and math.isfinite(x) and x > 0):
         raise ValidationError(name, f"must be a finite number > 0 s, got {x!r}", value=x)
@@ -274,7 +281,7 @@ class PlanarTrajectory(Trajectory):
         self.duration = path.duration
 
     def at(self, t: float) -> TrajectoryPoint:
-        x, dx, ddx = self.path.evaluate(t)
+        x, dx, ddx = self.path.evaluate(_time(t))
         c, s = math.cos(x[2]), math.sin(x[2])
         g = np.array([[c, -s, 0.0, x[0]], [s, c, 0.0, x[1]], [0.0, 0.0, 1.0, 0.0],
                       [0.0, 0.0, 0.0, 1.0]])
@@ -305,7 +312,7 @@ class RPYTrajectory(Trajectory):
         self.duration = path.duration
 
     def at(self, t: float) -> TrajectoryPoint:
-        x, dx, ddx = self.path.evaluate(t)
+        x, dx, ddx = self.path.evaluate(_time(t))
         xl, dl, al = x.tolist(), dx.tolist(), ddx.tolist()
         phi, dphi = xl[3:], dl[3:]
         R = _rpy_matrix(phi).tolist()
@@ -346,6 +353,7 @@ class GeodesicMinimumJerk(Trajectory):
         self._w = lie._log_so3(self.start[:3, :3].T @ self.goal[:3, :3])
 
     def at(self, t: float) -> TrajectoryPoint:
+        t = _time(t)
         s, ds, dds = minimum_jerk((t - self.t0) / self.T)
         T = self.T
         ds, dds = ds / T, dds / (T * T)
@@ -374,6 +382,7 @@ class GeodesicWaypoints(Trajectory):
                           for i in range(len(ts) - 1)]
 
     def at(self, t: float) -> TrajectoryPoint:
+        t = _time(t)
         i = int(np.searchsorted(self.times, t, side="right")) - 1
         i = min(max(i, 0), len(self._segments) - 1)
         return self._segments[i].at(t)
