@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import as_vector
+from .._validate import as_array, as_bool, as_real, as_vector
 from ..errors import InfeasibleWrench, ValidationError
 from .disturbance import to_body_wrench
 from .errors import SimulationDiverged, SingularConstraints
@@ -59,6 +59,9 @@ def control_periods(t_final: float, dt: float, control_dt: float | None) -> tupl
     if not (isinstance(cdt, (int, float)) and math.isfinite(cdt) and cdt > 0):
         raise ValidationError("control_dt", f"must be a finite number > 0 s, got {cdt!r}",
                               value=cdt)
+    if not (math.isfinite(cdt / dt) and math.isfinite(t_final / cdt)):
+        raise ValidationError("control_dt", f"the periods overflow: t_final {t_final!r}, "
+                              f"control_dt {cdt!r}, dt {dt!r}", value=cdt)
     sub = round(cdt / dt)
     if sub < 1 or abs(sub * dt - cdt) > 1e-9 * cdt:
         raise ValidationError("control_dt", f"must be a whole multiple of dt = {dt:g} s, got "
@@ -70,10 +73,42 @@ def control_periods(t_final: float, dt: float, control_dt: float | None) -> tupl
     return ticks, sub
 
 
+#: The most control periods one run records (its arrays are allocated up front).
+MAX_TICKS = 10_000_000
+
+
+def _check_arguments(system: Any, controller: Any, trajectory: Any, state0: Any,
+                     disturbance: Any, noise: Any) -> None:
+    """The objects :func:`simulate` takes, by type (a gforce error, never a crash)."""
+    from ..control.state import HandObjectState
+    from ..control.system import HandObjectSystem
+    from ..control.trajectory import Trajectory
+
+    if not isinstance(system, HandObjectSystem):
+        raise ValidationError("system", f"expected a HandObjectSystem, got "
+                              f"{type(system).__name__}", value=system)
+    if not callable(controller):
+        raise ValidationError("controller", f"expected a controller (t, state) -> tau, got "
+                              f"{type(controller).__name__}", value=controller)
+    if trajectory is not None and not (isinstance(trajectory, Trajectory)
+                                       or callable(getattr(trajectory, "at", None))):
+        raise ValidationError("trajectory", f"expected a Trajectory (.at(t)) or None, got "
+                              f"{type(trajectory).__name__}", value=trajectory)
+    if state0 is not None and not isinstance(state0, HandObjectState):
+        raise ValidationError("state0", f"expected a HandObjectState or None, got "
+                              f"{type(state0).__name__}", value=state0)
+    if disturbance is not None and not callable(disturbance):
+        raise ValidationError("disturbance", "expected a callable t -> w or None",
+                              value=disturbance)
+    if noise is not None and not isinstance(noise, MeasurementNoise):
+        raise ValidationError("noise", f"expected a MeasurementNoise or None, got "
+                              f"{type(noise).__name__}", value=noise)
+
+
 def _limits(torque_limit: Any, m: int) -> np.ndarray | None:
     if torque_limit is None:
         return None
-    lim = np.broadcast_to(np.asarray(torque_limit, dtype=float), (m,)).copy() \
+    lim = np.broadcast_to(as_array(torque_limit, "torque_limit"), (m,)).copy() \
         if np.ndim(torque_limit) == 0 else as_vector(torque_limit, "torque_limit", m)
     bad = np.flatnonzero(~(lim > 0))
     if bad.size:
@@ -158,10 +193,20 @@ def simulate(
         a failure raises its :class:`~gforce.control.errors.GraspConditionError`
         with the first failing time and condition, before anything is simulated.
     """
-    if method not in METHODS:
+    _check_arguments(system, controller, trajectory, state0, disturbance, noise)
+    slip_tol = as_real(slip_tol, "slip_tol", lo=0.0)
+    drift_omega = as_real(drift_omega, "drift_omega", lo=0.0)
+    stop_on_slip, measure_forces, record_energy, check = (
+        as_bool(v, name) for v, name in ((stop_on_slip, "stop_on_slip"),
+                                         (measure_forces, "measure_forces"),
+                                         (record_energy, "record_energy"), (check, "check")))
+    if not isinstance(method, str) or method not in METHODS:
         raise ValidationError("method", f"unknown integration method {method!r}; known: "
                               f"{', '.join(METHODS)}", value=method)
     ticks, sub = control_periods(t_final, dt, control_dt)
+    if ticks > MAX_TICKS:
+        raise ValidationError("t_final", f"{ticks} control periods exceed the {MAX_TICKS} a "
+                              f"run records (t_final / control_dt too large)", value=t_final)
     cdt = dt * sub
     s0 = system.initial_state() if state0 is None else state0
     plant = Plant.from_system(system, s0, drift_omega=drift_omega)
@@ -224,8 +269,8 @@ def simulate(
         except SingularConstraints as e:
             raise SingularConstraints(str(e), t=t, q=st.q.copy()) from None
         except (ValueError, FloatingPointError, OverflowError, np.linalg.LinAlgError) as e:
-            raise SimulationDiverged(f"the dynamics could not be evaluated ({e}); the state "
-                                     f"has left any physical range", t=t) from None
+            raise SimulationDiverged(f"the state has left any physical (finite) range: the "
+                                     f"dynamics could not be evaluated ({e})", t=t) from None
         if not (np.all(np.isfinite(acc.ddq)) and np.all(np.isfinite(acc.dV))):
             raise SimulationDiverged("the accelerations are no longer finite", t=t)
         return acc
