@@ -134,6 +134,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg.lapack import dgesv as _dgesv
 
+from .._validate import as_array, as_real
 from ..errors import (
     InfeasibleWrench,
     ShapeError,
@@ -151,7 +152,7 @@ from .errors import (
 )
 from .gains import Gains, check_force_gain
 from .orientation import Parametrisation, parametrisation
-from .state import ControlTick, HandObjectState, state_vector
+from .state import ControlTick, HandObjectState, state_pose, state_vector
 from .system import HandObjectSystem
 from .trajectory import Trajectory
 
@@ -269,7 +270,7 @@ class CoordinatedController:
             raise GraspConditionError("system", "the grasp is not stable: G is not onto "
                                       "(Assumption 5.2)", t=None, condition="stable")
         self._check_law_shape(grasp)
-        self.singular_tol = float(singular_tol)
+        self.singular_tol = as_real(singular_tol, "singular_tol", lo=0.0)
         self._rolling = None
         self.delta = None
 
@@ -311,7 +312,7 @@ class CoordinatedController:
         self._relaxed = None
         self._limits = None
         if torque_limit is not None:
-            tl = np.asarray(torque_limit, dtype=float)
+            tl = as_array(torque_limit, "torque_limit")
             tl = np.full(m, float(tl)) if tl.ndim == 0 else state_vector(tl, "torque_limit", m)
             if np.any(tl <= 0):
                 i = int(np.argmin(tl))
@@ -421,9 +422,7 @@ class CoordinatedController:
         """The squeeze (n,) before its projection onto ``eta(G)``."""
         n = self.n
         if np.isscalar(squeeze):
-            s = float(squeeze)
-            if not math.isfinite(s):
-                raise ValidationError("squeeze", f"must be finite, got {squeeze!r}", value=s)
+            s = as_real(squeeze, "squeeze")
             x = np.zeros(n)
             o = grasp.offsets
             for i, c in enumerate(grasp.cones):
@@ -613,11 +612,7 @@ class CoordinatedController:
         q = state_vector(state.q, "q", m)
         dq = state_vector(state.dq, "dq", m)
         V = state_vector(state.twist, "twist", d)
-        g = state.pose
-        if type(g) is not np.ndarray or g.shape != (4, 4):
-            g = np.asarray(g, dtype=float)
-            if g.shape != (4, 4):
-                raise ShapeError("pose", f"expected shape (4, 4), got {g.shape}")
+        g = state_pose(state.pose)
         if self._rolling is not None:
             return self._rolling_tick(t, state, q, dq, g, V, t_start)
         dyn = self.dynamics

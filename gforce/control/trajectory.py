@@ -44,7 +44,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .. import lie
-from .._validate import as_array, as_vector
+from .._validate import as_array, as_real, as_vector
 from ..errors import ShapeError, ValidationError
 from .orientation import _cross3, _mtv, rpy_rate_dot_times, rpy_rate_times
 
@@ -103,6 +103,13 @@ def _waypoint_times(times: Any, count: int, what: str) -> np.ndarray:
     return ts.copy()
 
 
+def _time(t: Any) -> float:
+    """``t`` (s) as a finite float: a float passes at the cost of one subtraction."""
+    if type(t) is float and t - t == 0.0:
+        return t
+    return as_real(t, "t")
+
+
 def _duration(x: Any, name: str) -> float:
     if not (isinstance(x, (int, float, np.floating, np.integer)) and math.isfinite(x) and x > 0):
         raise ValidationError(name, f"must be a finite number > 0 s, got {x!r}", value=x)
@@ -154,11 +161,8 @@ class SinusoidPath(Path):
         self.k = self.offset.shape[0]
         self.a = as_vector(a, "a", self.k).copy()
         self.b = np.zeros(self.k) if b is None else as_vector(b, "b", self.k).copy()
-        w = float(omega)
-        if not math.isfinite(w):
-            raise ValidationError("omega", f"must be finite, got {omega!r}", value=omega)
-        self.omega = w
-        self.phase = float(phase)
+        self.omega = w = as_real(omega, "omega")
+        self.phase = as_real(phase, "phase")
         # (x, x', x'') stacked (3k,) = K (1, sin, cos): the coefficients, built once
         z = np.zeros(self.k)
         self.coefficients = np.stack([np.concatenate([self.offset, z, z]),
@@ -187,7 +191,7 @@ class MinimumJerkPath(Path):
         self.k = self.start.shape[0]
         self.goal = as_vector(goal, "goal", self.k).copy()
         self.T = _duration(duration, "duration")
-        self.t0 = float(t0)
+        self.t0 = as_real(t0, "t0")
         self.duration = self.t0 + self.T
         self._delta = self.goal - self.start
 
@@ -296,7 +300,7 @@ class PlanarTrajectory(Trajectory):
 
     def _values(self, t: float) -> tuple[float, ...]:
         """Pose (16, row major), twist and acceleration (3 each) at ``t``, as floats."""
-        x, dx, ddx = (u.tolist() for u in self.path.evaluate(t))
+        x, dx, ddx = (u.tolist() for u in self.path.evaluate(_time(t)))
         c, s = math.cos(x[2]), math.sin(x[2])
         v0, v1 = c * dx[0] + s * dx[1], -s * dx[0] + c * dx[1]
         a0, a1 = c * ddx[0] + s * ddx[1], -s * ddx[0] + c * ddx[1]
@@ -333,7 +337,7 @@ class RPYTrajectory(Trajectory):
 
     def _values(self, t: float) -> tuple[float, ...]:
         """Pose (16, row major), twist and acceleration (6 each) at ``t``, as floats."""
-        xl, dl, al = (u.tolist() for u in self.path.evaluate(t))
+        xl, dl, al = (u.tolist() for u in self.path.evaluate(_time(t)))
         phi, dphi = xl[3:], dl[3:]
         c1, s1 = math.cos(phi[0]), math.sin(phi[0])
         c2, s2 = math.cos(phi[1]), math.sin(phi[1])
@@ -379,12 +383,13 @@ class GeodesicMinimumJerk(Trajectory):
     def __init__(self, start: Any, goal: Any, duration: float, t0: float = 0.0) -> None:
         self.start, self.goal = _pose(start, "start"), _pose(goal, "goal")
         self.T = _duration(duration, "duration")
-        self.t0 = float(t0)
+        self.t0 = as_real(t0, "t0")
         self.duration = self.t0 + self.T
         self._dp = self.goal[:3, 3] - self.start[:3, 3]
         self._w = lie._log_so3(self.start[:3, :3].T @ self.goal[:3, :3])
 
     def at(self, t: float) -> TrajectoryPoint:
+        t = _time(t)
         s, ds, dds = minimum_jerk((t - self.t0) / self.T)
         T = self.T
         ds, dds = ds / T, dds / (T * T)
@@ -413,6 +418,7 @@ class GeodesicWaypoints(Trajectory):
                           for i in range(len(ts) - 1)]
 
     def at(self, t: float) -> TrajectoryPoint:
+        t = _time(t)
         i = int(np.searchsorted(self.times, t, side="right")) - 1
         i = min(max(i, 0), len(self._segments) - 1)
         return self._segments[i].at(t)
@@ -445,6 +451,7 @@ def thesis_circle(c1: float, c2: float, c3: float, omega: float = 1.0) -> Planar
 
     ``c1``, ``c2`` m, ``c3`` rad, ``omega`` rad/s (the thesis: 1).
     """
+    c1, c2, c3 = as_real(c1, "c1"), as_real(c2, "c2"), as_real(c3, "c3")
     return PlanarTrajectory(SinusoidPath([0.0, c2, 0.0], [c1, 0.0, c3], [0.0, c1, 0.0], omega))
 
 
@@ -458,7 +465,7 @@ def spatial_circle(center: Any, radius: float, tilt: Any = (0.0, 0.0, 0.0), omeg
     c = as_vector(center, "center", 3)
     tl = as_vector(tilt, "tilt", 3)
     p0 = as_vector(rpy0, "rpy0", 3)
-    r = float(radius)
+    r = as_real(radius, "radius", lo=0.0)
     off = np.concatenate([c, p0])
     a = np.concatenate([[r, 0.0, 0.0], tl])
     b = np.array([0.0, r, 0.0, 0.0, 0.0, 0.0])

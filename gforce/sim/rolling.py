@@ -504,7 +504,8 @@ class RollingStepper:
                                   t=t, contact=i, coordinates=None if i is None
                                   else st.eta[i].copy()) from None
         except (ValueError, FloatingPointError, OverflowError, np.linalg.LinAlgError) as e:
-            raise SimulationDiverged(f"the dynamics could not be evaluated ({e})", t=t) from None
+            raise SimulationDiverged(f"the state has left any physical (finite) range: the "
+                                     f"dynamics could not be evaluated ({e})", t=t) from None
         acc = out[0]
         if not (np.all(np.isfinite(acc.ddq)) and np.all(np.isfinite(acc.dV))):
             raise SimulationDiverged("the accelerations are no longer finite", t=t)

@@ -191,8 +191,8 @@ class Stepper:
         except SingularConstraints as e:
             raise SingularConstraints(str(e), t=t, q=st.q.copy()) from None
         except (ValueError, FloatingPointError, OverflowError, np.linalg.LinAlgError) as e:
-            raise SimulationDiverged(f"the dynamics could not be evaluated ({e}); the state "
-                                     f"has left any physical range", t=t) from None
+            raise SimulationDiverged(f"the state has left any physical (finite) range: the "
+                                     f"dynamics could not be evaluated ({e})", t=t) from None
         if not (np.all(np.isfinite(acc.ddq)) and np.all(np.isfinite(acc.dV))):
             raise SimulationDiverged("the accelerations are no longer finite", t=t)
         return acc
