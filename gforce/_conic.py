@@ -6,7 +6,7 @@ Every program here has Clarabel's standard form
 
 with ``C`` a product of blocks ``(kind, size)``, ``kind`` in ``"zero"``,
 ``"nonneg"`` and ``"soc"`` (the layout convention of
-:mod:`gforce.forces.layout` and :func:`gforce.cones.conic_form`).
+:mod:`gforce.forces.layout` and :func:`gforce.conic_forms.conic_form`).
 
 * :func:`settings` -- the one ``clarabel.DefaultSettings`` recipe (presolve
   off and explicit zeros kept, so a solver's data can be updated in place;

@@ -26,7 +26,8 @@ import numpy as np
 
 from ._conic import Program, Support
 from ._validate import as_real
-from .cones import ConeStack, ContactCone, conic_form
+from .cones import ConeStack, ContactCone
+from .conic_forms import conic_form
 from .errors import SolverError, ValidationError
 from .subspaces import RANK_RTOL, null_basis, numerical_rank
 
@@ -173,7 +174,7 @@ def force_closure(grasp: Grasp, tol: float = 1e-7, cert_tol: float = 1e-6) -> Fo
     first -- this is where the edge cases live:
 
     1. *Faces.* One SOCP maximises, for every cone constraint (a linear row
-       or a second-order block of :func:`gforce.cones.conic_form`), a capped
+       or a second-order block of :func:`gforce.conic_forms.conic_form`), a capped
        slack ``tau <= 1`` (and, for second-order blocks, the capped bound
        ``sigma <= 1``) over ``A``.  The slacks are superadditive on the cone
        ``A``, so the optimum is 1 for every constraint that *can* be strict

@@ -16,10 +16,9 @@ from gforce.cones import (
     ConeStack,
     ContactCone,
     ContactModel,
-    conic_form,
-    pyramid_form,
     wrench_basis,
 )
+from gforce.conic_forms import conic_form, pyramid_form
 from gforce.errors import ContactError, GforceError, NonFiniteError, ShapeError
 
 CM = ContactModel

@@ -41,7 +41,8 @@ from hypothesis import strategies as st
 from gforce import lie
 from gforce.chain import Chain, joint_type, prismatic_twist, revolute_twist, spatial_inertia
 from gforce.closure import force_closure
-from gforce.cones import ConeStack, ContactCone, ContactModel, conic_form, pyramid_form
+from gforce.cones import ConeStack, ContactCone, ContactModel
+from gforce.conic_forms import conic_form, pyramid_form
 from gforce.contact import (
     ContactCoordinates,
     R_psi,
@@ -446,9 +447,9 @@ CONES = [
           {"X": [0.1, 0.2, 1.0, 0.0, 0.1, 1.0, 0.01]}, {"X": vec(7)}),
     Entry("ConeStack.project", ConeStack([_CONE, _SOFT]).project,
           {"X": [0.1, 0.2, 1.0, 0.0, 0.1, 1.0, 0.01]}, {"X": vec(7)}),
-    Entry("cones.pyramid_form", pyramid_form, {"cones": [_CONE, _SOFT], "edges": 5},
+    Entry("conic_forms.pyramid_form", pyramid_form, {"cones": [_CONE, _SOFT], "edges": 5},
           {"edges": INT}),
-    Entry("cones.conic_form", conic_form, {"cones": [_CONE, _SOFT]}, {"cones": OBJ}),
+    Entry("conic_forms.conic_form", conic_form, {"cones": [_CONE, _SOFT]}, {"cones": OBJ}),
 ]
 
 SURFACES = [

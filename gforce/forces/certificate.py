@@ -54,7 +54,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .. import _conic
-from ..cones import conic_form, pyramid_form
+from ..conic_forms import conic_form, pyramid_form
 from ..errors import GforceError, InfeasibleWrench, SolverError
 from ..subspaces import null_basis, numerical_rank, range_basis
 

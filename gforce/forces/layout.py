@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from ..cones import conic_form, pyramid_form
+from ..conic_forms import conic_form, pyramid_form
 
 __all__ = ["ConicLayout"]
 

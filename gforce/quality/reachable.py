@@ -13,7 +13,8 @@ import math
 import numpy as np
 
 from .. import _conic
-from ..cones import ConeStack, ContactCone, ContactModel, conic_form
+from ..cones import ConeStack, ContactCone, ContactModel
+from ..conic_forms import conic_form
 from ..errors import SolverError, ValidationError
 from ..grasp import Grasp
 

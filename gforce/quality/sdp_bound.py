@@ -3,7 +3,7 @@
 For a centred task, ``alpha* = min_{|z|=1} f(z)`` with ``f(z) = |Pi_K(M^T z)|`` (the support
 function of ``W' = M(K ∩ B)``, ``M = A^{-1} G``, eq. 4.11).  By Moreau,
 ``f(z)^2 = dist^2(M^T z, K°) = min { |M^T z + v|^2 : v in K* }`` and, writing the cone as
-``K = {x : A_K x in C}`` (:func:`gforce.cones.conic_form`, ``C`` a product of Lorentz cones
+``K = {x : A_K x in C}`` (:func:`gforce.conic_forms.conic_form`, ``C`` a product of Lorentz cones
 and half-lines), ``K* = A_K^T C``, so
 
     ``alpha*^2 = min { Q(z, s) = |M^T z + A_K^T s|^2 : |z| = 1, s in C }``.
