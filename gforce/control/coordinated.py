@@ -571,6 +571,8 @@ class CoordinatedController:
         ``"raise"``) :class:`~gforce.control.errors.AllocationInfeasible`, each
         with ``t``.
         """
+        if type(t) is not float or t - t != 0.0:      # one subtraction for a finite float
+            t = as_real(t, "t")
         law = self._law
         if law is None:
             return self.reference_tick(t, state)
@@ -582,6 +584,8 @@ class CoordinatedController:
                 or type(V) is not np.ndarray or V.shape != self._dshape or V.dtype is not _F64
                 or type(g) is not np.ndarray or g.shape != (4, 4) or g.dtype is not _F64):
             return self.reference_tick(t, state)     # converts, or names the argument
+        if not float(q @ q) + float(dq @ dq) + float(V @ V) <= 1e200:
+            return self.reference_tick(t, state)     # non-finite or beyond physical: it names it
         hk = law.hand
         hk._q[:] = q
         hk._dq[:] = dq
