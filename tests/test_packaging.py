@@ -68,3 +68,19 @@ def test_no_file_points_outside_the_repository():
             if outside.search(line) and f.name != "test_packaging.py":
                 bad.append(f"{f.relative_to(ROOT)}:{i}: {line.strip()}")
     assert not bad, "files point outside the repository:\n" + "\n".join(bad)
+
+
+def test_every_c_source_is_package_data():
+    """The C kernels are read with importlib.resources at run time: each ``.c`` file under
+    gforce/ must be matched by ``[tool.setuptools.package-data]``, or a wheel lacks it."""
+    import fnmatch
+
+    data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"][
+        "package-data"]
+    missing = []
+    for path in sorted((ROOT / "gforce").rglob("*.c")):
+        rel = path.relative_to(ROOT)
+        package = ".".join(rel.parent.parts)
+        if not any(fnmatch.fnmatch(path.name, pat) for pat in data.get(package, [])):
+            missing.append(str(rel))
+    assert not missing, f"C sources not shipped as package data: {missing}"
