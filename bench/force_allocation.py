@@ -534,6 +534,123 @@ def fast_path(T: int, runs: int, ks: list[int], batch_ticks: int) -> None:
           f"{'MET' if rate >= 2e5 else 'NOT MET'}")
 
 
+# ---------------------------------------------------------------------------
+# the scaling's own cost: the allocator's scaled solve against the raw backend.solve
+# ---------------------------------------------------------------------------
+def _small_grasp(k: int, seed: int, radius: float) -> Grasp:
+    """:func:`random_grasp` shrunk to contacts at ``radius`` m (a lever arm other than 1)."""
+    g = random_grasp(k, seed)
+    P = g.positions * radius
+    return Grasp.from_contacts(P, g.positions, "point", mu=MU)
+
+
+def _scaled_step(alloc: ForceAllocator, tick):
+    """What :meth:`ForceAllocator.solve` does around ``backend.solve`` to scale a tick:
+    magnitude and band, the band's backend, the scaled tick, the solve, ``x`` back in N
+    and the check's tolerance scale."""
+    sc = alloc.scaling
+    a = sc.magnitude(tick)
+    j, F = sc.band(a)
+    backend = alloc.backend if (j == alloc._j0 or sc.homogeneous) else alloc._backend_for(j)
+    stick = sc.scale_tick(tick, F)
+    raw = backend.solve(stick, True)
+    return sc.unscale_x(raw.x, F), sc.tolerance_scale(a, F)
+
+
+def _scaling_alone(sc, tick):
+    a = sc.magnitude(tick)
+    j, F = sc.band(a)
+    stick = sc.scale_tick(tick, F)
+    return sc.unscale_x(stick.w, F), sc.tolerance_scale(a, F)
+
+
+def scaling_overhead(T: int, runs: int, backends: list[str], ks: list[int]) -> None:
+    """The scaling's cost per tick (``scaling overhead`` rows), with the CVXPY DPP peer.
+
+    Per case (backend, k, G fixed or new every tick, the wrench trajectory in band 0 or
+    times 1e3 N -- band 1 -- and a 1/64 m grasp, lever arm 2^-6): two allocators on the
+    same problem follow the same ticks (``ForceProblem.tick`` done outside the clocks),
+    interleaved tick by tick: ``raw`` = one allocator's ``backend.solve`` on the tick
+    already in scaled units, ``scaled`` = the other's scaling steps around its own
+    ``backend.solve`` (:func:`_scaled_step`, the allocator's lines), ``alone`` = the
+    scaling steps without a solve on a third :class:`~gforce.forces.scaling.Scaling`.
+    Each figure: the median over ``runs`` runs of the per-run median (us);
+    ``overhead`` = median of the per-tick differences ``scaled - raw``.
+    """
+    from gforce.forces.scaling import Scaling
+
+    cases = []
+    for b in backends:
+        for k in ks:
+            for moving in (False, True):
+                for s in (1.0, 1e3):
+                    cases.append((b, k, moving, s, 1.0))
+        cases.append((b, 4, False, 1.0, 1 / 64))
+        cases.append((b, 4, True, 1e3, 1 / 64))
+    print(f"\n== scaling overhead: track, {T} ticks x {runs} runs per row, interleaved; "
+          f"medians of the runs' medians (us)")
+    print(f"{'row':<38}{'raw':>8}{'scaled':>9}{'overhead':>10}{'p99 diff':>10}{'alone':>8}"
+          f"{'band':>6}")
+    for b, k, moving, s, radius in cases:
+        g = random_grasp(k, seed=k) if radius == 1.0 else _small_grasp(k, k, radius)
+        problem = ForceProblem.from_grasp(g, "track", squeeze=SQUEEZE * (s if s > 1 else 1))
+        if moving:
+            Gs, ws = moving_grasp(g, T + 50, 100 + k)
+        else:
+            ws = trajectory(g, T + 50, 100 + k)
+            Gs = [g.G] * len(ws)
+        ws = [w * s for w in ws]
+        try:
+            a_raw, a_sc = ForceAllocator(problem, b), ForceAllocator(problem, b)
+        except GforceError as exc:
+            print(f"  {b}: unavailable ({exc})")
+            break
+        ticks = [problem.tick(G, w) for G, w in zip(Gs, ws, strict=True)]
+        pre = Scaling(problem)
+        bands, sticks = [], []
+        for t in ticks:
+            j, F = pre.band(pre.magnitude(t))
+            bands.append(j)
+            sticks.append(pre.scale_tick(t, F))
+        raw_b = a_raw.backend if (bands[0] == a_raw._j0 or a_raw.scaling.homogeneous) \
+            else a_raw._backend_for(bands[0])
+        alone_sc = Scaling(problem)
+        clock = time.perf_counter
+        per_run = []
+        for _ in range(runs):
+            ta, tb, tc = np.empty(T), np.empty(T), np.empty(T)
+            gc.collect()
+            gc.disable()
+            try:
+                for i in range(T + 50):
+                    t0 = clock()
+                    raw_b.solve(sticks[i], True)
+                    t1 = clock()
+                    _scaled_step(a_sc, ticks[i])
+                    t2 = clock()
+                    _scaling_alone(alone_sc, ticks[i])
+                    t3 = clock()
+                    if i >= 50:
+                        ta[i - 50], tb[i - 50], tc[i - 50] = t1 - t0, t2 - t1, t3 - t2
+            finally:
+                gc.enable()
+            d = tb - ta
+            per_run.append((np.median(ta), np.median(tb), np.median(d),
+                            np.percentile(d, 99), np.median(tc)))
+        med = np.median(np.array(per_run), axis=0) * 1e6
+        geo = "" if radius == 1.0 else " L=2^-6"
+        label = (f"{b} k={k} {'G new' if moving else 'G fixed'} |w|x{s:g}{geo}")
+        print(f"{label:<38}{med[0]:8.2f}{med[1]:9.2f}{med[2]:10.2f}{med[3]:10.2f}"
+              f"{med[4]:8.2f}{bands[0]:>6d}")
+    for k in ks:
+        g = random_grasp(k, seed=k)
+        ws = trajectory(g, T + 50, 100 + k)
+        dpp = peer_dpp(g)
+        t, _ = _runs_timing(f"k={k} G fixed cvxpy DPP (peer)", lambda i, f=dpp, G=g.G, W=ws:
+                            f(G, W[i]), T, runs)
+        print(f"{t.name:<38}{t.median * 1e6:8.2f}   (p99 {t.p99 * 1e6:.2f})")
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ticks", type=int, default=None,
@@ -556,6 +673,9 @@ def main(argv: list[str] | None = None) -> None:
                     help="only the fast backend's rows against CVXPY DPP and CVXPYgen + "
                          "QOCOGEN (k = 2, 4, 8, 16, planar, moving G, batch), --runs times")
     ap.add_argument("--runs", type=int, default=3, help="--fast-path: runs per row (3)")
+    ap.add_argument("--scaling-overhead", action="store_true",
+                    help="only the scaling overhead rows (qp, codegen, clarabel; k = 4, 16; "
+                         "--runs runs) with the CVXPY DPP peer")
     ap.add_argument("--batch-ticks", type=int, default=20000,
                     help="--fast-path: ticks of the batch throughput row (20000)")
     args = ap.parse_args(argv)
@@ -563,6 +683,13 @@ def main(argv: list[str] | None = None) -> None:
     avail = available_backends()
     backends = [b for b in (args.backends.split(",") if args.backends else
                             ("clarabel", "cvxpy", "qp", "codegen", "fast")) if b in avail]
+    if args.scaling_overhead:
+        t_start = time.perf_counter()
+        scaling_overhead(args.ticks or 1000, args.runs,
+                         [b for b in (args.backends or "qp,codegen,clarabel").split(",")
+                          if b in avail], [int(k) for k in (args.ks or "4,16").split(",")])
+        print(f"total benchmark time {time.perf_counter() - t_start:.0f} s")
+        return
     if args.fast_path:
         t_start = time.perf_counter()
         fast_path(args.ticks or 2000, args.runs,
