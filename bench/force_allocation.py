@@ -549,19 +549,15 @@ def _scaled_step(alloc: ForceAllocator, tick):
     magnitude and band, the band's backend, the scaled tick, the solve, ``x`` back in N
     and the check's tolerance scale."""
     sc = alloc.scaling
-    a = sc.magnitude(tick)
-    j, F = sc.band(a)
+    stick, j, F, S = sc.prepare(tick)
     backend = alloc.backend if (j == alloc._j0 or sc.homogeneous) else alloc._backend_for(j)
-    stick = sc.scale_tick(tick, F)
     raw = backend.solve(stick, True)
-    return sc.unscale_x(raw.x, F), sc.tolerance_scale(a, F)
+    return sc.unscale_x(raw.x, F), S
 
 
 def _scaling_alone(sc, tick):
-    a = sc.magnitude(tick)
-    j, F = sc.band(a)
-    stick = sc.scale_tick(tick, F)
-    return sc.unscale_x(stick.w, F), sc.tolerance_scale(a, F)
+    stick, j, F, S = sc.prepare(tick)
+    return sc.unscale_x(stick.w, F), S
 
 
 def scaling_overhead(T: int, runs: int, backends: list[str], ks: list[int]) -> None:
@@ -609,9 +605,9 @@ def scaling_overhead(T: int, runs: int, backends: list[str], ks: list[int]) -> N
         pre = Scaling(problem)
         bands, sticks = [], []
         for t in ticks:
-            j, F = pre.band(pre.magnitude(t))
+            st, j, _, _ = pre.prepare(t)
             bands.append(j)
-            sticks.append(pre.scale_tick(t, F))
+            sticks.append(st)
         raw_b = a_raw.backend if (bands[0] == a_raw._j0 or a_raw.scaling.homogeneous) \
             else a_raw._backend_for(bands[0])
         alone_sc = Scaling(problem)

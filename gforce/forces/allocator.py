@@ -212,13 +212,29 @@ class ForceAllocator:
         ``check_tol`` of the tick's own scale.
         """
         fused = self._fused
-        if fused is not None and type(w) is np.ndarray and w.dtype is _F64 and w.size:
-            a = max(float(w.max()), -float(w.min()), self._fused_floor)
+        if (fused is not None and type(w) is np.ndarray and w.dtype is _F64 and w.ndim == 1
+                and w.size):
+            # the inf-norms over Python floats (faster than numpy's reductions on a few
+            # dozen numbers); a NaN in w, which max/min may pass over, sends the tick to
+            # the ordinary path (that names it) as numpy's NaN-propagating max did
+            wl = w.tolist()
+            hi, lo = max(wl), -min(wl)
+            a = hi if hi > lo else lo
+            t = sum(wl)
+            if t != t:
+                a = t
+            if self._fused_floor > a:
+                a = self._fused_floor
             if self._fused_track:
                 if type(x_ref) is np.ndarray and x_ref.dtype is _F64 and x_ref.size:
-                    a = max(a, float(x_ref.max()), -float(x_ref.min()))
-                elif x_ref is None:
-                    a = max(a, self._fused_squeeze)
+                    xl = x_ref.tolist() if x_ref.ndim == 1 else x_ref.ravel().tolist()
+                    hi, lo = max(xl), -min(xl)
+                    if hi > a:
+                        a = hi
+                    if lo > a:
+                        a = lo
+                elif x_ref is None and self._fused_squeeze > a:
+                    a = self._fused_squeeze
             if a == 0.0 or 1.0 <= a < _BAND0_TOP:
                 sol = fused(G, w, J_h, x_ref, tau0, self.tol)
                 if sol is not None:
@@ -230,10 +246,8 @@ class ForceAllocator:
         p = self.problem
         tick = p.tick(G, w, J_h, x_ref, tau0)
         sc = self.scaling
-        a = sc.magnitude(tick)
-        j, F = sc.band(a)
+        stick, j, F, S = sc.prepare(tick)
         backend = self.backend if (j == self._j0 or sc.homogeneous) else self._backend_for(j)
-        stick = sc.scale_tick(tick, F)
         t0 = clock()
         try:
             raw = backend.solve(stick, self._warm)
@@ -272,13 +286,13 @@ class ForceAllocator:
                 x = np.asarray(x, dtype=float)
             except (TypeError, ValueError):
                 x = np.empty(0)          # not numbers: the check below rejects it
-        if x.shape == (p.n,):
-            x = sc.unscale_x(x, F)
+        if (F != 1.0 or not sc.unit_col) and x.shape == (p.n,):
+            x = sc.unscale_x(x, F)      # (F = 1 with D = I: x as it is)
         aux = raw.aux if raw.aux is None else raw.aux * F
         # the check: wrench, range, cone and limit residuals at x (inf if x is not a
         # finite (n,) array), all in one pass over precomputed index arrays
         margins, res, worst = p.check_point(x, tick)
-        tol = self.tol * sc.tolerance_scale(a, F)
+        tol = self.tol * S
         sol = ForceSolution._make(
             x, margins, res, raw.iterations, t1 - t0, clock() - t_start, ran,
             raw.solver_status, tol, aux, p, tick)

@@ -67,6 +67,7 @@ __all__ = ["Scaling", "lever_arm", "force_floor", "BAND_BITS"]
 #: Width of a force band in powers of two (a band spans magnitudes ``[1, 2^8) F``).
 BAND_BITS = 8
 _L_MIN, _L_MAX = 2.0 ** -5, 2.0 ** 2   # lever arms solved as posed
+_BAND0_TOP = float(2 ** BAND_BITS)  # band 0: magnitudes [1, 2^8) N, F = 1
 _J_MAX = 1016 // BAND_BITS          # F within 2^+-1016: F x^ cannot overflow for |x^| < 2^7
 
 
@@ -76,6 +77,14 @@ def _pow2(v: float) -> float:
     if m < math.sqrt(0.5):
         e -= 1
     return math.ldexp(1.0, max(-200, min(200, e)))
+
+
+def _inf_norm(v: list[float]) -> float:
+    """``max |v_i|`` of a non-empty list of finite floats (sorted in place: timsort's float
+    comparison is about twice as fast as ``max`` plus ``min`` on a few dozen numbers)."""
+    v.sort()
+    hi, lo = v[-1], -v[0]
+    return hi if hi > lo else lo
 
 
 def lever_arm(G: np.ndarray, planar: bool, force_cols: np.ndarray) -> float:
@@ -172,13 +181,53 @@ class Scaling:
         self.moment_rows = slice(nf, p.d)
         self.max_L = max(1.0, L)
         self._problems: dict[int, Any] = {}
-        # per-tick memory of the scaled G, J_h, N (recomputed when the tick's arrays change)
+        from .problem import TickData  # problem imports this module: bound once here
+
+        self._TickData = TickData
+        self._nf = nf
+        self._inv_L = 1.0 / L
+        # per force scale F: (E^-1 / F, D^-1 / F), computed on the first tick at that F
+        self._factors: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        # per-tick memory of the scaled G, J_h, N and tau0 (recomputed when the tick's
+        # arrays change: tau0 is the problem's shared zeros unless the user gives one)
+        self._t0_in: Any = None
+        self._t0_F = 0.0
+        self._t0_out: Any = None
+        if self.unit_geometry:       # L = 1: the common case, a leaner prepare (same answers)
+            self.prepare = self._unit_prepare()
         self._G_in: Any = None
         self._G_out: Any = None
         self._J_in: Any = None
         self._J_out: Any = None
         self._N_in: Any = None
         self._N_out: Any = None
+
+    def _unit_prepare(self) -> Any:
+        """:meth:`prepare` for unit geometry (``L = 1``, ``E = D = I``), its constants bound
+        in a closure: ``w`` and ``x_ref`` in one list of Python floats, sorted (timsort's
+        float comparison beats ``max`` plus ``min``; its ends are the same extremes, so
+        the same inf-norm as :meth:`magnitude`), and in band 0 nothing else."""
+        floor, track, band, scale_tick = self.floor, self.track, self.band, self.scale_tick
+        top = _BAND0_TOP
+
+        def prepare(tick: Any) -> tuple[Any, int, float, float]:
+            vals = tick.w.tolist()
+            if track:
+                xr = tick.x_ref
+                if xr is not None:
+                    vals += xr.tolist()
+            vals.sort()
+            hi, lo = vals[-1], -vals[0]
+            a = hi if hi > lo else lo
+            if a < floor:
+                a = floor
+            if 1.0 <= a < top:
+                return tick, 0, 1.0, a
+            j, F = band(a)
+            return scale_tick(tick, F), j, F, (a if a > F else F)
+
+        prepare.__doc__ = Scaling.prepare.__doc__
+        return prepare
 
     # -- the force band ------------------------------------------------------------
     @staticmethod
@@ -195,18 +244,58 @@ class Scaling:
 
     def magnitude(self, tick: Any) -> float:
         """The tick's force magnitude ``a`` (N): ``|w_f|``, ``|w_m| / L``, ``|x_ref / D|``
-        (``track``) and :attr:`floor`, whichever is largest (inf-norms)."""
-        w = tick.w
+        (``track``) and :attr:`floor`, whichever is largest (inf-norms).
+
+        Over Python floats (``tolist``): on arrays of a few dozen numbers that beats
+        numpy's reductions, and ``max |w_m| / L`` equals ``max |w_m / L|`` exactly
+        (``1 / L`` is a power of two and rounding is monotone)."""
+        wl = tick.w.tolist()
         if self.unit_row:
-            wl = w.tolist()
-            a = max(max(wl), -min(wl)) if wl else 0.0
+            a = _inf_norm(wl)
         else:
-            a = float(np.max(np.abs(w * self.row), initial=0.0))
-        if self.track and tick.x_ref is not None:
-            xr = tick.x_ref if self.unit_col else tick.x_ref * self._inv_col
-            xl = xr.tolist()
-            a = max(a, max(xl), -min(xl)) if xl else a
+            nf = self._nf
+            a = _inf_norm(wl[:nf])
+            m = _inf_norm(wl[nf:]) * self._inv_L
+            if m > a:
+                a = m
+        if self.track:
+            xr = tick.x_ref
+            if xr is not None and xr.size:
+                m = _inf_norm((xr if self.unit_col else xr * self._inv_col).tolist())
+                if m > a:
+                    a = m
         return a if a >= self.floor else self.floor
+
+    def prepare(self, tick: Any) -> tuple[Any, int, float, float]:
+        """One tick's scaling in one call: ``(scaled tick, j, F, S)``.
+
+        The magnitude ``a`` (:meth:`magnitude`), its band ``(j, F)`` (:meth:`band`),
+        the tick in scaled units (:meth:`scale_tick`; the user's tick itself when
+        ``L = 1`` and ``F = 1``, where nothing else is done) and the check's scale
+        ``S = max(a, F) max(1, L)`` (:meth:`tolerance_scale`).
+
+        >>> import numpy as np
+        >>> from gforce.grasp import Grasp
+        >>> from gforce.forces.problem import ForceProblem
+        >>> g = Grasp.from_contacts([[1, 0, 0], [-1, 0, 0]], [[1, 0, 0], [-1, 0, 0]],
+        ...                         "point", mu=0.5)
+        >>> p = ForceProblem.from_grasp(g, "min_norm")
+        >>> s = Scaling(p)
+        >>> tick = p.tick(g.G, [0, 0, -3e4, 0, 0, 0])
+        >>> stick, j, F, S = s.prepare(tick)
+        >>> j, F, S, float(stick.w[2])           # 3e4 N solved as 117.19 N at F = 256 N
+        (1, 256.0, 30000.0, -117.1875)
+        >>> t0 = p.tick(g.G, [0, 0, -3.0, 0, 0, 0])
+        >>> s.prepare(t0)[0] is t0, s.prepare(t0)[1:]   # band 0, L = 1: the tick as given
+        (True, (0, 1.0, 3.0))
+        """
+        a = self.magnitude(tick)
+        if 1.0 <= a < _BAND0_TOP:
+            if self.unit_geometry:
+                return tick, 0, 1.0, a * self.max_L
+            return self.scale_tick(tick, 1.0), 0, 1.0, a * self.max_L
+        j, F = self.band(a)
+        return self.scale_tick(tick, F), j, F, (a if a > F else F) * self.max_L
 
     def tolerance_scale(self, a: float, F: float) -> float:
         """``S = max(a, F) max(1, L)``: what the allocator's ``check_tol`` is relative to
@@ -248,16 +337,15 @@ class Scaling:
         """The tick in scaled units (a new :class:`~gforce.forces.problem.TickData`; the
         user's tick itself when nothing is scaled).  ``G^``, ``J^``, ``N^`` are computed
         when the tick's ``G``, ``J_h``, ``N`` objects change (the problem's tick cache
-        shares them while their values do not)."""
-        from .problem import TickData
-
+        shares them while their values do not), ``tau0 / F`` when ``tau0`` or ``F`` does,
+        the factors ``E^-1 / F`` and ``D^-1 / F`` once per ``F``."""
         if self.unit_geometry:
             if F == 1.0:
                 return tick
             inv = 1.0 / F
             xr = tick.x_ref
-            return TickData(tick.G, tick.w * inv, tick.J_h, tick.N,
-                            None if xr is None else xr * inv, tick.tau0 * inv)
+            return self._TickData(tick.G, tick.w * inv, tick.J_h, tick.N,
+                                  None if xr is None else xr * inv, self._tau0(tick.tau0, F))
         G = tick.G
         if G is not self._G_in:
             self._G_out = G * self._GE
@@ -274,10 +362,22 @@ class Scaling:
                 self._N_out = self.col[:, None] * N
                 self._N_in = N
             Ns = self._N_out
-        inv = 1.0 / F
+        fac = self._factors.get(F)
+        if fac is None:
+            inv = 1.0 / F
+            fac = self._factors[F] = (self.row * inv, self._inv_col * inv)
         xr = tick.x_ref
-        return TickData(self._G_out, tick.w * (self.row * inv), self._J_out, Ns,
-                        None if xr is None else xr * (self._inv_col * inv), tick.tau0 * inv)
+        return self._TickData(self._G_out, tick.w * fac[0], self._J_out, Ns,
+                              None if xr is None else xr * fac[1], self._tau0(tick.tau0, F))
+
+    def _tau0(self, t0: np.ndarray, F: float) -> np.ndarray:
+        """``tau0 / F`` (m,), kept while ``tau0`` (the problem's zeros by default) and ``F``
+        do not change."""
+        if t0 is self._t0_in and F == self._t0_F:
+            return self._t0_out
+        out = t0 * (1.0 / F)
+        self._t0_in, self._t0_F, self._t0_out = t0, F, out
+        return out
 
     def unscale_x(self, x: np.ndarray, F: float) -> np.ndarray:
         """``x = F D x^`` (n,) in the user's units (a new array unless ``F = 1, D = I``)."""
