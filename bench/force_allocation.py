@@ -560,6 +560,47 @@ def _scaling_alone(sc, tick):
     return sc.unscale_x(stick.w, F), S
 
 
+def _fused_overhead(T: int, runs: int, ks: list[int]) -> None:
+    """The fast backend's fused tick (band 0, L = 1): ``ForceAllocator.solve`` (its
+    magnitude test, then ``fused_solve``) against ``fused_solve`` called directly, two
+    allocators on the same ticks, interleaved; ``overhead`` as in :func:`scaling_overhead`."""
+    clock = time.perf_counter
+    for k in ks:
+        for moving in (False, True):
+            g = random_grasp(k, seed=k)
+            problem = ForceProblem.from_grasp(g, "track", squeeze=SQUEEZE)
+            if moving:
+                Gs, ws = moving_grasp(g, T + 50, 100 + k)
+            else:
+                ws = trajectory(g, T + 50, 100 + k)
+                Gs = [g.G] * len(ws)
+            a_raw, a_sc = ForceAllocator(problem, "fast"), ForceAllocator(problem, "fast")
+            fused, tol = a_raw.backend.fused_solve, a_raw.tol
+            per_run = []
+            for _ in range(runs):
+                ta, tb = np.empty(T), np.empty(T)
+                gc.collect()
+                gc.disable()
+                try:
+                    for i in range(T + 50):
+                        t0 = clock()
+                        fused(Gs[i], ws[i], None, None, None, tol)
+                        t1 = clock()
+                        a_sc.solve(Gs[i], ws[i])
+                        t2 = clock()
+                        if i >= 50:
+                            ta[i - 50], tb[i - 50] = t1 - t0, t2 - t1
+                finally:
+                    gc.enable()
+                d = tb - ta
+                per_run.append((np.median(ta), np.median(tb), np.median(d), np.percentile(d, 99)))
+            assert a_sc.solve(Gs[7], ws[7]).backend == "fast"
+            med = np.median(np.array(per_run), axis=0) * 1e6
+            label = f"fast fused k={k} {'G new' if moving else 'G fixed'} |w|x1"
+            print(f"{label:<38}{med[0]:8.2f}{med[1]:9.2f}{med[2]:10.2f}{med[3]:10.2f}"
+                  f"{'':>8}{0:>6d}")
+
+
 def scaling_overhead(T: int, runs: int, backends: list[str], ks: list[int]) -> None:
     """The scaling's cost per tick (``scaling overhead`` rows), with the CVXPY DPP peer.
 
@@ -638,6 +679,8 @@ def scaling_overhead(T: int, runs: int, backends: list[str], ks: list[int]) -> N
         label = (f"{b} k={k} {'G new' if moving else 'G fixed'} |w|x{s:g}{geo}")
         print(f"{label:<38}{med[0]:8.2f}{med[1]:9.2f}{med[2]:10.2f}{med[3]:10.2f}"
               f"{med[4]:8.2f}{bands[0]:>6d}")
+    if "fast" in backends:
+        _fused_overhead(T, runs, ks)
     for k in ks:
         g = random_grasp(k, seed=k)
         ws = trajectory(g, T + 50, 100 + k)
@@ -670,7 +713,7 @@ def main(argv: list[str] | None = None) -> None:
                          "QOCOGEN (k = 2, 4, 8, 16, planar, moving G, batch), --runs times")
     ap.add_argument("--runs", type=int, default=3, help="--fast-path: runs per row (3)")
     ap.add_argument("--scaling-overhead", action="store_true",
-                    help="only the scaling overhead rows (qp, codegen, clarabel; k = 4, 16; "
+                    help="only the scaling overhead rows (qp, codegen, clarabel, fast; k = 4, 16; "
                          "--runs runs) with the CVXPY DPP peer")
     ap.add_argument("--batch-ticks", type=int, default=20000,
                     help="--fast-path: ticks of the batch throughput row (20000)")
@@ -682,7 +725,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.scaling_overhead:
         t_start = time.perf_counter()
         scaling_overhead(args.ticks or 1000, args.runs,
-                         [b for b in (args.backends or "qp,codegen,clarabel").split(",")
+                         [b for b in (args.backends or "qp,codegen,clarabel,fast").split(",")
                           if b in avail], [int(k) for k in (args.ks or "4,16").split(",")])
         print(f"total benchmark time {time.perf_counter() - t_start:.0f} s")
         return

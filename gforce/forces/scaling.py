@@ -79,6 +79,17 @@ def _pow2(v: float) -> float:
     return math.ldexp(1.0, max(-200, min(200, e)))
 
 
+def _band_of_exponent(e: int) -> tuple[int, float]:
+    """``(j, 2^(8 j))`` for magnitudes ``m 2^e`` (``m`` in ``[0.5, 1)``), ``|j| <= _J_MAX``."""
+    j = max(-_J_MAX, min(_J_MAX, (e - 1) // BAND_BITS))
+    return j, math.ldexp(1.0, BAND_BITS * j)
+
+
+#: :func:`_band_of_exponent` of every exponent ``math.frexp`` gives a positive float
+#: (subnormals to inf), looked up per tick instead of computed.
+_BANDS = {e: _band_of_exponent(e) for e in range(-1080, 1030)}
+
+
 def _inf_norm(v: list[float]) -> float:
     """``max |v_i|`` of a non-empty list of finite floats (sorted in place: timsort's float
     comparison is about twice as fast as ``max`` plus ``min`` on a few dozen numbers)."""
@@ -187,7 +198,10 @@ class Scaling:
         self._nf = nf
         self._inv_L = 1.0 / L
         # per force scale F: (E^-1 / F, D^-1 / F), computed on the first tick at that F
-        self._factors: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        # (E^-1 / F on w, D^-1 / F on x_ref, 1 / F on tau0, F D on x), arrays (0-d where
+        # uniform: numpy multiplies by a 0-d array faster than by a Python float, with the
+        # same products), made on the first tick at that F
+        self._factors: dict[float, tuple[np.ndarray, ...]] = {}
         # per-tick memory of the scaled G, J_h, N and tau0 (recomputed when the tick's
         # arrays change: tau0 is the problem's shared zeros unless the user gives one)
         self._t0_in: Any = None
@@ -207,8 +221,8 @@ class Scaling:
         in a closure: ``w`` and ``x_ref`` in one list of Python floats, sorted (timsort's
         float comparison beats ``max`` plus ``min``; its ends are the same extremes, so
         the same inf-norm as :meth:`magnitude`), and in band 0 nothing else."""
-        floor, track, band, scale_tick = self.floor, self.track, self.band, self.scale_tick
-        top = _BAND0_TOP
+        floor, track, scale_tick = self.floor, self.track, self.scale_tick
+        top, bands, frexp = _BAND0_TOP, _BANDS, math.frexp
 
         def prepare(tick: Any) -> tuple[Any, int, float, float]:
             vals = tick.w.tolist()
@@ -223,7 +237,9 @@ class Scaling:
                 a = floor
             if 1.0 <= a < top:
                 return tick, 0, 1.0, a
-            j, F = band(a)
+            if not a > 0.0:
+                return tick, 0, 1.0, 1.0     # all zero: F = 1, S = F
+            j, F = bands[frexp(a)[1]]
             return scale_tick(tick, F), j, F, (a if a > F else F)
 
         prepare.__doc__ = Scaling.prepare.__doc__
@@ -235,12 +251,7 @@ class Scaling:
         """``(j, F = 2^(8 j))`` for a magnitude ``a >= 0`` (N): ``a / F`` in ``[1, 2^8)``."""
         if not a > 0.0:
             return 0, 1.0
-        j = (math.frexp(a)[1] - 1) // BAND_BITS
-        if j < -_J_MAX:
-            j = -_J_MAX
-        elif j > _J_MAX:
-            j = _J_MAX
-        return j, math.ldexp(1.0, BAND_BITS * j)
+        return _BANDS[math.frexp(a)[1]]
 
     def magnitude(self, tick: Any) -> float:
         """The tick's force magnitude ``a`` (N): ``|w_f|``, ``|w_m| / L``, ``|x_ref / D|``
@@ -342,10 +353,10 @@ class Scaling:
         if self.unit_geometry:
             if F == 1.0:
                 return tick
-            inv = 1.0 / F
+            fw = (self._factors.get(F) or self._factors_of(F))[0]
             xr = tick.x_ref
-            return self._TickData(tick.G, tick.w * inv, tick.J_h, tick.N,
-                                  None if xr is None else xr * inv, self._tau0(tick.tau0, F))
+            return self._TickData(tick.G, tick.w * fw, tick.J_h, tick.N,
+                                  None if xr is None else xr * fw, self._tau0(tick.tau0, F))
         G = tick.G
         if G is not self._G_in:
             self._G_out = G * self._GE
@@ -362,28 +373,34 @@ class Scaling:
                 self._N_out = self.col[:, None] * N
                 self._N_in = N
             Ns = self._N_out
-        fac = self._factors.get(F)
-        if fac is None:
-            inv = 1.0 / F
-            fac = self._factors[F] = (self.row * inv, self._inv_col * inv)
+        fac = self._factors.get(F) or self._factors_of(F)
         xr = tick.x_ref
         return self._TickData(self._G_out, tick.w * fac[0], self._J_out, Ns,
                               None if xr is None else xr * fac[1], self._tau0(tick.tau0, F))
+
+    def _factors_of(self, F: float) -> tuple[np.ndarray, ...]:
+        """The factors of force scale ``F`` (see ``__init__``), made once and kept."""
+        inv = 1.0 / F
+        fac = self._factors[F] = (
+            np.array(inv) if self.unit_row else self.row * inv,
+            np.array(inv) if self.unit_col else self._inv_col * inv,
+            np.array(inv), np.array(F) if self.unit_col else F * self.col)
+        return fac
 
     def _tau0(self, t0: np.ndarray, F: float) -> np.ndarray:
         """``tau0 / F`` (m,), kept while ``tau0`` (the problem's zeros by default) and ``F``
         do not change."""
         if t0 is self._t0_in and F == self._t0_F:
             return self._t0_out
-        out = t0 * (1.0 / F)
+        out = t0 * (self._factors.get(F) or self._factors_of(F))[2]
         self._t0_in, self._t0_F, self._t0_out = t0, F, out
         return out
 
     def unscale_x(self, x: np.ndarray, F: float) -> np.ndarray:
         """``x = F D x^`` (n,) in the user's units (a new array unless ``F = 1, D = I``)."""
-        if self.unit_col:
-            return x if F == 1.0 else x * F
-        return x * (F * self.col)
+        if F == 1.0 and self.unit_col:
+            return x
+        return x * (self._factors.get(F) or self._factors_of(F))[3]
 
     def unscale_certificate(self, y: np.ndarray, support: float, F: float
                             ) -> tuple[np.ndarray, float]:
