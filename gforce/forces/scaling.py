@@ -375,6 +375,10 @@ class Scaling:
             Ns = self._N_out
         fac = self._factors.get(F) or self._factors_of(F)
         xr = tick.x_ref
+        if F == 1.0:             # tau0, and x_ref with D = I, as they are (x 1 is exact)
+            return self._TickData(self._G_out, tick.w * fac[0], self._J_out, Ns,
+                                  xr if xr is None or self.unit_col else xr * fac[1],
+                                  tick.tau0)
         return self._TickData(self._G_out, tick.w * fac[0], self._J_out, Ns,
                               None if xr is None else xr * fac[1], self._tau0(tick.tau0, F))
 
