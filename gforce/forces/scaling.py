@@ -36,6 +36,10 @@ backend serves every ``F``, and a tick costs two multiplies (``w / F`` in,
 ``F``, so the allocator keeps one backend per band ``j`` it meets (built on
 the first tick in that band, a factor-256 range of magnitudes, then reused).
 
+Per tick the allocator makes one call, :meth:`Scaling.prepare` (magnitude, band,
+scaled tick and tolerance scale together); with ``L = 1`` and ``F = 1`` it does
+nothing but the magnitude test and hands the backend the user's tick.
+
 Tolerances follow the same scale: the allocator accepts a solution whose
 residuals are within ``check_tol * S`` with ``S = max(a, F) max(1, L)``
 (``a`` the tick's magnitude in N), never ``1 + |w|``.
@@ -197,8 +201,7 @@ class Scaling:
         self._TickData = TickData
         self._nf = nf
         self._inv_L = 1.0 / L
-        # per force scale F: (E^-1 / F, D^-1 / F), computed on the first tick at that F
-        # (E^-1 / F on w, D^-1 / F on x_ref, 1 / F on tau0, F D on x), arrays (0-d where
+        # per force scale F: (E^-1 / F on w, D^-1 / F on x_ref, 1 / F on tau0, F D on x), arrays (0-d where
         # uniform: numpy multiplies by a 0-d array faster than by a Python float, with the
         # same products), made on the first tick at that F
         self._factors: dict[float, tuple[np.ndarray, ...]] = {}
