@@ -30,6 +30,13 @@ everything every tick anyway.
 
     python -m bench.force_allocation [--ticks 2000] [--ks 2,3,4,6,8,12,16]
     python -m bench.force_allocation --robustness [--ticks 1000] [--ks 2,3,4,6,8]
+    python -m bench.force_allocation --scaling-overhead [--ticks 1000] [--runs 3]
+
+``--scaling-overhead`` times the scaling's own cost per tick (:func:`scaling_overhead`):
+the allocator's scaling steps around ``backend.solve`` against the raw ``backend.solve``
+on the same ticks, interleaved, for qp, codegen, clarabel and fast (and the fast fused
+tick's magnitude test), k = 4 and 16, G fixed and new, band 0 and band 1, a 2^-6 m
+lever arm, with the CVXPY DPP peer from the same run.
 
 Writes ``bench/out/force_allocation.png`` (time against k).  The garbage
 collector is collected and disabled while each row is timed (as a real-time
