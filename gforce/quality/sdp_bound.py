@@ -387,30 +387,37 @@ class LorentzSDP:
         nv = Apsd.shape[1]
         hmax = max(1.0, float(np.max(np.abs(self.H))))
         cl = _clarabel()
-        rows = [sp.csc_matrix(Apsd)]
+        # one COO assembly: the PSD block's rows, then -I on the nonnegative multipliers,
+        # -I on each Lorentz multiplier and the embedding of each pair's Lambda
+        pr, pc = np.nonzero(Apsd)
+        data, ri, ci = [Apsd[pr, pc]], [pr], [pc]
+        nrow = Apsd.shape[0]
         cones = [cl.PSDTriangleConeT(nt)]
         if nonneg:
             idx = np.array(nonneg) + 1
-            rows.append(sp.csc_matrix((-np.ones(idx.size), (np.arange(idx.size), idx)),
-                                      shape=(idx.size, nv)))
+            data.append(-np.ones(idx.size))
+            ri.append(nrow + np.arange(idx.size))
+            ci.append(idx)
+            nrow += idx.size
             cones.append(cl.NonnegativeConeT(idx.size))
         for _, _, kind, first, count, basis in layout:
             if kind == "w":
-                rows.append(sp.csc_matrix((-np.ones(count), (np.arange(count),
-                                                             1 + first + np.arange(count))),
-                                          shape=(count, nv)))
+                data.append(-np.ones(count))
+                ri.append(nrow + np.arange(count))
+                ci.append(1 + first + np.arange(count))
+                nrow += count
                 cones.append(cl.SecondOrderConeT(count))
             elif kind == "L":
                 emb = basis[1]
-                blk = sp.csc_matrix((-emb.ravel(), (np.repeat(np.arange(emb.shape[0]),
-                                                              emb.shape[1]),
-                                                    np.tile(1 + first + np.arange(count),
-                                                            emb.shape[0]))),
-                                    shape=(emb.shape[0], nv))
-                rows.append(blk)
+                data.append(-emb.ravel())
+                ri.append(nrow + np.repeat(np.arange(emb.shape[0]), emb.shape[1]))
+                ci.append(np.tile(1 + first + np.arange(count), emb.shape[0]))
+                nrow += emb.shape[0]
                 k = int(round((math.sqrt(8 * emb.shape[0] + 1) - 1) / 2))
                 cones.append(cl.PSDTriangleConeT(k))
-        Acl = sp.vstack(rows).tocsc()
+        Acl = sp.csc_matrix((np.concatenate(data), (np.concatenate(ri), np.concatenate(ci))),
+                            shape=(nrow, nv))
+        Acl.eliminate_zeros()
         q = np.zeros(nv)
         q[0] = -1.0
         st = cl.DefaultSettings()
