@@ -176,3 +176,24 @@ def symmetric_polyhedral_grasps():
         "disc3": Grasp.from_contacts(D, D, "point", mu=0.4, planar=True),
     }
 
+
+
+def soft_ball_grasp(rng, radius=0.033):
+    """Four elliptic soft fingertips around a ball, three fingers side by side and a thumb
+    opposite, jittered (nearly but not exactly symmetric: several near-equal minima of
+    the support function), with an anisotropic wrench task (forces weighted ~40x torques)."""
+    az = np.deg2rad(np.r_[-30.0, 0.0, 30.0, 180.0] + rng.normal(0, [8, 8, 8, 20]))
+    el = np.deg2rad(np.r_[0.0, 0.0, 0.0, -20.0] + rng.normal(0, 15, 4))
+    P = radius * np.column_stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    g = Grasp.from_contacts(P, P, "soft", mu=float(rng.uniform(0.4, 0.9)),
+                            gamma=float(rng.uniform(0.002, 0.02)), elliptic=True)
+    w = np.r_[rng.uniform(1.0, 3.0, 3), rng.uniform(0.02, 0.1, 3)]
+    return g, TaskEllipsoid(np.diag(w))
+
+
+def ray_estimate(g: Grasp, task: TaskEllipsoid, worst: np.ndarray, rng, n: int = 30) -> float:
+    """min over ``n`` random task directions and ``worst`` of the CVXPY ray length: an
+    upper estimate of ``alpha*`` that the certified bracket must contain (before the
+    division by ``sigma_max(J_h)``)."""
+    ray = RayShooter(g, task)
+    return min(min(ray(u) for u in rng.normal(size=(n, g.d))), ray(worst))
