@@ -47,29 +47,42 @@ def test_urdf_hand_grasp_is_certified_at_rtol_1e2_by_the_cells(urdf_grasp):
 
 def test_cells_bound_is_below_the_ray_estimate_whatever_the_centres(urdf_grasp):
     """The cells cover every direction for any centres: random centres give a (weaker)
-    valid bound, never above the rays; the global relaxation is what a single centre
-    gives."""
+    valid bound, never above the rays; one centre is the global relaxation."""
     g, task = urdf_grasp
     W, sdp = _sdp(g, task)
     rng = np.random.default_rng(41)
     C = rng.normal(size=(5, 6))
     C /= np.linalg.norm(C, axis=1, keepdims=True)
-    lo, ns = voronoi_bound(sdp, C, 0.0, 64)            # target 0: no splits
-    assert ns == 5                                     # one solve per cell: no retry
+    probes = []
+
+    def probe(h):
+        probes.append(h)
+        return 1.0                                    # any upper bound: target 1e-3
+
+    lo, ns = voronoi_bound(sdp, C, probe, 0.999, 64)
+    assert ns == 5 and len(probes) == 5               # one solve per cell, no split
     ref = ray_estimate(g, task, rng.normal(size=6), rng, n=20) * task.scale
     assert 0 < lo <= ref * (1 + 1e-6)
-    one, ns1 = voronoi_bound(sdp, C[:1], 0.0, 64)
+    sdp.hermitian = False
+    one, ns1 = voronoi_bound(sdp, C[:1], probe, 0.999, 64)
     assert ns1 == 1 and one == pytest.approx(sdp.bound(sdp.solve()), rel=1e-6)
 
 
 def test_failing_cells_split_within_the_budget(urdf_grasp):
+    """An unreachable target: the smallest cell is split (three parts when the
+    relaxation's hint is its centre) until the budget or a stall; the bound stays valid."""
     g, task = urdf_grasp
     _, sdp = _sdp(g, task)
     C = np.eye(6)[:2]
     herm = sdp.hermitian
-    lo, ns = voronoi_bound(sdp, C, np.inf, 9)          # no cell can reach the target
+    lo, ns = voronoi_bound(sdp, C, lambda h: np.inf, 0.5, 9)
     assert sdp.hermitian == herm                       # the pairing mode is restored
-    assert lo == 0.0 and 9 <= ns <= 10                 # the budget ran out: no bound
+    assert 4 < ns <= 9 + 6                             # at least one split was certified
+    rng = np.random.default_rng(43)
+    ref = ray_estimate(g, task, rng.normal(size=6), rng, n=20) * task.scale
+    assert 0 < lo <= ref * (1 + 1e-6)
+    lo0, ns0 = voronoi_bound(sdp, C, lambda h: np.inf, 0.5, 1)
+    assert (lo0, ns0) == (0.0, 2)                      # out of budget before every cell
 
 
 def test_distinct_directions_keeps_the_lowest_of_each_cluster():

@@ -33,7 +33,8 @@ from .symmetry import cell_bound, symmetries
 _CELL_STARTS = 64
 _CELL_DESCENT = 60
 _CELL_SEPARATION = 0.14
-_CELL_SOLVES = 64
+_CELL_SOLVES = 32
+_CELL_MIN = 4
 _CELL_KEEP = 4.0
 #: facets of the inner polytope beyond which the cell stage takes over (each refinement
 #: step costs time linear in them; easy grasps close the gap with 2000-4000)
@@ -300,9 +301,16 @@ def _cell_stage(sdp: LorentzSDP, evaluate: Any, best: dict, rtol: float, Z0: np.
     # only the low minima shape cells: the others fall into their neighbours' cells,
     # whose relaxation has room to spare there
     low_f = F <= (1.0 + _CELL_KEEP * rtol) * float(F.min())
+    if np.count_nonzero(low_f) < _CELL_MIN:
+        low_f[np.argsort(F)[:_CELL_MIN]] = True
     centres = distinct_directions(Z[low_f] / np.linalg.norm(Z[low_f], axis=1, keepdims=True),
                                   F[low_f], _CELL_SEPARATION)
-    low, ns = voronoi_bound(sdp, centres, (1.0 - rtol) * best["f"], _CELL_SOLVES)
+
+    def probe(h: np.ndarray) -> float:
+        evaluate(np.array([h, -h]))
+        return float(best["f"])
+
+    low, ns = voronoi_bound(sdp, centres, probe, rtol, _CELL_SOLVES)
     return low, ns, Q
 
 

@@ -12,9 +12,13 @@ certifies each cell on its own:
   N_k}`` with ``N_k`` the ``n_facets`` nearest other centres -- a superset of the Voronoi
   cell ``V_k = {z : c_k . z >= c_j . z for all j}``; every ``z`` lies in the ``V_k`` of its
   nearest centre, so the regions cover every direction whatever the centres are;
-* a region whose bound stays below ``target`` is split in two by the relaxation's own
-  hint ``m`` (its dominant direction): ``{z in R : (c - m) . z >= 0}`` and ``{z in R :
-  (m - c) . z >= 0}`` cover ``R``, and each part is certified again;
+* every cell's relaxation hint is probed for an upper bound (where the relaxation is
+  tight it is the cell's minimiser; the descent alone stalls on thin torsion cones);
+* a region whose bound stays below ``(1 - rtol)`` times the upper bound is split in two
+  and each part certified again: by the relaxation's hint ``m`` if it lies away from the
+  centre ``c`` (``{z in R : (c - m) . z >= 0}`` and ``{z in R : (m - c) . z >= 0}``),
+  else across the moment matrix's second direction ``e`` (made orthogonal to ``c``:
+  ``{z in R : e . z >= 0}`` and ``{z in R : e . z <= 0}``); either pair covers ``R``;
 * the bound is the smallest certified bound over the leaves -- a lower bound on ``f``
   over every unit ``z`` because the leaves cover the sphere and each certificate is
   re-checked in floating point (:meth:`LorentzSDP.check`).
@@ -24,7 +28,10 @@ Nothing depends on the centres being exact minimisers: they only shape the cells
 
 from __future__ import annotations
 
+import heapq
 import math
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -54,62 +61,90 @@ def distinct_directions(Z: np.ndarray, F: np.ndarray, min_angle: float) -> np.nd
     return np.array(kept) if kept else np.zeros((0, Z.shape[1]))
 
 
-def voronoi_bound(sdp: LorentzSDP, centres: np.ndarray, target: float, max_solves: int
-                  ) -> tuple[float, int]:
+def voronoi_bound(sdp: LorentzSDP, centres: np.ndarray, probe: Callable[[np.ndarray], float],
+                  rtol: float, max_solves: int) -> tuple[float, int]:
     """A checked lower bound on ``f`` over all directions from the cells of ``centres``
     (m, d) (unit rows, m >= 1): ``(bound, n_solves)`` in the units of ``f``.
 
-    Cells whose bound is below ``target`` are split by their relaxation's hint (at most
-    ``max_solves`` SDP solves in all); the result is the smallest leaf bound (0 if a cell
-    could not be certified at all, or the budget ran out before every cell was).
+    ``probe(h)`` evaluates ``f`` at ``h`` and ``-h`` (upper bounds) and returns the best
+    upper bound so far: every cell's relaxation hint is probed -- on a cell where the
+    relaxation is tight it is the cell's minimiser -- and a cell whose bound stays below
+    ``(1 - rtol)`` times that upper bound is split by its hint (at most ``max_solves``
+    SDP solves in all).  The result is the smallest leaf bound (0 if a cell could not be
+    certified at all, or the budget ran out before every cell was).
     """
     hermitian = sdp.hermitian
     try:
-        return _leaves(sdp, centres, target, max_solves)
+        return _leaves(sdp, centres, probe, rtol, max_solves)
     finally:
         sdp.hermitian = hermitian
 
 
-def _leaves(sdp: LorentzSDP, centres: np.ndarray, target: float, max_solves: int
-            ) -> tuple[float, int]:
+def _leaves(sdp: LorentzSDP, centres: np.ndarray, probe: Callable[[np.ndarray], float],
+            rtol: float, max_solves: int) -> tuple[float, int]:
+    """Branch and bound over the cells: solve every cell, then split the leaf with the
+    smallest bound until it reaches ``(1 - rtol)`` times the upper bound."""
     m = centres.shape[0]
-    if m == 1:
-        cert = sdp.solve()
-        return sdp.bound(cert), 1
-    work: list[tuple[np.ndarray, dict]] = []
-    for k in range(m):
-        dist = np.linalg.norm(centres - centres[k], axis=1)
-        near = [int(j) for j in np.argsort(dist)[1:1 + _CELL_FACETS]]
-        work.append((centres[k], {j: centres[k] - centres[j] for j in near}))
-    bound = math.inf
     n_solves = 0
-    n_split = 0
-    while work:
-        if n_solves >= max_solves:
-            return 0.0, n_solves
-        c, functionals = work.pop()
+    up = math.inf
+    # leaves: (bound, tie, centre, functionals, certificate)
+    leaves: list[tuple[float, int, np.ndarray, dict, Any]] = []
+
+    def certify(c: np.ndarray, functionals: dict) -> None:
+        nonlocal n_solves, up
+        b, cert = 0.0, None
         # the real-symmetric pairings first (a third cheaper), the full Hermitian ones
         # if that falls short
-        b, cert = 0.0, None
         for herm in (False, True):
             sdp.hermitian = herm
             cert = sdp.solve(functionals)
             n_solves += 1
             b = sdp.bound(cert)
-            if b >= target:
+            up = probe(cert.hint if cert is not None and cert.hint is not None else c)
+            if b >= (1.0 - rtol) * up:
                 break
-        if b >= target or cert is None or cert.hint is None:
-            bound = min(bound, b)
-            continue
+        heapq.heappush(leaves, (b, n_solves, c, functionals, cert))
+
+    for k in range(m):
+        if n_solves >= max_solves:
+            return 0.0, n_solves
+        dist = np.linalg.norm(centres - centres[k], axis=1)
+        near = [int(j) for j in np.argsort(dist)[1:1 + _CELL_FACETS]]
+        certify(centres[k], {j: centres[k] - centres[j] for j in near})
+    n_split = 0
+    stalled, last = 0, -math.inf
+    while True:
+        b, _, c, functionals, cert = leaves[0]
+        # a split that closes less than a tenth of the smallest bound's gap, twice
+        # running: the relaxation's gap is not one the cells can close
+        stalled = stalled + 1 if b <= last + 0.1 * ((1.0 - rtol) * up - last) else 0
+        last = b
+        if b >= (1.0 - rtol) * up or cert is None or cert.hint is None or \
+                n_solves >= max_solves or stalled >= 2:
+            return b, n_solves
+        heapq.heappop(leaves)
         # the relaxation's dominant direction, with the sign that lies in the region
         h = cert.hint
-        L = np.array(list(functionals.values()))
-        h = h if np.sum(L @ h >= 0) >= np.sum(L @ -h) else -h
-        if math.acos(min(1.0, abs(float(h @ c)))) < _SPLIT_MIN_ANGLE:
-            bound = min(bound, b)             # a split would not separate anything
-            continue
+        if functionals:
+            L = np.array(list(functionals.values()))
+            h = h if np.sum(L @ h >= 0) >= np.sum(L @ -h) else -h
+        elif h @ c < 0:
+            h = -h
         n_split += 1
-        key_c, key_h = ("s", n_split, 0), ("s", n_split, 1)
-        work.append((c, {**functionals, key_c: c - h}))
-        work.append((h, {**functionals, key_h: h - c}))
-    return (0.0 if not math.isfinite(bound) else bound), n_solves
+        key_a, key_b = ("s", n_split, 0), ("s", n_split, 1)
+        if math.acos(min(1.0, abs(float(h @ c)))) >= _SPLIT_MIN_ANGLE:
+            # the relaxation found a second minimiser in the cell: one part each
+            certify(c, {**functionals, key_a: c - h})
+            certify(h, {**functionals, key_b: h - c})
+        else:
+            # the relaxation mixes the centre with points along its second moment
+            # direction e (orthogonal to c): three parts, {e . z <= 0}, {e . z >= 0,
+            # (c - e) . z >= 0} and {(e - c) . z >= 0}, which cover the cell
+            e = cert.spread - (cert.spread @ c) * c
+            e /= np.linalg.norm(e)
+            if functionals:
+                e = e if np.sum(L @ e >= 0) >= np.sum(L @ -e) else -e
+            key_c = ("s", n_split, 2)
+            certify(c, {**functionals, key_a: -e})
+            certify(c, {**functionals, key_b: e, key_c: c - e})
+            certify(e, {**functionals, key_c: e - c})

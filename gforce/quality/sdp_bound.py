@@ -156,13 +156,15 @@ class Certificate:
     ``a == b`` for ``t_a J`` (a float), else a float (two half-lines), a Lorentz vector
     (``a`` a half-line, ``b`` a block) or a PSD 4 x 4 ``Lambda`` (two blocks).  ``lam`` is
     the normalised bound (``f^2 >= lam * scale |z|^2``); ``hint`` (d,) the dominant
-    direction of the relaxation's moment matrix (None for a moved certificate).
+    direction of the relaxation's moment matrix, ``spread`` (d,) its second one (the
+    direction a mixed relaxation spreads along; both None for a moved certificate).
     """
 
     lam: float
     items: tuple[Item, ...]
     blocks: tuple[tuple[int, int, object], ...]
     hint: np.ndarray | None = None
+    spread: np.ndarray | None = None
 
     def moved(self, target_items: tuple[Item, ...], item_map: dict, lifts: dict
               ) -> Certificate:
@@ -192,7 +194,7 @@ class Certificate:
                     lam = lam[_SWAP][:, _SWAP]
                     na, nb = nb, na
                 out.append((na, nb, lam))
-        return replace(self, items=target_items, blocks=tuple(out), hint=None)
+        return replace(self, items=target_items, blocks=tuple(out), hint=None, spread=None)
 
 
 class LorentzSDP:
@@ -451,8 +453,9 @@ class LorentzSDP:
             zd = np.asarray(sol.z)[:rI.size]
             X[rI, cI] = zd / sc
             X[cI, rI] = zd / sc
-            hint = np.linalg.eigh(X[:d, :d])[1][:, -1]
-            cert = self.check(Certificate(float(x[0]), items, tuple(blocks), hint))
+            V = np.linalg.eigh(X[:d, :d])[1]
+            cert = self.check(Certificate(float(x[0]), items, tuple(blocks), V[:, -1],
+                                          V[:, -2]))
             if cert is not None:
                 return cert
         return None
