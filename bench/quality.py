@@ -10,6 +10,11 @@ Run from the repository root: ``python -m bench.quality`` (or ``invoke bench --o
   friction.  The peer is the brute force a user would write without it -- CVXPY
   ray-shooting SOCPs over 200 sampled task directions (parametrised, built once), which
   gives no lower bound at all.  Medians and p99 over every call of three rounds;
+* certified ``mu_w`` on the four-soft-finger URDF hand's grasp of
+  ``problems/four_finger_urdf.yaml`` (asymmetric: no proven symmetry; 24 force variables,
+  soft-finger cones with gamma 0.005, an anisotropic task) and on that hand at jittered
+  joint angles (target: <= 1 s at rtol 1e-2), against the previous path -- the inner
+  polytope alone after the global SDP, ~60 s on the file's grasp -- in the same run;
 * certified ``mu_w`` on the 18-contact frictionless cube grasp (symmetric, polyhedral
   cones; before the SDP lower bound: no rtol = 1e-2 bracket after 800 support evaluations
   and 48 s);
@@ -30,6 +35,7 @@ Run from the repository root: ``python -m bench.quality`` (or ``invoke bench --o
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import cvxpy as cp
 import numpy as np
@@ -37,8 +43,10 @@ import numpy as np
 from bench.harness import Timing, measure, measure_sequence, print_table
 from gforce.grasp import Grasp
 from gforce.quality import TaskEllipsoid, epsilon, mu_w, performance_measure_batch
+from gforce.quality.bracket import _bracket
+from gforce.quality.reachable import _ReachableSet
 
-__all__ = ["grasps_4_spatial", "ring_grasp", "main"]
+__all__ = ["grasps_4_spatial", "hand_grasps", "ring_grasp", "main"]
 
 TARGET_MU_W = 0.200          # s, median
 TARGET_RATE = 5e5            # grasps per second
@@ -156,6 +164,88 @@ def bench_mu_w_symmetric(rounds: int = 3, calls: int = 8) -> None:
                 rows)
     for line in notes:
         print(line)
+
+
+HAND_PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "four_finger_urdf.yaml"
+
+
+def hand_grasps(n: int, seed: int = 0, spread: float = 0.08
+                ) -> list[tuple[Grasp, TaskEllipsoid]]:
+    """The four-soft-finger URDF hand's grasp of ``problems/four_finger_urdf.yaml`` (first)
+    and ``n - 1`` more at joint angles jittered by ``spread`` rad (those within the URDF
+    limits): 16 joints, 24 force variables, elliptic soft fingers (gamma 0.005) and the
+    file's anisotropic wrench task."""
+    from gforce.spec.issues import SpecErrors
+    from gforce.spec.jobs import load_problem
+
+    base = load_problem(str(HAND_PROBLEM)).jobs[0]
+    q0 = np.asarray(base.problem.configuration.q, dtype=float)
+    rng = np.random.default_rng(seed)
+    out = []
+    m = base.build()
+    out.append((m.grasp, m.tasks["wrench"]))
+    while len(out) < n:
+        q = q0 + spread * rng.normal(size=q0.size)
+        try:
+            job = load_problem(str(HAND_PROBLEM),
+                               overrides={"configuration.q": [float(x) for x in q]}).jobs[0]
+        except SpecErrors:                       # outside the joint limits
+            continue
+        m = job.build()
+        out.append((m.grasp, m.tasks["wrench"]))
+    return out
+
+
+def _previous_path(g: Grasp, task: TaskEllipsoid) -> float:
+    """Seconds of the certified bracket without the cell stage (the inner polytope alone
+    after the global SDP: the path before it), at rtol 1e-2."""
+    W = _ReachableSet(g, "l2")
+    u = task.unit
+    t0 = time.perf_counter()
+    _bracket(W, u.A, u.centre, 1e-2, 10 ** 6, "mu_w", None, False)
+    return time.perf_counter() - t0
+
+
+def bench_mu_w_hand(rounds: int = 3, n: int = 12, n_previous: int = 4) -> None:
+    """Certified mu_w on the URDF hand's (asymmetric) grasps: the cell stage against the
+    previous path in the same run (once per grasp: it takes seconds to a minute)."""
+    cases = hand_grasps(n)
+    rows = []
+    times: list[list[float]] = [[] for _ in cases]
+    cpus: list[list[float]] = [[] for _ in cases]
+    res = []
+    mu_w(*cases[0], with_cones=True, rtol=1e-2)          # warm: imports, kernel builds
+    for _ in range(rounds):
+        for i, (g, task) in enumerate(cases):
+            t0, c0 = time.perf_counter(), time.process_time()
+            res.append(mu_w(g, task, with_cones=True, rtol=1e-2))
+            times[i].append(time.perf_counter() - t0)
+            cpus[i].append(time.process_time() - c0)
+    prev = [_previous_path(g, task) for g, task in cases[:n_previous]]
+    first = Timing("URDF hand grasp (the file's q)", float(np.median(times[0])),
+                   float(np.max(times[0])), rounds)
+    rows.append((first, Timing("previous path (1 call)", prev[0], prev[0], 1)))
+    med = [float(np.median(t)) for t in times]
+    allt = [x for t in times for x in t]
+    jit = Timing(f"{n} hand grasps (file's + jittered)", float(np.median(allt)),
+                 float(np.percentile(allt, 99)), len(allt))
+    pm = [med[i] for i in range(len(prev))]
+    rows.append((jit, Timing(f"previous path, first {len(prev)}", float(np.median(prev)),
+                             float(np.max(prev)), len(prev))))
+    print_table("certified mu_w (rtol 1e-2), four soft fingers of a URDF hand (asymmetric)",
+                rows)
+    gaps = max((r.upper - r.lower) / r.upper for r in res)
+    ups = ", ".join(f"{p / m:.0f}x" for p, m in zip(prev, pm, strict=True))
+    print(f"   the file's grasp: median {first.median * 1e3:.0f} ms (CPU "
+          f"{float(np.median(cpus[0])) * 1e3:.0f} ms; target <= 1000 ms: "
+          f"{'PASS' if first.median <= 1.0 else 'FAIL'}), previous path {prev[0]:.1f} s;  "
+          f"bracket [{res[0].lower:.5f}, {res[0].upper:.5f}]")
+    print(f"   jittered grasps: median {jit.median * 1e3:.0f} ms, max "
+          f"{max(allt) * 1e3:.0f} ms (CPU median "
+          f"{float(np.median([x for c in cpus for x in c])) * 1e3:.0f} ms);  per-grasp "
+          f"speed-up over the previous path {ups};"
+          f"  max relative gap {gaps:.1e};  inner polytope facets max "
+          f"{max(r.n_facets for r in res)}")
 
 
 def cube_frictionless_18() -> Grasp:
@@ -344,6 +434,7 @@ def bench_epsilon() -> None:
 
 
 def main() -> None:
+    bench_mu_w_hand()
     bench_mu_w_symmetric()
     bench_mu_w()
     bench_mu_w_cube()

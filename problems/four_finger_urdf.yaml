@@ -34,7 +34,7 @@ analyses:
     wrench_task: wrench
     twist_task: twist
     with_cones: true   # the certified bracket of eq. 4.11 with the soft-finger cones
-    rtol: 0.1          # (2 s; 1e-2 takes about a minute on this 24-variable grasp)
+    rtol: 0.01         # (~1 s: checked SDPs over the cells of its near-equal minima)
   - type: allocate
     name: hold
     objective: track
