@@ -158,17 +158,17 @@ def _bracket(W: _ReachableSet, A: np.ndarray, c: np.ndarray, rtol: float, max_ev
             up = best["f"]
             if up - low <= rtol * up:
                 break
-            if cell_job is not None and n_facets > _HULL_FACETS:
-                # the polytope is slow here (many near-equal minima): certify the cells
-                lo, ns_c, _ = cell_job()
-                cell_job, ns, low_sdp = None, ns + ns_c, max(low_sdp, lo)
-                continue
             why = out_of_budget()
             if why is not None:
                 raise SolverError(
                     f"{what}: bracket [{max(low, 0.0):.6g}, {up:.6g}] did not reach "
                     f"rtol={rtol:g} within {why}; raise the budget or rtol",
                     solver="gforce.quality", status=(max(low, 0.0), up))
+            if cell_job is not None and n_facets > _HULL_FACETS:
+                # the polytope is slow here (many near-equal minima): certify the cells
+                lo, ns_c, _ = cell_job()
+                cell_job, ns, low_sdp = None, ns + ns_c, max(low_sdp, lo)
+                continue
             # every facet below (1 - rtol) up is deficient; refine the deepest ones at once
             # (an exact face of W' -- support value = offset -- is never deficient)
             deficient = np.flatnonzero(off < (1.0 - rtol) * up)
