@@ -9,16 +9,20 @@ Voronoi cells of the local minimisers ``c_k`` (found by the caller's descent) an
 certifies each cell on its own:
 
 * the region of cell ``k`` is the polyhedral cone ``R_k = {z : (c_k - c_j) . z >= 0, j in
-  N_k}`` with ``N_k`` the ``n_facets`` nearest other centres -- a superset of the Voronoi
+  N_k}`` with ``N_k`` the ``_CELL_FACETS`` nearest other centres -- a superset of the Voronoi
   cell ``V_k = {z : c_k . z >= c_j . z for all j}``; every ``z`` lies in the ``V_k`` of its
   nearest centre, so the regions cover every direction whatever the centres are;
 * every cell's relaxation hint is probed for an upper bound (where the relaxation is
   tight it is the cell's minimiser; the descent alone stalls on thin torsion cones);
-* a region whose bound stays below ``(1 - rtol)`` times the upper bound is split in two
-  and each part certified again: by the relaxation's hint ``m`` if it lies away from the
-  centre ``c`` (``{z in R : (c - m) . z >= 0}`` and ``{z in R : (m - c) . z >= 0}``),
-  else across the moment matrix's second direction ``e`` (made orthogonal to ``c``:
-  ``{z in R : e . z >= 0}`` and ``{z in R : e . z <= 0}``); either pair covers ``R``;
+* branch and bound: while the smallest cell bound is below ``(1 - rtol)`` times the upper
+  bound, that cell ``R`` (centre ``c``) is split and its parts certified again -- in two
+  by the relaxation's hint ``m`` if it lies away from ``c`` (``{z in R : (c - m) . z >=
+  0}`` and ``{z in R : (m - c) . z >= 0}``), else in three across the moment matrix's
+  second direction ``e`` (made orthogonal to ``c``): ``{e . z <= 0}``, ``{e . z >= 0,
+  (c - e) . z >= 0}`` and ``{(e - c) . z >= 0}`` within ``R``.  Either family covers
+  ``R``.  It stops at the solve budget, or when two splits running close less than a
+  tenth of the smallest bound's gap (a relaxation gap the cells cannot close: the
+  caller's inner polytope goes on);
 * the bound is the smallest certified bound over the leaves -- a lower bound on ``f``
   over every unit ``z`` because the leaves cover the sphere and each certificate is
   re-checked in floating point (:meth:`LorentzSDP.check`).
