@@ -305,6 +305,10 @@ def _cell_stage(sdp: LorentzSDP, evaluate: Any, best: dict, rtol: float, Z0: np.
         low_f[np.argsort(F)[:_CELL_MIN]] = True
     centres = distinct_directions(Z[low_f] / np.linalg.norm(Z[low_f], axis=1, keepdims=True),
                                   F[low_f], _CELL_SEPARATION)
+    if centres.shape[0] < 2:
+        # one minimiser: its cell is every direction, where the relaxation already fell
+        # short; splits through the minimiser were measured to rarely close that gap
+        return 0.0, 0, Q
 
     def probe(h: np.ndarray) -> float:
         evaluate(np.array([h, -h]))

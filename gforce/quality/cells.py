@@ -20,9 +20,9 @@ certifies each cell on its own:
   0}`` and ``{z in R : (m - c) . z >= 0}``), else in three across the moment matrix's
   second direction ``e`` (made orthogonal to ``c``): ``{e . z <= 0}``, ``{e . z >= 0,
   (c - e) . z >= 0}`` and ``{(e - c) . z >= 0}`` within ``R``.  Either family covers
-  ``R``.  It stops at the solve budget, or when two splits running close less than a
-  tenth of the smallest bound's gap (a relaxation gap the cells cannot close: the
-  caller's inner polytope goes on);
+  ``R``.  It stops at the solve budget, or when a split closes less than a tenth of the
+  smallest bound's gap (a relaxation gap the cells cannot close: the caller's inner
+  polytope goes on);
 * the bound is the smallest certified bound over the leaves -- a lower bound on ``f``
   over every unit ``z`` because the leaves cover the sphere and each certificate is
   re-checked in floating point (:meth:`LorentzSDP.check`).
@@ -119,12 +119,12 @@ def _leaves(sdp: LorentzSDP, centres: np.ndarray, probe: Callable[[np.ndarray], 
     stalled, last = 0, -math.inf
     while True:
         b, _, c, functionals, cert = leaves[0]
-        # a split that closes less than a tenth of the smallest bound's gap, twice
-        # running: the relaxation's gap is not one the cells can close
+        # a split that closes less than a tenth of the smallest bound's gap: the
+        # relaxation's gap is not one the cells can close
         stalled = stalled + 1 if b <= last + 0.1 * ((1.0 - rtol) * up - last) else 0
         last = b
         if b >= (1.0 - rtol) * up or cert is None or cert.hint is None or \
-                n_solves >= max_solves or stalled >= 2:
+                n_solves >= max_solves or stalled >= 1:
             return b, n_solves
         heapq.heappop(leaves)
         # the relaxation's dominant direction, with the sign that lies in the region
