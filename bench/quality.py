@@ -235,7 +235,7 @@ def bench_mu_w_hand(rounds: int = 3, n: int = 12, n_previous: int = 4) -> None:
     print_table("certified mu_w (rtol 1e-2), four soft fingers of a URDF hand (asymmetric)",
                 rows)
     gaps = max((r.upper - r.lower) / r.upper for r in res)
-    ups = ", ".join(f"{p / m:.0f}x" for p, m in zip(prev, pm, strict=True))
+    ups = ", ".join(f"{p / m:.2g}x" for p, m in zip(prev, pm, strict=True))
     print(f"   the file's grasp: median {first.median * 1e3:.0f} ms (CPU "
           f"{float(np.median(cpus[0])) * 1e3:.0f} ms; target <= 1000 ms: "
           f"{'PASS' if first.median <= 1.0 else 'FAIL'}), previous path {prev[0]:.1f} s;  "
