@@ -156,13 +156,15 @@ class Certificate:
     ``a == b`` for ``t_a J`` (a float), else a float (two half-lines), a Lorentz vector
     (``a`` a half-line, ``b`` a block) or a PSD 4 x 4 ``Lambda`` (two blocks).  ``lam`` is
     the normalised bound (``f^2 >= lam * scale |z|^2``); ``hint`` (d,) the dominant
-    direction of the relaxation's moment matrix (None for a moved certificate).
+    direction of the relaxation's moment matrix, ``spread`` (d,) its second one (the
+    direction a mixed relaxation spreads along; both None for a moved certificate).
     """
 
     lam: float
     items: tuple[Item, ...]
     blocks: tuple[tuple[int, int, object], ...]
     hint: np.ndarray | None = None
+    spread: np.ndarray | None = None
 
     def moved(self, target_items: tuple[Item, ...], item_map: dict, lifts: dict
               ) -> Certificate:
@@ -192,7 +194,7 @@ class Certificate:
                     lam = lam[_SWAP][:, _SWAP]
                     na, nb = nb, na
                 out.append((na, nb, lam))
-        return replace(self, items=target_items, blocks=tuple(out), hint=None)
+        return replace(self, items=target_items, blocks=tuple(out), hint=None, spread=None)
 
 
 class LorentzSDP:
@@ -387,30 +389,37 @@ class LorentzSDP:
         nv = Apsd.shape[1]
         hmax = max(1.0, float(np.max(np.abs(self.H))))
         cl = _clarabel()
-        rows = [sp.csc_matrix(Apsd)]
+        # one COO assembly: the PSD block's rows, then -I on the nonnegative multipliers,
+        # -I on each Lorentz multiplier and the embedding of each pair's Lambda
+        pr, pc = np.nonzero(Apsd)
+        data, ri, ci = [Apsd[pr, pc]], [pr], [pc]
+        nrow = Apsd.shape[0]
         cones = [cl.PSDTriangleConeT(nt)]
         if nonneg:
             idx = np.array(nonneg) + 1
-            rows.append(sp.csc_matrix((-np.ones(idx.size), (np.arange(idx.size), idx)),
-                                      shape=(idx.size, nv)))
+            data.append(-np.ones(idx.size))
+            ri.append(nrow + np.arange(idx.size))
+            ci.append(idx)
+            nrow += idx.size
             cones.append(cl.NonnegativeConeT(idx.size))
         for _, _, kind, first, count, basis in layout:
             if kind == "w":
-                rows.append(sp.csc_matrix((-np.ones(count), (np.arange(count),
-                                                             1 + first + np.arange(count))),
-                                          shape=(count, nv)))
+                data.append(-np.ones(count))
+                ri.append(nrow + np.arange(count))
+                ci.append(1 + first + np.arange(count))
+                nrow += count
                 cones.append(cl.SecondOrderConeT(count))
             elif kind == "L":
                 emb = basis[1]
-                blk = sp.csc_matrix((-emb.ravel(), (np.repeat(np.arange(emb.shape[0]),
-                                                              emb.shape[1]),
-                                                    np.tile(1 + first + np.arange(count),
-                                                            emb.shape[0]))),
-                                    shape=(emb.shape[0], nv))
-                rows.append(blk)
+                data.append(-emb.ravel())
+                ri.append(nrow + np.repeat(np.arange(emb.shape[0]), emb.shape[1]))
+                ci.append(np.tile(1 + first + np.arange(count), emb.shape[0]))
+                nrow += emb.shape[0]
                 k = int(round((math.sqrt(8 * emb.shape[0] + 1) - 1) / 2))
                 cones.append(cl.PSDTriangleConeT(k))
-        Acl = sp.vstack(rows).tocsc()
+        Acl = sp.csc_matrix((np.concatenate(data), (np.concatenate(ri), np.concatenate(ci))),
+                            shape=(nrow, nv))
+        Acl.eliminate_zeros()
         q = np.zeros(nv)
         q[0] = -1.0
         st = cl.DefaultSettings()
@@ -419,6 +428,10 @@ class LorentzSDP:
         st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = 1e-8
         st.direct_solve_method = "faer"
         st.max_threads = 1
+        # no iterative refinement of the KKT solves: 20-30 % faster on these dense PSD
+        # blocks, same iterations and bounds measured -- and :meth:`check` re-derives every
+        # certificate, so the bound never rests on the solver's accuracy
+        st.iterative_refinement_enable = False
         for eta in (1e-7 * hmax, 1e-5 * hmax):
             b0 = (self.H - eta * np.eye(nt))[rI, cI] * sc
             b = np.concatenate([b0, np.zeros(Acl.shape[0] - b0.size)])
@@ -444,8 +457,9 @@ class LorentzSDP:
             zd = np.asarray(sol.z)[:rI.size]
             X[rI, cI] = zd / sc
             X[cI, rI] = zd / sc
-            hint = np.linalg.eigh(X[:d, :d])[1][:, -1]
-            cert = self.check(Certificate(float(x[0]), items, tuple(blocks), hint))
+            V = np.linalg.eigh(X[:d, :d])[1]
+            cert = self.check(Certificate(float(x[0]), items, tuple(blocks), V[:, -1],
+                                          V[:, -2]))
             if cert is not None:
                 return cert
         return None
