@@ -202,8 +202,8 @@ class Scaling:
         self._nf = nf
         self._inv_L = 1.0 / L
         # per force scale F: (E^-1 / F on w, D^-1 / F on x_ref, 1 / F on tau0, F D on x),
-        # arrays (0-d where uniform: numpy multiplies by a 0-d array faster than by a Python float, with the
-        # same products), made on the first tick at that F
+        # arrays (0-d where uniform: numpy multiplies by a 0-d array faster than by a
+        # Python float, with the same products), made on the first tick at that F
         self._factors: dict[float, tuple[np.ndarray, ...]] = {}
         # per-tick memory of the scaled G, J_h, N and tau0 (recomputed when the tick's
         # arrays change: tau0 is the problem's shared zeros unless the user gives one)
