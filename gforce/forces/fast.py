@@ -99,7 +99,7 @@ __all__ = ["ABI_VERSION", "BACKEND", "FastBackend", "FastStructure", "library",
            "library_available"]
 
 #: Version of the C interface (``gf_fast_abi``); part of the cache key.
-ABI_VERSION = 1
+ABI_VERSION = 2
 _C_FILE = "fast_solver.c"
 _COMPONENT = "fast"
 _LIB = "libgforce_fast.so"
@@ -314,7 +314,7 @@ class FastStructure:
         self.g_rows = g_rows
         self.work = np.zeros(lib.fast_work_size(self.st.ctypes.data))
         self.out = np.zeros(nv + pe + 2 * self.mc + _INFO + d * d + d)
-        self.chk = np.zeros(8 + k + n)
+        self.chk = np.zeros(8 + k + 2 * n + d)   # see gf_fast_tick_packed
         self.settings = np.zeros(11)
 
 
@@ -415,6 +415,8 @@ class FastBackend(Backend):
         self._q = S.q[:n]
         self._xr_at = 8 + self._k
         self._flags = -1.0
+        self._warm_set: bool | None = None   # the warm flag the settings hold (fused path)
+        self._out = S.out
         self._tol = None
         self._zeros_m = np.zeros(m)
         self._frr = problem.G_full_row_rank
@@ -486,6 +488,7 @@ class FastBackend(Backend):
         self._G_key = None          # the fused path's G (and J_h) are no longer in the buffer
         self._J_in_buffer = None
         S.settings[7] = 1.0 if (warm_start and self._warm_opt and self._last_ok) else 0.0
+        self._warm_set = None       # the fused path rewrites its warm flag
         t0 = time.perf_counter()
         code = self._solve_fn(*self._ptrs[:2], self._ptrs[3], self._ptrs[4], self._ptrs[5],
                               self._ptrs[6])
@@ -557,9 +560,7 @@ class FastBackend(Backend):
                 return None
         if self._jp is not None or self._jm is not None:
             self._write_torque_rows(J, tau)
-        wc = w.copy()
-        self._w[...] = wc
-        S = self.structure
+        self._w[...] = w
         flags = 0.0
         xr = None
         if self._track:
@@ -575,11 +576,13 @@ class FastBackend(Backend):
                 np.multiply(self._negw, xr, out=self._q)
         elif x_ref is not None:
             return None
-        st = S.settings
-        if flags != self._flags or check_tol != self._tol:
+        warm = self._warm_opt and self._last_ok
+        if flags != self._flags or check_tol != self._tol or warm is not self._warm_set:
+            st = self.structure.settings
             st[9] = self._flags = flags
             st[10] = self._tol = check_tol
-        st[7] = 1.0 if (self._warm_opt and self._last_ok) else 0.0
+            st[7] = 1.0 if warm else 0.0
+            self._warm_set = warm
         t0 = clock()
         code = self._packed_fn(self._packed_arg)
         t1 = clock()
@@ -589,20 +592,22 @@ class FastBackend(Backend):
                 self._G_key = None      # not finite: the ordinary path names the argument
             return None
         self._last_ok = code == 1
-        chk = S.chk
-        r = chk[:8].tolist()
+        # one copy holds the tick's results: res, worst, tol, margins, xref, x, w (C side)
+        R = self.structure.chk.copy()
+        r = R[:8].tolist()
+        a = self._xr_at
         n = self._n
-        out = S.out
         if flags:
-            xr = chk[self._xr_at:self._xr_at + n].copy()
-        tick = TickData(self._G_copy, wc, J, None, xr, tau, None,
+            xr = R[a:a + n]
+        tick = TickData(self._G_copy, R[a + 2 * n:], J, None, xr, tau, None,
                         self._frr, None)
         return ForceSolution._make(
-            out[:n].copy(), chk[8:8 + self._k].copy(),
+            R[a + n:a + 2 * n], R[8:a],
             {"wrench": r[0], "range": r[1], "cone": r[2], "normal": r[3], "torque": r[4],
              "budget": r[5]},
-            int(out[self._info_at + 1]), t1 - t0, clock() - t_start, "fast", _STATUS[code],
-            r[7], float(out[n]) if self._aux else None, self.problem, tick)
+            int(self._out[self._info_at + 1]), t1 - t0, clock() - t_start, "fast",
+            _STATUS[code], r[7], float(self._out[n]) if self._aux else None, self.problem,
+            tick)
 
     def solve_many(self, G: np.ndarray, W: np.ndarray, check_tol: float
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -624,6 +629,7 @@ class FastBackend(Backend):
         stat = np.empty((T, 3))
         gstride = self._d * self._n if G.ndim == 3 else 0
         S.settings[7] = 1.0 if self._warm_opt else 0.0
+        self._warm_set = None
         self._lib.fast_reset(self._ptrs[0], self._ptrs[4])
         self._lib.fast_many(*self._ptrs, 1 if self._track else 0, T, G.ctypes.data, gstride,
                             W.ctypes.data, X.ctypes.data, stat.ctypes.data)

@@ -35,7 +35,7 @@
 #include <stdio.h>
 #endif
 
-#define GF_FAST_ABI 1
+#define GF_FAST_ABI 2
 #define MAXD 8            /* largest contact dimension */
 #ifndef GF_REDUCED
 #define GF_REDUCED 1e3
@@ -1316,7 +1316,9 @@ int gf_fast_tick(const int *st, const double *cst, const double *cc, double *dat
 /* gf_fast_tick with its arguments packed (one pointer: the cheapest call from Python),
  * settings[9] the flags, plus the allocator's input and output checks: the finiteness
  * of G and w (7 if not), and worst residual <= settings[10] (1 + ||w||_inf), the
- * tolerance written to chk[7] (8 if the check fails). */
+ * tolerance written to chk[7] (8 if the check fails); on success chk continues with
+ * x (n) and w (d) after the reference: chk = res (6), worst, tol, margins (k), xref (n),
+ * x (n), w (d). */
 int gf_fast_tick_packed(void **a) {
     const int *st = (const int *)a[0];
     double *data = (double *)a[3], *chk = (double *)a[7];
@@ -1337,6 +1339,9 @@ int gf_fast_tick_packed(void **a) {
     if (status == 1 || status == 6) {
         chk[7] = settings[10] * (1.0 + wn);
         if (!(chk[6] <= chk[7])) return 8;
+        /* the tick's x and w after the reference (one copy from Python takes all) */
+        memcpy(chk + 8 + D.k + D.n, a[6], sizeof(double) * D.n);
+        memcpy(chk + 8 + D.k + 2 * D.n, data + D.p * D.n, sizeof(double) * D.d);
     }
     return status;
 }
