@@ -194,6 +194,159 @@ static double nrminf(const double *a, int n) {
     return m;
 }
 
+/* ---- small dense kernels ---------------------------------------------------------- */
+
+/* Small fixed sizes.  The kernels below are written once for a runtime size and
+ * instantiated (always inlined) with the sizes that occur -- 3 (point contacts, planar
+ * wrenches), 2 (planar contacts), 4 (soft contacts), 6 (spatial wrenches) -- so that the
+ * compiler unrolls them; the operations and their order are those of the generic
+ * instance, so every instance gives bit-identical results. */
+#define GF_INLINE static inline __attribute__((always_inline))
+/* call body(args) with the runtime size n replaced by the constant it equals */
+#define GF_SIZES(n, body)                                                              \
+    do {                                                                               \
+        switch (n) {                                                                   \
+        case 2: { const int n_ = 2; body; } break;                                    \
+        case 3: { const int n_ = 3; body; } break;                                    \
+        case 4: { const int n_ = 4; body; } break;                                    \
+        case 6: { const int n_ = 6; body; } break;                                    \
+        default: { const int n_ = (n); body; }                                        \
+        }                                                                              \
+    } while (0)
+
+/* x := L^-1 x and x := L^-T x (L lower, MAXD stride, iL its inverted diagonal) */
+GF_INLINE void lower_solve_n(const double *L, const double *iL, const int dim, double *x) {
+    int i, k;
+    for (i = 0; i < dim; ++i) {
+        double s = x[i];
+        for (k = 0; k < i; ++k) s -= L[i * MAXD + k] * x[k];
+        x[i] = s * iL[i];
+    }
+}
+
+GF_INLINE void upper_solve_n(const double *L, const double *iL, const int dim, double *x) {
+    int i, k;
+    for (i = dim - 1; i >= 0; --i) {
+        double s = x[i];
+        for (k = i + 1; k < dim; ++k) s -= L[k * MAXD + i] * x[k];
+        x[i] = s * iL[i];
+    }
+}
+
+static void lower_solve(const double *L, const double *iL, int dim, double *x) {
+    GF_SIZES(dim, lower_solve_n(L, iL, n_, x));
+}
+
+static void upper_solve(const double *L, const double *iL, int dim, double *x) {
+    GF_SIZES(dim, upper_solve_n(L, iL, n_, x));
+}
+
+/* L^-1 applied to the nc columns of a dim x nc row-major block Y (row stride nc), row by
+ * row: the same operations, per column, as lower_solve */
+GF_INLINE void lower_solve_rows_n(const double *L, const double *iL, const int dim,
+                                  const int nc, double *Y) {
+    int i, k, j;
+    for (i = 0; i < dim; ++i) {
+        double *yi = Y + i * nc;
+        for (j = 0; j < nc; ++j) {
+            double s = yi[j];
+            for (k = 0; k < i; ++k) s -= L[i * MAXD + k] * Y[k * nc + j];
+            yi[j] = s * iL[i];
+        }
+    }
+}
+
+static void lower_solve_rows(const double *L, const double *iL, int dim, int nc, double *Y) {
+    if (dim == 3) GF_SIZES(nc, lower_solve_rows_n(L, iL, 3, n_, Y));
+    else GF_SIZES(nc, lower_solve_rows_n(L, iL, dim, n_, Y));
+}
+
+/* u[j] (+)= sum_c Y[c nc + j] rho[c] over rows c < rows (init: overwrite) */
+GF_INLINE void ytv_n(const double *Y, int rows, const int nc, const double *rho, double *u) {
+    int c, j;
+    for (j = 0; j < nc; ++j) u[j] = 0.0;
+    for (c = 0; c < rows; ++c) {
+        const double *yr = Y + c * nc;
+        double t = rho[c];
+        for (j = 0; j < nc; ++j) u[j] += yr[j] * t;
+    }
+}
+
+/* out[c] = rho[c] - sum_j Y[c nc + j] u[j] */
+GF_INLINE void rmyu_n(const double *Y, int rows, const int nc, const double *rho,
+                      const double *u, double *out) {
+    int c, j;
+    for (c = 0; c < rows; ++c) {
+        const double *yr = Y + c * nc;
+        double t = rho[c];
+        for (j = 0; j < nc; ++j) t -= yr[j] * u[j];
+        out[c] = t;
+    }
+}
+
+/* u := (L D L')^-1 u, L unit lower (stride nc) */
+GF_INLINE void ldl_solve_n(const double *S, const double *Sd, const int nc, double *u) {
+    int j, a;
+    for (j = 0; j < nc; ++j) {
+        double t = u[j];
+        for (a = 0; a < j; ++a) t -= S[j * nc + a] * u[a];
+        u[j] = t;
+    }
+    for (j = 0; j < nc; ++j) u[j] /= Sd[j];
+    for (j = nc - 1; j >= 0; --j) {
+        double t = u[j];
+        for (a = j + 1; a < nc; ++a) t -= S[a * nc + j] * u[a];
+        u[j] = t;
+    }
+}
+
+/* S (lower, stride nc) += Z'Z over the rows of Z (dim x nc, row stride nc) */
+GF_INLINE void syrk_rows_n(const double *Z, int dim, const int nc, double *S) {
+    int r, j, a;
+    for (r = 0; r < dim; ++r) {
+        const double *z = Z + r * nc;
+        for (j = 0; j < nc; ++j) {
+            double t = z[j];
+            if (t == 0.0) continue;
+            for (a = 0; a <= j; ++a) S[j * nc + a] += t * z[a];
+        }
+    }
+}
+
+/* block products: out[r] = sum_c a[r dim + c] x[c] (q x dim) and xo[c] += sum_r a[r dim + c] t[r] */
+GF_INLINE void blk_mv_n(const double *a, const int q, const int dim, const double *x,
+                        double *out) {
+    int r, c;
+    for (r = 0; r < q; ++r) {
+        double t = 0.0;
+        for (c = 0; c < dim; ++c) t += a[r * dim + c] * x[c];
+        out[r] = t;
+    }
+}
+
+GF_INLINE void blk_tmv_n(const double *a, const int q, const int dim, const double *t,
+                         double *xo) {
+    int r, c;
+    for (r = 0; r < q; ++r) {
+        double tr = t[r];
+        for (c = 0; c < dim; ++c) xo[c] += a[r * dim + c] * tr;
+    }
+}
+
+static void blk_mv(const double *a, int q, int dim, const double *x, double *out) {
+    if (q == 3 && dim == 3) blk_mv_n(a, 3, 3, x, out);
+    else if (q == 4 && dim == 4) blk_mv_n(a, 4, 4, x, out);
+    else if (q == 2 && dim == 2) blk_mv_n(a, 2, 2, x, out);
+    else blk_mv_n(a, q, dim, x, out);
+}
+
+static void blk_tmv(const double *a, int q, int dim, const double *t, double *xo) {
+    if (q == 3 && dim == 3) blk_tmv_n(a, 3, 3, t, xo);
+    else if (q == 4 && dim == 4) blk_tmv_n(a, 4, 4, t, xo);
+    else if (q == 2 && dim == 2) blk_tmv_n(a, 2, 2, t, xo);
+    else blk_tmv_n(a, q, dim, t, xo);
+}
+
 /* ---- the constraint operator ------------------------------------------------------ */
 
 /* out (p + mc) = [E v ; A_l v ; Ug x] with coefficients coef (cst or Ws) for local rows */
@@ -209,6 +362,10 @@ static void amul(const gf_dims *D, const gf_data *X, const double *coef, const d
         const double *a = coef + b[4];
         const double *xv = ct >= 0 ? v + D->con[4 * ct] : v;
         double av = D->naux ? v[n] : 0.0;
+        if (!D->naux) {
+            blk_mv(a, q, dim, xv, out + r0);
+            continue;
+        }
         for (r = 0; r < q; ++r) {
             double t = a[q * dim + r] * av;
             for (c = 0; c < dim; ++c) t += a[r * dim + c] * xv[c];
@@ -236,6 +393,10 @@ static void atmul(const gf_dims *D, const gf_data *X, const double *coef, const 
         int q = b[1], ct = b[2], r0 = b[3], dim = ct >= 0 ? D->con[4 * ct + 1] : 0;
         const double *a = coef + b[4];
         double *xo = ct >= 0 ? out + D->con[4 * ct] : out;
+        if (!D->naux) {
+            blk_tmv(a, q, dim, z + r0, xo);
+            continue;
+        }
         for (r = 0; r < q; ++r) {
             double t = z[r0 + r];
             for (c = 0; c < dim; ++c) xo[c] += a[r * dim + c] * t;
@@ -419,25 +580,6 @@ static void shift_into_cone(const gf_dims *D, double *u) {
 
 /* ---- factorisation ---------------------------------------------------------------- */
 
-/* x := L^-1 x and x := L^-T x (L lower, MAXD stride, iL its inverted diagonal) */
-static void lower_solve(const double *L, const double *iL, int dim, double *x) {
-    int i, k;
-    for (i = 0; i < dim; ++i) {
-        double s = x[i];
-        for (k = 0; k < i; ++k) s -= L[i * MAXD + k] * x[k];
-        x[i] = s * iL[i];
-    }
-}
-
-static void upper_solve(const double *L, const double *iL, int dim, double *x) {
-    int i, k;
-    for (i = dim - 1; i >= 0; --i) {
-        double s = x[i];
-        for (k = i + 1; k < dim; ++k) s -= L[k * MAXD + i] * x[k];
-        x[i] = s * iL[i];
-    }
-}
-
 /* the scaled local coefficients Ws = W^-1 A_j (ident: Ws = A_j) */
 static void scale_blocks(const gf_dims *D, gf_work *W, const double *cst, int ident) {
     int j, i, c;
@@ -571,21 +713,14 @@ static void factor(const gf_dims *D, const gf_data *X, gf_work *W, const double 
     for (ct = 0; ct < D->k; ++ct) {
         int dim = D->con[4 * ct + 1], off = D->con[4 * ct];
         const double *B = W->Bl + ct * MAXD * MAXD, *iL = W->iL + ct * MAXD;
-        double colbuf[MAXD];
+        double *Yc = W->Y + off * nc;  /* Y row-major n x nc: Y[(off + r) * nc + j] */
         for (j = 0; j < nc; ++j) {
-            double *y = W->Y + j;      /* Y row-major n x nc: Y[(off + r) * nc + j] */
+            double colbuf[MAXD];
             m_column(D, X, W, ct, j, colbuf);
-            lower_solve(B, iL, dim, colbuf);
-            for (r = 0; r < dim; ++r) y[(off + r) * nc] = colbuf[r];
+            for (r = 0; r < dim; ++r) Yc[r * nc + j] = colbuf[r];
         }
-        for (r = 0; r < dim; ++r) {
-            const double *z = W->Y + (off + r) * nc;
-            for (j = 0; j < nc; ++j) {
-                double t = z[j];
-                if (t == 0.0) continue;
-                for (a = 0; a <= j; ++a) S[j * nc + a] += t * z[a];
-            }
-        }
+        lower_solve_rows(B, iL, dim, nc, Yc);
+        GF_SIZES(nc, syrk_rows_n(Yc, dim, n_, S));
     }
     for (j = 0; j < D->ng; ++j) {
         int r0 = D->ml + j;
@@ -717,7 +852,7 @@ static void dense_solve(const gf_dims *D, gf_work *W, const double *rx, const do
 static void reduced_solve(const gf_dims *D, gf_work *W, int ident,
                           const double *rx, const double *rzt, double *dx, double *dzt) {
     const int n = D->n, nc = D->nc, p = D->p, ml = D->ml;
-    int j, r, c, ct, a;
+    int j, r, c, ct;
     double *rho = W->q1, *u = W->u;
     const double *tz = rzt + p;
     /* rho = rx + sum_j Ws_j' tz_j  (local rows only) */
@@ -727,6 +862,10 @@ static void reduced_solve(const gf_dims *D, gf_work *W, int ident,
         int q = b[1], ctt = b[2], r0 = b[3], dim = ctt >= 0 ? D->con[4 * ctt + 1] : 0;
         const double *o = W->Ws + b[4];
         double *xo = ctt >= 0 ? rho + D->con[4 * ctt] : rho;
+        if (!D->naux) {
+            blk_tmv(o, q, dim, tz + r0, xo);
+            continue;
+        }
         for (r = 0; r < q; ++r) {
             double t = tz[r0 + r];
             for (c = 0; c < dim; ++c) xo[c] += o[r * dim + c] * t;
@@ -738,36 +877,16 @@ static void reduced_solve(const gf_dims *D, gf_work *W, int ident,
         int dim = D->con[4 * ct + 1], off = D->con[4 * ct];
         lower_solve(W->Bl + ct * MAXD * MAXD, W->iL + ct * MAXD, dim, rho + off);
     }
-    for (j = 0; j < nc; ++j) u[j] = 0.0;
-    for (c = 0; c < n; ++c) {
-        const double *yr = W->Y + c * nc;
-        double t = rho[c];
-        for (j = 0; j < nc; ++j) u[j] += yr[j] * t;
-    }
+    GF_SIZES(nc, ytv_n(W->Y, n, n_, rho, u));
     for (j = 0; j < D->ng; ++j) u[j] -= ident ? tz[ml + j] : W->wv[ml + j] * tz[ml + j];
     for (j = 0; j < p; ++j) u[D->ng + j] -= rzt[j];
     if (D->naux) u[nc - 1] -= rho[n];
     /* LDL' solve */
-    for (j = 0; j < nc; ++j) {
-        double t = u[j];
-        for (a = 0; a < j; ++a) t -= W->S[j * nc + a] * u[a];
-        u[j] = t;
-    }
-    for (j = 0; j < nc; ++j) u[j] /= W->Sd[j];
-    for (j = nc - 1; j >= 0; --j) {
-        double t = u[j];
-        for (a = j + 1; a < nc; ++a) t -= W->S[a * nc + j] * u[a];
-        u[j] = t;
-    }
+    GF_SIZES(nc, ldl_solve_n(W->S, W->Sd, n_, u));
     /* dx = L^-T (L^-1 rho - Z u) */
     for (ct = 0; ct < D->k; ++ct) {
         int dim = D->con[4 * ct + 1], off = D->con[4 * ct];
-        for (r = 0; r < dim; ++r) {
-            const double *yr = W->Y + (off + r) * nc;
-            double t = rho[off + r];
-            for (j = 0; j < nc; ++j) t -= yr[j] * u[j];
-            dx[off + r] = t;
-        }
+        GF_SIZES(nc, rmyu_n(W->Y + off * nc, dim, n_, rho + off, u, dx + off));
         upper_solve(W->Bl + ct * MAXD * MAXD, W->iL + ct * MAXD, dim, dx + off);
     }
     if (D->naux) dx[n] = u[nc - 1];
@@ -779,6 +898,12 @@ static void reduced_solve(const gf_dims *D, gf_work *W, int ident,
         int q = b[1], ctt = b[2], r0 = b[3], dim = ctt >= 0 ? D->con[4 * ctt + 1] : 0;
         const double *o = W->Ws + b[4];
         const double *xv = ctt >= 0 ? dx + D->con[4 * ctt] : dx;
+        if (!D->naux) {
+            double *dz = dzt + p + r0;
+            blk_mv(o, q, dim, xv, dz);
+            for (r = 0; r < q; ++r) dz[r] -= tz[r0 + r];
+            continue;
+        }
         for (r = 0; r < q; ++r) {
             double t = D->naux ? o[q * dim + r] * dx[n] : 0.0;
             for (c = 0; c < dim; ++c) t += o[r * dim + c] * xv[c];
@@ -860,7 +985,7 @@ int gf_fast_solve(const int *st, const double *cst, const double *data, double *
     gf_work W;
     int max_iter = (int)settings[0], refine = (int)settings[6], warm = (int)settings[7];
     int refine_t = GF_REFINE_T < refine ? GF_REFINE_T : refine, refine_a = GF_REFINE_A < refine ? GF_REFINE_A : refine;
-    int refine_c = D.dense ? refine : (GF_REFINE_C < refine ? GF_REFINE_C : refine);
+    int refine_c;   /* set once the dimensions are read */
     double eps_abs = settings[1], eps_rel = settings[2], eps_feas = settings[3];
     double eps_inf = settings[4], reg = settings[5];
     int nv, p, mc, mz, it, c, r, status = 3;
@@ -869,6 +994,7 @@ int gf_fast_solve(const int *st, const double *cst, const double *data, double *
     dims_of(st, &D);
     data_of(&D, data, &X);
     work_of(&D, work, &W);
+    refine_c = D.dense ? refine : (GF_REFINE_C < refine ? GF_REFINE_C : refine);
     nv = D.nv; p = D.p; mc = D.mc; mz = p + mc;
     b = W.rhoz;       /* b = (bE, hl, hg) */
     memcpy(b, X.bE, sizeof(double) * p);
