@@ -347,6 +347,54 @@ static void blk_tmv(const double *a, int q, int dim, const double *t, double *xo
     else blk_tmv_n(a, q, dim, t, xo);
 }
 
+/* Householder QR of the m x dim rows R (stride MAXD), L = R' into B (lower, positive
+ * diagonal, stride MAXD) and 1/L_ii into iL */
+GF_INLINE void qr_factor_n(double *R, const int m, const int dim, double *B, double *iL) {
+    int i, l, c;
+    for (l = 0; l < dim; ++l) {
+        /* Householder reflection zeroing column l below the diagonal */
+        double nrm = 0.0, alpha, v0, beta;
+        for (i = l; i < m; ++i) nrm += R[i * MAXD + l] * R[i * MAXD + l];
+        nrm = sqrt(nrm);
+        if (nrm == 0.0) continue;
+        alpha = R[l * MAXD + l] > 0.0 ? -nrm : nrm;
+        v0 = R[l * MAXD + l] - alpha;
+        beta = -1.0 / (alpha * v0);        /* 2 / (v'v) with v = (v0, R[l+1:, l]) */
+        R[l * MAXD + l] = v0;
+        for (c = l + 1; c < dim; ++c) {
+            double t = 0.0;
+            for (i = l; i < m; ++i) t += R[i * MAXD + l] * R[i * MAXD + c];
+            t *= beta;
+            for (i = l; i < m; ++i) R[i * MAXD + c] -= t * R[i * MAXD + l];
+        }
+        R[l * MAXD + l] = alpha;
+    }
+    /* B holds L = R' (lower), diagonal made positive */
+    for (i = 0; i < dim; ++i) {
+        double sg = R[i * MAXD + i] < 0.0 ? -1.0 : 1.0;
+        for (c = i; c < dim; ++c) B[c * MAXD + i] = sg * R[i * MAXD + c];
+        if (!(B[i * MAXD + i] > 1e-150)) B[i * MAXD + i] = 1e-150;
+        iL[i] = 1.0 / B[i * MAXD + i];
+    }
+}
+
+/* LDL' of the lower triangle of S (stride nc) in place, no pivoting (quasi-definite
+ * ordering: the last pivot negative when neg_last), pivots at least dreg in magnitude */
+GF_INLINE void ldl_factor_n(double *S, double *Sd, const int nc, int neg_last, double dreg) {
+    int j, a, r;
+    for (j = 0; j < nc; ++j) {
+        double dj = S[j * nc + j], sgn = (neg_last && j == nc - 1) ? -1.0 : 1.0;
+        for (a = 0; a < j; ++a) dj -= S[j * nc + a] * S[j * nc + a] * Sd[a];
+        if (!(dj * sgn > dreg)) dj = sgn * dreg;
+        Sd[j] = dj;
+        for (r = j + 1; r < nc; ++r) {
+            double t = S[r * nc + j];
+            for (a = 0; a < j; ++a) t -= S[r * nc + a] * S[j * nc + a] * Sd[a];
+            S[r * nc + j] = t / dj;
+        }
+    }
+}
+
 /* ---- the constraint operator ------------------------------------------------------ */
 
 /* out (p + mc) = [E v ; A_l v ; Ug x] with coefficients coef (cst or Ws) for local rows */
@@ -421,6 +469,23 @@ static void atmul(const gf_dims *D, const gf_data *X, const double *coef, const 
                          : (kind = 0, q = 1, r0 = (D)->ml + j - (D)->nb)),            \
             1)
 
+/* y = W v or W^-1 v on one second-order cone of size q (scaling point wb, eta e) */
+GF_INLINE void apply_w_soc_n(const double *wb, double e, const double *v, double *y,
+                             const int q, int inv) {
+    double a = wb[0], qv = 0.0, v0 = v[0], c;
+    int i;
+    for (i = 1; i < q; ++i) qv += wb[i] * v[i];
+    if (inv) {
+        y[0] = (a * v0 - qv) / e;
+        c = -v0 + qv / (1.0 + a);
+        for (i = 1; i < q; ++i) y[i] = (v[i] + c * wb[i]) / e;
+    } else {
+        y[0] = e * (a * v0 + qv);
+        c = v0 + qv / (1.0 + a);
+        for (i = 1; i < q; ++i) y[i] = e * (v[i] + c * wb[i]);
+    }
+}
+
 /* y = W v (inv = 0) or W^-1 v (inv = 1) */
 static void apply_w(const gf_dims *D, const gf_work *W, const double *v, double *y, int inv) {
     int j, i, kind, r0, q;
@@ -430,17 +495,7 @@ static void apply_w(const gf_dims *D, const gf_work *W, const double *v, double 
             if (inv) for (i = 0; i < q; ++i) y[r0 + i] = v[r0 + i] / wb[i];
             else for (i = 0; i < q; ++i) y[r0 + i] = v[r0 + i] * wb[i];
         } else {
-            double a = wb[0], e = W->eta[j], qv = 0.0, v0 = v[r0], c;
-            for (i = 1; i < q; ++i) qv += wb[i] * v[r0 + i];
-            if (inv) {
-                y[r0] = (a * v0 - qv) / e;
-                c = -v0 + qv / (1.0 + a);
-                for (i = 1; i < q; ++i) y[r0 + i] = (v[r0 + i] + c * wb[i]) / e;
-            } else {
-                y[r0] = e * (a * v0 + qv);
-                c = v0 + qv / (1.0 + a);
-                for (i = 1; i < q; ++i) y[r0 + i] = e * (v[r0 + i] + c * wb[i]);
-            }
+            GF_SIZES(q, apply_w_soc_n(wb, W->eta[j], v + r0, y + r0, n_, inv));
         }
     }
 }
@@ -679,33 +734,10 @@ static void factor(const gf_dims *D, const gf_data *X, gf_work *W, const double 
             }
         }
         for (ct = 0; ct < D->k; ++ct) {
-            int dim = D->con[4 * ct + 1], m = (int)cnt[ct], i, l;
+            int dim = D->con[4 * ct + 1], m = (int)cnt[ct];
             double *R = W->Rb + ct * rmax * MAXD, *B = W->Bl + ct * MAXD * MAXD;
-            for (l = 0; l < dim; ++l) {
-                /* Householder reflection zeroing column l below the diagonal */
-                double nrm = 0.0, alpha, v0, beta;
-                for (i = l; i < m; ++i) nrm += R[i * MAXD + l] * R[i * MAXD + l];
-                nrm = sqrt(nrm);
-                if (nrm == 0.0) continue;
-                alpha = R[l * MAXD + l] > 0.0 ? -nrm : nrm;
-                v0 = R[l * MAXD + l] - alpha;
-                beta = -1.0 / (alpha * v0);        /* 2 / (v'v) with v = (v0, R[l+1:, l]) */
-                R[l * MAXD + l] = v0;
-                for (c = l + 1; c < dim; ++c) {
-                    double t = 0.0;
-                    for (i = l; i < m; ++i) t += R[i * MAXD + l] * R[i * MAXD + c];
-                    t *= beta;
-                    for (i = l; i < m; ++i) R[i * MAXD + c] -= t * R[i * MAXD + l];
-                }
-                R[l * MAXD + l] = alpha;
-            }
-            /* B holds L = R' (lower), diagonal made positive */
-            for (i = 0; i < dim; ++i) {
-                double sg = R[i * MAXD + i] < 0.0 ? -1.0 : 1.0;
-                for (c = i; c < dim; ++c) B[c * MAXD + i] = sg * R[i * MAXD + c];
-                if (!(B[i * MAXD + i] > 1e-150)) B[i * MAXD + i] = 1e-150;
-                W->iL[ct * MAXD + i] = 1.0 / B[i * MAXD + i];
-            }
+            if (m == 2 * dim) GF_SIZES(dim, qr_factor_n(R, 2 * n_, n_, B, W->iL + ct * MAXD));
+            else GF_SIZES(dim, qr_factor_n(R, m, n_, B, W->iL + ct * MAXD));
         }
     }
     /* Schur complement: S = M' B^-1 M + diag = Z'Z + diag, Z = L^-1 M (kept in Y) */
@@ -729,17 +761,7 @@ static void factor(const gf_dims *D, const gf_data *X, gf_work *W, const double 
     for (j = D->ng; j < D->ng + D->p; ++j) S[j * nc + j] += dreg;
     if (D->naux) S[(nc - 1) * nc + nc - 1] -= W->haa;
     /* LDL' in place (lower), no pivoting: quasi-definite ordering */
-    for (j = 0; j < nc; ++j) {
-        double dj = S[j * nc + j], sgn = (D->naux && j == nc - 1) ? -1.0 : 1.0;
-        for (a = 0; a < j; ++a) dj -= S[j * nc + a] * S[j * nc + a] * W->Sd[a];
-        if (!(dj * sgn > dreg)) dj = sgn * dreg;
-        W->Sd[j] = dj;
-        for (r = j + 1; r < nc; ++r) {
-            double t = S[r * nc + j];
-            for (a = 0; a < j; ++a) t -= S[r * nc + a] * S[j * nc + a] * W->Sd[a];
-            S[r * nc + j] = t / dj;
-        }
-    }
+    GF_SIZES(nc, ldl_factor_n(S, W->Sd, n_, D->naux, dreg));
 }
 
 /* The dense path (objectives without curvature in x: max_margin, min_max_normal).  Their
