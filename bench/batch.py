@@ -5,7 +5,8 @@ Run from the repository root: ``python -m bench.batch`` (or ``invoke bench --onl
 
 Printed: the wall time of each engine (median of ``--rounds`` rounds, interleaved), the
 Dask cluster's start-up and shut-down times (reported apart), the speed-up (target >=
-1.6x on 2 cores, without start-up and shut-down, and with them), the per-job compute
+1.6x on 2 cores: the median of each round's serial / dask ratio, the two run back to
+back; also the ratio of the medians and the speed-up with start-up), the per-job compute
 time (median and p99, measured inside each job) and the engine's per-job overhead --
 wall time x workers minus the jobs' own compute time, per job: for the serial engine
 writing the job's folder and the summary, for Dask also scheduling, pickling, shipping
@@ -94,9 +95,14 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{'serial (this process)':<36}{ts:9.2f} s")
     print(f"{f'dask local cluster, {args.workers} workers':<36}{td:9.2f} s   "
           f"(+ {np.median(startup):.2f} s cluster start-up and shut-down)")
-    speedup = ts / td
-    print(f"{'speed-up (dask vs serial)':<36}{speedup:9.2f}x  (target >= {TARGET_SPEEDUP}x; "
-          f"{ts / (td + float(np.median(startup))):.2f}x with them)")
+    # each round runs serial and dask back to back: the median of the paired ratios is
+    # the figure load drift between rounds disturbs least (the ratio of medians pairs
+    # different rounds)
+    paired = [a / b for a, b in zip(serial, dask, strict=True)]
+    speedup = float(np.median(paired))
+    print(f"{'speed-up (dask vs serial)':<36}{speedup:9.2f}x  median of the rounds' paired "
+          f"ratios (target >= {TARGET_SPEEDUP}x); ratio of the medians {ts / td:.2f}x; "
+          f"{ts / (td + float(np.median(startup))):.2f}x with start-up")
     print(f"{'job compute, median / p99':<36}{1e3 * job.median:9.1f} ms / "
           f"{1e3 * job.p99:.1f} ms")
     print(f"{'engine overhead per job, serial':<36}{1e3 * np.median(oh_s):9.2f} ms")
