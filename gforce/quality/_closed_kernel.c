@@ -16,8 +16,10 @@
  */
 #include <math.h>
 #include <float.h>
+#include <stdlib.h>
+#include <string.h>
 
-#define GF_CK_ABI 1
+#define GF_CK_ABI 2
 #define GF_DMAX 8
 #define GF_PMAX 8
 #define GF_NMAX 128
@@ -248,17 +250,341 @@ static void task_rows(int d, int q, const double *A, int diag, const double *X, 
         }
 }
 
+
+/* mu_t (into *mt if Bt) and mu_w (into *mw if Aw) of one grasp, g (d, n), jh (n, m)
+   row-major; 0 if it is flagged (a singular finger block, no convergence, a value not
+   positive and finite) */
+static int closed_one(int d, int n, int m, const double *g, const double *jh, int k, int p,
+                      const int *R, const int *C, const double *Aw, int aw_diag,
+                      const double *Bt, int bt_diag, double *mt, double *mw)
+{
+    int ok = 1, kp = k * p;
+    double M[GF_DMAX * GF_NMAX], Nb[GF_DMAX * GF_NMAX];
+    double Jb[GF_PMAX * GF_PMAX], inv[GF_PMAX * GF_PMAX];
+    if (Aw) {
+        task_rows(d, n, Aw, aw_diag, g, M);
+        double lam = gram_extreme(d, n, M, -1, &ok);
+        double s2 = 0.0;
+        for (int b = 0; b < k; ++b) {
+            /* sigma_max^2(J_b) = lambda_max(J_b^T J_b): the Gram of J_b^T's rows */
+            for (int r = 0; r < p; ++r)
+                for (int c = 0; c < p; ++c)
+                    Jb[c * p + r] = jh[R[b * p + r] * m + C[b * p + c]];
+            double sb = gram_extreme(p, p, Jb, 1, &ok);
+            if (sb > s2) s2 = sb;
+        }
+        if (!(s2 > 0.0) || !isfinite(s2) || !isfinite(lam)) ok = 0;
+        else *mw = sqrt(lam > 0.0 ? lam : 0.0) / sqrt(s2);
+    }
+    if (Bt && ok) {
+        for (int b = 0; b < k && ok; ++b) {
+            for (int r = 0; r < p; ++r)
+                for (int c = 0; c < p; ++c)
+                    Jb[r * p + c] = jh[R[b * p + r] * m + C[b * p + c]];
+            if (!invert(p, Jb, inv)) { ok = 0; break; }
+            for (int j = 0; j < d; ++j)           /* N_b = G_b J_b^{-T} */
+                for (int r = 0; r < p; ++r) {
+                    double acc = 0.0;
+                    for (int s = 0; s < p; ++s) acc += g[j * n + R[b * p + s]] * inv[r * p + s];
+                    Nb[j * kp + b * p + r] = acc;
+                }
+        }
+        if (ok) {
+            task_rows(d, kp, Bt, bt_diag, Nb, M);
+            double lam = gram_extreme(d, kp, M, 1, &ok);
+            if (!(lam > 0.0) || !isfinite(lam)) ok = 0;
+            else *mt = 1.0 / sqrt(lam);
+        }
+    }
+    return ok;
+}
+
+#if defined(__GNUC__) && (defined(__x86_64__) || defined(__aarch64__))
+/* ---- the same on GF_L grasps at a time, one per lane of a vector (GCC/clang vector
+   extensions; lowered to whatever SIMD the target has).  Only the generic case: a lane
+   with a split tridiagonal matrix (an off-diagonal below eps |S|_F), a singular finger
+   block, no convergence or a value not positive and finite is recomputed by closed_one. */
+#define GF_VEC 1
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 12
+/* one build for any x86-64: the loader picks the AVX-512 / AVX2 / SSE2 variant */
+#define GF_CLONES __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+#endif
+#define GF_L 4
+#define GF_VNMAX 48   /* joints and contact forces of the vector path, at most */
+typedef double vd __attribute__((vector_size(8 * GF_L)));
+typedef long long vi __attribute__((vector_size(8 * GF_L)));
+#define GF_INL static inline __attribute__((always_inline))
+
+GF_INL vd vsel(vi msk, vd a, vd b) { return (vd)(((vi)a & msk) | ((vi)b & ~msk)); }
+GF_INL vd vabs(vd x) { return (vd)((vi)x & (0x7fffffffffffffffLL + (vi){0})); }
+GF_INL vd vsign(vd mag, vd s)              /* copysign */
+{
+    vi sb = (vi)s & ((vi){0} + (-0x7fffffffffffffffLL - 1));
+    return (vd)(((vi)vabs(mag)) | sb);
+}
+GF_INL vd vsqrt(vd x)
+{
+    vd r;
+    for (int l = 0; l < GF_L; ++l) r[l] = sqrt(x[l]);
+    return r;
+}
+GF_INL int vany(vi msk)
+{
+    long long a = 0;
+    for (int l = 0; l < GF_L; ++l) a |= msk[l];
+    return a != 0;
+}
+/* index of the lower triangle of a symmetric D x D matrix stored row-major in full */
+#define LT(i, j, D) ((i) >= (j) ? (i) * (D) + (j) : (j) * (D) + (i))
+
+/* Householder tridiagonalisation (as tridiag) of D x D lanes, lower triangle used;
+   d (D), e2 (D - 1), e = |off-diagonal| */
+GF_INL void vtridiag(const int D, vd *S, vd *d, vd *e2, vd *e)
+{
+    vd v[GF_DMAX], q[GF_DMAX], w[GF_DMAX];
+    for (int k = 0; k < D - 2; ++k) {
+        const int m = D - k - 1;
+        d[k] = S[k * D + k];
+        vd s2 = (vd){0};
+        for (int i = 0; i < m; ++i) {
+            v[i] = S[(k + 1 + i) * D + k];
+            s2 += v[i] * v[i];
+        }
+        e2[k] = s2;
+        vd x0 = v[0], nrm = vsqrt(s2);
+        e[k] = nrm;
+        v[0] += vsign(nrm, x0);
+        vd vv = 2.0 * nrm * (nrm + vabs(x0));
+        vd beta = vsel(vv > 0.0, 2.0 / vv, (vd){0});
+        vd vq = (vd){0};
+        for (int i = 0; i < m; ++i) {
+            vd acc = (vd){0};
+            for (int j = 0; j < m; ++j) acc += S[LT(k + 1 + i, k + 1 + j, D)] * v[j];
+            q[i] = beta * acc;
+            vq += v[i] * q[i];
+        }
+        vd h = 0.5 * beta * vq;
+        for (int i = 0; i < m; ++i) w[i] = q[i] - h * v[i];
+        for (int i = 0; i < m; ++i)
+            for (int j = 0; j <= i; ++j)
+                S[(k + 1 + i) * D + k + 1 + j] -= v[i] * w[j] + w[i] * v[j];
+    }
+    d[D - 2] = S[(D - 2) * D + D - 2];
+    vd t = S[(D - 1) * D + D - 2];
+    e2[D - 2] = t * t;
+    e[D - 2] = vabs(t);
+    d[D - 1] = S[(D - 1) * D + D - 1];
+}
+
+/* as laguerre, lane by lane (a lane stops where it converges); bad |= no convergence */
+GF_INL vd vlaguerre(const int n, const vd *d, const vd *e2, vd x, vd floor_, vi *bad)
+{
+    const double tiny = DBL_MIN, tol = 4.0 * DBL_EPSILON;
+    vi act = (vi){0} - 1;
+    for (int it = 0; it < 60; ++it) {
+        vd q = d[0] - x;
+        q = vsel(q == 0.0, (vd){0} - tiny, q);
+        vd iq = 1.0 / q;
+        vd r = -iq, G = r, H = r * r, dq = (vd){0} - 1.0, ddq = (vd){0};
+        for (int k = 1; k < n; ++k) {
+            vd eiq = e2[k - 1] * iq, r1 = dq * iq;
+            ddq = eiq * (ddq - 2.0 * dq * r1) * iq;
+            dq = eiq * r1 - 1.0;
+            q = d[k] - x - eiq;
+            q = vsel(q == 0.0, (vd){0} - tiny, q);
+            iq = 1.0 / q;
+            r = dq * iq;
+            G += r;
+            H += r * r - ddq * iq;
+        }
+        vd disc = (n - 1.0) * ((double)n * H - G * G);
+        disc = vsel(disc > 0.0, disc, (vd){0});
+        vd s = (double)n / (G + vsqrt(disc));
+        s = vsel((G > 0.0) & (vabs(s) <= DBL_MAX) & act, s, (vd){0});
+        x -= s;
+        act &= ~(s <= tol * vabs(x) + floor_);
+        if (!vany(act)) return x;
+    }
+    *bad |= act;
+    return x;
+}
+
+/* the extreme eigenvalue of the D x D Gram lanes S (overwritten): the largest if sign > 0
+   (at most |S|_F), else the smallest (at least 0), as gram_extreme; bad |= a split */
+GF_INL vd vextreme(const int D, vd *S, int sign, vi *bad)
+{
+    vd d[GF_DMAX], e2[GF_DMAX], e[GF_DMAX];
+    vtridiag(D, S, d, e2, e);
+    vd scale = (vd){0};
+    for (int i = 0; i < D; ++i) scale += d[i] * d[i];
+    for (int i = 0; i < D - 1; ++i) scale += 2.0 * e2[i];
+    scale = vsqrt(scale);
+    vd thr = DBL_EPSILON * scale;
+    thr *= thr;
+    for (int i = 0; i < D - 1; ++i) *bad |= e2[i] <= thr;
+    if (sign < 0)
+        for (int i = 0; i < D; ++i) d[i] = -d[i];
+    vd x0 = d[0] + e[0];
+    for (int i = 1; i < D; ++i) {
+        vd g = d[i] + e[i - 1] + (i < D - 1 ? e[i] : (vd){0});
+        x0 = vsel(g > x0, g, x0);
+    }
+    vd cap = sign > 0 ? scale : (vd){0};
+    x0 = vsel(x0 > cap, cap, x0);
+    vd x = vlaguerre(D, d, e2, x0, 4.0 * DBL_EPSILON * scale, bad);
+    return sign > 0 ? x : -x;
+}
+
+/* M (D, q) = A X for lanes, A (D, D) a fixed task matrix (row scalings if diagonal) */
+GF_INL void vtask_rows(const int D, int q, const double *A, int diag, const vd *X, vd *M)
+{
+    for (int a = 0; a < D; ++a)
+        for (int c = 0; c < q; ++c) {
+            if (diag) {
+                M[a * q + c] = A[a * D + a] * X[a * q + c];
+                continue;
+            }
+            vd acc = (vd){0};
+            for (int s = 0; s < D; ++s) acc += A[a * D + s] * X[s * q + c];
+            M[a * q + c] = acc;
+        }
+}
+
+/* S (D, D) (lower triangle) = M M^T for lanes, M (D, q) */
+GF_INL void vgram(const int D, int q, const vd *M, vd *S)
+{
+    for (int i = 0; i < D; ++i)
+        for (int j = 0; j <= i; ++j) {
+            vd acc = (vd){0};
+            for (int c = 0; c < q; ++c) acc += M[i * q + c] * M[j * q + c];
+            S[i * D + j] = acc;
+        }
+}
+
+/* GF_L grasps from g0 (stride gs) and jh0 (stride js): mu_t, mu_w into mt, mw (GF_L each,
+   NULL if not asked); returns the lanes to recompute as a bit mask */
+GF_INL int vclosed(const int D, const int P, int n, int m, const double *g0, long gs,
+                   const double *jh0, long js, int k, const int *R, const int *C,
+                   const double *Aw, int aw_diag, const double *Bt, int bt_diag,
+                   double *mt, double *mw)
+{
+    vd Gv[GF_DMAX * GF_VNMAX], M[GF_DMAX * GF_VNMAX], Nb[GF_DMAX * GF_VNMAX];
+    vd S[GF_DMAX * GF_DMAX], Jv[3 * GF_VNMAX];
+    const int kp = k * P;
+    vi bad = (vi){0};
+    for (int e = 0; e < D * n; ++e)             /* batch-last copies of G and the blocks */
+        for (int l = 0; l < GF_L; ++l) Gv[e][l] = g0[l * gs + e];
+    for (int b = 0; b < k; ++b)
+        for (int r = 0; r < P; ++r)
+            for (int c = 0; c < P; ++c) {
+                long off = (long)R[b * P + r] * m + C[b * P + c];
+                for (int l = 0; l < GF_L; ++l) Jv[(b * P + r) * P + c][l] = jh0[l * js + off];
+            }
+    vd lw = (vd){0}, s2 = (vd){0}, lt = (vd){0};
+    if (Aw) {
+        vtask_rows(D, n, Aw, aw_diag, Gv, M);
+        vgram(D, n, M, S);
+        lw = vextreme(D, S, -1, &bad);
+        for (int b = 0; b < k; ++b) {             /* sigma_max^2(J_b) = lambda_max(J_b^T J_b) */
+            const vd *J = Jv + b * P * P;
+            vd A[GF_PMAX * GF_PMAX];
+            for (int i = 0; i < P; ++i)
+                for (int j = 0; j <= i; ++j) {
+                    vd acc = (vd){0};
+                    for (int r = 0; r < P; ++r) acc += J[r * P + i] * J[r * P + j];
+                    A[i * P + j] = acc;
+                }
+            vd sb;
+            if (P == 2) {
+                vd h = 0.5 * (A[0] + A[3]), gg = 0.5 * (A[0] - A[3]);
+                sb = h + vsqrt(gg * gg + A[2] * A[2]);
+            } else {
+                sb = vextreme(P, A, 1, &bad);
+            }
+            s2 = vsel(sb > s2, sb, s2);
+        }
+        bad |= ~(s2 > 0.0) | ~(s2 <= DBL_MAX) | ~(vabs(lw) <= DBL_MAX);
+    }
+    if (Bt) {
+        for (int b = 0; b < k; ++b) {
+            const vd *J = Jv + b * P * P;
+            vd inv[9], det, jmax = vabs(J[0]);
+            for (int t = 1; t < P * P; ++t) jmax = vsel(vabs(J[t]) > jmax, vabs(J[t]), jmax);
+            if (P == 2) {
+                det = J[0] * J[3] - J[1] * J[2];
+                inv[0] = J[3]; inv[1] = -J[1]; inv[2] = -J[2]; inv[3] = J[0];
+                jmax = jmax * jmax;
+            } else {
+                vd a = J[0], bb = J[1], c = J[2], dd = J[3], e = J[4], f = J[5];
+                vd g = J[6], h = J[7], i = J[8];
+                inv[0] = e * i - f * h; inv[3] = f * g - dd * i; inv[6] = dd * h - e * g;
+                det = a * inv[0] + bb * inv[3] + c * inv[6];
+                inv[1] = c * h - bb * i; inv[4] = a * i - c * g; inv[7] = bb * g - a * h;
+                inv[2] = bb * f - c * e; inv[5] = c * dd - a * f; inv[8] = a * e - bb * dd;
+                jmax = jmax * jmax * jmax;
+            }
+            bad |= ~(vabs(det) > 1e-13 * jmax);
+            vd id = 1.0 / det;
+            for (int t = 0; t < P * P; ++t) inv[t] *= id;
+            for (int j = 0; j < D; ++j)           /* N_b = G_b J_b^{-T} */
+                for (int r = 0; r < P; ++r) {
+                    vd acc = (vd){0};
+                    for (int s = 0; s < P; ++s) acc += Gv[j * n + R[b * P + s]] * inv[r * P + s];
+                    Nb[j * kp + b * P + r] = acc;
+                }
+        }
+        vtask_rows(D, kp, Bt, bt_diag, Nb, M);
+        vgram(D, kp, M, S);
+        lt = vextreme(D, S, 1, &bad);
+        bad |= ~(lt > 0.0) | ~(lt <= DBL_MAX);
+    }
+    int mask = 0;
+    for (int l = 0; l < GF_L; ++l) {
+        if (bad[l]) { mask |= 1 << l; continue; }
+        if (mw) mw[l] = sqrt(lw[l] > 0.0 ? lw[l] : 0.0) / sqrt(s2[l]);
+        if (mt) mt[l] = 1.0 / sqrt(lt[l]);
+    }
+    return mask;
+}
+#endif
+
+/* sum |x_e| w_e over x (len): 0 iff every x_e with w_e = 1 is zero and every x_e is
+   finite (inf * 0 is NaN); the input check of the kernel's callers (w = 0: any finite) */
+static double scan(int len, const double *x, const double *w)
+{
+    double a = 0.0;
+    int e = 0;
+#ifdef GF_VEC
+    vd acc = (vd){0};
+    for (; e + GF_L <= len; e += GF_L) {
+        vd xv, wv;
+        memcpy(&xv, x + e, sizeof xv);
+        memcpy(&wv, w + e, sizeof wv);
+        acc += vabs(xv) * wv;
+    }
+    for (int l = 0; l < GF_L; ++l) a += acc[l];
+#endif
+    for (; e < len; ++e) a += fabs(x[e]) * w[e];
+    return a;
+}
+
+#ifndef GF_CLONES
+#define GF_CLONES
+#endif
+
 /* mu_t (if Bt) and mu_w (if Aw) of N grasps; G (N, d, n), J (N, n, m); R, C (k, p);
    Aw = A^{-1} of the wrench task, Bt = B^T of the twist task (d, d) row-major or NULL.
-   Returns the number of flagged grasps, or -1 if a dimension exceeds the kernel's. */
+   check != 0: every entry of G and J must be finite and J zero outside the blocks,
+   else nothing is computed and -2 returned (the caller validates the input its way).
+   Returns the number of flagged grasps, -1 if a dimension exceeds the kernel's, -3 if
+   out of memory. */
+GF_CLONES
 int gf_closed_forms(int N, int d, int n, int m, const double *G, const double *J,
                     int k, int p, const int *R, const int *C, const double *Aw,
-                    const double *Bt, double *mt, double *mw, signed char *flag)
+                    const double *Bt, double *mt, double *mw, signed char *flag, int check)
 {
     if (d < 1 || d > GF_DMAX || p < 1 || p > GF_PMAX || n > GF_NMAX || k * p > GF_NMAX)
         return -1;
-    int nf = 0;
-    int kp = k * p;
     int aw_diag = 1, bt_diag = 1;                /* diagonal tasks scale rows instead */
     for (int a = 0; a < d; ++a)
         for (int c = 0; c < d; ++c)
@@ -266,48 +592,63 @@ int gf_closed_forms(int N, int d, int n, int m, const double *G, const double *J
                 if (Aw && Aw[a * d + c] != 0.0) aw_diag = 0;
                 if (Bt && Bt[a * d + c] != 0.0) bt_diag = 0;
             }
-    for (int i = 0; i < N; ++i) {
-        const double *g = G + (long)i * d * n, *jh = J + (long)i * n * m;
-        int ok = 1;
-        double M[GF_DMAX * GF_NMAX], Nb[GF_DMAX * GF_NMAX];
-        double Jb[GF_PMAX * GF_PMAX], inv[GF_PMAX * GF_PMAX];
-        if (Aw) {
-            task_rows(d, n, Aw, aw_diag, g, M);
-            double lam = gram_extreme(d, n, M, -1, &ok);
-            double s2 = 0.0;
-            for (int b = 0; b < k; ++b) {
-                /* sigma_max^2(J_b) = lambda_max(J_b^T J_b): the Gram of J_b^T's rows */
-                for (int r = 0; r < p; ++r)
-                    for (int c = 0; c < p; ++c)
-                        Jb[c * p + r] = jh[R[b * p + r] * m + C[b * p + c]];
-                double sb = gram_extreme(p, p, Jb, 1, &ok);
-                if (sb > s2) s2 = sb;
-            }
-            if (!(s2 > 0.0) || !isfinite(s2) || !isfinite(lam)) ok = 0;
-            else mw[i] = sqrt(lam > 0.0 ? lam : 0.0) / sqrt(s2);
+    long gs = (long)d * n, js = (long)n * m;
+    double *w = NULL;
+    if (check) {                                 /* 1 outside the blocks, 0 inside */
+        w = malloc(sizeof(double) * (size_t)(js > gs ? js : gs));
+        if (!w) return -3;
+        for (long e = 0; e < js; ++e) w[e] = 1.0;
+        for (int b = 0; b < k; ++b)
+            for (int r = 0; r < p; ++r)
+                for (int c = 0; c < p; ++c) w[(long)R[b * p + r] * m + C[b * p + c]] = 0.0;
+    }
+    double *wz = NULL;                           /* zeros: finiteness of G */
+    if (check) {
+        wz = calloc((size_t)gs, sizeof(double));
+        if (!wz) { free(w); return -3; }
+    }
+    int nf = 0, i = 0;
+#ifdef GF_VEC
+    int vec = (d == 6 || d == 3) && (p == 2 || p == 3) && k * p <= GF_VNMAX && n <= GF_VNMAX;
+    for (; vec && i + GF_L <= N; i += GF_L) {
+        const double *g = G + i * gs, *jh = J + i * js;
+        if (check) {
+            double acc = 0.0;
+            for (int l = 0; l < GF_L; ++l)
+                acc += scan((int)gs, g + l * gs, wz) + scan((int)js, jh + l * js, w);
+            if (acc != 0.0) { nf = -2; break; }
         }
-        if (Bt && ok) {
-            for (int b = 0; b < k && ok; ++b) {
-                for (int r = 0; r < p; ++r)
-                    for (int c = 0; c < p; ++c)
-                        Jb[r * p + c] = jh[R[b * p + r] * m + C[b * p + c]];
-                if (!invert(p, Jb, inv)) { ok = 0; break; }
-                for (int j = 0; j < d; ++j)           /* N_b = G_b J_b^{-T} */
-                    for (int r = 0; r < p; ++r) {
-                        double acc = 0.0;
-                        for (int s = 0; s < p; ++s) acc += g[j * n + R[b * p + s]] * inv[r * p + s];
-                        Nb[j * kp + b * p + r] = acc;
-                    }
-            }
-            if (ok) {
-                task_rows(d, kp, Bt, bt_diag, Nb, M);
-                double lam = gram_extreme(d, kp, M, 1, &ok);
-                if (!(lam > 0.0) || !isfinite(lam)) ok = 0;
-                else mt[i] = 1.0 / sqrt(lam);
-            }
+        int mask;
+        double *pt = mt ? mt + i : NULL, *pw = mw ? mw + i : NULL;
+        if (d == 6 && p == 3)
+            mask = vclosed(6, 3, n, m, g, gs, jh, js, k, R, C, Aw, aw_diag, Bt, bt_diag, pt, pw);
+        else if (d == 6)
+            mask = vclosed(6, 2, n, m, g, gs, jh, js, k, R, C, Aw, aw_diag, Bt, bt_diag, pt, pw);
+        else if (p == 3)
+            mask = vclosed(3, 3, n, m, g, gs, jh, js, k, R, C, Aw, aw_diag, Bt, bt_diag, pt, pw);
+        else
+            mask = vclosed(3, 2, n, m, g, gs, jh, js, k, R, C, Aw, aw_diag, Bt, bt_diag, pt, pw);
+        for (int l = 0; l < GF_L; ++l) {
+            int ok = 1;
+            if (mask >> l & 1)
+                ok = closed_one(d, n, m, g + l * gs, jh + l * js, k, p, R, C, Aw, aw_diag,
+                                Bt, bt_diag, pt ? pt + l : NULL, pw ? pw + l : NULL);
+            flag[i + l] = (signed char)(!ok);
+            nf += !ok;
         }
+    }
+#endif
+    for (; nf >= 0 && i < N; ++i) {
+        const double *g = G + i * gs, *jh = J + i * js;
+        if (check && scan((int)gs, g, wz) + scan((int)js, jh, w) != 0.0) { nf = -2; break; }
+        double t = 0.0, u = 0.0;
+        int ok = closed_one(d, n, m, g, jh, k, p, R, C, Aw, aw_diag, Bt, bt_diag, &t, &u);
+        if (ok && mt) mt[i] = t;
+        if (ok && mw) mw[i] = u;
         flag[i] = (signed char)(!ok);
         nf += !ok;
     }
+    free(w);
+    free(wz);
     return nf;
 }

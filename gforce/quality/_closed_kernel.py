@@ -24,7 +24,7 @@ __all__ = ["closed_forms", "kernel"]
 
 log = logging.getLogger(__name__)
 
-_ABI = 1
+_ABI = 2
 _LIB = "libgforce_quality.so"
 _STATE: dict = {}
 
@@ -40,7 +40,7 @@ def _check(cdll: ctypes.CDLL) -> None:
     fn = cdll.gf_closed_forms
     fn.restype = ctypes.c_int
     fn.argtypes = [ctypes.c_int] * 4 + [ctypes.c_void_p] * 2 + [ctypes.c_int] * 2 + \
-        [ctypes.c_void_p] * 7
+        [ctypes.c_void_p] * 7 + [ctypes.c_int]
 
 
 def _build() -> ctypes.CDLL:
@@ -69,7 +69,7 @@ def _ptr(a: np.ndarray | None) -> int | None:
 
 
 def closed_forms(Gs: np.ndarray, Js: np.ndarray, R: np.ndarray, C: np.ndarray,
-                 A_inv: np.ndarray | None, Bt: np.ndarray | None
+                 A_inv: np.ndarray | None, Bt: np.ndarray | None, check: bool = False
                  ) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray] | None:
     """``(mu_t, mu_w, flagged)`` of the stack by the kernel, or None without it.
 
@@ -77,6 +77,9 @@ def closed_forms(Gs: np.ndarray, Js: np.ndarray, R: np.ndarray, C: np.ndarray,
     finger blocks' rows and columns; ``A_inv`` the wrench task's ``A^{-1}`` and ``Bt``
     the twist task's ``B^T`` ((d, d), or None for a measure not asked).  ``flagged``
     holds the indices the kernel could not settle (their entries are unset).
+    ``check``: the kernel also checks the stacks on its way through them -- every entry
+    finite, ``J_h`` zero outside the blocks -- and None is returned if they are not
+    (the caller then validates them itself).
     """
     lib = kernel()
     if lib is None:
@@ -92,7 +95,7 @@ def closed_forms(Gs: np.ndarray, Js: np.ndarray, R: np.ndarray, C: np.ndarray,
     mw = None if A_inv is None else np.empty(N)
     flag = np.zeros(N, dtype=np.int8)
     nf = lib.gf_closed_forms(N, d, n, m, _ptr(Gs), _ptr(Js), k, p, _ptr(Ri), _ptr(Ci),
-                             _ptr(Aw), _ptr(Bc), _ptr(mt), _ptr(mw), _ptr(flag))
+                             _ptr(Aw), _ptr(Bc), _ptr(mt), _ptr(mw), _ptr(flag), int(check))
     if nf < 0:
         return None
     return mt, mw, np.flatnonzero(flag)

@@ -52,6 +52,55 @@ def _stack(G: Any, J_h: Any, d: int) -> tuple[np.ndarray, np.ndarray | None, Blo
     return Gs, Js, _finger_blocks(Js, pat)
 
 
+def _kernel_direct(G: Any, J_h: Any, d: int, wt: TaskEllipsoid | None,
+                   tt: TaskEllipsoid | None
+                   ) -> tuple[np.ndarray | None, np.ndarray | None] | None:
+    """:func:`_fast_closed` straight from the caller's arrays, or None (use the checked path).
+
+    For C-contiguous float64 stacks ``G`` (N, d, n) and ``J_h`` (N, n, m) of the
+    expected shapes, without the passes of :func:`_stack` over the data: ``J_h``'s finger
+    blocks are read off the first grasps and the compiled kernel checks the stacks on its
+    way through them (every entry finite, ``J_h`` zero outside those blocks).  Then the
+    stack's blocks are those (the union of the patterns is inside them and contains the
+    first grasps'), and the answer is :func:`_fast_closed`'s on the checked stacks; if the
+    check fails, None, and the caller's validation names the offending argument.
+    """
+    if not _KERNEL or type(G) is not np.ndarray or type(J_h) is not np.ndarray \
+            or G.dtype != np.float64 or J_h.dtype != np.float64 or G.ndim != 3 \
+            or J_h.ndim != 3 or not G.flags.c_contiguous or not J_h.flags.c_contiguous \
+            or G.shape[0] == 0 or G.shape[1] != d or J_h.shape[:2] != (G.shape[0], G.shape[2]) \
+            or (wt is not None and not wt.centred) or (tt is not None and not tt.centred):
+        return None
+    head = J_h[:_HEAD].reshape(min(_HEAD, J_h.shape[0]), -1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        sq = np.einsum("ni,ni->i", head, head)             # as _fast_array's pattern
+    if not np.all(np.isfinite(sq)):
+        return None
+    blocks = _finger_blocks(J_h, (sq != 0).reshape(J_h.shape[1:]))
+    sq_blocks = _square_blocks(blocks)
+    if sq_blocks is None:
+        return None
+    R, C = sq_blocks
+    res = _closed_kernel.closed_forms(G, J_h, R, C, None if wt is None else wt.A_inv,
+                                      None if tt is None else tt.A.T, check=True)
+    return None if res is None else _settle(res, G, J_h, blocks, R, C, wt, tt)
+
+
+def _settle(res: tuple, Gs: np.ndarray, Js: np.ndarray, blocks: Blocks, R: np.ndarray,
+            C: np.ndarray, wt: TaskEllipsoid | None, tt: TaskEllipsoid | None
+            ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The kernel's ``(mu_t, mu_w, flagged)`` with the flagged grasps settled by the NumPy
+    path (which raises where the input is at fault)."""
+    mt, mw, bad = res
+    if bad.size:
+        rt, rw = _fast_closed_numpy(Gs[bad], Js[bad], blocks, R, C, wt, tt, bad)
+        if mt is not None:
+            mt[bad] = rt
+        if mw is not None:
+            mw[bad] = rw
+    return mt, mw
+
+
 def _idx(ix: np.ndarray) -> slice | np.ndarray:
     """A slice for a contiguous index run (no copy), else the index array."""
     if ix.size and np.all(np.diff(ix) == 1):
@@ -71,6 +120,8 @@ _EPS = float(np.finfo(float).eps)
 _CHUNK = 4096
 #: use the compiled kernel of the closed forms where it is available (False: NumPy only)
 _KERNEL = True
+#: grasps whose pattern of non-zeros gives the finger blocks on the kernel's direct path
+_HEAD = 8
 
 
 def _tridiag_soa(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -462,14 +513,7 @@ def _fast_closed(Gs: np.ndarray, Js: np.ndarray | None, blocks: Blocks,
         res = _closed_kernel.closed_forms(Gs, Js, R, C, None if wt is None else wt.A_inv,
                                           None if tt is None else tt.A.T)
         if res is not None:
-            mt, mw, bad = res
-            if bad.size:                          # the NumPy path settles (or raises)
-                rt, rw = _fast_closed_numpy(Gs[bad], Js[bad], blocks, R, C, wt, tt, bad)
-                if mt is not None:
-                    mt[bad] = rt
-                if mw is not None:
-                    mw[bad] = rw
-            return mt, mw
+            return _settle(res, Gs, Js, blocks, R, C, wt, tt)
     return _fast_closed_numpy(Gs, Js, blocks, R, C, wt, tt)
 
 
@@ -639,6 +683,9 @@ def mu_w_batch(G: Any, J_h: Any, wrench_task: TaskEllipsoid) -> np.ndarray:
     its scale, exactly.
     """
     task = _check_space(wrench_task, "wrench", "wrench_task", _task_dim(wrench_task))
+    res = _kernel_direct(G, J_h, task.dim, task.unit, None)
+    if res is not None and res[1] is not None:
+        return res[1] / task.scale
     Gs, Js, blocks = _stack(G, J_h, task.dim)
     return _mu_w_stack(Gs, Js, task.unit, blocks) / task.scale
 
@@ -653,6 +700,9 @@ def mu_t_batch(G: Any, J_h: Any, twist_task: TaskEllipsoid) -> np.ndarray:
     per-grasp pseudo-inverse formula.
     """
     task = _check_space(twist_task, "twist", "twist_task", _task_dim(twist_task))
+    res = _kernel_direct(G, J_h, task.dim, None, task.unit)
+    if res is not None and res[0] is not None:
+        return res[0] / task.scale
     Gs, Js, blocks = _stack(G, J_h, task.dim)
     return _mu_t_stack(Gs, Js, task.unit, blocks) / task.scale
 
@@ -672,12 +722,13 @@ def performance_measure_batch(G: Any, J_h: Any, wrench_task: TaskEllipsoid,
     g = check_gamma(gamma)
     wt = _check_space(wrench_task, "wrench", "wrench_task", _task_dim(wrench_task))
     tt = _check_space(twist_task, "twist", "twist_task", wt.dim)
-    Gs, Js, blocks = _stack(G, J_h, wt.dim)
-    res = _fast_closed(Gs, Js, blocks, wt.unit, tt.unit)  # both in one pass over the chunks
-    if res is not None and res[0] is not None and res[1] is not None:
-        mt, mw = res
-    else:
-        mt = _mu_t_stack(Gs, Js, tt.unit, blocks)
-        mw = _mu_w_stack(Gs, Js, wt.unit, blocks)
+    res = _kernel_direct(G, J_h, wt.dim, wt.unit, tt.unit)   # both in one pass
+    if res is None:
+        Gs, Js, blocks = _stack(G, J_h, wt.dim)
+        res = _fast_closed(Gs, Js, blocks, wt.unit, tt.unit)
+        if res is None:
+            res = (_mu_t_stack(Gs, Js, tt.unit, blocks), _mu_w_stack(Gs, Js, wt.unit, blocks))
+    mt, mw = res
+    assert mt is not None and mw is not None
     mt, mw = mt / tt.scale, mw / wt.scale
     return mt, mw, pm_from(mt, mw, g)
