@@ -311,6 +311,7 @@ static int closed_one(int d, int n, int m, const double *g, const double *jh, in
 #endif
 #define GF_L 4
 #define GF_VNMAX 48   /* joints and contact forces of the vector path, at most */
+#define GF_NPROB (GF_VNMAX / 2)   /* eigenvalue problems solved side by side, at most */
 typedef double vd __attribute__((vector_size(8 * GF_L)));
 typedef long long vi __attribute__((vector_size(8 * GF_L)));
 #define GF_INL static inline __attribute__((always_inline))
@@ -376,44 +377,59 @@ GF_INL void vtridiag(const int D, vd *S, vd *d, vd *e2, vd *e)
     d[D - 1] = S[(D - 1) * D + D - 1];
 }
 
-/* as laguerre, lane by lane (a lane stops where it converges); bad |= no convergence */
-GF_INL vd vlaguerre(const int n, const vd *d, const vd *e2, vd x, vd floor_, vi *bad)
+/* Laguerre's iteration (as laguerre) on np problems of order n at once, lane by lane (a
+   lane stops where it converges; the problems' steps interleave), each from x[j] above
+   its largest root; bad |= no convergence.  f(x) = det(T - x I) by the three-term
+   recurrence f_j = (d_{j-1} - x) f_{j-1} - e2_{j-2} f_{j-2} and its derivatives (no
+   division on the way: one per step); G = f'/f = sum 1/(x - lambda_i), H = G^2 - f''/f.
+   T is scaled (vprep) to |T|_F in [1, 2), where f can neither overflow nor underflow
+   short of a root. */
+GF_INL void vlaguerre(int np, const int n, const vd *d, const vd *e2, vd *x,
+                      const vd *floor_, vi *bad)
 {
-    const double tiny = DBL_MIN, tol = 4.0 * DBL_EPSILON;
-    vi act = (vi){0} - 1;
+    const double tol = 4.0 * DBL_EPSILON;
+    vi act[GF_NPROB];
+    for (int j = 0; j < np; ++j) act[j] = (vi){0} - 1;
     for (int it = 0; it < 60; ++it) {
-        vd q = d[0] - x;
-        q = vsel(q == 0.0, (vd){0} - tiny, q);
-        vd iq = 1.0 / q;
-        vd r = -iq, G = r, H = r * r, dq = (vd){0} - 1.0, ddq = (vd){0};
-        for (int k = 1; k < n; ++k) {
-            vd eiq = e2[k - 1] * iq, r1 = dq * iq;
-            ddq = eiq * (ddq - 2.0 * dq * r1) * iq;
-            dq = eiq * r1 - 1.0;
-            q = d[k] - x - eiq;
-            q = vsel(q == 0.0, (vd){0} - tiny, q);
-            iq = 1.0 / q;
-            r = dq * iq;
-            G += r;
-            H += r * r - ddq * iq;
+        vi any = (vi){0};
+        for (int j = 0; j < np; ++j) {
+            const vd *dj = d + j * n, *ej = e2 + j * (n - 1);
+            vd xj = x[j];
+            vd f0 = (vd){0} + 1.0, f1 = dj[0] - xj, g0 = (vd){0}, g1 = (vd){0} - 1.0;
+            vd h0 = (vd){0}, h1 = (vd){0};
+            for (int k = 1; k < n; ++k) {
+                vd a = dj[k] - xj, b = ej[k - 1];
+                vd f2 = a * f1 - b * f0;
+                vd g2 = a * g1 - f1 - b * g0;
+                vd h2 = a * h1 - 2.0 * g1 - b * h0;
+                f0 = f1; f1 = f2; g0 = g1; g1 = g2; h0 = h1; h1 = h2;
+            }
+            vd iv = 1.0 / f1;
+            vd G = g1 * iv;
+            vd H = G * G - h1 * iv;
+            vd disc = (n - 1.0) * ((double)n * H - G * G);
+            disc = vsel(disc > 0.0, disc, (vd){0});
+            vd st = (double)n / (G + vsqrt(disc));
+            st = vsel((G > 0.0) & (vabs(st) <= DBL_MAX) & act[j], st, (vd){0});
+            xj -= st;
+            x[j] = xj;
+            act[j] &= ~(st <= tol * vabs(xj) + floor_[j]);
+            any |= act[j];
         }
-        vd disc = (n - 1.0) * ((double)n * H - G * G);
-        disc = vsel(disc > 0.0, disc, (vd){0});
-        vd s = (double)n / (G + vsqrt(disc));
-        s = vsel((G > 0.0) & (vabs(s) <= DBL_MAX) & act, s, (vd){0});
-        x -= s;
-        act &= ~(s <= tol * vabs(x) + floor_);
-        if (!vany(act)) return x;
+        if (!vany(any)) return;
     }
-    *bad |= act;
-    return x;
+    for (int j = 0; j < np; ++j) *bad |= act[j];
 }
 
-/* the extreme eigenvalue of the D x D Gram lanes S (overwritten): the largest if sign > 0
-   (at most |S|_F), else the smallest (at least 0), as gram_extreme; bad |= a split */
-GF_INL vd vextreme(const int D, vd *S, int sign, vi *bad)
+/* The extreme eigenvalue problem of the D x D Gram lanes S (overwritten) for vlaguerre:
+   the largest eigenvalue if sign > 0 (at most |S|_F), else minus the smallest (of -S, at
+   most 0), as gram_extreme.  Writes the scaled tridiagonal d (D), e2 (D - 1), start x,
+   floor, and returns the power of two c that scaled it (the root is x / c); bad |= a
+   split (an off-diagonal below eps |S|_F: closed_one treats those) or |S|_F out of
+   [2^-1000, 2^1000]. */
+GF_INL vd vprep(const int D, vd *S, int sign, vd *d, vd *e2, vd *x, vd *floor_, vi *bad)
 {
-    vd d[GF_DMAX], e2[GF_DMAX], e[GF_DMAX];
+    vd e[GF_DMAX];
     vtridiag(D, S, d, e2, e);
     vd scale = (vd){0};
     for (int i = 0; i < D; ++i) scale += d[i] * d[i];
@@ -422,6 +438,7 @@ GF_INL vd vextreme(const int D, vd *S, int sign, vi *bad)
     vd thr = DBL_EPSILON * scale;
     thr *= thr;
     for (int i = 0; i < D - 1; ++i) *bad |= e2[i] <= thr;
+    *bad |= ~(scale >= 0x1p-1000) | ~(scale <= 0x1p1000);
     if (sign < 0)
         for (int i = 0; i < D; ++i) d[i] = -d[i];
     vd x0 = d[0] + e[0];
@@ -431,8 +448,15 @@ GF_INL vd vextreme(const int D, vd *S, int sign, vi *bad)
     }
     vd cap = sign > 0 ? scale : (vd){0};
     x0 = vsel(x0 > cap, cap, x0);
-    vd x = vlaguerre(D, d, e2, x0, 4.0 * DBL_EPSILON * scale, bad);
-    return sign > 0 ? x : -x;
+    /* c = 2^-E for scale = m 2^E, m in [1, 2): exact, from the exponent bits */
+    vi eb = (vi)scale & ((vi){0} + 0x7ff0000000000000LL);
+    vd c = (vd)(((vi){0} + 0x7fe0000000000000LL) - eb);
+    c = vsel(*bad, (vd){0} + 1.0, c);
+    for (int i = 0; i < D; ++i) d[i] *= c;
+    for (int i = 0; i < D - 1; ++i) e2[i] *= c * c;
+    *x = x0 * c;
+    *floor_ = 4.0 * DBL_EPSILON * scale * c;
+    return c;
 }
 
 /* M (D, q) = A X for lanes, A (D, D) a fixed task matrix (row scalings if diagonal) */
@@ -472,40 +496,54 @@ GF_INL int vclosed(const int D, const int P, int n, int m, const double *g0, lon
     vd S[GF_DMAX * GF_DMAX], Jv[3 * GF_VNMAX];
     const int kp = k * P;
     vi bad = (vi){0};
-    for (int e = 0; e < D * n; ++e)             /* batch-last copies of G and the blocks */
-        for (int l = 0; l < GF_L; ++l) Gv[e][l] = g0[l * gs + e];
+    for (int e = 0; e < D * n; ++e) {           /* batch-last copies of G and the blocks */
+        vd v;                                     /* (built in a register: one store) */
+        for (int l = 0; l < GF_L; ++l) v[l] = g0[l * gs + e];
+        Gv[e] = v;
+    }
     for (int b = 0; b < k; ++b)
         for (int r = 0; r < P; ++r)
             for (int c = 0; c < P; ++c) {
                 long off = (long)R[b * P + r] * m + C[b * P + c];
-                for (int l = 0; l < GF_L; ++l) Jv[(b * P + r) * P + c][l] = jh0[l * js + off];
+                vd v;
+                for (int l = 0; l < GF_L; ++l) v[l] = jh0[l * js + off];
+                Jv[(b * P + r) * P + c] = v;
             }
     vd lw = (vd){0}, s2 = (vd){0}, lt = (vd){0};
-    if (Aw) {
+    vd d6[2 * GF_DMAX], e6[2 * GF_DMAX], x6[2], f6[2], c6[2];
+    int np = 0;
+    if (Aw) {                                     /* lambda_min(A^{-1} G G^T A^{-T}) */
         vtask_rows(D, n, Aw, aw_diag, Gv, M);
         vgram(D, n, M, S);
-        lw = vextreme(D, S, -1, &bad);
-        for (int b = 0; b < k; ++b) {             /* sigma_max^2(J_b) = lambda_max(J_b^T J_b) */
-            const vd *J = Jv + b * P * P;
-            vd A[GF_PMAX * GF_PMAX];
-            for (int i = 0; i < P; ++i)
-                for (int j = 0; j <= i; ++j) {
-                    vd acc = (vd){0};
-                    for (int r = 0; r < P; ++r) acc += J[r * P + i] * J[r * P + j];
-                    A[i * P + j] = acc;
-                }
-            vd sb;
-            if (P == 2) {
-                vd h = 0.5 * (A[0] + A[3]), gg = 0.5 * (A[0] - A[3]);
-                sb = h + vsqrt(gg * gg + A[2] * A[2]);
-            } else {
-                sb = vextreme(P, A, 1, &bad);
+        c6[np] = vprep(D, S, -1, d6, e6, x6, f6, &bad);
+        ++np;
+        if (P == 2) {
+            for (int b = 0; b < k; ++b) {         /* sigma_max^2(J_b) = lambda_max(J_b^T J_b) */
+                const vd *J = Jv + b * 4;
+                vd a11 = J[0] * J[0] + J[2] * J[2], a22 = J[1] * J[1] + J[3] * J[3];
+                vd a12 = J[0] * J[1] + J[2] * J[3];
+                vd h = 0.5 * (a11 + a22), gg = 0.5 * (a11 - a22);
+                vd sb = h + vsqrt(gg * gg + a12 * a12);
+                s2 = vsel(sb > s2, sb, s2);
             }
-            s2 = vsel(sb > s2, sb, s2);
+        } else {
+            vd d3[GF_NPROB * 3], e3[GF_NPROB * 2], x3[GF_NPROB], f3[GF_NPROB], c3[GF_NPROB];
+            for (int b = 0; b < k; ++b) {
+                const vd *J = Jv + b * 9;
+                vd A[9];
+                for (int i = 0; i < 3; ++i)
+                    for (int j = 0; j <= i; ++j)
+                        A[i * 3 + j] = J[i] * J[j] + J[3 + i] * J[3 + j] + J[6 + i] * J[6 + j];
+                c3[b] = vprep(3, A, 1, d3 + 3 * b, e3 + 2 * b, x3 + b, f3 + b, &bad);
+            }
+            vlaguerre(k, 3, d3, e3, x3, f3, &bad);
+            for (int b = 0; b < k; ++b) {
+                vd sb = x3[b] / c3[b];
+                s2 = vsel(sb > s2, sb, s2);
+            }
         }
-        bad |= ~(s2 > 0.0) | ~(s2 <= DBL_MAX) | ~(vabs(lw) <= DBL_MAX);
     }
-    if (Bt) {
+    if (Bt) {                                     /* lambda_max(B^T N N^T B) */
         for (int b = 0; b < k; ++b) {
             const vd *J = Jv + b * P * P;
             vd inv[9], det, jmax = vabs(J[0]);
@@ -523,7 +561,7 @@ GF_INL int vclosed(const int D, const int P, int n, int m, const double *g0, lon
                 inv[2] = bb * f - c * e; inv[5] = c * dd - a * f; inv[8] = a * e - bb * dd;
                 jmax = jmax * jmax * jmax;
             }
-            bad |= ~(vabs(det) > 1e-13 * jmax);
+            bad |= ~(vabs(det) > 1e-13 * jmax);   /* singular to working precision */
             vd id = 1.0 / det;
             for (int t = 0; t < P * P; ++t) inv[t] *= id;
             for (int j = 0; j < D; ++j)           /* N_b = G_b J_b^{-T} */
@@ -535,7 +573,16 @@ GF_INL int vclosed(const int D, const int P, int n, int m, const double *g0, lon
         }
         vtask_rows(D, kp, Bt, bt_diag, Nb, M);
         vgram(D, kp, M, S);
-        lt = vextreme(D, S, 1, &bad);
+        c6[np] = vprep(D, S, 1, d6 + np * D, e6 + np * (D - 1), x6 + np, f6 + np, &bad);
+        ++np;
+    }
+    vlaguerre(np, D, d6, e6, x6, f6, &bad);       /* both D x D problems side by side */
+    if (Aw) {
+        lw = -x6[0] / c6[0];
+        bad |= ~(s2 > 0.0) | ~(s2 <= DBL_MAX) | ~(vabs(lw) <= DBL_MAX);
+    }
+    if (Bt) {
+        lt = x6[np - 1] / c6[np - 1];
         bad |= ~(lt > 0.0) | ~(lt <= DBL_MAX);
     }
     int mask = 0;
