@@ -13,6 +13,16 @@
  * lambda_min(S) = -lambda_max(-T).  flag[i] = 1 when a finger block is singular to working
  * precision (|det| <= 1e-13 max|J_b|^p), an iteration does not converge, or a value is not
  * positive and finite: the caller recomputes those grasps.
+ *
+ * Speed: grasps go GF_L (4) at a time, one per lane of a vector (GCC/clang vector
+ * extensions; on x86-64 with GCC >= 12 one build carries AVX-512, AVX2 and SSE2 variants,
+ * picked when the library is loaded), with both D x D problems and the finger blocks'
+ * problems of a group iterated side by side (Laguerre on the three-term recurrence of
+ * the scaled tridiagonal matrix: one division a step); a lane outside the generic case
+ * (a split matrix, a singular block, no convergence) is redone by the scalar code above.
+ * With check set the input checks ride along (the stacks are read once).
+ * -DGF_NO_VEC builds the scalar code alone, -DGF_NO_CLONES the vectors for the compiler's
+ * target only (the tests compare both with the default build).
  */
 #include <math.h>
 #include <float.h>
@@ -299,13 +309,14 @@ static int closed_one(int d, int n, int m, const double *g, const double *jh, in
     return ok;
 }
 
-#if defined(__GNUC__) && (defined(__x86_64__) || defined(__aarch64__))
+#if defined(__GNUC__) && (defined(__x86_64__) || defined(__aarch64__)) && !defined(GF_NO_VEC)
 /* ---- the same on GF_L grasps at a time, one per lane of a vector (GCC/clang vector
    extensions; lowered to whatever SIMD the target has).  Only the generic case: a lane
    with a split tridiagonal matrix (an off-diagonal below eps |S|_F), a singular finger
    block, no convergence or a value not positive and finite is recomputed by closed_one. */
 #define GF_VEC 1
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 12
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 12 \
+    && !defined(GF_NO_CLONES)
 /* one build for any x86-64: the loader picks the AVX-512 / AVX2 / SSE2 variant */
 #define GF_CLONES __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 #endif
