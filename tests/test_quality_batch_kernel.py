@@ -51,9 +51,8 @@ def _numpy_path(monkeypatch, *args) -> tuple:
 def builds(tmp_path_factory) -> dict:
     """The kernel as built by default, for the compiler's target only, and scalar only."""
     _kernel_or_skip()
-    libs = {}
-    for name, extra in (("default", ()), ("no-clones", ("-DGF_NO_CLONES",)),
-                        ("scalar", ("-DGF_NO_VEC",))):
+    libs = {"default": _closed_kernel.kernel()}
+    for name, extra in (("no-clones", ("-DGF_NO_CLONES",)), ("scalar", ("-DGF_NO_VEC",))):
         lib, _ = _cbuild.build_library(
             _closed_kernel._source(), component="quality-test", abi=_closed_kernel._ABI,
             lib_name=_closed_kernel._LIB, flags=(*_cbuild.DEFAULT_FLAGS, *extra),

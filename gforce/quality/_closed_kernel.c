@@ -315,8 +315,9 @@ static int closed_one(int d, int n, int m, const double *g, const double *jh, in
    with a split tridiagonal matrix (an off-diagonal below eps |S|_F), a singular finger
    block, no convergence or a value not positive and finite is recomputed by closed_one. */
 #define GF_VEC 1
+#pragma GCC diagnostic ignored "-Wpsabi"   /* vectors in static functions only */
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 12 \
-    && !defined(GF_NO_CLONES)
+    && defined(__GLIBC__) && !defined(GF_NO_CLONES)      /* (ifunc) */
 /* one build for any x86-64: the loader picks the AVX-512 / AVX2 / SSE2 variant */
 #define GF_CLONES __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 #endif
@@ -667,7 +668,11 @@ int gf_closed_forms(int N, int d, int n, int m, const double *G, const double *J
     }
     int nf = 0, i = 0;
 #ifdef GF_VEC
-    int vec = (d == 6 || d == 3) && (p == 2 || p == 3) && k * p <= GF_VNMAX && n <= GF_VNMAX;
+    /* the vector path for spatial grasps with 3-dimensional contacts (point contacts with
+       friction) and planar ones with 2-dimensional contacts (one instance each: the
+       compile time); any other shape goes grasp by grasp */
+    int vec = ((d == 6 && p == 3) || (d == 3 && p == 2)) && k * p <= GF_VNMAX
+        && n <= GF_VNMAX;
     for (; vec && i + GF_L <= N; i += GF_L) {
         const double *g = G + i * gs, *jh = J + i * js;
         if (check) {
@@ -678,12 +683,8 @@ int gf_closed_forms(int N, int d, int n, int m, const double *G, const double *J
         }
         int mask;
         double *pt = mt ? mt + i : NULL, *pw = mw ? mw + i : NULL;
-        if (d == 6 && p == 3)
+        if (d == 6)
             mask = vclosed(6, 3, n, m, g, gs, jh, js, k, R, C, Aw, aw_diag, Bt, bt_diag, pt, pw);
-        else if (d == 6)
-            mask = vclosed(6, 2, n, m, g, gs, jh, js, k, R, C, Aw, aw_diag, Bt, bt_diag, pt, pw);
-        else if (p == 3)
-            mask = vclosed(3, 3, n, m, g, gs, jh, js, k, R, C, Aw, aw_diag, Bt, bt_diag, pt, pw);
         else
             mask = vclosed(3, 2, n, m, g, gs, jh, js, k, R, C, Aw, aw_diag, Bt, bt_diag, pt, pw);
         for (int l = 0; l < GF_L; ++l) {
