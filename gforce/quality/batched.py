@@ -1,7 +1,10 @@
 """The closed forms (eqs. 4.12, 4.13, 4.15) vectorised over stacks of N grasps.
 
 A hand Jacobian is block-diagonal by finger (eq. 3.48); the stacks are treated finger
-block by finger block, in cache-sized chunks.
+block by finger block, in cache-sized chunks.  Where the compiled kernel is available
+(:mod:`._closed_kernel`) contiguous float64 stacks go to it directly, four grasps per
+vector, with the input checks done on the way (:func:`_kernel_direct`); NumPy is the
+reference and the fallback.
 """
 
 from __future__ import annotations
@@ -498,9 +501,10 @@ def _fast_closed(Gs: np.ndarray, Js: np.ndarray | None, blocks: Blocks,
     accuracy) on the two 6 x 6 stacks side by side.  A chunk with a singular finger block
     goes through the general path (pseudo-inverse).
 
-    The same per grasp in C (:mod:`._closed_kernel`: Householder and Laguerre as above,
-    Gauss-Jordan block inverses) when it could be built and ``_KERNEL`` is true; the
-    grasps it flags (a singular block, no convergence) take the NumPy path.
+    The same in C (:mod:`._closed_kernel`: Householder and Laguerre as above, four grasps
+    per vector, the grasps outside the generic case one by one, adjugate or Gauss-Jordan
+    block inverses) when it could be built and ``_KERNEL`` is true; the grasps it flags
+    (a singular block, no convergence) take the NumPy path.
     """
     if Js is None or (wt is not None and not wt.centred) or \
             (tt is not None and not tt.centred):
