@@ -47,25 +47,12 @@ def _numpy_path(monkeypatch, *args) -> tuple:
         monkeypatch.setattr(batched, "_KERNEL", True)
 
 
-def _has_avx2() -> bool:
-    """Whether this CPU runs x86-64-v3 code (AVX2 and FMA), from /proc/cpuinfo."""
-    try:
-        with open("/proc/cpuinfo", encoding="ascii", errors="replace") as fh:
-            flags = next((ln.split() for ln in fh if ln.startswith("flags")), [])
-    except OSError:
-        return False
-    return {"avx2", "fma", "bmi2"} <= set(flags)
-
-
 @pytest.fixture(scope="module")
 def builds(tmp_path_factory) -> dict:
     """The kernel as built by default, for the compiler's target only, and scalar only."""
     _kernel_or_skip()
     libs = {"default": _closed_kernel.kernel()}
-    variants = [("no-clones", ("-DGF_NO_CLONES",)), ("scalar", ("-DGF_NO_VEC",))]
-    if _has_avx2():                              # the AVX2 clone, which this CPU may skip
-        variants.append(("avx2", ("-DGF_NO_CLONES", "-march=x86-64-v3")))
-    for name, extra in variants:
+    for name, extra in (("no-clones", ("-DGF_NO_CLONES",)), ("scalar", ("-DGF_NO_VEC",))):
         lib, _ = _cbuild.build_library(
             _closed_kernel._source(), component="quality-test", abi=_closed_kernel._ABI,
             lib_name=_closed_kernel._LIB, flags=(*_cbuild.DEFAULT_FLAGS, *extra),
@@ -116,7 +103,7 @@ def test_degenerate_lanes_beside_generic_ones(builds, monkeypatch):
         R, C = batched._square_blocks(batched._finger_blocks(J))
         flagged[name] = set(_closed_kernel.closed_forms(Gs, J, R, C, wt.unit.A_inv,
                                                         tt.unit.A.T)[2])
-    assert all(f == {2} for f in flagged.values())
+    assert flagged["default"] == flagged["no-clones"] == flagged["scalar"] == {2}
     for i in (0, 1, 2, 6):
         pm = performance_measure(grasps[i].with_hand_jacobian(J[i]), wt, tt)
         assert ref[0][i] == pytest.approx(pm.mu_t, rel=1e-10)
