@@ -15,7 +15,7 @@
  * positive and finite: the caller recomputes those grasps.
  *
  * Speed: grasps go GF_L (4) at a time, one per lane of a vector (GCC/clang vector
- * extensions; on x86-64 with GCC >= 12 one build carries AVX-512, AVX2 and SSE2 variants,
+ * extensions; on x86-64 with GCC >= 12 one build carries AVX2 and SSE2 variants,
  * picked when the library is loaded), with both D x D problems and the finger blocks'
  * problems of a group iterated side by side (Laguerre on the three-term recurrence of
  * the scaled tridiagonal matrix: one division a step); a lane outside the generic case
@@ -318,8 +318,9 @@ static int closed_one(int d, int n, int m, const double *g, const double *jh, in
 #pragma GCC diagnostic ignored "-Wpsabi"   /* vectors in static functions only */
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 12 \
     && defined(__GLIBC__) && !defined(GF_NO_CLONES)      /* (ifunc) */
-/* one build for any x86-64: the loader picks the AVX-512 / AVX2 / SSE2 variant */
-#define GF_CLONES __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+/* one build for any x86-64: the loader picks the AVX2 or the SSE2 variant (AVX-512 gains
+   3-7 % on four lanes, not worth a third of the compile time) */
+#define GF_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
 #endif
 #define GF_L 4
 #define GF_VNMAX 48   /* joints and contact forces of the vector path, at most */
