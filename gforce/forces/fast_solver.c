@@ -52,6 +52,9 @@
 #ifndef GF_REFINE_C
 #define GF_REFINE_C 8
 #endif
+#ifndef GF_STAGE0
+#define GF_STAGE0 1
+#endif
 #ifndef GF_REFINE_A
 #define GF_REFINE_A 0
 #endif
@@ -67,6 +70,7 @@ enum {
 
 typedef struct {
     int n, naux, nv, p, nb, ng, k, d, ml, mc, nc, deg, rmax, dense, nk;
+    int u3;     /* the uniform structure (see "the uniform structure" below) */
     const int *con, *blk, *gcls;
 } gf_dims;
 
@@ -86,6 +90,19 @@ static void dims_of(const int *st, gf_dims *D) {
         int j, deg = D->ng;
         for (j = 0; j < D->nb; ++j) deg += (D->blk[6 * j] == 0) ? D->blk[6 * j + 1] : 1;
         D->deg = deg;
+    }
+    /* the uniform structure: every contact a point contact (dim 3, at 3c) with one 3-row
+     * second-order cone block of its own (rows 3c, coefficients at 12c), no auxiliary
+     * variable, no global rows, the reduced path */
+    {
+        int c, u = D->naux == 0 && D->ng == 0 && !D->dense && D->nb == D->k && D->n == 3 * D->k
+                   && D->ml == 3 * D->k && D->nc == D->p && D->p <= 8;
+        for (c = 0; u && c < D->k; ++c) {
+            const int *ci = D->con + 4 * c, *b = D->blk + 6 * c;
+            u = ci[0] == 3 * c && ci[1] == 3 && b[0] == 1 && b[1] == 3 && b[2] == c
+                && b[3] == 3 * c && b[4] == 12 * c;
+        }
+        D->u3 = u;
     }
 }
 
@@ -132,6 +149,7 @@ typedef struct {
     double *q1, *q2, *q3;           /* scratch of reduced_solve */
     double *bv, *by, *bzz, *bss;    /* best iterate */
     double *prev;                   /* warm start: v, y, z, s of the last solve */
+    double *Kc;                     /* stage 1: per contact 4 x 4 blocks and solves */
 } gf_work;
 
 static int work_of(const gf_dims *D, double *w, gf_work *W) {
@@ -163,6 +181,7 @@ static int work_of(const gf_dims *D, double *w, gf_work *W) {
     TAKE(q1, nv + mz); TAKE(q2, mz); TAKE(q3, mz);
     TAKE(bv, nv); TAKE(by, p); TAKE(bzz, mc); TAKE(bss, mc);
     TAKE(prev, nv + p + 2 * mc + 2);
+    TAKE(Kc, D->u3 ? 16 * D->k + 4 * (p + 1) * D->k : 0);
 #undef TAKE
     return (int)(o - w);
 }
@@ -397,11 +416,21 @@ GF_INLINE void ldl_factor_n(double *S, double *Sd, const int nc, int neg_last, d
 
 /* ---- the constraint operator ------------------------------------------------------ */
 
+/* the uniform structure's kernels (below, "the uniform structure") */
+static void amul_u3(const gf_dims *D, const gf_data *X, const double *coef, const double *v,
+                    double *out);
+static void atmul_u3(const gf_dims *D, const gf_data *X, const double *coef, const double *z,
+                     double *out);
+
 /* out (p + mc) = [E v ; A_l v ; Ug x] with coefficients coef (cst or Ws) for local rows */
 static void amul(const gf_dims *D, const gf_data *X, const double *coef, const double *v,
                  double *out) {
     int i, j, r, c;
     const int n = D->n;
+    if (D->u3) {
+        amul_u3(D, X, coef, v, out);
+        return;
+    }
     for (i = 0; i < D->p; ++i) out[i] = dot(X->E + i * n, v, n);
     out += D->p;
     for (j = 0; j < D->nb; ++j) {
@@ -429,6 +458,10 @@ static void atmul(const gf_dims *D, const gf_data *X, const double *coef, const 
                   double *out) {
     int i, j, r, c;
     const int n = D->n;
+    if (D->u3) {
+        atmul_u3(D, X, coef, z, out);
+        return;
+    }
     for (c = 0; c < D->nv; ++c) out[c] = 0.0;
     for (i = 0; i < D->p; ++i) {
         const double *e = X->E + i * n;
@@ -489,6 +522,11 @@ GF_INLINE void apply_w_soc_n(const double *wb, double e, const double *v, double
 /* y = W v (inv = 0) or W^-1 v (inv = 1) */
 static void apply_w(const gf_dims *D, const gf_work *W, const double *v, double *y, int inv) {
     int j, i, kind, r0, q;
+    if (D->u3) {
+        for (j = 0; j < D->k; ++j)
+            apply_w_soc_n(W->wv + 3 * j, W->eta[j], v + 3 * j, y + 3 * j, 3, inv);
+        return;
+    }
     FOR_BLOCKS(D, j, kind, r0, q) {
         const double *wb = W->wv + r0;
         if (kind == 0) {
@@ -500,10 +538,41 @@ static void apply_w(const gf_dims *D, const gf_work *W, const double *v, double 
     }
 }
 
+/* NT scaling of one second-order cone of size q at rows r0 (block j); 0 if not interior */
+GF_INLINE int nt_soc_n(gf_work *W, const double *s, const double *z, int r0, int j, const int q) {
+    int i;
+    double s1 = sqrt(dot(s + r0 + 1, s + r0 + 1, q - 1));
+    double z1 = sqrt(dot(z + r0 + 1, z + r0 + 1, q - 1));
+    double sr = (s[r0] - s1) * (s[r0] + s1), zr = (z[r0] - z1) * (z[r0] + z1);
+    double sn, zn, sz, g, c, s0, z0, f;
+    if (!(sr > 0.0) || !(zr > 0.0) || !(s[r0] > 0.0) || !(z[r0] > 0.0)) return 0;
+    sn = sqrt(sr);
+    zn = sqrt(zr);
+    sz = dot(s + r0, z + r0, q) / (sn * zn);
+    g = sqrt(0.5 * (1.0 + sz));
+    W->wv[r0] = (s[r0] / sn + z[r0] / zn) / (2.0 * g);
+    for (i = 1; i < q; ++i) W->wv[r0 + i] = (s[r0 + i] / sn - z[r0 + i] / zn) / (2.0 * g);
+    W->eta[j] = sqrt(sn / zn);
+    c = sqrt(sn * zn);
+    s0 = s[r0] / sn;
+    z0 = z[r0] / zn;
+    f = c / (s0 + z0 + 2.0 * g);
+    W->lam[r0] = g * c;
+    for (i = 1; i < q; ++i)
+        W->lam[r0 + i] = f * ((g + z0) * s[r0 + i] / sn + (g + s0) * z[r0 + i] / zn);
+    W->lamdet[j] = sn * zn;
+    return 1;
+}
+
 /* Nesterov-Todd scaling at interior (s, z); lam = W z.  0 if not interior. */
 static int nt_scaling(const gf_dims *D, gf_work *W) {
     int j, i, kind, r0, q;
     const double *s = W->s, *z = W->z;
+    if (D->u3) {
+        for (j = 0; j < D->k; ++j)
+            if (!nt_soc_n(W, s, z, 3 * j, j, 3)) return 0;
+        return 1;
+    }
     FOR_BLOCKS(D, j, kind, r0, q) {
         if (kind == 0) {
             for (i = 0; i < q; ++i) {
@@ -511,50 +580,50 @@ static int nt_scaling(const gf_dims *D, gf_work *W) {
                 W->wv[r0 + i] = sqrt(s[r0 + i] / z[r0 + i]);
                 W->lam[r0 + i] = sqrt(s[r0 + i] * z[r0 + i]);
             }
-        } else {
-            double s1 = sqrt(dot(s + r0 + 1, s + r0 + 1, q - 1));
-            double z1 = sqrt(dot(z + r0 + 1, z + r0 + 1, q - 1));
-            double sr = (s[r0] - s1) * (s[r0] + s1), zr = (z[r0] - z1) * (z[r0] + z1);
-            double sn, zn, sz, g, c, s0, z0, f;
-            if (!(sr > 0.0) || !(zr > 0.0) || !(s[r0] > 0.0) || !(z[r0] > 0.0)) return 0;
-            sn = sqrt(sr);
-            zn = sqrt(zr);
-            sz = dot(s + r0, z + r0, q) / (sn * zn);
-            g = sqrt(0.5 * (1.0 + sz));
-            W->wv[r0] = (s[r0] / sn + z[r0] / zn) / (2.0 * g);
-            for (i = 1; i < q; ++i) W->wv[r0 + i] = (s[r0 + i] / sn - z[r0 + i] / zn) / (2.0 * g);
-            W->eta[j] = sqrt(sn / zn);
-            c = sqrt(sn * zn);
-            s0 = s[r0] / sn;
-            z0 = z[r0] / zn;
-            f = c / (s0 + z0 + 2.0 * g);
-            W->lam[r0] = g * c;
-            for (i = 1; i < q; ++i)
-                W->lam[r0 + i] = f * ((g + z0) * s[r0 + i] / sn + (g + s0) * z[r0 + i] / zn);
-            W->lamdet[j] = sn * zn;
+        } else if (!nt_soc_n(W, s, z, r0, j, q)) {
+            return 0;
         }
     }
     return 1;
 }
 
 /* u = lam \ v (Jordan division) */
+GF_INLINE void jordan_div_soc_n(const double *lam, double det, const double *v, double *u,
+                                 const int q) {
+    int i;
+    double l0 = lam[0], u0 = (l0 * v[0] - dot(lam + 1, v + 1, q - 1)) / det;
+    u[0] = u0;
+    for (i = 1; i < q; ++i) u[i] = (v[i] - u0 * lam[i]) / l0;
+}
+
 static void jordan_div(const gf_dims *D, const gf_work *W, const double *v, double *u) {
     int j, i, kind, r0, q;
     const double *lam = W->lam;
+    if (D->u3) {
+        for (j = 0; j < D->k; ++j)
+            jordan_div_soc_n(lam + 3 * j, W->lamdet[j], v + 3 * j, u + 3 * j, 3);
+        return;
+    }
     FOR_BLOCKS(D, j, kind, r0, q) {
         if (kind == 0) {
             for (i = 0; i < q; ++i) u[r0 + i] = v[r0 + i] / lam[r0 + i];
         } else {
-            double l0 = lam[r0], u0 = (l0 * v[r0] - dot(lam + r0 + 1, v + r0 + 1, q - 1))
-                                      / W->lamdet[j];
-            u[r0] = u0;
-            for (i = 1; i < q; ++i) u[r0 + i] = (v[r0 + i] - u0 * lam[r0 + i]) / l0;
+            jordan_div_soc_n(lam + r0, W->lamdet[j], v + r0, u + r0, q);
         }
     }
 }
 
 static void jordan_prod(const gf_dims *D, const double *u, const double *v, double *out) {
     int j, i, kind, r0, q;
+    if (D->u3) {
+        for (j = 0; j < 3 * D->k; j += 3) {
+            double d = u[j] * v[j] + u[j + 1] * v[j + 1] + u[j + 2] * v[j + 2];
+            out[j + 1] = u[j] * v[j + 1] + v[j] * u[j + 1];
+            out[j + 2] = u[j] * v[j + 2] + v[j] * u[j + 2];
+            out[j] = d;
+        }
+        return;
+    }
     FOR_BLOCKS(D, j, kind, r0, q) {
         if (kind == 0) {
             for (i = 0; i < q; ++i) out[r0 + i] = u[r0 + i] * v[r0 + i];
@@ -566,10 +635,53 @@ static void jordan_prod(const gf_dims *D, const double *u, const double *v, doub
     }
 }
 
+/* the largest step along d (at most a) in one second-order cone of size q at u (interior);
+ * -1 if u is not interior */
+GF_INLINE double max_step_soc_n(const double *u, const double *d, double a, const int q) {
+    int i;
+    double u1 = sqrt(dot(u + 1, u + 1, q - 1));
+    double qa = d[0] * d[0], qb = u[0] * d[0], qc = (u[0] - u1) * (u[0] + u1);
+    double disc, rt, qq, t;
+    for (i = 1; i < q; ++i) {
+        qa -= d[i] * d[i];
+        qb -= u[i] * d[i];
+    }
+    if (d[0] < 0.0) {
+        t = -u[0] / d[0];
+        if (t < a) a = t;
+    }
+    if (!(qc > 0.0)) return -1.0;
+    if (qa == 0.0) {
+        if (qb < 0.0) {
+            t = -qc / (2.0 * qb);
+            if (t < a) a = t;
+        }
+        return a;
+    }
+    disc = qb * qb - qa * qc;
+    if (disc < 0.0) return a;
+    rt = sqrt(disc);
+    qq = (qb >= 0.0) ? -(qb + rt) : (-qb + rt);
+    t = qq / qa;
+    if (t > 0.0 && t < a) a = t;
+    if (qq != 0.0) {
+        t = qc / qq;
+        if (t > 0.0 && t < a) a = t;
+    }
+    return a;
+}
+
 /* largest a in (0, amax] with u + a d in K (u interior) */
 static double max_step(const gf_dims *D, const double *u, const double *d, double amax) {
     int j, i, kind, r0, q;
     double a = amax;
+    if (D->u3) {
+        for (j = 0; j < 3 * D->k; j += 3) {
+            a = max_step_soc_n(u + j, d + j, a, 3);
+            if (a < 0.0) return 0.0;
+        }
+        return a;
+    }
     FOR_BLOCKS(D, j, kind, r0, q) {
         if (kind == 0) {
             for (i = 0; i < q; ++i)
@@ -578,35 +690,8 @@ static double max_step(const gf_dims *D, const double *u, const double *d, doubl
                     if (t < a) a = t;
                 }
         } else {
-            double u1 = sqrt(dot(u + r0 + 1, u + r0 + 1, q - 1));
-            double qa = d[r0] * d[r0], qb = u[r0] * d[r0], qc = (u[r0] - u1) * (u[r0] + u1);
-            double disc, rt, qq, t;
-            for (i = 1; i < q; ++i) {
-                qa -= d[r0 + i] * d[r0 + i];
-                qb -= u[r0 + i] * d[r0 + i];
-            }
-            if (d[r0] < 0.0) {
-                t = -u[r0] / d[r0];
-                if (t < a) a = t;
-            }
-            if (!(qc > 0.0)) return 0.0;
-            if (qa == 0.0) {
-                if (qb < 0.0) {
-                    t = -qc / (2.0 * qb);
-                    if (t < a) a = t;
-                }
-                continue;
-            }
-            disc = qb * qb - qa * qc;
-            if (disc < 0.0) continue;
-            rt = sqrt(disc);
-            qq = (qb >= 0.0) ? -(qb + rt) : (-qb + rt);
-            t = qq / qa;
-            if (t > 0.0 && t < a) a = t;
-            if (qq != 0.0) {
-                t = qc / qq;
-                if (t > 0.0 && t < a) a = t;
-            }
+            a = max_step_soc_n(u + r0, d + r0, a, q);
+            if (a < 0.0) return 0.0;
         }
     }
     return a;
@@ -631,6 +716,133 @@ static void shift_into_cone(const gf_dims *D, double *u) {
         if (kind == 0) for (i = 0; i < q; ++i) u[r0 + i] += sh;
         else u[r0] += sh;
     }
+}
+
+
+/* ---- the uniform structure -------------------------------------------------------- */
+
+/* Every contact a point contact with friction (x_c in R^3 at 3c) whose only cone is its
+ * friction cone (3 rows at 3c, coefficients A_c at 12c), no auxiliary variable and no
+ * global rows: the structure of track and min_norm ticks without limits, the common
+ * case.  The kernels are those of the general path with every size fixed (3, and the
+ * Schur complement's p as a compile-time constant), one loop over the contacts each. */
+
+static void amul_u3(const gf_dims *D, const gf_data *X, const double *coef, const double *v,
+                    double *out) {
+    const int n = D->n, p = D->p;
+    int i, c;
+    for (i = 0; i < p; ++i) out[i] = dot(X->E + i * n, v, n);
+    out += p;
+    for (c = 0; c < D->k; ++c) {
+        const double *a = coef + 12 * c, *x = v + 3 * c;
+        double *o = out + 3 * c;
+        o[0] = a[0] * x[0] + a[1] * x[1] + a[2] * x[2];
+        o[1] = a[3] * x[0] + a[4] * x[1] + a[5] * x[2];
+        o[2] = a[6] * x[0] + a[7] * x[1] + a[8] * x[2];
+    }
+}
+
+static void atmul_u3(const gf_dims *D, const gf_data *X, const double *coef, const double *z,
+                     double *out) {
+    const int n = D->n, p = D->p;
+    int i, c;
+    const double *zl = z + p;
+    for (c = 0; c < D->k; ++c) {
+        const double *a = coef + 12 * c, *t = zl + 3 * c;
+        double *o = out + 3 * c;
+        o[0] = a[0] * t[0] + a[3] * t[1] + a[6] * t[2];
+        o[1] = a[1] * t[0] + a[4] * t[1] + a[7] * t[2];
+        o[2] = a[2] * t[0] + a[5] * t[1] + a[8] * t[2];
+    }
+    for (i = 0; i < p; ++i) {
+        const double *e = X->E + i * n;
+        double t = z[i];
+        if (t != 0.0) for (c = 0; c < n; ++c) out[c] += e[c] * t;
+    }
+}
+
+/* factor (uniform structure; nc = p) */
+GF_INLINE void factor_u3_n(const gf_dims *D, const gf_data *X, gf_work *W, const double *cst,
+                           int ident, double preg, double dreg, const int nc) {
+    const int n = D->n, rmax = D->rmax;
+    int c, r, j;
+    double *S = W->S;
+    for (r = 0; r < nc * nc; ++r) S[r] = 0.0;
+    for (c = 0; c < D->k; ++c) {
+        const double *a = cst + 12 * c;
+        double *o = W->Ws + 12 * c, *R = W->Rb + c * rmax * MAXD;
+        double *B = W->Bl + c * MAXD * MAXD, *iL = W->iL + c * MAXD, *Yc = W->Y + 3 * c * nc;
+        if (ident) {
+            for (r = 0; r < 9; ++r) o[r] = a[r];
+        } else {
+            /* Ws_c = W_c^-1 A_c, column by column */
+            const double *wb = W->wv + 3 * c;
+            double al = wb[0], ie = 1.0 / W->eta[c], ia = 1.0 / (1.0 + al);
+            for (j = 0; j < 3; ++j) {
+                double v0 = a[j], qv = wb[1] * a[3 + j] + wb[2] * a[6 + j], cc;
+                o[j] = (al * v0 - qv) * ie;
+                cc = -v0 + qv * ia;
+                o[3 + j] = (a[3 + j] + cc * wb[1]) * ie;
+                o[6 + j] = (a[6 + j] + cc * wb[2]) * ie;
+            }
+        }
+        /* B_c = R'R from the QR of [sqrt(P_c + preg); Ws_c] */
+        for (r = 0; r < 3; ++r) {
+            R[r * MAXD] = R[r * MAXD + 1] = R[r * MAXD + 2] = 0.0;
+            R[r * MAXD + r] = sqrt(X->Pd[3 * c + r] + preg);
+            R[(3 + r) * MAXD] = o[3 * r];
+            R[(3 + r) * MAXD + 1] = o[3 * r + 1];
+            R[(3 + r) * MAXD + 2] = o[3 * r + 2];
+        }
+        qr_factor_n(R, 6, 3, B, iL);
+        /* Z_c = L_c^-1 E_c' (3 x nc, in Y) and S += Z_c'Z_c */
+        for (r = 0; r < 3; ++r)
+            for (j = 0; j < nc; ++j) Yc[r * nc + j] = X->E[j * n + 3 * c + r];
+        lower_solve_rows_n(B, iL, 3, nc, Yc);
+        syrk_rows_n(Yc, 3, nc, S);
+    }
+    for (j = 0; j < nc; ++j) S[j * nc + j] += dreg;
+    ldl_factor_n(S, W->Sd, nc, 0, dreg);
+}
+
+static void factor_u3(const gf_dims *D, const gf_data *X, gf_work *W, const double *cst,
+                      int ident, double preg, double dreg) {
+    GF_SIZES(D->p, factor_u3_n(D, X, W, cst, ident, preg, dreg, n_));
+}
+
+/* reduced_solve (uniform structure; nc = p) */
+GF_INLINE void reduced_solve_u3_n(const gf_dims *D, gf_work *W, const double *rx,
+                                  const double *rzt, double *dx, double *dzt, const int nc) {
+    const int n = D->n;
+    int c, j;
+    double *rho = W->q1, *u = W->u;
+    const double *tz = rzt + nc;
+    for (c = 0; c < D->k; ++c) {
+        const double *o = W->Ws + 12 * c, *t = tz + 3 * c, *x = rx + 3 * c;
+        double *rr = rho + 3 * c;
+        rr[0] = x[0] + o[0] * t[0] + o[3] * t[1] + o[6] * t[2];
+        rr[1] = x[1] + o[1] * t[0] + o[4] * t[1] + o[7] * t[2];
+        rr[2] = x[2] + o[2] * t[0] + o[5] * t[1] + o[8] * t[2];
+        lower_solve_n(W->Bl + c * MAXD * MAXD, W->iL + c * MAXD, 3, rr);
+    }
+    ytv_n(W->Y, n, nc, rho, u);
+    for (j = 0; j < nc; ++j) u[j] -= rzt[j];
+    ldl_solve_n(W->S, W->Sd, nc, u);
+    for (c = 0; c < D->k; ++c) {
+        const double *o = W->Ws + 12 * c, *t = tz + 3 * c;
+        double *xc = dx + 3 * c, *dz = dzt + nc + 3 * c;
+        rmyu_n(W->Y + 3 * c * nc, 3, nc, rho + 3 * c, u, xc);
+        upper_solve_n(W->Bl + c * MAXD * MAXD, W->iL + c * MAXD, 3, xc);
+        dz[0] = o[0] * xc[0] + o[1] * xc[1] + o[2] * xc[2] - t[0];
+        dz[1] = o[3] * xc[0] + o[4] * xc[1] + o[5] * xc[2] - t[1];
+        dz[2] = o[6] * xc[0] + o[7] * xc[1] + o[8] * xc[2] - t[2];
+    }
+    for (j = 0; j < nc; ++j) dzt[j] = u[j];
+}
+
+static void reduced_solve_u3(const gf_dims *D, gf_work *W, const double *rx, const double *rzt,
+                             double *dx, double *dzt) {
+    GF_SIZES(D->p, reduced_solve_u3_n(D, W, rx, rzt, dx, dzt, n_));
 }
 
 /* ---- factorisation ---------------------------------------------------------------- */
@@ -695,6 +907,10 @@ static void factor(const gf_dims *D, const gf_data *X, gf_work *W, const double 
     int ct, j, r, c, a;
     const int nc = D->nc;
     double *S = W->S;
+    if (D->u3) {
+        factor_u3(D, X, W, cst, ident, preg, dreg);
+        return;
+    }
     scale_blocks(D, W, cst, ident);
     /* contact blocks B_c = R_c'R_c by a Householder QR of the stacked rows
      * [sqrt(P_c + preg); W_j^-1 A_j (every local block j of c)] -- never the squared
@@ -877,6 +1093,10 @@ static void reduced_solve(const gf_dims *D, gf_work *W, int ident,
     int j, r, c, ct;
     double *rho = W->q1, *u = W->u;
     const double *tz = rzt + p;
+    if (D->u3) {
+        reduced_solve_u3(D, W, rx, rzt, dx, dzt);
+        return;
+    }
     /* rho = rx + sum_j Ws_j' tz_j  (local rows only) */
     for (c = 0; c < D->nv; ++c) rho[c] = rx[c];
     for (j = 0; j < D->nb; ++j) {
@@ -988,6 +1208,389 @@ static void kkt_solve(const gf_dims *D, const gf_data *X, gf_work *W, int ident,
     else apply_w(D, W, dzt + p, dz + p, 1);
 }
 
+
+/* ---- stage 0: the equality-constrained optimum ------------------------------------ */
+
+/* With P positive definite (no auxiliary variable), the minimiser of 1/2 x'Px + q'x
+ * subject to E x = bE alone,
+ *   x = -P^-1 (q + E'y),   (E P^-1 E') y = -(bE + E P^-1 q),
+ * is the problem's optimum whenever every cone row and global row holds it strictly
+ * inside its cone: the KKT conditions then hold with every cone multiplier z = 0 (the
+ * multipliers y of the equalities, the slacks s = h - A x interior).  A tick whose
+ * reference force is well inside the friction cones -- track's usual case -- is answered
+ * so, exactly, by one p x p Cholesky factorisation and one refinement step.  Returns 1
+ * (out written as by a solve: x, y, z = 0, s, info) if the optimum is interior, else 0
+ * (nothing written but scratch). */
+static int interior_optimum(const gf_dims *D, const gf_data *X, gf_work *W, const double *cst,
+                            const double *b, double *out) {
+    const int n = D->n, p = D->p, nv = D->nv, mc = D->mc;
+    double *M = W->S, *y = W->u, *x = W->rt1, *ax = W->t1, *sl = W->t2, *iP = W->t3;
+    double xn, sn, margin, vpv = 0.0, qv = 0.0, by = 0.0, pres = 0.0, dres = 0.0;
+    int i, j, c, pass;
+    if (D->naux || D->dense || p < 1 || p > D->nc) return 0;
+    for (c = 0; c < n; ++c) {
+        if (!(X->Pd[c] > 0.0)) return 0;
+        iP[c] = 1.0 / X->Pd[c];
+    }
+    /* M = E P^-1 E' and its Cholesky factor (lower, in place) */
+    for (i = 0; i < p; ++i) {
+        const double *ei = X->E + i * n;
+        for (j = 0; j <= i; ++j) {
+            const double *ej = X->E + j * n;
+            double t = 0.0;
+            for (c = 0; c < n; ++c) t += ei[c] * iP[c] * ej[c];
+            M[i * p + j] = t;
+        }
+    }
+    for (i = 0; i < p; ++i) {
+        for (j = 0; j <= i; ++j) {
+            double t = M[i * p + j];
+            int l;
+            for (l = 0; l < j; ++l) t -= M[i * p + l] * M[j * p + l];
+            if (i == j) {
+                if (!(t > 1e-13 * (1.0 + M[i * p + i]))) return 0;   /* E rank-deficient */
+                M[i * p + i] = sqrt(t);
+            } else {
+                M[i * p + j] = t / M[j * p + j];
+            }
+        }
+    }
+    /* y from M y = -(bE + E P^-1 q), then x; one refinement step on E x = bE */
+    for (i = 0; i < p; ++i) {
+        const double *ei = X->E + i * n;
+        double t = b[i];
+        for (c = 0; c < n; ++c) t += ei[c] * iP[c] * X->q[c];
+        y[i] = -t;
+    }
+    for (c = 0; c < nv; ++c) x[c] = 0.0;
+    for (pass = 0; pass < 2; ++pass) {
+        for (i = 0; i < p; ++i) {           /* y := M^-1 y (two triangular solves) */
+            double t = y[i];
+            int l;
+            for (l = 0; l < i; ++l) t -= M[i * p + l] * y[l];
+            y[i] = t / M[i * p + i];
+        }
+        for (i = p - 1; i >= 0; --i) {
+            double t = y[i];
+            int l;
+            for (l = i + 1; l < p; ++l) t -= M[l * p + i] * y[l];
+            y[i] = t / M[i * p + i];
+        }
+        if (pass == 0) {
+            for (c = 0; c < n; ++c) x[c] = X->q[c];
+            for (i = 0; i < p; ++i) {
+                const double *ei = X->E + i * n;
+                for (c = 0; c < n; ++c) x[c] += ei[c] * y[i];
+            }
+            for (c = 0; c < n; ++c) x[c] = -x[c] * iP[c];
+            /* the equality residual E x - bE, for the correction dy = M^-1 (E x - bE) */
+            for (i = 0; i < p; ++i) out[nv + i] = y[i];
+            for (i = 0; i < p; ++i) y[i] = dot(X->E + i * n, x, n) - b[i];
+        } else {
+            for (i = 0; i < p; ++i) {
+                const double *ei = X->E + i * n;
+                for (c = 0; c < n; ++c) x[c] -= ei[c] * y[i] * iP[c];
+                out[nv + i] += y[i];
+            }
+        }
+    }
+    /* strictly inside every cone and global row (a margin far above rounding) */
+    amul(D, X, cst, x, ax);
+    for (i = 0; i < mc; ++i) sl[i] = b[p + i] - ax[p + i];
+    xn = nrminf(x, n);
+    sn = nrminf(sl, mc);
+    margin = 1e-9 * (1.0 + xn + sn);
+    {
+        int kind, r0, q;
+        FOR_BLOCKS(D, j, kind, r0, q) {
+            if (kind == 0) {
+                for (i = 0; i < q; ++i)
+                    if (!(sl[r0 + i] > margin)) return 0;
+            } else {
+                double t = sqrt(dot(sl + r0 + 1, sl + r0 + 1, q - 1));
+                if (!(sl[r0] - t > margin)) return 0;
+            }
+        }
+    }
+    /* the solution, as a solve reports it */
+    for (c = 0; c < nv; ++c) out[c] = x[c];
+    for (i = 0; i < mc; ++i) {
+        out[nv + p + i] = 0.0;
+        out[nv + p + mc + i] = sl[i];
+    }
+    for (c = 0; c < n; ++c) {
+        double t = X->Pd[c] * x[c] + X->q[c];
+        vpv += x[c] * X->Pd[c] * x[c];
+        qv += X->q[c] * x[c];
+        W->rx[c] = t;
+    }
+    for (i = 0; i < p; ++i) {
+        const double *ei = X->E + i * n;
+        double yi = out[nv + i], t = fabs(ax[i] - b[i]);
+        by += b[i] * yi;
+        if (t > pres) pres = t;
+        for (c = 0; c < n; ++c) W->rx[c] += ei[c] * yi;
+    }
+    dres = nrminf(W->rx, n);
+    {
+        double *info = out + nv + p + 2 * mc;
+        info[0] = 1;
+        info[1] = 1;        /* one Newton step: the equality-constrained minimiser */
+        info[2] = 0.5 * vpv + qv;
+        info[3] = -0.5 * vpv - by;
+        info[4] = pres;
+        info[5] = dres;
+        info[6] = fabs(info[2] - info[3]);
+        info[7] = HUGE_VAL;
+    }
+    /* remember for a warm start (z = 0 is pushed into the interior there) */
+    memcpy(W->prev, out, sizeof(double) * (nv + p + 2 * mc));
+    W->prev[nv + p + 2 * mc] = 1.0;
+    return 1;
+}
+
+/* ---- stage 1: Newton on the last tick's active set (uniform structure) ------------- */
+
+/* A tick close to the last solved one usually has the same active set: the contacts
+ * whose friction cone held the last optimum on its boundary (multiplier z_c != 0) and
+ * those it held strictly inside (z_c = 0).  With that set fixed, an active cone's
+ * conditions are phi_c(s_c) = 1/2 (|s_c1|^2 - s_c0^2) = 0 and z_c = g_c J s_c
+ * (J = diag(1, -1, -1), g_c >= 0: z_c on the opposite ray of the cone's boundary), and
+ * the KKT conditions
+ *   P x + q + E'y + sum_c g_c A_c' J s_c = 0,   E x = bE,   phi_c = 0 (c active)
+ * are a smooth square system in (x, y, g), solved by Newton's method from the last
+ * tick's solution.  Each contact's (dx_c, dg_c) block is eliminated (a 4 x 4 or a
+ * diagonal 3 x 3 solve), leaving a p x p system in dy.  The answer is accepted only if it
+ * is an optimum: the residuals within the solver's tolerance, every active cone's g_c > 0
+ * and s_c0 > 0, every inactive cone holding s_c strictly inside -- the KKT conditions of
+ * the problem (z in K*, s in K, s'z = 0).  Otherwise the interior point runs.  Returns 1
+ * and writes out (as a solve) if accepted. */
+
+/* x := K^-1 x for a 4 x 4 matrix K by Gaussian elimination with partial pivoting;
+ * K (row-major) is overwritten by its factors, every column of X (4 x m, row-major)
+ * solved; 0 if singular */
+static int solve4(double *K, double *X, int m) {
+    int l, r, c, piv[4];
+    for (l = 0; l < 4; ++l) {
+        int pr = l;
+        double big = fabs(K[l * 4 + l]);
+        for (r = l + 1; r < 4; ++r)
+            if (fabs(K[r * 4 + l]) > big) { big = fabs(K[r * 4 + l]); pr = r; }
+        if (!(big > 1e-300)) return 0;
+        piv[l] = pr;
+        if (pr != l) {
+            for (c = 0; c < 4; ++c) { double t = K[l * 4 + c]; K[l * 4 + c] = K[pr * 4 + c]; K[pr * 4 + c] = t; }
+            for (c = 0; c < m; ++c) { double t = X[l * m + c]; X[l * m + c] = X[pr * m + c]; X[pr * m + c] = t; }
+        }
+        for (r = l + 1; r < 4; ++r) {
+            double f = K[r * 4 + l] / K[l * 4 + l];
+            K[r * 4 + l] = f;
+            for (c = l + 1; c < 4; ++c) K[r * 4 + c] -= f * K[l * 4 + c];
+            for (c = 0; c < m; ++c) X[r * m + c] -= f * X[l * m + c];
+        }
+    }
+    for (l = 3; l >= 0; --l)
+        for (c = 0; c < m; ++c) {
+            double t = X[l * m + c];
+            for (r = l + 1; r < 4; ++r) t -= K[l * 4 + r] * X[r * m + c];
+            X[l * m + c] = t / K[l * 4 + l];
+        }
+    (void)piv;
+    return 1;
+}
+
+#define GF_STAGE1_ITERS 6
+
+static int active_set_newton(const gf_dims *D, const gf_data *X, gf_work *W, const double *cst,
+                             const double *b, double eps, double *out) {
+    const int n = D->n, p = D->p, K = D->k, nv = D->nv, mc = D->mc;
+    double *x = W->x1, *y = W->x2, *g = W->t4, *sl = W->t1, *rx = W->rx, *ry = W->t2;
+    double *Sm = W->S, *dy = W->u, *act = W->t3, *KX = W->Kc;
+    const double *pv = W->prev;
+    double nb = nrminf(b, p + mc), nq = nrminf(X->q, nv);
+    int it, c, i, j, r, ok = 0, nact = 0;
+    double last = HUGE_VAL;
+    if (!D->u3 || !(pv[nv + p + 2 * mc] > 0.0)) return 0;
+    /* the last solution and its active set */
+    memcpy(x, pv, sizeof(double) * n);
+    memcpy(y, pv + nv, sizeof(double) * p);
+    for (c = 0; c < K; ++c) {
+        const double *zc = pv + nv + p + 3 * c, *sc = pv + nv + p + mc + 3 * c;
+        double sig = sc[0] - sqrt(sc[1] * sc[1] + sc[2] * sc[2]);
+        act[c] = 0.0;
+        g[c] = 0.0;
+        if (zc[0] > sig) {                  /* on the boundary: z the larger of the pair */
+            if (!(sc[0] > 1e-9 * (1.0 + zc[0]))) return 0;  /* at the apex: no ray */
+            act[c] = 1.0;
+            g[c] = zc[0] / sc[0];
+            ++nact;
+        }
+    }
+    if (nact == 0) return 0;                /* stage 0's case, already tried */
+    for (it = 0; it <= GF_STAGE1_ITERS; ++it) {
+        double dres, pres, crs = 0.0, sd, sp, pxn = 0.0, merit;
+        /* residuals */
+        amul_u3(D, X, cst, x, W->rz);
+        for (i = 0; i < mc; ++i) sl[i] = b[p + i] - W->rz[p + i];
+        for (i = 0; i < p; ++i) ry[i] = W->rz[i] - b[i];
+        for (c = 0; c < n; ++c) {
+            rx[c] = X->Pd[c] * x[c] + X->q[c];
+            if (fabs(X->Pd[c] * x[c]) > pxn) pxn = fabs(X->Pd[c] * x[c]);
+        }
+        for (i = 0; i < p; ++i) {
+            const double *ei = X->E + i * n;
+            for (c = 0; c < n; ++c) rx[c] += ei[c] * y[i];
+        }
+        for (c = 0; c < K; ++c) {
+            const double *a = cst + 12 * c, *s3 = sl + 3 * c;
+            double js0 = s3[0], js1 = -s3[1], js2 = -s3[2], t0, t1, t2, ph;
+            if (act[c] == 0.0) continue;
+            t0 = g[c] * js0; t1 = g[c] * js1; t2 = g[c] * js2;
+            rx[3 * c] += a[0] * t0 + a[3] * t1 + a[6] * t2;
+            rx[3 * c + 1] += a[1] * t0 + a[4] * t1 + a[7] * t2;
+            rx[3 * c + 2] += a[2] * t0 + a[5] * t1 + a[8] * t2;
+            ph = s3[0] - sqrt(s3[1] * s3[1] + s3[2] * s3[2]);
+            if (fabs(ph) > crs) crs = fabs(ph);
+        }
+        dres = nrminf(rx, n);
+        pres = nrminf(ry, p);
+        sp = 1.0 > nb ? 1.0 : nb;
+        sd = fmax(1.0, fmax(nq, pxn));
+        {
+            double sn = 1.0 + nrminf(sl, mc);
+            if (dres <= eps * sd && pres <= eps * sp && crs <= eps * sn) {
+                ok = 1;
+                break;
+            }
+            /* Newton converges quadratically near a nondegenerate optimum: a step that
+             * does not cut the largest relative residual by 4 means another active set */
+            merit = fmax(dres / sd, fmax(pres / sp, crs / sn));
+            if (it == GF_STAGE1_ITERS || (it > 0 && !(merit < 0.25 * last))) break;
+            last = merit;
+        }
+        /* Newton step: per contact K_c = [H_c g_c; g_c' 0] (active) or P_c (inactive);
+         * S = sum_c E_c [K_c^-1]_xx E_c', rhs = r_y - sum_c E_c [K_c^-1 (r_xc; phi_c)]_x
+         * (signs: [H E' G; E 0 0; G' 0 0] d = -r) */
+        for (r = 0; r < p * p; ++r) Sm[r] = 0.0;
+        for (i = 0; i < p; ++i) dy[i] = ry[i];
+        for (c = 0; c < K; ++c) {
+            const double *a = cst + 12 * c, *s3 = sl + 3 * c;
+            double *Kc = KX + 16 * c, *Xc = KX + 16 * K + 4 * (p + 1) * c;
+            const int m = p + 1;    /* columns: E_c' (p), then the residual */
+            for (r = 0; r < 16; ++r) Kc[r] = 0.0;
+            for (r = 0; r < 3; ++r) Kc[r * 4 + r] = X->Pd[3 * c + r];
+            if (act[c] != 0.0) {
+                /* H_c = P_c - g_c A_c'J A_c, gvec = A_c' J s_c, phi_c = 1/2 (|s1|^2 - s0^2) */
+                double gc = g[c], ph;
+                for (i = 0; i < 3; ++i) {
+                    for (j = 0; j < 3; ++j)
+                        Kc[i * 4 + j] -= gc * (a[i] * a[j] - a[3 + i] * a[3 + j] - a[6 + i] * a[6 + j]);
+                    Kc[i * 4 + 3] = Kc[3 * 4 + i] = a[i] * s3[0] - a[3 + i] * s3[1] - a[6 + i] * s3[2];
+                }
+                ph = 0.5 * (s3[1] * s3[1] + s3[2] * s3[2] - s3[0] * s3[0]);
+                Xc[3 * m + p] = ph;
+            } else {
+                Kc[15] = 1.0;               /* dg_c = 0 */
+                Xc[3 * m + p] = 0.0;
+            }
+            for (r = 0; r < 3; ++r) {
+                for (j = 0; j < p; ++j) Xc[r * m + j] = X->E[j * n + 3 * c + r];
+                Xc[r * m + p] = rx[3 * c + r];
+            }
+            for (j = 0; j < p; ++j) Xc[3 * m + j] = 0.0;
+            if (!solve4(Kc, Xc, m)) return 0;
+            /* S += E_c [K^-1 E_c']_x ; rhs += E_c [K^-1 r_c]_x */
+            for (i = 0; i < p; ++i) {
+                double e0 = X->E[i * n + 3 * c], e1 = X->E[i * n + 3 * c + 1], e2 = X->E[i * n + 3 * c + 2];
+                for (j = 0; j <= i; ++j)
+                    Sm[i * p + j] += e0 * Xc[j] + e1 * Xc[m + j] + e2 * Xc[2 * m + j];
+                dy[i] -= e0 * Xc[p] + e1 * Xc[m + p] + e2 * Xc[2 * m + p];
+            }
+        }
+        /* Cholesky of S (positive definite at a nondegenerate optimum) and dy */
+        for (i = 0; i < p; ++i)
+            for (j = 0; j <= i; ++j) {
+                double t = Sm[i * p + j];
+                int l;
+                for (l = 0; l < j; ++l) t -= Sm[i * p + l] * Sm[j * p + l];
+                if (i == j) {
+                    if (!(t > 1e-14 * (1.0 + fabs(Sm[i * p + i])))) return 0;
+                    Sm[i * p + i] = sqrt(t);
+                } else {
+                    Sm[i * p + j] = t / Sm[j * p + j];
+                }
+            }
+        for (i = 0; i < p; ++i) {
+            double t = dy[i];
+            int l;
+            for (l = 0; l < i; ++l) t -= Sm[i * p + l] * dy[l];
+            dy[i] = t / Sm[i * p + i];
+        }
+        for (i = p - 1; i >= 0; --i) {
+            double t = dy[i];
+            int l;
+            for (l = i + 1; l < p; ++l) t -= Sm[l * p + i] * dy[l];
+            dy[i] = t / Sm[i * p + i];
+        }
+        /* [dx_c; dg_c] = -K_c^-1 (r_c + [E_c'dy; 0]) = -(Xc[:, p] + Xc[:, :p] dy) */
+        for (c = 0; c < K; ++c) {
+            const double *Xc = KX + 16 * K + 4 * (p + 1) * c;
+            const int m = p + 1;
+            for (r = 0; r < 4; ++r) {
+                double t = Xc[r * m + p];
+                for (j = 0; j < p; ++j) t += Xc[r * m + j] * dy[j];
+                if (r < 3) x[3 * c + r] -= t;
+                else if (act[c] != 0.0) g[c] -= t;
+            }
+        }
+        for (i = 0; i < p; ++i) y[i] += dy[i];
+    }
+    if (!ok) return 0;
+    /* an optimum: active cones z = g J s in K (g > 0, s0 > 0), inactive ones strictly inside */
+    {
+        double margin = 1e-9 * (1.0 + nrminf(x, n) + nrminf(sl, mc));
+        for (c = 0; c < K; ++c) {
+            const double *s3 = sl + 3 * c;
+            if (act[c] != 0.0) {
+                if (!(g[c] > 0.0) || !(s3[0] > margin)) return 0;
+            } else if (!(s3[0] - sqrt(s3[1] * s3[1] + s3[2] * s3[2]) > margin)) {
+                return 0;
+            }
+        }
+    }
+    {
+        double vpv = 0.0, qv = 0.0, bz = 0.0, *info = out + nv + p + 2 * mc;
+        for (c = 0; c < n; ++c) {
+            out[c] = x[c];
+            vpv += x[c] * X->Pd[c] * x[c];
+            qv += X->q[c] * x[c];
+        }
+        for (i = 0; i < p; ++i) {
+            out[nv + i] = y[i];
+            bz += b[i] * y[i];
+        }
+        for (c = 0; c < K; ++c) {
+            double *zc = out + nv + p + 3 * c, *sc = out + nv + p + mc + 3 * c;
+            const double *s3 = sl + 3 * c;
+            double gc = act[c] != 0.0 ? g[c] : 0.0;
+            zc[0] = gc * s3[0]; zc[1] = -gc * s3[1]; zc[2] = -gc * s3[2];
+            sc[0] = s3[0]; sc[1] = s3[1]; sc[2] = s3[2];
+            bz += b[p + 3 * c] * zc[0] + b[p + 3 * c + 1] * zc[1] + b[p + 3 * c + 2] * zc[2];
+        }
+        info[0] = 1;
+        info[1] = it;       /* Newton steps from the last tick's solution */
+        info[2] = 0.5 * vpv + qv;
+        info[3] = -0.5 * vpv - bz;
+        info[4] = nrminf(ry, p);
+        info[5] = nrminf(rx, n);
+        info[6] = fabs(info[2] - info[3]);
+        info[7] = HUGE_VAL;
+        memcpy(W->prev, out, sizeof(double) * (nv + p + 2 * mc));
+        W->prev[nv + p + 2 * mc] = 1.0;
+    }
+    return 1;
+}
+
 /* ---- the solve -------------------------------------------------------------------- */
 
 /* settings: [0] max_iter, [1] eps_abs, [2] eps_rel, [3] eps_feas, [4] eps_inf,
@@ -1029,6 +1632,8 @@ int gf_fast_solve(const int *st, const double *cst, const double *data, double *
         for (c = 0; c < nv; ++c) if (X.Pd[c] > pm) pm = X.Pd[c];
         reg = reg * (1.0 + pm);
     }
+    if (GF_STAGE0 && interior_optimum(&D, &X, &W, cst, b, out)) return 1;
+    if (GF_STAGE0 && warm && active_set_newton(&D, &X, &W, cst, b, eps_feas, out)) return 1;
 
     if (warm && W.prev[nv + p + 2 * mc] > 0.0) {
         /* the previous tick's solution, pushed back into the interior */
