@@ -1359,7 +1359,9 @@ static int interior_optimum(const gf_dims *D, const gf_data *X, gf_work *W, cons
  * the KKT conditions
  *   P x + q + E'y + sum_c g_c A_c' J s_c = 0,   E x = bE,   phi_c = 0 (c active)
  * are a smooth square system in (x, y, g), solved by Newton's method from the last
- * tick's solution.  Each contact's (dx_c, dg_c) block is eliminated (a 4 x 4 or a
+ * tick's solution.  A contact the last optimum left at its cone's apex (no force,
+ * s_c = 0, z_c inside the cone) keeps x_c = A_c^-1 h_c, its z_c following from the
+ * stationarity rows (accepted if in the cone).  Each contact's (dx_c, dg_c) block is eliminated (a 4 x 4 or a
  * diagonal 3 x 3 solve), leaving a p x p system in dy.  The answer is accepted only if it
  * is an optimum: the residuals within the solver's tolerance, every active cone's g_c > 0
  * and s_c0 > 0, every inactive cone holding s_c strictly inside -- the KKT conditions of
@@ -1400,6 +1402,31 @@ static int solve4(double *K, double *X, int m) {
 }
 
 #define GF_STAGE1_ITERS 6
+/* -DGF_STAGE_STATS counts why stage 1 declined (gf_stage_stats[reason]; [0] accepted) */
+#ifdef GF_STAGE_STATS
+long gf_stage_stats[8];
+#define DECLINE(r) do { ++gf_stage_stats[r]; return 0; } while (0)
+#else
+#define DECLINE(r) return 0
+#endif
+
+/* x = M^-1 r for a 3 x 3 matrix M (row-major; trans: M') by Cramer's rule; 0 if singular */
+static int solve3(const double *M, int trans, const double *r, double *x) {
+    double a[9], det;
+    int i, j;
+    for (i = 0; i < 3; ++i)
+        for (j = 0; j < 3; ++j) a[i * 3 + j] = trans ? M[j * 3 + i] : M[i * 3 + j];
+    det = a[0] * (a[4] * a[8] - a[5] * a[7]) - a[1] * (a[3] * a[8] - a[5] * a[6])
+          + a[2] * (a[3] * a[7] - a[4] * a[6]);
+    if (!(fabs(det) > 1e-300)) return 0;
+    x[0] = (r[0] * (a[4] * a[8] - a[5] * a[7]) - a[1] * (r[1] * a[8] - a[5] * r[2])
+            + a[2] * (r[1] * a[7] - a[4] * r[2])) / det;
+    x[1] = (a[0] * (r[1] * a[8] - a[5] * r[2]) - r[0] * (a[3] * a[8] - a[5] * a[6])
+            + a[2] * (a[3] * r[2] - r[1] * a[6])) / det;
+    x[2] = (a[0] * (a[4] * r[2] - r[1] * a[7]) - a[1] * (a[3] * r[2] - r[1] * a[6])
+            + r[0] * (a[3] * a[7] - a[4] * a[6])) / det;
+    return 1;
+}
 
 static int active_set_newton(const gf_dims *D, const gf_data *X, gf_work *W, const double *cst,
                              const double *b, double eps, double *out) {
@@ -1408,7 +1435,7 @@ static int active_set_newton(const gf_dims *D, const gf_data *X, gf_work *W, con
     double *Sm = W->S, *dy = W->u, *act = W->t3, *KX = W->Kc;
     const double *pv = W->prev;
     double nb = nrminf(b, p + mc), nq = nrminf(X->q, nv);
-    int it, c, i, j, r, ok = 0, nact = 0;
+    int it, c, i, j, r, ok = 0, nact = 0, attempt, steps = 0;
     double last = HUGE_VAL;
     if (!D->u3 || !(pv[nv + p + 2 * mc] > 0.0)) return 0;
     /* the last solution and its active set */
@@ -1420,13 +1447,22 @@ static int active_set_newton(const gf_dims *D, const gf_data *X, gf_work *W, con
         act[c] = 0.0;
         g[c] = 0.0;
         if (zc[0] > sig) {                  /* on the boundary: z the larger of the pair */
-            if (!(sc[0] > 1e-9 * (1.0 + zc[0]))) return 0;  /* at the apex: no ray */
+            ++nact;
+            if (!(sc[0] > 1e-9 * (1.0 + zc[0]))) {
+                /* at the apex: x_c = A_c^-1 h_c, held there */
+                act[c] = 2.0;
+                if (!solve3(cst + 12 * c, 0, b + p + 3 * c, x + 3 * c)) DECLINE(1);
+                continue;
+            }
             act[c] = 1.0;
             g[c] = zc[0] / sc[0];
-            ++nact;
         }
     }
     if (nact == 0) return 0;                /* stage 0's case, already tried */
+  for (attempt = 0;; ++attempt) {
+    int changed = 0;
+    ok = 0;
+    last = HUGE_VAL;
     for (it = 0; it <= GF_STAGE1_ITERS; ++it) {
         double dres, pres, crs = 0.0, sd, sp, pxn = 0.0, merit;
         /* residuals */
@@ -1444,7 +1480,7 @@ static int active_set_newton(const gf_dims *D, const gf_data *X, gf_work *W, con
         for (c = 0; c < K; ++c) {
             const double *a = cst + 12 * c, *s3 = sl + 3 * c;
             double js0 = s3[0], js1 = -s3[1], js2 = -s3[2], t0, t1, t2, ph;
-            if (act[c] == 0.0) continue;
+            if (act[c] != 1.0) continue;
             t0 = g[c] * js0; t1 = g[c] * js1; t2 = g[c] * js2;
             rx[3 * c] += a[0] * t0 + a[3] * t1 + a[6] * t2;
             rx[3 * c + 1] += a[1] * t0 + a[4] * t1 + a[7] * t2;
@@ -1452,7 +1488,12 @@ static int active_set_newton(const gf_dims *D, const gf_data *X, gf_work *W, con
             ph = s3[0] - sqrt(s3[1] * s3[1] + s3[2] * s3[2]);
             if (fabs(ph) > crs) crs = fabs(ph);
         }
-        dres = nrminf(rx, n);
+        dres = 0.0;
+        for (c = 0; c < K; ++c)
+            if (act[c] != 2.0) {
+                for (r = 3 * c; r < 3 * c + 3; ++r)
+                    if (fabs(rx[r]) > dres) dres = fabs(rx[r]);
+            }
         pres = nrminf(ry, p);
         sp = 1.0 > nb ? 1.0 : nb;
         sd = fmax(1.0, fmax(nq, pxn));
@@ -1465,7 +1506,7 @@ static int active_set_newton(const gf_dims *D, const gf_data *X, gf_work *W, con
             /* Newton converges quadratically near a nondegenerate optimum: a step that
              * does not cut the largest relative residual by 4 means another active set */
             merit = fmax(dres / sd, fmax(pres / sp, crs / sn));
-            if (it == GF_STAGE1_ITERS || (it > 0 && !(merit < 0.25 * last))) break;
+            if (it == GF_STAGE1_ITERS || (it > 1 && !(merit < 0.5 * last))) break;
             last = merit;
         }
         /* Newton step: per contact K_c = [H_c g_c; g_c' 0] (active) or P_c (inactive);
@@ -1477,9 +1518,10 @@ static int active_set_newton(const gf_dims *D, const gf_data *X, gf_work *W, con
             const double *a = cst + 12 * c, *s3 = sl + 3 * c;
             double *Kc = KX + 16 * c, *Xc = KX + 16 * K + 4 * (p + 1) * c;
             const int m = p + 1;    /* columns: E_c' (p), then the residual */
+            if (act[c] == 2.0) continue;    /* at the apex: dx_c = 0 */
             for (r = 0; r < 16; ++r) Kc[r] = 0.0;
             for (r = 0; r < 3; ++r) Kc[r * 4 + r] = X->Pd[3 * c + r];
-            if (act[c] != 0.0) {
+            if (act[c] == 1.0) {
                 /* H_c = P_c - g_c A_c'J A_c, gvec = A_c' J s_c, phi_c = 1/2 (|s1|^2 - s0^2) */
                 double gc = g[c], ph;
                 for (i = 0; i < 3; ++i) {
@@ -1498,7 +1540,7 @@ static int active_set_newton(const gf_dims *D, const gf_data *X, gf_work *W, con
                 Xc[r * m + p] = rx[3 * c + r];
             }
             for (j = 0; j < p; ++j) Xc[3 * m + j] = 0.0;
-            if (!solve4(Kc, Xc, m)) return 0;
+            if (!solve4(Kc, Xc, m)) DECLINE(2);
             /* S += E_c [K^-1 E_c']_x ; rhs += E_c [K^-1 r_c]_x */
             for (i = 0; i < p; ++i) {
                 double e0 = X->E[i * n + 3 * c], e1 = X->E[i * n + 3 * c + 1], e2 = X->E[i * n + 3 * c + 2];
@@ -1514,7 +1556,7 @@ static int active_set_newton(const gf_dims *D, const gf_data *X, gf_work *W, con
                 int l;
                 for (l = 0; l < j; ++l) t -= Sm[i * p + l] * Sm[j * p + l];
                 if (i == j) {
-                    if (!(t > 1e-14 * (1.0 + fabs(Sm[i * p + i])))) return 0;
+                    if (!(t > 1e-14 * (1.0 + fabs(Sm[i * p + i])))) DECLINE(3);
                     Sm[i * p + i] = sqrt(t);
                 } else {
                     Sm[i * p + j] = t / Sm[j * p + j];
@@ -1536,28 +1578,50 @@ static int active_set_newton(const gf_dims *D, const gf_data *X, gf_work *W, con
         for (c = 0; c < K; ++c) {
             const double *Xc = KX + 16 * K + 4 * (p + 1) * c;
             const int m = p + 1;
+            if (act[c] == 2.0) continue;
             for (r = 0; r < 4; ++r) {
                 double t = Xc[r * m + p];
                 for (j = 0; j < p; ++j) t += Xc[r * m + j] * dy[j];
                 if (r < 3) x[3 * c + r] -= t;
-                else if (act[c] != 0.0) g[c] -= t;
+                else if (act[c] == 1.0) g[c] -= t;
             }
         }
         for (i = 0; i < p; ++i) y[i] += dy[i];
+        ++steps;
     }
-    if (!ok) return 0;
-    /* an optimum: active cones z = g J s in K (g > 0, s0 > 0), inactive ones strictly inside */
+    if (!ok) DECLINE(4);
+    /* an optimum: active cones z = g J s in K (g > 0, s0 > 0), inactive ones strictly
+     * inside.  Once, a cone that left the set (g <= 0) or entered it (s outside) changes
+     * sides and Newton goes on from here. */
     {
         double margin = 1e-9 * (1.0 + nrminf(x, n) + nrminf(sl, mc));
         for (c = 0; c < K; ++c) {
             const double *s3 = sl + 3 * c;
-            if (act[c] != 0.0) {
-                if (!(g[c] > 0.0) || !(s3[0] > margin)) return 0;
+            if (act[c] == 2.0) {
+                /* A_c' z_c = -r_xc: the multiplier, in the (self-dual) cone */
+                double *zc = W->z1 + p + 3 * c, rr[3], zn;
+                rr[0] = -rx[3 * c]; rr[1] = -rx[3 * c + 1]; rr[2] = -rx[3 * c + 2];
+                if (!solve3(cst + 12 * c, 1, rr, zc)) DECLINE(1);
+                zn = fabs(zc[0]) + fabs(zc[1]) + fabs(zc[2]);
+                if (!(zc[0] - sqrt(zc[1] * zc[1] + zc[2] * zc[2]) >= -eps * (1.0 + zn))) DECLINE(7);
+            } else if (act[c] == 1.0) {
+                if (!(s3[0] > margin)) DECLINE(5);
+                if (!(g[c] > 0.0)) {
+                    if (attempt > 0) DECLINE(5);
+                    act[c] = 0.0;
+                    g[c] = 0.0;
+                    changed = 1;
+                }
             } else if (!(s3[0] - sqrt(s3[1] * s3[1] + s3[2] * s3[2]) > margin)) {
-                return 0;
+                if (attempt > 0 || !(s3[0] > margin)) DECLINE(6);
+                act[c] = 1.0;
+                g[c] = 0.0;
+                changed = 1;
             }
         }
     }
+    if (!changed) break;
+  }
     {
         double vpv = 0.0, qv = 0.0, bz = 0.0, *info = out + nv + p + 2 * mc;
         for (c = 0; c < n; ++c) {
@@ -1572,13 +1636,18 @@ static int active_set_newton(const gf_dims *D, const gf_data *X, gf_work *W, con
         for (c = 0; c < K; ++c) {
             double *zc = out + nv + p + 3 * c, *sc = out + nv + p + mc + 3 * c;
             const double *s3 = sl + 3 * c;
-            double gc = act[c] != 0.0 ? g[c] : 0.0;
-            zc[0] = gc * s3[0]; zc[1] = -gc * s3[1]; zc[2] = -gc * s3[2];
+            double gc = act[c] == 1.0 ? g[c] : 0.0;
+            if (act[c] == 2.0) {
+                const double *za = W->z1 + p + 3 * c;
+                zc[0] = za[0]; zc[1] = za[1]; zc[2] = za[2];
+            } else {
+                zc[0] = gc * s3[0]; zc[1] = -gc * s3[1]; zc[2] = -gc * s3[2];
+            }
             sc[0] = s3[0]; sc[1] = s3[1]; sc[2] = s3[2];
             bz += b[p + 3 * c] * zc[0] + b[p + 3 * c + 1] * zc[1] + b[p + 3 * c + 2] * zc[2];
         }
         info[0] = 1;
-        info[1] = it;       /* Newton steps from the last tick's solution */
+        info[1] = steps;    /* Newton steps from the last tick's solution */
         info[2] = 0.5 * vpv + qv;
         info[3] = -0.5 * vpv - bz;
         info[4] = nrminf(ry, p);
@@ -1588,6 +1657,9 @@ static int active_set_newton(const gf_dims *D, const gf_data *X, gf_work *W, con
         memcpy(W->prev, out, sizeof(double) * (nv + p + 2 * mc));
         W->prev[nv + p + 2 * mc] = 1.0;
     }
+#ifdef GF_STAGE_STATS
+    ++gf_stage_stats[0];
+#endif
     return 1;
 }
 
