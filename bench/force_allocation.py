@@ -459,6 +459,8 @@ def fast_path(T: int, runs: int, ks: list[int], batch_ticks: int) -> None:
         cases += [("k=4 min_norm", g4, "min_norm", False, 104),
                   ("k=4 moving G track", g4, "track", True, 104),
                   ("k=4 moving G min_norm", g4, "min_norm", True, 104)]
+    if 16 in ks:
+        cases += [("k=16 min_norm", random_grasp(16, seed=16), "min_norm", False, 116)]
     print(f"\n== fast path: median / p99 over {runs} runs of {T} ticks each (each figure the "
           f"median of the runs' medians / p99s); code generated in {workdir}")
     peers_of: dict[tuple, tuple] = {}
@@ -501,15 +503,19 @@ def fast_path(T: int, runs: int, ks: list[int], batch_ticks: int) -> None:
 
     # -- batch throughput at k = 4 ------------------------------------------------------
     g = random_grasp(4, seed=4)
-    problem = ForceProblem.from_grasp(g, "track", squeeze=SQUEEZE)
     W = np.array(trajectory(g, batch_ticks, 104))
-    alloc = ForceAllocator(problem, "fast")
-    rates = []
-    for _ in range(runs):
-        batch = alloc.solve_many(g.G, W)
-        assert batch.solved.all()
-        rates.append(batch_ticks / batch.elapsed)
-    rate = float(np.median(rates))
+    batch_rates = {}
+    for objective in ("track", "min_norm"):
+        problem = ForceProblem.from_grasp(g, objective, **({"squeeze": SQUEEZE}
+                                                           if objective == "track" else {}))
+        alloc = ForceAllocator(problem, "fast")
+        rates = []
+        for _ in range(runs):
+            batch = alloc.solve_many(g.G, W)
+            assert batch.solved.all()
+            rates.append(batch_ticks / batch.elapsed)
+        batch_rates[objective] = float(np.median(rates))
+    rate = batch_rates["track"]
     cg = peers_of.get((g4.G.tobytes(), "track"), (None,))[0] if 4 in ks else None
     peer_rate = None
     if cg is not None:
@@ -525,6 +531,7 @@ def fast_path(T: int, runs: int, ks: list[int], batch_ticks: int) -> None:
           f"{rate:,.0f} solves/s (median of {runs} runs; target >= 200,000)"
           + (f"; CVXPYgen + QOCOGEN in a Python loop {peer_rate:,.0f} solves/s "
              f"({rate / peer_rate:.1f}x)" if peer_rate else ""))
+    print(f"   min_norm: fast solve_many {batch_rates['min_norm']:,.0f} solves/s")
 
     # -- targets ------------------------------------------------------------------------
     print("\n== targets (k = 4: median <= 10 us, p99 <= 25 us, from Python, checks included)")
@@ -534,9 +541,11 @@ def fast_path(T: int, runs: int, ks: list[int], batch_ticks: int) -> None:
             ok = t.median <= 10e-6 and t.p99 <= 25e-6
             print(f"  {label:<24} median {t.median * 1e6:6.1f} us, p99 {t.p99 * 1e6:6.1f} us: "
                   f"{'MET' if ok else 'NOT MET'}")
-    if "k=4 track" in results and "k=16 track" in results:
-        r = results["k=16 track"]["fast"].median / results["k=4 track"]["fast"].median
-        print(f"  t(16)/t(4) = {r:.2f} (target <= 3): {'MET' if r <= 3 else 'NOT MET'}")
+    for obj in ("track", "min_norm"):
+        if f"k=4 {obj}" in results and f"k=16 {obj}" in results:
+            r = results[f"k=16 {obj}"]["fast"].median / results[f"k=4 {obj}"]["fast"].median
+            print(f"  t(16)/t(4) {obj} = {r:.2f} (target <= 3): "
+                  f"{'MET' if r <= 3 else 'NOT MET'}")
     print(f"  batch {rate:,.0f} solves/s (target >= 200,000): "
           f"{'MET' if rate >= 2e5 else 'NOT MET'}")
 
