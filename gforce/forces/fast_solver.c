@@ -1209,6 +1209,41 @@ static void kkt_solve(const gf_dims *D, const gf_data *X, gf_work *W, int ident,
 }
 
 
+/* ---- small Cholesky factorisations (stage 0, stage 1, track's reference) ---------- */
+
+/* M (p x p, lower triangle read) := its Cholesky factor L in place; 0 unless every pivot
+ * exceeds rel (1 + |M_ii|) (numerically positive definite) */
+static int chol_factor(double *M, int p, double rel) {
+    int i, j, l;
+    for (i = 0; i < p; ++i)
+        for (j = 0; j <= i; ++j) {
+            double t = M[i * p + j];
+            for (l = 0; l < j; ++l) t -= M[i * p + l] * M[j * p + l];
+            if (i == j) {
+                if (!(t > rel * (1.0 + fabs(M[i * p + i])))) return 0;
+                M[i * p + i] = sqrt(t);
+            } else {
+                M[i * p + j] = t / M[j * p + j];
+            }
+        }
+    return 1;
+}
+
+/* y := (L L')^-1 y */
+static void chol_solve(const double *L, int p, double *y) {
+    int i, l;
+    for (i = 0; i < p; ++i) {
+        double t = y[i];
+        for (l = 0; l < i; ++l) t -= L[i * p + l] * y[l];
+        y[i] = t / L[i * p + i];
+    }
+    for (i = p - 1; i >= 0; --i) {
+        double t = y[i];
+        for (l = i + 1; l < p; ++l) t -= L[l * p + i] * y[l];
+        y[i] = t / L[i * p + i];
+    }
+}
+
 /* ---- stage 0: the equality-constrained optimum ------------------------------------ */
 
 /* With P positive definite (no auxiliary variable), the minimiser of 1/2 x'Px + q'x
@@ -1242,19 +1277,7 @@ static int interior_optimum(const gf_dims *D, const gf_data *X, gf_work *W, cons
             M[i * p + j] = t;
         }
     }
-    for (i = 0; i < p; ++i) {
-        for (j = 0; j <= i; ++j) {
-            double t = M[i * p + j];
-            int l;
-            for (l = 0; l < j; ++l) t -= M[i * p + l] * M[j * p + l];
-            if (i == j) {
-                if (!(t > 1e-13 * (1.0 + M[i * p + i]))) return 0;   /* E rank-deficient */
-                M[i * p + i] = sqrt(t);
-            } else {
-                M[i * p + j] = t / M[j * p + j];
-            }
-        }
-    }
+    if (!chol_factor(M, p, 1e-13)) return 0;        /* E rank-deficient */
     /* y from M y = -(bE + E P^-1 q), then x; one refinement step on E x = bE */
     for (i = 0; i < p; ++i) {
         const double *ei = X->E + i * n;
@@ -1264,18 +1287,7 @@ static int interior_optimum(const gf_dims *D, const gf_data *X, gf_work *W, cons
     }
     for (c = 0; c < nv; ++c) x[c] = 0.0;
     for (pass = 0; pass < 2; ++pass) {
-        for (i = 0; i < p; ++i) {           /* y := M^-1 y (two triangular solves) */
-            double t = y[i];
-            int l;
-            for (l = 0; l < i; ++l) t -= M[i * p + l] * y[l];
-            y[i] = t / M[i * p + i];
-        }
-        for (i = p - 1; i >= 0; --i) {
-            double t = y[i];
-            int l;
-            for (l = i + 1; l < p; ++l) t -= M[l * p + i] * y[l];
-            y[i] = t / M[i * p + i];
-        }
+        chol_solve(M, p, y);
         if (pass == 0) {
             for (c = 0; c < n; ++c) x[c] = X->q[c];
             for (i = 0; i < p; ++i) {
@@ -1550,30 +1562,8 @@ static int active_set_newton(const gf_dims *D, const gf_data *X, gf_work *W, con
             }
         }
         /* Cholesky of S (positive definite at a nondegenerate optimum) and dy */
-        for (i = 0; i < p; ++i)
-            for (j = 0; j <= i; ++j) {
-                double t = Sm[i * p + j];
-                int l;
-                for (l = 0; l < j; ++l) t -= Sm[i * p + l] * Sm[j * p + l];
-                if (i == j) {
-                    if (!(t > 1e-14 * (1.0 + fabs(Sm[i * p + i])))) DECLINE(3);
-                    Sm[i * p + i] = sqrt(t);
-                } else {
-                    Sm[i * p + j] = t / Sm[j * p + j];
-                }
-            }
-        for (i = 0; i < p; ++i) {
-            double t = dy[i];
-            int l;
-            for (l = 0; l < i; ++l) t -= Sm[i * p + l] * dy[l];
-            dy[i] = t / Sm[i * p + i];
-        }
-        for (i = p - 1; i >= 0; --i) {
-            double t = dy[i];
-            int l;
-            for (l = i + 1; l < p; ++l) t -= Sm[l * p + i] * dy[l];
-            dy[i] = t / Sm[i * p + i];
-        }
+        if (!chol_factor(Sm, p, 1e-14)) DECLINE(3);
+        chol_solve(Sm, p, dy);
         /* [dx_c; dg_c] = -K_c^-1 (r_c + [E_c'dy; 0]) = -(Xc[:, p] + Xc[:, :p] dy) */
         for (c = 0; c < K; ++c) {
             const double *Xc = KX + 16 * K + 4 * (p + 1) * c;
@@ -2078,7 +2068,7 @@ int gf_fast_track_ref(const int *st, const double *cc, double *data, double *wor
                       double *xref) {
     gf_dims D;
     gf_data X;
-    int d, n, i, j, l;
+    int d, n, i, j;
     double *A = work, *u;
     dims_of(st, &D);
     data_of(&D, data, &X);
@@ -2086,28 +2076,9 @@ int gf_fast_track_ref(const int *st, const double *cc, double *data, double *wor
     u = A + d * d;
     for (i = 0; i < d; ++i)
         for (j = 0; j <= i; ++j) A[i * d + j] = dot(X.E + i * n, X.E + j * n, n);
-    for (i = 0; i < d; ++i) {
-        for (j = 0; j <= i; ++j) {
-            double s = A[i * d + j];
-            for (l = 0; l < j; ++l) s -= A[i * d + l] * A[j * d + l];
-            if (i == j) {
-                if (!(s > 1e-13 * (1.0 + A[i * d + i]))) return 0;
-                A[i * d + i] = sqrt(s);
-            } else {
-                A[i * d + j] = s / A[j * d + j];
-            }
-        }
-    }
-    for (i = 0; i < d; ++i) {
-        double s = X.bE[i];
-        for (l = 0; l < i; ++l) s -= A[i * d + l] * u[l];
-        u[i] = s / A[i * d + i];
-    }
-    for (i = d - 1; i >= 0; --i) {
-        double s = u[i];
-        for (l = i + 1; l < d; ++l) s -= A[l * d + i] * u[l];
-        u[i] = s / A[i * d + i];
-    }
+    if (!chol_factor(A, d, 1e-13)) return 0;
+    for (i = 0; i < d; ++i) u[i] = X.bE[i];
+    chol_solve(A, d, u);
     for (j = 0; j < n; ++j) {
         double s = cc[2 + j];
         for (i = 0; i < d; ++i) s += X.E[i * n + j] * u[i];
