@@ -128,7 +128,10 @@ _C_FILE = "codegen_solver.c"
 
 @functools.cache
 def _c_body() -> str:
-    return resources.files(__package__).joinpath(_C_FILE).read_text(encoding="utf-8")
+    """The shared cone kernels (:data:`gforce.forces.fast.SOC_KERNELS`), then the solver."""
+    files = resources.files(__package__)
+    return "".join(files.joinpath(f).read_text(encoding="utf-8")
+                   for f in ("soc_kernels.c", _C_FILE))
 
 
 def c_source(n: int, n_eq: int, blocks: tuple[tuple[str, int], ...]) -> str:

@@ -12,6 +12,8 @@
  * Every dimension is a compile-time constant (the header generated before this text);
  * sparsity (block-diagonal cones, diagonal P) is found at run time from exact zeros.
  * The workspace is owned by the caller, so the code is reentrant.
+ * The second-order-cone kernels (soc_nt, soc_apply_w, soc_jordan_div, soc_max_step) are
+ * in soc_kernels.c, which c_source() places before this file.
  *
  * Data layout (one buffer, row-major): P (N x N), q (N), A (NP x N), b (NP), G (M x N), h (M).
  * Output buffer: x (N), y (NP), z (M), s (M), info (8).
@@ -117,17 +119,7 @@ static void apply_w(const gf_work *w, const double *v, double *y, int inv) {
             if (inv) for (i = 0; i < q; ++i) y[r0 + i] = v[r0 + i] / wb[i];
             else for (i = 0; i < q; ++i) y[r0 + i] = v[r0 + i] * wb[i];
         } else {
-            double a = wb[0], e = w->eta[j], qv = 0.0, v0 = v[r0], c;
-            for (i = 1; i < q; ++i) qv += wb[i] * v[r0 + i];
-            if (inv) {
-                y[r0] = (a * v0 - qv) / e;
-                c = -v0 + qv / (1.0 + a);
-                for (i = 1; i < q; ++i) y[r0 + i] = (v[r0 + i] + c * wb[i]) / e;
-            } else {
-                y[r0] = e * (a * v0 + qv);
-                c = v0 + qv / (1.0 + a);
-                for (i = 1; i < q; ++i) y[r0 + i] = e * (v[r0 + i] + c * wb[i]);
-            }
+            soc_apply_w(wb, w->eta[j], v + r0, y + r0, q, inv);
         }
     }
 }
@@ -142,29 +134,9 @@ static int nt_scaling(gf_work *w, const double *s, const double *z) {
                 if (!(s[r0 + i] > 0.0) || !(z[r0 + i] > 0.0)) return 0;
                 w->wv[r0 + i] = sqrt(s[r0 + i] / z[r0 + i]);
             }
-        } else {
-            double s1 = sqrt(dot(s + r0 + 1, s + r0 + 1, q - 1));
-            double z1 = sqrt(dot(z + r0 + 1, z + r0 + 1, q - 1));
-            double sr = (s[r0] - s1) * (s[r0] + s1), zr = (z[r0] - z1) * (z[r0] + z1);
-            double sn, zn, sz = 0.0, g;
-            if (!(sr > 0.0) || !(zr > 0.0) || !(s[r0] > 0.0) || !(z[r0] > 0.0)) return 0;
-            sn = sqrt(sr);
-            zn = sqrt(zr);
-            for (i = 0; i < q; ++i) sz += s[r0 + i] * z[r0 + i];
-            sz /= sn * zn;
-            g = sqrt(0.5 * (1.0 + sz));
-            w->wv[r0] = (s[r0] / sn + z[r0] / zn) / (2.0 * g);
-            for (i = 1; i < q; ++i) w->wv[r0 + i] = (s[r0 + i] / sn - z[r0 + i] / zn) / (2.0 * g);
-            w->eta[j] = sqrt(sn / zn);
-            /* lam = W z in closed form; its J-norm^2 is sn zn exactly */
-            {
-                double c = sqrt(sn * zn), s0 = s[r0] / sn, z0 = z[r0] / zn;
-                double f = c / (s0 + z0 + 2.0 * g);
-                w->lam[r0] = g * c;
-                for (i = 1; i < q; ++i)
-                    w->lam[r0 + i] = f * ((g + z0) * s[r0 + i] / sn + (g + s0) * z[r0 + i] / zn);
-                w->lamdet[j] = sn * zn;
-            }
+        } else if (!soc_nt(s + r0, z + r0, q, w->wv + r0, w->eta + j, w->lam + r0,
+                           w->lamdet + j)) {
+            return 0;
         }
     }
     for (j = 0; j < GF_NB; ++j) {
@@ -184,11 +156,7 @@ static void jordan_div(const gf_work *w, const double *v, double *u) {
         if (GF_BLK_KIND[j] == 0) {
             for (i = 0; i < q; ++i) u[r0 + i] = v[r0 + i] / lam[r0 + i];
         } else {
-            double l0 = lam[r0], det = w->lamdet[j], u0;
-            double lv = dot(lam + r0 + 1, v + r0 + 1, q - 1);
-            u0 = (l0 * v[r0] - lv) / det;
-            u[r0] = u0;
-            for (i = 1; i < q; ++i) u[r0 + i] = (v[r0 + i] - u0 * lam[r0 + i]) / l0;
+            soc_jordan_div(lam + r0, w->lamdet[j], v + r0, u + r0, q);
         }
     }
 }
@@ -222,36 +190,8 @@ static double max_step(const double *u, const double *d, double amax) {
                     if (t < a) a = t;
                 }
         } else {
-            /* f(t) = qa t^2 + 2 qb t + qc with qc > 0: its first positive root */
-            double u1 = sqrt(dot(u + r0 + 1, u + r0 + 1, q - 1));
-            double qa = d[r0] * d[r0], qb = u[r0] * d[r0], qc = (u[r0] - u1) * (u[r0] + u1);
-            double disc, rt, qq, t;
-            for (i = 1; i < q; ++i) {
-                qa -= d[r0 + i] * d[r0 + i];
-                qb -= u[r0 + i] * d[r0 + i];
-            }
-            if (d[r0] < 0.0) {
-                t = -u[r0] / d[r0];
-                if (t < a) a = t;
-            }
-            if (!(qc > 0.0)) return 0.0;
-            if (qa == 0.0) {
-                if (qb < 0.0) {
-                    t = -qc / (2.0 * qb);
-                    if (t < a) a = t;
-                }
-                continue;
-            }
-            disc = qb * qb - qa * qc;
-            if (disc < 0.0) continue;
-            rt = sqrt(disc);
-            qq = (qb >= 0.0) ? -(qb + rt) : (-qb + rt);
-            t = qq / qa;
-            if (t > 0.0 && t < a) a = t;
-            if (qq != 0.0) {
-                t = qc / qq;
-                if (t > 0.0 && t < a) a = t;
-            }
+            a = soc_max_step(u + r0, d + r0, a, q);
+            if (a < 0.0) return 0.0;
         }
     }
     return a;

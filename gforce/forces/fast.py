@@ -101,6 +101,8 @@ __all__ = ["ABI_VERSION", "BACKEND", "FastBackend", "FastStructure", "library",
 #: Version of the C interface (``gf_fast_abi``); part of the cache key.
 ABI_VERSION = 2
 _C_FILE = "fast_solver.c"
+#: The second-order-cone kernels shared with the codegen backend (package data, prepended).
+SOC_KERNELS = "soc_kernels.c"
 _COMPONENT = "fast"
 _LIB = "libgforce_fast.so"
 _STATUS = {1: "solved", 2: "primal_infeasible", 3: "max_iterations", 4: "numerical_error",
@@ -120,7 +122,9 @@ _P = ctypes.c_void_p
 
 @functools.cache
 def _source() -> str:
-    return resources.files(__package__).joinpath(_C_FILE).read_text(encoding="utf-8")
+    """The solver's C source: the shared cone kernels, then ``fast_solver.c``."""
+    files = resources.files(__package__)
+    return "".join(files.joinpath(f).read_text(encoding="utf-8") for f in (SOC_KERNELS, _C_FILE))
 
 
 class _Lib:

@@ -28,6 +28,9 @@
  * Structure (int array st), constant coefficients (double array cst), per-tick data
  * (double array data) and the workspace are owned by the caller: the code is
  * reentrant, and one compiled library serves every problem structure.
+ *
+ * The second-order-cone kernels (soc_nt, soc_apply_w, soc_jordan_div, soc_max_step) are
+ * in soc_kernels.c, prepended to this file before it is compiled.
  */
 #include <math.h>
 #include <string.h>
@@ -502,29 +505,12 @@ static void atmul(const gf_dims *D, const gf_data *X, const double *coef, const 
                          : (kind = 0, q = 1, r0 = (D)->ml + j - (D)->nb)),            \
             1)
 
-/* y = W v or W^-1 v on one second-order cone of size q (scaling point wb, eta e) */
-GF_INLINE void apply_w_soc_n(const double *wb, double e, const double *v, double *y,
-                             const int q, int inv) {
-    double a = wb[0], qv = 0.0, v0 = v[0], c;
-    int i;
-    for (i = 1; i < q; ++i) qv += wb[i] * v[i];
-    if (inv) {
-        y[0] = (a * v0 - qv) / e;
-        c = -v0 + qv / (1.0 + a);
-        for (i = 1; i < q; ++i) y[i] = (v[i] + c * wb[i]) / e;
-    } else {
-        y[0] = e * (a * v0 + qv);
-        c = v0 + qv / (1.0 + a);
-        for (i = 1; i < q; ++i) y[i] = e * (v[i] + c * wb[i]);
-    }
-}
-
 /* y = W v (inv = 0) or W^-1 v (inv = 1) */
 static void apply_w(const gf_dims *D, const gf_work *W, const double *v, double *y, int inv) {
     int j, i, kind, r0, q;
     if (D->u3) {
         for (j = 0; j < D->k; ++j)
-            apply_w_soc_n(W->wv + 3 * j, W->eta[j], v + 3 * j, y + 3 * j, 3, inv);
+            soc_apply_w(W->wv + 3 * j, W->eta[j], v + 3 * j, y + 3 * j, 3, inv);
         return;
     }
     FOR_BLOCKS(D, j, kind, r0, q) {
@@ -533,35 +519,9 @@ static void apply_w(const gf_dims *D, const gf_work *W, const double *v, double 
             if (inv) for (i = 0; i < q; ++i) y[r0 + i] = v[r0 + i] / wb[i];
             else for (i = 0; i < q; ++i) y[r0 + i] = v[r0 + i] * wb[i];
         } else {
-            GF_SIZES(q, apply_w_soc_n(wb, W->eta[j], v + r0, y + r0, n_, inv));
+            GF_SIZES(q, soc_apply_w(wb, W->eta[j], v + r0, y + r0, n_, inv));
         }
     }
-}
-
-/* NT scaling of one second-order cone of size q at rows r0 (block j); 0 if not interior */
-GF_INLINE int nt_soc_n(gf_work *W, const double *s, const double *z, int r0, int j, const int q) {
-    int i;
-    double s1 = sqrt(dot(s + r0 + 1, s + r0 + 1, q - 1));
-    double z1 = sqrt(dot(z + r0 + 1, z + r0 + 1, q - 1));
-    double sr = (s[r0] - s1) * (s[r0] + s1), zr = (z[r0] - z1) * (z[r0] + z1);
-    double sn, zn, sz, g, c, s0, z0, f;
-    if (!(sr > 0.0) || !(zr > 0.0) || !(s[r0] > 0.0) || !(z[r0] > 0.0)) return 0;
-    sn = sqrt(sr);
-    zn = sqrt(zr);
-    sz = dot(s + r0, z + r0, q) / (sn * zn);
-    g = sqrt(0.5 * (1.0 + sz));
-    W->wv[r0] = (s[r0] / sn + z[r0] / zn) / (2.0 * g);
-    for (i = 1; i < q; ++i) W->wv[r0 + i] = (s[r0 + i] / sn - z[r0 + i] / zn) / (2.0 * g);
-    W->eta[j] = sqrt(sn / zn);
-    c = sqrt(sn * zn);
-    s0 = s[r0] / sn;
-    z0 = z[r0] / zn;
-    f = c / (s0 + z0 + 2.0 * g);
-    W->lam[r0] = g * c;
-    for (i = 1; i < q; ++i)
-        W->lam[r0 + i] = f * ((g + z0) * s[r0 + i] / sn + (g + s0) * z[r0 + i] / zn);
-    W->lamdet[j] = sn * zn;
-    return 1;
 }
 
 /* Nesterov-Todd scaling at interior (s, z); lam = W z.  0 if not interior. */
@@ -570,7 +530,9 @@ static int nt_scaling(const gf_dims *D, gf_work *W) {
     const double *s = W->s, *z = W->z;
     if (D->u3) {
         for (j = 0; j < D->k; ++j)
-            if (!nt_soc_n(W, s, z, 3 * j, j, 3)) return 0;
+            if (!soc_nt(s + 3 * j, z + 3 * j, 3, W->wv + 3 * j, W->eta + j, W->lam + 3 * j,
+                        W->lamdet + j))
+                return 0;
         return 1;
     }
     FOR_BLOCKS(D, j, kind, r0, q) {
@@ -580,7 +542,8 @@ static int nt_scaling(const gf_dims *D, gf_work *W) {
                 W->wv[r0 + i] = sqrt(s[r0 + i] / z[r0 + i]);
                 W->lam[r0 + i] = sqrt(s[r0 + i] * z[r0 + i]);
             }
-        } else if (!nt_soc_n(W, s, z, r0, j, q)) {
+        } else if (!soc_nt(s + r0, z + r0, q, W->wv + r0, W->eta + j, W->lam + r0,
+                           W->lamdet + j)) {
             return 0;
         }
     }
@@ -588,27 +551,19 @@ static int nt_scaling(const gf_dims *D, gf_work *W) {
 }
 
 /* u = lam \ v (Jordan division) */
-GF_INLINE void jordan_div_soc_n(const double *lam, double det, const double *v, double *u,
-                                 const int q) {
-    int i;
-    double l0 = lam[0], u0 = (l0 * v[0] - dot(lam + 1, v + 1, q - 1)) / det;
-    u[0] = u0;
-    for (i = 1; i < q; ++i) u[i] = (v[i] - u0 * lam[i]) / l0;
-}
-
 static void jordan_div(const gf_dims *D, const gf_work *W, const double *v, double *u) {
     int j, i, kind, r0, q;
     const double *lam = W->lam;
     if (D->u3) {
         for (j = 0; j < D->k; ++j)
-            jordan_div_soc_n(lam + 3 * j, W->lamdet[j], v + 3 * j, u + 3 * j, 3);
+            soc_jordan_div(lam + 3 * j, W->lamdet[j], v + 3 * j, u + 3 * j, 3);
         return;
     }
     FOR_BLOCKS(D, j, kind, r0, q) {
         if (kind == 0) {
             for (i = 0; i < q; ++i) u[r0 + i] = v[r0 + i] / lam[r0 + i];
         } else {
-            jordan_div_soc_n(lam + r0, W->lamdet[j], v + r0, u + r0, q);
+            soc_jordan_div(lam + r0, W->lamdet[j], v + r0, u + r0, q);
         }
     }
 }
@@ -635,49 +590,13 @@ static void jordan_prod(const gf_dims *D, const double *u, const double *v, doub
     }
 }
 
-/* the largest step along d (at most a) in one second-order cone of size q at u (interior);
- * -1 if u is not interior */
-GF_INLINE double max_step_soc_n(const double *u, const double *d, double a, const int q) {
-    int i;
-    double u1 = sqrt(dot(u + 1, u + 1, q - 1));
-    double qa = d[0] * d[0], qb = u[0] * d[0], qc = (u[0] - u1) * (u[0] + u1);
-    double disc, rt, qq, t;
-    for (i = 1; i < q; ++i) {
-        qa -= d[i] * d[i];
-        qb -= u[i] * d[i];
-    }
-    if (d[0] < 0.0) {
-        t = -u[0] / d[0];
-        if (t < a) a = t;
-    }
-    if (!(qc > 0.0)) return -1.0;
-    if (qa == 0.0) {
-        if (qb < 0.0) {
-            t = -qc / (2.0 * qb);
-            if (t < a) a = t;
-        }
-        return a;
-    }
-    disc = qb * qb - qa * qc;
-    if (disc < 0.0) return a;
-    rt = sqrt(disc);
-    qq = (qb >= 0.0) ? -(qb + rt) : (-qb + rt);
-    t = qq / qa;
-    if (t > 0.0 && t < a) a = t;
-    if (qq != 0.0) {
-        t = qc / qq;
-        if (t > 0.0 && t < a) a = t;
-    }
-    return a;
-}
-
 /* largest a in (0, amax] with u + a d in K (u interior) */
 static double max_step(const gf_dims *D, const double *u, const double *d, double amax) {
     int j, i, kind, r0, q;
     double a = amax;
     if (D->u3) {
         for (j = 0; j < 3 * D->k; j += 3) {
-            a = max_step_soc_n(u + j, d + j, a, 3);
+            a = soc_max_step(u + j, d + j, a, 3);
             if (a < 0.0) return 0.0;
         }
         return a;
@@ -690,7 +609,7 @@ static double max_step(const gf_dims *D, const double *u, const double *d, doubl
                     if (t < a) a = t;
                 }
         } else {
-            a = max_step_soc_n(u + r0, d + r0, a, q);
+            a = soc_max_step(u + r0, d + r0, a, q);
             if (a < 0.0) return 0.0;
         }
     }
