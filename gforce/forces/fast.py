@@ -387,6 +387,7 @@ class FastBackend(Backend):
         self._negw = -problem.weights
         self._aux = S.nv > n
         self._info_at = S.nv + S.p + 2 * S.mc
+        self._it_at = self._info_at + 1
         # torque rows: +J^T (tau_max) and -J^T (tau_min) in the global rows, in layout order
         self._jp = self._jm = None
         gpos = {row: i for i, row in enumerate(S.g_rows)}
@@ -414,12 +415,13 @@ class FastBackend(Backend):
         self._shape_G, self._shape_w, self._shape_x = (d, n), (d,), (n,)
         self._q = S.q[:n]
         self._xr_at = 8 + self._k
+        # what a fused tick's lazy fields need besides its numbers (see _fused_field)
+        self._lazy_meta = (self._xr_at, n, problem.G_full_row_rank, self._track)
         self._flags = -1.0
         self._warm_set: bool | None = None   # the warm flag the settings hold (fused path)
         self._out = S.out
         self._tol = None
         self._zeros_m = np.zeros(m)
-        self._frr = problem.G_full_row_rank
         self._check_mapping()
 
     # -- per-tick data -----------------------------------------------------------------
@@ -562,7 +564,7 @@ class FastBackend(Backend):
             self._write_torque_rows(J, tau)
         self._w[...] = w
         flags = 0.0
-        xr = None
+        xr = None          # a given x_ref's copy (track's default reference comes from C)
         if self._track:
             if x_ref is None:
                 flags = 1.0
@@ -592,22 +594,14 @@ class FastBackend(Backend):
                 self._G_key = None      # not finite: the ordinary path names the argument
             return None
         self._last_ok = code == 1
-        # one copy holds the tick's results: res, worst, tol, margins, xref, x, w (C side)
+        # one copy holds the tick's results: res, worst, tol, margins, xref, x, w (C side);
+        # x is a view into it, the rest is read from it on first access (_fused_field)
         R = self.structure.chk.copy()
-        r = R[:8].tolist()
-        a = self._xr_at
-        n = self._n
-        if flags:
-            xr = R[a:a + n]
-        tick = TickData(self._G_copy, R[a + 2 * n:], J, None, xr, tau, None,
-                        self._frr, None)
-        return ForceSolution._make(
-            R[a + n:a + 2 * n], R[8:a],
-            {"wrench": r[0], "range": r[1], "cone": r[2], "normal": r[3], "torque": r[4],
-             "budget": r[5]},
-            int(self._out[self._info_at + 1]), t1 - t0, clock() - t_start, "fast",
-            _STATUS[code], r[7], float(self._out[n]) if self._aux else None, self.problem,
-            tick)
+        a = self._xr_at + self._n
+        return ForceSolution._make_lazy(
+            R[a:a + self._n], int(self._out.item(self._it_at)), t1 - t0, clock() - t_start,
+            "fast", _STATUS[code], self._out.item(self._n) if self._aux else None,
+            self.problem, (_fused_field, R, self._lazy_meta, self._G_copy, J, tau, xr))
 
     def solve_many(self, G: np.ndarray, W: np.ndarray, check_tol: float
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -653,6 +647,32 @@ class FastBackend(Backend):
         zeta[S.perm] = out[nv + pe:nv + pe + mc]
         q, A_data, b = lay.fill(tick)
         return farkas_parts(zeta, b, lay.wrench_rows, lay.row_contact, self.problem.k)
+
+
+def _fused_field(name: str, R: np.ndarray, meta: tuple, G: np.ndarray, J: np.ndarray,
+                 tau: np.ndarray, xr: np.ndarray | None) -> Any:
+    """A lazy field of a fused tick's :class:`ForceSolution` (``_make_lazy``).
+
+    ``R`` is the tick's copy of the C check's output: residuals (6), worst,
+    tolerance, cone margins (k), the reference x_ref (n), x (n), w (d);
+    ``meta`` = (offset of x_ref, n, G full row rank, track); ``G``, ``J``,
+    ``tau`` the tick's private arrays, ``xr`` a given x_ref's copy (None: track's
+    default reference, in ``R``).
+    """
+    if name == "residuals":
+        r = R[:6].tolist()
+        return {"wrench": r[0], "range": r[1], "cone": r[2], "normal": r[3], "torque": r[4],
+                "budget": r[5]}
+    if name == "tolerance":
+        return R.item(7)
+    a, n, frr, track = meta
+    if name == "cone_margins":
+        return R[8:a]
+    if name == "tick":
+        if track and xr is None:
+            xr = R[a:a + n]
+        return TickData(G, R[a + 2 * n:], J, None, xr, tau, None, frr, None)
+    raise AttributeError(name)
 
 
 BACKEND = FastBackend

@@ -22,6 +22,9 @@ from ..errors import SolverError
 
 __all__ = ["ForceSolution"]
 
+#: The fields a solution of :meth:`ForceSolution._make_lazy` computes on first access.
+_LAZY_FIELDS = frozenset(("cone_margins", "residuals", "tolerance", "tick"))
+
 
 @dataclass(frozen=True, eq=False)
 class ForceSolution:
@@ -60,7 +63,10 @@ class ForceSolution:
         private copies, not the caller's arrays (``G``, ``J_h`` read-only).
 
     ``objective``, ``internal`` and ``tau`` are computed on first access
-    (they cost a few us each, which a 1 kHz loop need not pay if unused).
+    (they cost a few us each, which a 1 kHz loop need not pay if unused); so may
+    be ``cone_margins``, ``residuals``, ``tolerance`` and ``tick`` of a solution
+    from a backend's one-call tick (:meth:`_make_lazy`), from numbers it saved
+    at the solve.
     They use only the solution's own data, so a solution is self-contained:
     a controller may overwrite its ``G``, ``w``, ``J_h``, ``x_ref`` and
     ``tau0`` buffers in place after the solve without changing any of them.
@@ -78,7 +84,8 @@ class ForceSolution:
     tolerance: float
     aux: float | None = field(default=None, repr=False)
     problem: Any = field(default=None, repr=False)
-    tick: Any = field(default=None, repr=False)
+    # a default factory leaves no class attribute, so a lazy ``tick`` reaches __getattr__
+    tick: Any = field(default_factory=lambda: None, repr=False)
 
     @classmethod
     def _make(cls, x: np.ndarray, cone_margins: np.ndarray, residuals: dict[str, float],
@@ -94,6 +101,30 @@ class ForceSolution:
             backend=backend, solver_status=solver_status, tolerance=tolerance, aux=aux,
             problem=problem, tick=tick)
         return self
+
+    @classmethod
+    def _make_lazy(cls, x: np.ndarray, iterations: int, solve_time: float, total_time: float,
+                   backend: str, solver_status: Any, aux: float | None, problem: Any,
+                   lazy: tuple) -> ForceSolution:
+        """An optimal solution whose ``cone_margins``, ``residuals``, ``tolerance`` and
+        ``tick`` are computed on first access by ``lazy[0](name, *lazy[1:])`` (a
+        module-level function of numbers the tick saved, so the solution stays
+        self-contained) and then kept.  The per-tick path of a one-call backend."""
+        self = object.__new__(cls)
+        self.__dict__.update(
+            x=x, status="optimal", iterations=iterations, solve_time=solve_time,
+            total_time=total_time, backend=backend, solver_status=solver_status, aux=aux,
+            problem=problem, _lazy=lazy)
+        return self
+
+    def __getattr__(self, name: str) -> Any:
+        """A lazy field of :meth:`_make_lazy` (computed once, then an ordinary attribute)."""
+        d = self.__dict__
+        lazy = d.get("_lazy")
+        if lazy is None or name not in _LAZY_FIELDS:
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+        value = d[name] = lazy[0](name, *lazy[1:])
+        return value
 
     @cached_property
     def objective(self) -> float:

@@ -1,0 +1,129 @@
+"""The fused per-tick path's :class:`ForceSolution` (``ForceSolution._make_lazy``): its
+lazily read fields (``cone_margins``, ``residuals``, ``tolerance``, ``tick``) are those
+of the tick it solved -- the same values as the ordinary path's solution, whatever the
+later ticks and the caller's buffers do -- and the object behaves as any solution
+(``repr``, ``dataclasses``, ``copy``, ``pickle``, ``check``, unknown attributes)."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import pickle
+
+import numpy as np
+import pytest
+
+from gforce.errors import SolverError
+from gforce.forces import ForceAllocator, ForceProblem, ForceSolution
+from gforce.grasp import Grasp
+
+fast = pytest.importorskip("gforce.forces.fast")
+if not fast.library_available():       # pragma: no cover - no compiler and nothing cached
+    pytest.skip("the fast backend's library cannot be built here", allow_module_level=True)
+
+LAZY = ("cone_margins", "residuals", "tolerance", "tick")
+
+
+def _grasp(k: int = 4, seed: int = 4) -> Grasp:
+    rng = np.random.default_rng(seed)
+    while True:
+        P = rng.normal(size=(k, 3))
+        P /= np.linalg.norm(P, axis=1)[:, None]
+        g = Grasp.from_contacts(P, P, "point", mu=0.8)
+        if np.linalg.matrix_rank(g.G) == 6:
+            return g
+
+
+def _wrenches(g: Grasp, T: int, seed: int = 1) -> np.ndarray:
+    """Wrenches of interior forces (normal components 2..4 N, small tangential)."""
+    rng = np.random.default_rng(seed)
+    X = np.zeros((T, g.n))
+    X[:, 2::3] = rng.uniform(2.0, 4.0, (T, g.n // 3))
+    X[:, 0::3] = rng.uniform(-0.5, 0.5, (T, g.n // 3))
+    X[:, 1::3] = rng.uniform(-0.5, 0.5, (T, g.n // 3))
+    return X @ g.G.T
+
+
+def _fused_solutions(objective: str, x_ref: bool = False):
+    g = _grasp()
+    kw = {"track": {"squeeze": 1.5}, "max_margin": {"budget": 40.0}}.get(objective, {})
+    p = ForceProblem.from_grasp(g, objective, **kw)
+    a = ForceAllocator(p, "fast")
+    calls = []
+    fused = a._fused
+    a._fused = lambda *args: calls.append(fused(*args)) or calls[-1]
+    G = g.G.copy()
+    w = np.empty(6)
+    xr = np.empty(g.n)
+    sols, ticks = [], []
+    for t, wt in enumerate(_wrenches(g, 12)):
+        w[:] = wt                               # the caller's buffers, reused every tick
+        xr[:] = np.linalg.pinv(g.G) @ wt + 0.1 * t
+        G[:] = g.G * (1 + 1e-3 * t)             # G new every tick
+        s = a.solve(G, w, x_ref=xr if x_ref else None)
+        assert calls[-1] is s, "the fused path did not answer the tick"
+        sols.append(s)
+        ticks.append(p.tick(G, w, None, xr if x_ref else None))
+    return p, sols, ticks
+
+
+@pytest.mark.parametrize("objective,x_ref", [("track", False), ("track", True),
+                                             ("min_norm", False), ("max_margin", False)])
+def test_lazy_fields_are_those_of_their_own_tick(objective, x_ref):
+    p, sols, ticks = _fused_solutions(objective, x_ref)
+    G_last = sols[-1].tick.G
+    for s, tick in zip(sols, ticks, strict=True):      # read after all the ticks ran
+        assert type(s) is ForceSolution
+        assert np.array_equal(s.tick.G, tick.G) and np.array_equal(s.tick.w, tick.w)
+        assert s.tick.G is not G_last or s is sols[-1]
+        if objective == "track":
+            assert np.allclose(s.tick.x_ref, tick.x_ref, atol=1e-12)
+        else:
+            assert s.tick.x_ref is None
+        assert np.array_equal(s.tick.J_h, tick.J_h) and np.array_equal(s.tick.tau0, tick.tau0)
+        assert s.residuals == pytest.approx(p.violations(s.x, tick), abs=1e-13)
+        assert list(s.residuals) == ["wrench", "range", "cone", "normal", "torque", "budget"]
+        assert all(type(v) is float for v in s.residuals.values())
+        assert np.allclose(s.cone_margins, p.cone_margins(s.x), atol=1e-13)
+        assert type(s.tolerance) is float and s.max_residual <= s.tolerance
+        assert s.tolerance == pytest.approx(1e-6 * (1 + np.abs(tick.w).max()), rel=1e-15)
+        assert type(s.iterations) is int and s.iterations > 0
+        assert s.objective == pytest.approx(p.objective_value(s.x, tick, s.cone_margins))
+        assert np.allclose(s.internal, s.x - tick.Gpw, atol=1e-10)
+        for name in LAZY:                       # computed once, then kept
+            assert getattr(s, name) is getattr(s, name)
+        assert s.check() is s
+
+
+def test_fused_solution_behaves_as_any_solution():
+    p, sols, _ = _fused_solutions("track")
+    s = sols[3]
+    r = repr(s)
+    assert r.startswith("ForceSolution(x=array(") and "residuals={'wrench'" in r
+    fields = {f.name for f in dataclasses.fields(s)}
+    assert set(LAZY) <= fields
+    d = {f: getattr(s, f) for f in fields}
+    for other in (copy.copy(s), copy.deepcopy(s), pickle.loads(pickle.dumps(s))):
+        assert type(other) is ForceSolution
+        assert np.array_equal(other.x, s.x)
+        assert other.residuals == d["residuals"] and other.tolerance == d["tolerance"]
+        assert np.array_equal(other.cone_margins, d["cone_margins"])
+        assert np.array_equal(other.tick.w, d["tick"].w)
+    fresh = sols[4]                             # copied before any lazy field was read
+    c = pickle.loads(pickle.dumps(fresh))
+    assert c.residuals == fresh.residuals and np.array_equal(c.tick.G, fresh.tick.G)
+    assert not hasattr(s, "no_such_field") and not hasattr(s, "_no_such")
+    with pytest.raises(AttributeError, match="no_such_field"):
+        s.no_such_field                          # noqa: B018
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.tolerance = 1.0
+    with pytest.raises(SolverError, match="wrench"):
+        s.check(tol=-1.0)
+    # the ordinary constructor still works, every field given or defaulted
+    plain = ForceSolution(x=s.x, status="optimal", cone_margins=s.cone_margins,
+                          residuals=dict(s.residuals), iterations=1, solve_time=0.0,
+                          total_time=0.0, backend="fast", solver_status="solved",
+                          tolerance=1.0)
+    assert plain.tick is None and plain.aux is None and plain.problem is None
+    assert not hasattr(plain, "_lazy")
+    assert plain.check() is plain
