@@ -127,3 +127,54 @@ def test_fused_solution_behaves_as_any_solution():
     assert plain.tick is None and plain.aux is None and plain.problem is None
     assert not hasattr(plain, "_lazy")
     assert plain.check() is plain
+
+
+def _pair(objective: str, **kw):
+    """The fast allocator (its fused calls recorded) and one without the fused tick."""
+    g = _grasp(seed=7)
+    p = ForceProblem.from_grasp(g, objective, **kw)
+    a, ordinary = ForceAllocator(p, "fast"), ForceAllocator(p, "fast")
+    ordinary._fused = None
+    calls = []
+    fused = a._fused
+    a._fused = lambda *args: calls.append((args, fused(*args))) or calls[-1][1]
+    return g, p, a, ordinary, calls
+
+
+@pytest.mark.parametrize("scale", [2.0 ** -12, 1e-3, 0.3, 300.0, 1e4, 1e5])
+@pytest.mark.parametrize("objective", ["min_norm", "track", "min_max_normal"])
+def test_scaled_bands_of_a_homogeneous_problem_take_the_fused_tick(objective, scale):
+    """|w| outside [1, 256) N: the fused tick solves w / F and x_ref / F and reports in N,
+    agreeing with the ordinary (scaled) path: x, residuals, margins, aux, the tick."""
+    g, p, a, ordinary, calls = _pair(objective)
+    Gp = np.linalg.pinv(g.G)
+    for t, wt in enumerate(_wrenches(g, 8, seed=3) * scale):
+        xr = Gp @ wt * (1 + 0.01 * t) if objective == "track" else None
+        s, r = a.solve(g.G, wt, x_ref=xr), ordinary.solve(g.G, wt, x_ref=xr)
+        args, answer = calls[-1]
+        assert answer is s, "the fused path did not answer the tick"
+        F = args[6] if len(args) > 6 else 1.0
+        assert (F == 1.0) == (1.0 <= np.abs(np.r_[wt, [] if xr is None else xr]).max() < 256)
+        assert np.allclose(s.x, r.x, rtol=0, atol=1e-8 * scale)
+        assert s.objective == pytest.approx(r.objective, rel=1e-8, abs=1e-12 * scale ** 2)
+        assert s.tick.w is not wt and np.array_equal(s.tick.w, wt)
+        if xr is not None:
+            assert s.tick.x_ref is not xr and np.array_equal(s.tick.x_ref, xr)
+        assert s.residuals == pytest.approx(p.violations(s.x, s.tick), abs=1e-13 * scale)
+        assert np.allclose(s.cone_margins, p.cone_margins(s.x), rtol=0, atol=1e-13 * scale)
+        assert s.tolerance == pytest.approx(1e-6 * (F + np.abs(wt).max()), rel=1e-15)
+        assert s.max_residual <= s.tolerance and s.check() is s
+        if objective == "min_max_normal":
+            assert s.aux == pytest.approx(r.aux, rel=1e-7)
+
+
+def test_scaled_bands_the_fused_tick_leaves_to_the_ordinary_path():
+    """F != 1 with track's default reference, or a problem with absolute constants (a
+    margin): the ordinary path solves (and gives the same answer as without the fused
+    tick)."""
+    for objective, kw in (("track", {"squeeze": 1e-3}), ("min_norm", {"margin": 1e-4})):
+        g, p, a, ordinary, calls = _pair(objective, **kw)
+        for wt in _wrenches(g, 4, seed=4) * 1e-3:
+            s, r = a.solve(g.G, wt), ordinary.solve(g.G, wt)
+            assert not calls or calls[-1][1] is None
+            assert np.allclose(s.x, r.x, rtol=0, atol=1e-12)

@@ -27,6 +27,7 @@ unknown force-allocation backend 'nope'; registered: clarabel, cvxpy, qp, codege
 from __future__ import annotations
 
 import importlib
+import math
 import time
 from typing import Any
 
@@ -37,13 +38,16 @@ from ..errors import BackendUnavailable, GforceError, SolverError, UnknownBacken
 from .backend import FAILED, INFEASIBLE, Backend
 from .certificate import find_certificate, infeasible_wrench
 from .problem import _F64, ForceProblem
-from .scaling import BAND_BITS, Scaling
+from .scaling import _BANDS, BAND_BITS, Scaling
 from .solution import ForceSolution
 
 __all__ = ["AUTO", "BACKENDS", "ForceAllocator", "available_backends",
            "backend_class", "allocate", "default_backend"]
 
 _BAND0_TOP = float(2 ** BAND_BITS)   # band 0 of the scaling: magnitudes [1, 256) N
+#: magnitudes of the fused tick of a homogeneous problem outside band 0: bands -2..2
+#: (F = 2^-16 .. 2^16 N), where w / F cannot underflow but for |w_i| < 2^-1006 N
+_FUSED_LO, _FUSED_HI = 2.0 ** (-2 * BAND_BITS), 2.0 ** (3 * BAND_BITS)
 
 #: Registered backends: name -> module (each module's ``BACKEND`` is the class).
 BACKENDS: dict[str, str] = {
@@ -178,6 +182,9 @@ class ForceAllocator:
         # track without x_ref: the default reference G^+ w + x_o^d, at least |x_o^d|
         sq = np.asarray(problem.squeeze, dtype=float) if sc.track else np.zeros(0)
         self._fused_squeeze = float(np.max(np.abs(sq), initial=0.0))
+        # a homogeneous problem takes the fused tick in the bands next to band 0 too (one
+        # backend for every F; track's default reference is formed in C at F = 1 only)
+        self._fused_scaled = sc.homogeneous
 
     @property
     def edges(self) -> int | None:
@@ -214,33 +221,35 @@ class ForceAllocator:
         fused = self._fused
         if (fused is not None and type(w) is np.ndarray and w.dtype is _F64 and w.ndim == 1
                 and w.size):
-            # the inf-norms over Python floats (faster than numpy's reductions on a few
-            # dozen numbers); a NaN in w, which max/min may pass over, sends the tick to
-            # the ordinary path (that names it) as numpy's NaN-propagating max did
-            wl = w.tolist()
-            hi, lo = max(wl), -min(wl)
-            a = hi if hi > lo else lo
-            t = sum(wl)
-            if t != t:
-                a = t
-            if self._fused_floor > a:
-                a = self._fused_floor
+            # the magnitude as Scaling.prepare finds it: the inf-norm of w (and a given
+            # x_ref) over Python floats, sorted (faster than numpy's reductions, or max plus
+            # min, on a few dozen numbers); a NaN, which sorting may pass over, is caught in
+            # C and the tick goes to the ordinary path (that names it)
+            vals = w.tolist()
+            default_ref = False
             if self._fused_track:
                 if type(x_ref) is np.ndarray and x_ref.dtype is _F64 and x_ref.size:
-                    xl = x_ref.tolist() if x_ref.ndim == 1 else x_ref.ravel().tolist()
-                    hi, lo = max(xl), -min(xl)
-                    if hi > a:
-                        a = hi
-                    if lo > a:
-                        a = lo
-                elif x_ref is None and self._fused_squeeze > a:
-                    a = self._fused_squeeze
+                    vals += x_ref.tolist() if x_ref.ndim == 1 else x_ref.ravel().tolist()
+                elif x_ref is None:
+                    default_ref = True
+            vals.sort()
+            hi, lo = vals[-1], -vals[0]
+            a = hi if hi > lo else lo
+            if self._fused_floor > a:
+                a = self._fused_floor
+            if default_ref and self._fused_squeeze > a:
+                a = self._fused_squeeze
             if a == 0.0 or 1.0 <= a < _BAND0_TOP:
                 sol = fused(G, w, J_h, x_ref, tau0, self.tol)
-                if sol is not None:
-                    self._warm = True
-                    self.ticks += 1
-                    return sol
+            elif self._fused_scaled and not default_ref and _FUSED_LO <= a < _FUSED_HI:
+                # a homogeneous problem in another band: the same backend, w and x_ref / F
+                sol = fused(G, w, J_h, x_ref, tau0, self.tol, _BANDS[math.frexp(a)[1]][1])
+            else:
+                sol = None
+            if sol is not None:
+                self._warm = True
+                self.ticks += 1
+                return sol
         clock = time.perf_counter
         t_start = clock()
         p = self.problem

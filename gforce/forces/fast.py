@@ -37,7 +37,11 @@ checks, the default ``track`` reference ``G^+ w + x_o^d``, the solve and the
 allocator's residual check (wrench, range, cone margins, limits, with the
 allocator's tolerance) all happen in one C call; Python only copies ``G`` and
 ``w`` (and a given ``J_h``, ``tau0``: the torque-limit rows) into preallocated
-buffers and builds the :class:`ForceSolution`.  Any tick it does not answer
+buffers and builds the :class:`ForceSolution` around one copy of the C check's
+output (``x`` a view into it; margins, residuals, tolerance and the tick's data
+read from it on first access).  Ticks in band 0 of the scaling take this path,
+and for a homogeneous problem (no absolute constants) those in the bands next
+to it too (``w / F`` solved, the answer reported in N).  Any tick it does not answer
 (other argument types, a range constraint, an infeasible or failed tick)
 takes the allocator's ordinary path, which checks and explains.
 :meth:`FastBackend.solve_many` runs a whole batch of ticks in one C loop
@@ -403,6 +407,10 @@ class FastBackend(Backend):
         # positive definite; a given J_h and tau0 are checked here and written into the
         # torque rows; no range constraint (its basis of N(J_h^T) is the ordinary path's)
         self._fused_ok = problem.range_rank is None
+        # ... and at any force scale F when nothing in the problem is absolute
+        self._scalable = (problem.f_min is None and problem.f_max is None
+                          and not problem.has_torque_limits and problem.budget is None
+                          and problem.margin == 0.0 and problem.regularization == 0.0)
         # the batch loop: the structure's J_h and tau0 = 0 for every tick
         self._batch_ok = self._fused_ok and not problem.has_torque_limits
         self._G_key: bytes | None = None
@@ -508,8 +516,8 @@ class FastBackend(Backend):
                              solve_time=elapsed, **self._farkas(tick))
         return RawResult(FAILED, solver_status=status, iterations=it, solve_time=elapsed)
 
-    def fused_solve(self, G: Any, w: Any, J_h: Any, x_ref: Any, tau0: Any, check_tol: float
-                    ) -> ForceSolution | None:
+    def fused_solve(self, G: Any, w: Any, J_h: Any, x_ref: Any, tau0: Any, check_tol: float,
+                    F: float = 1.0) -> ForceSolution | None:
         """One tick in one C call: checks, default reference, solve and the allocator's check.
 
         Called by :meth:`ForceAllocator.solve <gforce.forces.allocator.ForceAllocator.solve>`
@@ -519,10 +527,18 @@ class FastBackend(Backend):
         an infeasible or failed solve, a check that does not pass -- which the ordinary
         path then checks, solves and explains.  A given ``J_h`` (n, m) and ``tau0``
         (m,) are copied (``J_h`` only when it changed) and, with torque limits,
-        written into the torque rows.  ``check_tol`` is the allocator's absolute
-        tolerance (scaled by ``1 + ||w||_inf`` as there).
+        written into the torque rows.  ``check_tol`` is the allocator's relative
+        tolerance: the check is ``check_tol (F + ||w||_inf)``.
+
+        ``F`` (a power of two, N) is the force scale of the tick's band
+        (:mod:`~gforce.forces.scaling`), 1 in band 0; another ``F`` is taken by a
+        homogeneous problem (no absolute constants: limits, margin, budget,
+        regularisation) with ``x_ref`` given or not ``track``: the solve sees
+        ``w / F`` and ``x_ref / F`` and the solution is reported in N (``x``,
+        residuals, margins, tolerance and ``aux`` times ``F``, exact in floating
+        point).
         """
-        if not self._fused_ok:
+        if not self._fused_ok or (F != 1.0 and not self._scalable):
             return None
         if (type(G) is not np.ndarray or G.dtype is not _F64 or G.shape != self._shape_G
                 or type(w) is not np.ndarray or w.dtype is not _F64
@@ -562,11 +578,18 @@ class FastBackend(Backend):
                 return None
         if self._jp is not None or self._jm is not None:
             self._write_torque_rows(J, tau)
-        self._w[...] = w
+        wc = None          # F != 1: the tick's own w (R holds w / F)
+        if F == 1.0:
+            self._w[...] = w
+        else:
+            wc = w.copy()
+            np.multiply(wc, 1.0 / F, out=self._w)
         flags = 0.0
         xr = None          # a given x_ref's copy (track's default reference comes from C)
         if self._track:
             if x_ref is None:
+                if F != 1.0:
+                    return None     # the default reference is formed at F = 1 only
                 flags = 1.0
             else:
                 if (type(x_ref) is not np.ndarray or x_ref.dtype is not _F64
@@ -576,6 +599,8 @@ class FastBackend(Backend):
                 if not math.isfinite(xr @ xr):
                     return None
                 np.multiply(self._negw, xr, out=self._q)
+                if F != 1.0:
+                    self._q *= 1.0 / F
         elif x_ref is not None:
             return None
         warm = self._warm_opt and self._last_ok
@@ -597,11 +622,16 @@ class FastBackend(Backend):
         # one copy holds the tick's results: res, worst, tol, margins, xref, x, w (C side);
         # x is a view into it, the rest is read from it on first access (_fused_field)
         R = self.structure.chk.copy()
+        aux = self._out.item(self._n) if self._aux else None
+        if F != 1.0:
+            R *= F              # x, residuals, tolerance, margins in N (w: wc)
+            if aux is not None:
+                aux *= F
         a = self._xr_at + self._n
         return ForceSolution._make_lazy(
             R[a:a + self._n], int(self._out.item(self._it_at)), t1 - t0, clock() - t_start,
-            "fast", _STATUS[code], self._out.item(self._n) if self._aux else None,
-            self.problem, (_fused_field, R, self._lazy_meta, self._G_copy, J, tau, xr))
+            "fast", _STATUS[code], aux, self.problem,
+            (_fused_field, R, self._lazy_meta, self._G_copy, J, tau, xr, wc))
 
     def solve_many(self, G: np.ndarray, W: np.ndarray, check_tol: float
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -650,14 +680,15 @@ class FastBackend(Backend):
 
 
 def _fused_field(name: str, R: np.ndarray, meta: tuple, G: np.ndarray, J: np.ndarray,
-                 tau: np.ndarray, xr: np.ndarray | None) -> Any:
+                 tau: np.ndarray, xr: np.ndarray | None, w: np.ndarray | None) -> Any:
     """A lazy field of a fused tick's :class:`ForceSolution` (``_make_lazy``).
 
     ``R`` is the tick's copy of the C check's output: residuals (6), worst,
     tolerance, cone margins (k), the reference x_ref (n), x (n), w (d);
     ``meta`` = (offset of x_ref, n, G full row rank, track); ``G``, ``J``,
     ``tau`` the tick's private arrays, ``xr`` a given x_ref's copy (None: track's
-    default reference, in ``R``).
+    default reference, in ``R``), ``w`` the tick's own ``w`` when it was scaled
+    (None: in ``R``).
     """
     if name == "residuals":
         r = R[:6].tolist()
@@ -671,7 +702,8 @@ def _fused_field(name: str, R: np.ndarray, meta: tuple, G: np.ndarray, J: np.nda
     if name == "tick":
         if track and xr is None:
             xr = R[a:a + n]
-        return TickData(G, R[a + 2 * n:], J, None, xr, tau, None, frr, None)
+        return TickData(G, R[a + 2 * n:] if w is None else w, J, None, xr, tau, None, frr,
+                        None)
     raise AttributeError(name)
 
 
