@@ -431,6 +431,7 @@ class FastBackend(Backend):
         self._tol = None
         self._zeros_m = np.zeros(m)
         self._check_mapping()
+        self._fused_fn = self.fused_solve = self._fused_closure()
 
     # -- per-tick data -----------------------------------------------------------------
     def _write(self, tick: TickData) -> None:
@@ -538,100 +539,125 @@ class FastBackend(Backend):
         residuals, margins, tolerance and ``aux`` times ``F``, exact in floating
         point).
         """
-        if not self._fused_ok or (F != 1.0 and not self._scalable):
-            return None
-        if (type(G) is not np.ndarray or G.dtype is not _F64 or G.shape != self._shape_G
-                or type(w) is not np.ndarray or w.dtype is not _F64
-                or w.shape != self._shape_w):
-            return None
+        return self._fused_fn(G, w, J_h, x_ref, tau0, check_tol, F)
+
+    def _fused_closure(self) -> Any:
+        """:meth:`fused_solve` as a closure over the structure's constants (buffers,
+        shapes, entry point: read as cell variables, not attributes, per tick); the
+        state shared with :meth:`solve` and :meth:`solve_many` (``G`` and ``J_h`` in
+        the buffer, the warm flag) stays on ``self``."""
+        S = self.structure
+        fused_ok, scalable, track, warm_opt = (self._fused_ok, self._scalable, self._track,
+                                               self._warm_opt)
+        shape_G, shape_w, shape_x = self._shape_G, self._shape_w, self._shape_x
+        shape_J, shape_t = self._shape_J, self._shape_t
+        Gbuf, wbuf, qbuf, negw = self._G, self._w, self._q, self._negw
+        J_default, zeros_m = self._J_default, self._zeros_m
+        torque = self._jp is not None or self._jm is not None
+        settings, chk, out = S.settings, S.chk, S.out
+        packed_fn, packed_arg = self._packed_fn, self._packed_arg
+        n, has_aux, it_at = self._n, self._aux, self._it_at
+        x_at = self._xr_at + self._n
+        x_end = x_at + n
+        problem, meta = self.problem, self._lazy_meta
+        make = ForceSolution._make_lazy
+        ndarray, f64, isfinite, multiply = np.ndarray, _F64, math.isfinite, np.multiply
         clock = time.perf_counter
-        t_start = clock()
-        key = G.tobytes()
-        if key != self._G_key:          # finiteness is checked in C, every tick
-            Gc = G.copy()
-            Gc.setflags(write=False)
-            self._G[...] = Gc
-            self._G_copy, self._G_key = Gc, key
-        if J_h is None:
-            J = self._J_default
-        else:
-            if (type(J_h) is not np.ndarray or J_h.dtype is not _F64
-                    or J_h.shape != self._shape_J):
+        status_of = _STATUS
+
+        def fused_solve(G: Any, w: Any, J_h: Any, x_ref: Any, tau0: Any, check_tol: float,
+                        F: float = 1.0) -> ForceSolution | None:
+            if not fused_ok or (F != 1.0 and not scalable):
                 return None
-            key = J_h.tobytes()
-            if key != self._J_key:
-                v = J_h.reshape(-1)
-                if not math.isfinite(v @ v):
-                    return None
-                Jc = J_h.copy()
-                Jc.setflags(write=False)
-                self._J_copy, self._J_key = Jc, key
-            J = self._J_copy
-        if tau0 is None:
-            tau = self._zeros_m
-        else:
-            if (type(tau0) is not np.ndarray or tau0.dtype is not _F64
-                    or tau0.shape != self._shape_t):
+            if (type(G) is not ndarray or G.dtype is not f64 or G.shape != shape_G
+                    or type(w) is not ndarray or w.dtype is not f64 or w.shape != shape_w):
                 return None
-            tau = tau0.copy()
-            if not math.isfinite(tau @ tau):
-                return None
-        if self._jp is not None or self._jm is not None:
-            self._write_torque_rows(J, tau)
-        wc = None          # F != 1: the tick's own w (R holds w / F)
-        if F == 1.0:
-            self._w[...] = w
-        else:
-            wc = w.copy()
-            np.multiply(wc, 1.0 / F, out=self._w)
-        flags = 0.0
-        xr = None          # a given x_ref's copy (track's default reference comes from C)
-        if self._track:
-            if x_ref is None:
-                if F != 1.0:
-                    return None     # the default reference is formed at F = 1 only
-                flags = 1.0
+            t_start = clock()
+            key = G.tobytes()
+            if key != self._G_key:          # finiteness is checked in C, every tick
+                Gc = G.copy()
+                Gc.setflags(write=False)
+                Gbuf[...] = Gc
+                self._G_copy, self._G_key = Gc, key
+            if J_h is None:
+                J = J_default
             else:
-                if (type(x_ref) is not np.ndarray or x_ref.dtype is not _F64
-                        or x_ref.shape != self._shape_x):
+                if type(J_h) is not ndarray or J_h.dtype is not f64 or J_h.shape != shape_J:
                     return None
-                xr = x_ref.copy()
-                if not math.isfinite(xr @ xr):
+                key = J_h.tobytes()
+                if key != self._J_key:
+                    v = J_h.reshape(-1)
+                    if not isfinite(v @ v):
+                        return None
+                    Jc = J_h.copy()
+                    Jc.setflags(write=False)
+                    self._J_copy, self._J_key = Jc, key
+                J = self._J_copy
+            if tau0 is None:
+                tau = zeros_m
+            else:
+                if (type(tau0) is not ndarray or tau0.dtype is not f64
+                        or tau0.shape != shape_t):
                     return None
-                np.multiply(self._negw, xr, out=self._q)
-                if F != 1.0:
-                    self._q *= 1.0 / F
-        elif x_ref is not None:
-            return None
-        warm = self._warm_opt and self._last_ok
-        if flags != self._flags or check_tol != self._tol or warm is not self._warm_set:
-            st = self.structure.settings
-            st[9] = self._flags = flags
-            st[10] = self._tol = check_tol
-            st[7] = 1.0 if warm else 0.0
-            self._warm_set = warm
-        t0 = clock()
-        code = self._packed_fn(self._packed_arg)
-        t1 = clock()
-        if code != 1 and code != 6:
-            self._last_ok = False
-            if code == 7:
-                self._G_key = None      # not finite: the ordinary path names the argument
-            return None
-        self._last_ok = code == 1
-        # one copy holds the tick's results: res, worst, tol, margins, xref, x, w (C side);
-        # x is a view into it, the rest is read from it on first access (_fused_field)
-        R = self.structure.chk.copy()
-        aux = self._out.item(self._n) if self._aux else None
-        if F != 1.0:
-            R *= F              # x, residuals, tolerance, margins in N (w: wc)
-            if aux is not None:
-                aux *= F
-        a = self._xr_at + self._n
-        return ForceSolution._make_lazy(
-            R[a:a + self._n], int(self._out.item(self._it_at)), t1 - t0, clock() - t_start,
-            "fast", _STATUS[code], aux, self.problem,
-            (_fused_field, R, self._lazy_meta, self._G_copy, J, tau, xr, wc))
+                tau = tau0.copy()
+                if not isfinite(tau @ tau):
+                    return None
+            if torque:
+                self._write_torque_rows(J, tau)
+            wc = None          # F != 1: the tick's own w (R holds w / F)
+            if F == 1.0:
+                wbuf[...] = w
+            else:
+                wc = w.copy()
+                multiply(wc, 1.0 / F, out=wbuf)
+            flags = 0.0
+            xr = None          # a given x_ref's copy (track's default reference comes from C)
+            if track:
+                if x_ref is None:
+                    if F != 1.0:
+                        return None     # the default reference is formed at F = 1 only
+                    flags = 1.0
+                else:
+                    if (type(x_ref) is not ndarray or x_ref.dtype is not f64
+                            or x_ref.shape != shape_x):
+                        return None
+                    xr = x_ref.copy()
+                    if not isfinite(xr @ xr):
+                        return None
+                    multiply(negw, xr, out=qbuf)
+                    if F != 1.0:
+                        multiply(qbuf, 1.0 / F, out=qbuf)
+            elif x_ref is not None:
+                return None
+            warm = warm_opt and self._last_ok
+            if flags != self._flags or check_tol != self._tol or warm is not self._warm_set:
+                settings[9] = self._flags = flags
+                settings[10] = self._tol = check_tol
+                settings[7] = 1.0 if warm else 0.0
+                self._warm_set = warm
+            t0 = clock()
+            code = packed_fn(packed_arg)
+            t1 = clock()
+            if code != 1 and code != 6:
+                self._last_ok = False
+                if code == 7:
+                    self._G_key = None      # not finite: the ordinary path names the argument
+                return None
+            self._last_ok = code == 1
+            # one copy holds the tick's results: res, worst, tol, margins, xref, x, w (C
+            # side); x is a view into it, the rest is read from it on first access
+            R = chk.copy()
+            aux = out.item(n) if has_aux else None
+            if F != 1.0:
+                R *= F              # x, residuals, tolerance, margins in N (w: wc)
+                if aux is not None:
+                    aux *= F
+            return make(R[x_at:x_end], (
+                _fused_field, int(out.item(it_at)), t1 - t0, clock() - t_start, "fast",
+                status_of[code], aux, problem, R, meta, self._G_copy, J, tau, xr, wc))
+
+        fused_solve.__doc__ = FastBackend.fused_solve.__doc__
+        return fused_solve
 
     def solve_many(self, G: np.ndarray, W: np.ndarray, check_tol: float
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -24,6 +24,10 @@ __all__ = ["ForceSolution"]
 
 #: The fields a solution of :meth:`ForceSolution._make_lazy` computes on first access.
 _LAZY_FIELDS = frozenset(("cone_margins", "residuals", "tolerance", "tick"))
+#: The fields a solution of :meth:`ForceSolution._make_lazy` holds in its record, and where.
+_RECORD_AT = {"iterations": 1, "solve_time": 2, "total_time": 3, "backend": 4,
+              "solver_status": 5, "aux": 6, "problem": 7}
+_ARGS_AT = 8
 
 
 @dataclass(frozen=True, eq=False)
@@ -63,10 +67,9 @@ class ForceSolution:
         private copies, not the caller's arrays (``G``, ``J_h`` read-only).
 
     ``objective``, ``internal`` and ``tau`` are computed on first access
-    (they cost a few us each, which a 1 kHz loop need not pay if unused); so may
-    be ``cone_margins``, ``residuals``, ``tolerance`` and ``tick`` of a solution
-    from a backend's one-call tick (:meth:`_make_lazy`), from numbers it saved
-    at the solve.
+    (they cost a few us each, which a 1 kHz loop need not pay if unused); so are
+    all fields but ``x`` of a solution from a backend's one-call tick
+    (:meth:`_make_lazy`), from the numbers it saved at the solve.
     They use only the solution's own data, so a solution is self-contained:
     a controller may overwrite its ``G``, ``w``, ``J_h``, ``x_ref`` and
     ``tau0`` buffers in place after the solve without changing any of them.
@@ -82,9 +85,9 @@ class ForceSolution:
     backend: str
     solver_status: Any
     tolerance: float
-    aux: float | None = field(default=None, repr=False)
-    problem: Any = field(default=None, repr=False)
-    # a default factory leaves no class attribute, so a lazy ``tick`` reaches __getattr__
+    # default factories leave no class attribute, so these reach __getattr__ (_make_lazy)
+    aux: float | None = field(default_factory=lambda: None, repr=False)
+    problem: Any = field(default_factory=lambda: None, repr=False)
     tick: Any = field(default_factory=lambda: None, repr=False)
 
     @classmethod
@@ -103,28 +106,38 @@ class ForceSolution:
         return self
 
     @classmethod
-    def _make_lazy(cls, x: np.ndarray, iterations: int, solve_time: float, total_time: float,
-                   backend: str, solver_status: Any, aux: float | None, problem: Any,
-                   lazy: tuple) -> ForceSolution:
-        """An optimal solution whose ``cone_margins``, ``residuals``, ``tolerance`` and
-        ``tick`` are computed on first access by ``lazy[0](name, *lazy[1:])`` (a
-        module-level function of numbers the tick saved, so the solution stays
-        self-contained) and then kept.  The per-tick path of a one-call backend."""
+    def _make_lazy(cls, x: np.ndarray, record: tuple) -> ForceSolution:
+        """An optimal solution made of ``x`` and one ``record``, the per-tick path of a
+        one-call backend: ``record = (fn, iterations, solve_time, total_time, backend,
+        solver_status, aux, problem, *args)``.  Its other fields are read on first
+        access and then kept as ordinary attributes: those in the record as they are,
+        ``status`` (``"optimal"``), and ``cone_margins``, ``residuals``, ``tolerance``,
+        ``tick`` as ``fn(name, *args)`` (a module-level function of numbers the tick
+        saved, so the solution stays self-contained)."""
         self = object.__new__(cls)
-        self.__dict__.update(
-            x=x, status="optimal", iterations=iterations, solve_time=solve_time,
-            total_time=total_time, backend=backend, solver_status=solver_status, aux=aux,
-            problem=problem, _lazy=lazy)
+        d = self.__dict__
+        d["x"] = x
+        d["_lazy"] = record
         return self
 
     def __getattr__(self, name: str) -> Any:
-        """A lazy field of :meth:`_make_lazy` (computed once, then an ordinary attribute)."""
+        """A field of a :meth:`_make_lazy` solution, on its first access."""
         d = self.__dict__
-        lazy = d.get("_lazy")
-        if lazy is None or name not in _LAZY_FIELDS:
-            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
-        value = d[name] = lazy[0](name, *lazy[1:])
-        return value
+        record = d.get("_lazy")
+        if record is not None:
+            i = _RECORD_AT.get(name)
+            if i is not None:
+                value = record[i]
+            elif name == "status":
+                value = "optimal"
+            elif name in _LAZY_FIELDS:
+                value = record[0](name, *record[_ARGS_AT:])
+            else:
+                record = None
+            if record is not None:
+                d[name] = value
+                return value
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     @cached_property
     def objective(self) -> float:
