@@ -181,7 +181,8 @@ class ForceAllocator:
         self._fused_floor = sc.floor
         # track without x_ref: the default reference G^+ w + x_o^d, at least |x_o^d|
         sq = np.asarray(problem.squeeze, dtype=float) if sc.track else np.zeros(0)
-        self._fused_squeeze = float(np.max(np.abs(sq), initial=0.0))
+        self._fused_floor_ref = max(sc.floor, float(np.max(np.abs(sq), initial=0.0)))
+        self._fused_shape = (problem.d,)      # w: a float64 array of this shape
         # a homogeneous problem takes the fused tick in the bands next to band 0 too (one
         # backend for every F; track's default reference is formed in C at F = 1 only)
         self._fused_scaled = sc.homogeneous
@@ -219,26 +220,27 @@ class ForceAllocator:
         ``check_tol`` of the tick's own scale.
         """
         fused = self._fused
-        if (fused is not None and type(w) is np.ndarray and w.dtype is _F64 and w.ndim == 1
-                and w.size):
+        if (fused is not None and type(w) is np.ndarray and w.dtype is _F64
+                and w.shape == self._fused_shape):
             # the magnitude as Scaling.prepare finds it: the inf-norm of w (and a given
             # x_ref) over Python floats, sorted (faster than numpy's reductions, or max plus
-            # min, on a few dozen numbers); a NaN, which sorting may pass over, is caught in
-            # C and the tick goes to the ordinary path (that names it)
+            # min, on a few dozen numbers), at least the floor (track's default reference:
+            # at least |x_o^d|); a NaN, which sorting may pass over, is caught in C and the
+            # tick goes to the ordinary path (that names it)
             vals = w.tolist()
+            floor = self._fused_floor
             default_ref = False
             if self._fused_track:
                 if type(x_ref) is np.ndarray and x_ref.dtype is _F64 and x_ref.size:
                     vals += x_ref.tolist() if x_ref.ndim == 1 else x_ref.ravel().tolist()
                 elif x_ref is None:
                     default_ref = True
+                    floor = self._fused_floor_ref
             vals.sort()
             hi, lo = vals[-1], -vals[0]
             a = hi if hi > lo else lo
-            if self._fused_floor > a:
-                a = self._fused_floor
-            if default_ref and self._fused_squeeze > a:
-                a = self._fused_squeeze
+            if floor > a:
+                a = floor
             if a == 0.0 or 1.0 <= a < _BAND0_TOP:
                 sol = fused(G, w, J_h, x_ref, tau0, self.tol)
             elif self._fused_scaled and not default_ref and _FUSED_LO <= a < _FUSED_HI:
