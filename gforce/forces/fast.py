@@ -37,7 +37,11 @@ checks, the default ``track`` reference ``G^+ w + x_o^d``, the solve and the
 allocator's residual check (wrench, range, cone margins, limits, with the
 allocator's tolerance) all happen in one C call; Python only copies ``G`` and
 ``w`` (and a given ``J_h``, ``tau0``: the torque-limit rows) into preallocated
-buffers and builds the :class:`ForceSolution`.  Any tick it does not answer
+buffers and builds the :class:`ForceSolution` around one copy of the C check's
+output (``x`` a view into it; margins, residuals, tolerance and the tick's data
+read from it on first access).  Ticks in band 0 of the scaling take this path,
+and for a homogeneous problem (no absolute constants) those in the bands next
+to it too (``w / F`` solved, the answer reported in N).  Any tick it does not answer
 (other argument types, a range constraint, an infeasible or failed tick)
 takes the allocator's ordinary path, which checks and explains.
 :meth:`FastBackend.solve_many` runs a whole batch of ticks in one C loop
@@ -391,6 +395,7 @@ class FastBackend(Backend):
         self._negw = -problem.weights
         self._aux = S.nv > n
         self._info_at = S.nv + S.p + 2 * S.mc
+        self._it_at = self._info_at + 1
         # torque rows: +J^T (tau_max) and -J^T (tau_min) in the global rows, in layout order
         self._jp = self._jm = None
         gpos = {row: i for i, row in enumerate(S.g_rows)}
@@ -406,6 +411,10 @@ class FastBackend(Backend):
         # positive definite; a given J_h and tau0 are checked here and written into the
         # torque rows; no range constraint (its basis of N(J_h^T) is the ordinary path's)
         self._fused_ok = problem.range_rank is None
+        # ... and at any force scale F when nothing in the problem is absolute
+        self._scalable = (problem.f_min is None and problem.f_max is None
+                          and not problem.has_torque_limits and problem.budget is None
+                          and problem.margin == 0.0 and problem.regularization == 0.0)
         # the batch loop: the structure's J_h and tau0 = 0 for every tick
         self._batch_ok = self._fused_ok and not problem.has_torque_limits
         self._G_key: bytes | None = None
@@ -418,13 +427,15 @@ class FastBackend(Backend):
         self._shape_G, self._shape_w, self._shape_x = (d, n), (d,), (n,)
         self._q = S.q[:n]
         self._xr_at = 8 + self._k
+        # what a fused tick's lazy fields need besides its numbers (see _fused_field)
+        self._lazy_meta = (self._xr_at, n, problem.G_full_row_rank, self._track)
         self._flags = -1.0
         self._warm_set: bool | None = None   # the warm flag the settings hold (fused path)
         self._out = S.out
         self._tol = None
         self._zeros_m = np.zeros(m)
-        self._frr = problem.G_full_row_rank
         self._check_mapping()
+        self._fused_fn = self.fused_solve = self._fused_closure()
 
     # -- per-tick data -----------------------------------------------------------------
     def _write(self, tick: TickData) -> None:
@@ -510,8 +521,8 @@ class FastBackend(Backend):
                              solve_time=elapsed, **self._farkas(tick))
         return RawResult(FAILED, solver_status=status, iterations=it, solve_time=elapsed)
 
-    def fused_solve(self, G: Any, w: Any, J_h: Any, x_ref: Any, tau0: Any, check_tol: float
-                    ) -> ForceSolution | None:
+    def fused_solve(self, G: Any, w: Any, J_h: Any, x_ref: Any, tau0: Any, check_tol: float,
+                    F: float = 1.0) -> ForceSolution | None:
         """One tick in one C call: checks, default reference, solve and the allocator's check.
 
         Called by :meth:`ForceAllocator.solve <gforce.forces.allocator.ForceAllocator.solve>`
@@ -521,97 +532,136 @@ class FastBackend(Backend):
         an infeasible or failed solve, a check that does not pass -- which the ordinary
         path then checks, solves and explains.  A given ``J_h`` (n, m) and ``tau0``
         (m,) are copied (``J_h`` only when it changed) and, with torque limits,
-        written into the torque rows.  ``check_tol`` is the allocator's absolute
-        tolerance (scaled by ``1 + ||w||_inf`` as there).
+        written into the torque rows.  ``check_tol`` is the allocator's relative
+        tolerance: the check is ``check_tol (F + ||w||_inf)``.
+
+        ``F`` (a power of two, N) is the force scale of the tick's band
+        (:mod:`~gforce.forces.scaling`), 1 in band 0; another ``F`` is taken by a
+        homogeneous problem (no absolute constants: limits, margin, budget,
+        regularisation) with ``x_ref`` given or not ``track``: the solve sees
+        ``w / F`` and ``x_ref / F`` and the solution is reported in N (``x``,
+        residuals, margins, tolerance and ``aux`` times ``F``, exact in floating
+        point).
         """
-        if not self._fused_ok:
-            return None
-        if (type(G) is not np.ndarray or G.dtype is not _F64 or G.shape != self._shape_G
-                or type(w) is not np.ndarray or w.dtype is not _F64
-                or w.shape != self._shape_w):
-            return None
+        return self._fused_fn(G, w, J_h, x_ref, tau0, check_tol, F)
+
+    def _fused_closure(self) -> Any:
+        """:meth:`fused_solve` as a closure over the structure's constants (buffers,
+        shapes, entry point: read as cell variables, not attributes, per tick); the
+        state shared with :meth:`solve` and :meth:`solve_many` (``G`` and ``J_h`` in
+        the buffer, the warm flag) stays on ``self``."""
+        S = self.structure
+        fused_ok, scalable, track, warm_opt = (self._fused_ok, self._scalable, self._track,
+                                               self._warm_opt)
+        shape_G, shape_w, shape_x = self._shape_G, self._shape_w, self._shape_x
+        shape_J, shape_t = self._shape_J, self._shape_t
+        Gbuf, wbuf, qbuf, negw = self._G, self._w, self._q, self._negw
+        J_default, zeros_m = self._J_default, self._zeros_m
+        torque = self._jp is not None or self._jm is not None
+        settings, chk, out = S.settings, S.chk, S.out
+        packed_fn, packed_arg = self._packed_fn, self._packed_arg
+        n, has_aux, it_at = self._n, self._aux, self._it_at
+        x_at = self._xr_at + self._n
+        x_end = x_at + n
+        problem, meta = self.problem, self._lazy_meta
+        make = ForceSolution._make_lazy
+        ndarray, f64, isfinite, multiply = np.ndarray, _F64, math.isfinite, np.multiply
         clock = time.perf_counter
-        t_start = clock()
-        key = G.tobytes()
-        if key != self._G_key:          # finiteness is checked in C, every tick
-            Gc = G.copy()
-            Gc.setflags(write=False)
-            self._G[...] = Gc
-            self._G_copy, self._G_key = Gc, key
-        if J_h is None:
-            J = self._J_default
-        else:
-            if (type(J_h) is not np.ndarray or J_h.dtype is not _F64
-                    or J_h.shape != self._shape_J):
+        status_of = _STATUS
+
+        def fused_solve(G: Any, w: Any, J_h: Any, x_ref: Any, tau0: Any, check_tol: float,
+                        F: float = 1.0) -> ForceSolution | None:
+            if not fused_ok or (F != 1.0 and not scalable):
                 return None
-            key = J_h.tobytes()
-            if key != self._J_key:
-                v = J_h.reshape(-1)
-                if not math.isfinite(v @ v):
-                    return None
-                Jc = J_h.copy()
-                Jc.setflags(write=False)
-                self._J_copy, self._J_key = Jc, key
-            J = self._J_copy
-        if tau0 is None:
-            tau = self._zeros_m
-        else:
-            if (type(tau0) is not np.ndarray or tau0.dtype is not _F64
-                    or tau0.shape != self._shape_t):
+            if (type(G) is not ndarray or G.dtype is not f64 or G.shape != shape_G
+                    or type(w) is not ndarray or w.dtype is not f64 or w.shape != shape_w):
                 return None
-            tau = tau0.copy()
-            if not math.isfinite(tau @ tau):
-                return None
-        if self._jp is not None or self._jm is not None:
-            self._write_torque_rows(J, tau)
-        self._w[...] = w
-        flags = 0.0
-        xr = None
-        if self._track:
-            if x_ref is None:
-                flags = 1.0
+            t_start = clock()
+            key = G.tobytes()
+            if key != self._G_key:          # finiteness is checked in C, every tick
+                Gc = G.copy()
+                Gc.setflags(write=False)
+                Gbuf[...] = Gc
+                self._G_copy, self._G_key = Gc, key
+            if J_h is None:
+                J = J_default
             else:
-                if (type(x_ref) is not np.ndarray or x_ref.dtype is not _F64
-                        or x_ref.shape != self._shape_x):
+                if type(J_h) is not ndarray or J_h.dtype is not f64 or J_h.shape != shape_J:
                     return None
-                xr = x_ref.copy()
-                if not math.isfinite(xr @ xr):
+                key = J_h.tobytes()
+                if key != self._J_key:
+                    v = J_h.reshape(-1)
+                    if not isfinite(v @ v):
+                        return None
+                    Jc = J_h.copy()
+                    Jc.setflags(write=False)
+                    self._J_copy, self._J_key = Jc, key
+                J = self._J_copy
+            if tau0 is None:
+                tau = zeros_m
+            else:
+                if (type(tau0) is not ndarray or tau0.dtype is not f64
+                        or tau0.shape != shape_t):
                     return None
-                np.multiply(self._negw, xr, out=self._q)
-        elif x_ref is not None:
-            return None
-        warm = self._warm_opt and self._last_ok
-        if flags != self._flags or check_tol != self._tol or warm is not self._warm_set:
-            st = self.structure.settings
-            st[9] = self._flags = flags
-            st[10] = self._tol = check_tol
-            st[7] = 1.0 if warm else 0.0
-            self._warm_set = warm
-        t0 = clock()
-        code = self._packed_fn(self._packed_arg)
-        t1 = clock()
-        if code != 1 and code != 6:
-            self._last_ok = False
-            if code == 7:
-                self._G_key = None      # not finite: the ordinary path names the argument
-            return None
-        self._last_ok = code == 1
-        # one copy holds the tick's results: res, worst, tol, margins, xref, x, w (C side)
-        R = self.structure.chk.copy()
-        r = R[:8].tolist()
-        a = self._xr_at
-        n = self._n
-        if flags:
-            xr = R[a:a + n]
-        tick = TickData(self._G_copy, R[a + 2 * n:], J, None, xr, tau, None,
-                        self._frr, None)
-        return ForceSolution._make(
-            R[a + n:a + 2 * n], R[8:a],
-            {"wrench": r[0], "range": r[1], "cone": r[2], "normal": r[3], "torque": r[4],
-             "budget": r[5]},
-            int(self._out[self._info_at + 1]), t1 - t0, clock() - t_start, "fast",
-            _STATUS[code], r[7], float(self._out[n]) if self._aux else None, self.problem,
-            tick)
+                tau = tau0.copy()
+                if not isfinite(tau @ tau):
+                    return None
+            if torque:
+                self._write_torque_rows(J, tau)
+            wc = None          # F != 1: the tick's own w (R holds w / F)
+            if F == 1.0:
+                wbuf[...] = w
+            else:
+                wc = w.copy()
+                multiply(wc, 1.0 / F, out=wbuf)
+            flags = 0.0
+            xr = None          # a given x_ref's copy (track's default reference comes from C)
+            if track:
+                if x_ref is None:
+                    if F != 1.0:
+                        return None     # the default reference is formed at F = 1 only
+                    flags = 1.0
+                else:
+                    if (type(x_ref) is not ndarray or x_ref.dtype is not f64
+                            or x_ref.shape != shape_x):
+                        return None
+                    xr = x_ref.copy()
+                    if not isfinite(xr @ xr):
+                        return None
+                    multiply(negw, xr, out=qbuf)
+                    if F != 1.0:
+                        multiply(qbuf, 1.0 / F, out=qbuf)
+            elif x_ref is not None:
+                return None
+            warm = warm_opt and self._last_ok
+            if flags != self._flags or check_tol != self._tol or warm is not self._warm_set:
+                settings[9] = self._flags = flags
+                settings[10] = self._tol = check_tol
+                settings[7] = 1.0 if warm else 0.0
+                self._warm_set = warm
+            t0 = clock()
+            code = packed_fn(packed_arg)
+            t1 = clock()
+            if code != 1 and code != 6:
+                self._last_ok = False
+                if code == 7:
+                    self._G_key = None      # not finite: the ordinary path names the argument
+                return None
+            self._last_ok = code == 1
+            # one copy holds the tick's results: res, worst, tol, margins, xref, x, w (C
+            # side); x is a view into it, the rest is read from it on first access
+            R = chk.copy()
+            aux = out.item(n) if has_aux else None
+            if F != 1.0:
+                R *= F              # x, residuals, tolerance, margins in N (w: wc)
+                if aux is not None:
+                    aux *= F
+            return make(R[x_at:x_end], (
+                _fused_field, int(out.item(it_at)), t1 - t0, clock() - t_start, "fast",
+                status_of[code], aux, problem, R, meta, self._G_copy, J, tau, xr, wc))
+
+        fused_solve.__doc__ = FastBackend.fused_solve.__doc__
+        return fused_solve
 
     def solve_many(self, G: np.ndarray, W: np.ndarray, check_tol: float
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -657,6 +707,34 @@ class FastBackend(Backend):
         zeta[S.perm] = out[nv + pe:nv + pe + mc]
         q, A_data, b = lay.fill(tick)
         return farkas_parts(zeta, b, lay.wrench_rows, lay.row_contact, self.problem.k)
+
+
+def _fused_field(name: str, R: np.ndarray, meta: tuple, G: np.ndarray, J: np.ndarray,
+                 tau: np.ndarray, xr: np.ndarray | None, w: np.ndarray | None) -> Any:
+    """A lazy field of a fused tick's :class:`ForceSolution` (``_make_lazy``).
+
+    ``R`` is the tick's copy of the C check's output: residuals (6), worst,
+    tolerance, cone margins (k), the reference x_ref (n), x (n), w (d);
+    ``meta`` = (offset of x_ref, n, G full row rank, track); ``G``, ``J``,
+    ``tau`` the tick's private arrays, ``xr`` a given x_ref's copy (None: track's
+    default reference, in ``R``), ``w`` the tick's own ``w`` when it was scaled
+    (None: in ``R``).
+    """
+    if name == "residuals":
+        r = R[:6].tolist()
+        return {"wrench": r[0], "range": r[1], "cone": r[2], "normal": r[3], "torque": r[4],
+                "budget": r[5]}
+    if name == "tolerance":
+        return R.item(7)
+    a, n, frr, track = meta
+    if name == "cone_margins":
+        return R[8:a]
+    if name == "tick":
+        if track and xr is None:
+            xr = R[a:a + n]
+        return TickData(G, R[a + 2 * n:] if w is None else w, J, None, xr, tau, None, frr,
+                        None)
+    raise AttributeError(name)
 
 
 BACKEND = FastBackend
