@@ -11,6 +11,11 @@ job whose successful ``result.json`` is already there (job ids are content
 hashes, so a changed job is a new job).  A failed job records its error and the
 batch goes on.  At the end ``summary.csv`` holds one row per job.
 
+On Dask the jobs go in guided chunks, several jobs per task
+(:mod:`~gforce.batch.chunks`): a task costs the engine some 15-20 ms of CPU, a
+chunk of up to 8 jobs shares that cost; each job's folder is still written the
+moment the job finishes, and progress advances as each chunk comes back.
+
 The output directory is checked writable before any job runs
 (:func:`~gforce.batch.outputs.prepare_output_dir`), and an unreachable scheduler
 fails within ``connect_timeout`` seconds (:class:`SchedulerUnreachable`).
@@ -31,12 +36,19 @@ from typing import Any
 
 from ..errors import GforceError
 from ..spec import Job
+from .chunks import (
+    MAX_CHUNK,
+    failed_output,
+    result_stamp,
+    run_chunk,
+    split_jobs,
+    written_output,
+)
 from .outputs import (
     JobOutput,
     is_finished,
     prepare_output_dir,
     read_result,
-    versions,
     write_atomic,
     write_output,
 )
@@ -44,7 +56,7 @@ from .runner import run_job
 from .summary import summary_csv, summary_row
 
 __all__ = ["BatchReport", "BatchError", "SchedulerUnreachable", "connect", "run_batch",
-           "run_and_write", "default_workers", "warm_worker", "process_cpu"]
+           "default_workers", "warm_worker", "process_cpu"]
 
 #: what each local worker process's environment gets (one BLAS thread: the workers are
 #: the parallelism)
@@ -188,23 +200,40 @@ def warm_worker() -> None:
                        "warm-up", zero=True)
 
 
-def run_and_write(job: Job, out_dir: str) -> JobOutput:
-    """:func:`run_job` and :func:`write_output` in one go (a worker sharing the output
-    directory); returns the output without its files."""
-    o = run_job(job)
-    write_output(out_dir, o)
-    return JobOutput(o.job_id, o.status, o.result, {})
+def _run_chunks(client: Any, todo: Sequence[Job], out: str | None, workers: int,
+                max_chunk: int, finish: Callable[[JobOutput, bool], None]) -> None:
+    """Run ``todo`` on ``client`` in guided chunks, largest first; ``finish(output,
+    written)`` for each job as its chunk comes back.  ``out`` is the output directory
+    the workers write to (a local cluster), None for a remote one (the outputs come back
+    whole).  A chunk whose worker was lost for good fails only its jobs that had not
+    finished: the others' folders are there, written during this batch."""
+    import uuid
 
+    from dask.distributed import as_completed
 
-def _failed(job: Job, exc: BaseException) -> JobOutput:
-    result = {"status": "failed",
-              "job": {"id": job.id, "name": job.name, "index": job.index, "source": job.source,
-                      "overrides": job.overrides},
-              "error": {"analysis": None, "type": type(exc).__name__,
-                        "message": f"the job did not come back from its worker: {exc}"},
-              "metrics": {}, "analyses": [], "summary": [], "settings": job.data,
-              "versions": versions(), "files": [], "timing": {}}
-    return JobOutput(job.id, "failed", result)
+    chunks = split_jobs(todo, workers, max_chunk)
+    # each folder's identity now: a folder written later was written by this batch
+    stamps = [[result_stamp(out, j.id) for j in c] if out is not None else None
+              for c in chunks]
+    token = uuid.uuid4().hex[:12]
+    futures = [client.submit(run_chunk, c, out, s, key=f"gforce-{token}-{i}", pure=False,
+                             priority=len(chunks) - i)
+               for i, (c, s) in enumerate(zip(chunks, stamps, strict=True))]
+    by_key = {f.key: (c, s) for f, c, s in zip(futures, chunks, stamps, strict=True)}
+    for fut in as_completed(futures):
+        try:
+            done = fut.result()
+        except Exception as exc:  # noqa: BLE001 - a lost worker fails its unfinished jobs
+            chunk, stamp = by_key[fut.key]
+            done = []
+            for k, j in enumerate(chunk):
+                o = written_output(out, j.id, stamp[k]) if out is not None else None
+                done.append((o, True) if o is not None else (failed_output(
+                    j, f"the job did not come back from its worker: {exc}",
+                    type(exc).__name__), False))
+        fut.release()
+        for o, written in done:
+            finish(o, written)
 
 
 def _clean_partial(out_dir: str) -> None:
@@ -221,12 +250,14 @@ def _clean_partial(out_dir: str) -> None:
 def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
               scheduler: str | None = None, resume: bool = False, serial: bool = False,
               progress: bool = True, connect_timeout: float = 5.0,
-              on_output: Callable[[JobOutput, str], None] | None = None) -> BatchReport:
+              on_output: Callable[[JobOutput, str], None] | None = None,
+              max_chunk: int = MAX_CHUNK) -> BatchReport:
     """Run ``jobs`` (module docstring) and write their results under ``out_dir``.
 
     ``serial`` runs them in this process (no Dask); otherwise ``scheduler`` (an
     address) or a local cluster of ``workers`` processes.  ``on_output(output,
-    folder)`` is called after each job's folder is written.
+    folder)`` is called after each job's folder is written.  On Dask the jobs go in
+    chunks of at most ``max_chunk`` (:mod:`~gforce.batch.chunks`).
     """
     t_start = time.perf_counter()
     out = prepare_output_dir(out_dir)
@@ -271,25 +302,14 @@ def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
             startup = time.perf_counter() - t0
             engine = "dask"
             try:
-                from dask.distributed import as_completed
-
                 n_workers = len(client.scheduler_info().get("workers", {})) or (workers or 0)
                 # a local cluster shares this file system: its workers write their jobs'
                 # folders themselves (atomically) and send back the result document only;
                 # a remote cluster's workers send the files and this process writes them
                 local = cluster is not None
                 c0 = process_cpu() + _workers_cpu(client)
-                futures = client.map(run_and_write if local else run_job, todo,
-                                     *([[out] * len(todo)] if local else []),
-                                     key=[f"gforce-{j.id}" for j in todo], pure=False)
-                by_key = {f.key: j for f, j in zip(futures, todo, strict=True)}
-                for fut in as_completed(futures):
-                    try:
-                        o, written = fut.result(), local
-                    except Exception as exc:  # noqa: BLE001 - a lost worker fails that job
-                        o, written = _failed(by_key[fut.key], exc), False
-                    finish(o, written)
-                    fut.release()
+                _run_chunks(client, todo, out if local else None, max(1, n_workers),
+                            max_chunk, finish)
                 cpu = process_cpu() + _workers_cpu(client) - c0
             finally:
                 t_close = time.perf_counter()
