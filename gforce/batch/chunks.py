@@ -18,7 +18,7 @@ was lost midway -- is not run again: its folder's :func:`result_stamp` differs f
 the one taken when the batch started.
 
 >>> chunk_sizes(20, 2)
-[2, 2, 2, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
+[5, 3, 3, 2, 1, 1, 1, 1, 1, 1, 1]
 >>> sum(chunk_sizes(100, 2)), chunk_sizes(100, 2)[:3], chunk_sizes(100, 2)[-1]
 (100, [8, 8, 8], 1)
 """
@@ -40,19 +40,23 @@ __all__ = ["MAX_CHUNK", "Stamp", "chunk_sizes", "split_jobs", "result_stamp", "f
 #: an interrupted batch loses at most one chunk per worker
 MAX_CHUNK = 8
 
+#: chunks are ``remaining // (GUIDE * workers)`` jobs: a worker's next chunk is at most
+#: 1 / GUIDE of what is left per worker, so the last chunks are single jobs
+GUIDE = 2
+
 #: a ``result.json``'s identity: ``(inode, mtime in ns, size in bytes)``
 Stamp = tuple[int, int, int]
 
 
 def chunk_sizes(n: int, workers: int, max_chunk: int = MAX_CHUNK) -> list[int]:
     """Guided chunk sizes for ``n`` jobs on ``workers`` workers: each chunk
-    ``clamp(remaining // (4 * workers), 1, max_chunk)``, so the chunks shrink to
+    ``clamp(remaining // (GUIDE * workers), 1, max_chunk)``, so the chunks shrink to
     single jobs at the end.  Sums to ``n``.
 
     >>> chunk_sizes(7, 1, max_chunk=4)
     [1, 1, 1, 1, 1, 1, 1]
     >>> chunk_sizes(40, 1, max_chunk=4)
-    [4, 4, 4, 4, 4, 4, 4, 3, 2, 1, 1, 1, 1, 1, 1, 1]
+    [4, 4, 4, 4, 4, 4, 4, 4, 4, 2, 1, 1]
     """
     for name, v, least in (("n", n, 0), ("workers", workers, 1), ("max_chunk", max_chunk, 1)):
         if not isinstance(v, int) or isinstance(v, bool) or v < least:
@@ -60,7 +64,7 @@ def chunk_sizes(n: int, workers: int, max_chunk: int = MAX_CHUNK) -> list[int]:
     sizes = []
     remaining = n
     while remaining > 0:
-        size = max(1, min(max_chunk, remaining // (4 * workers)))
+        size = max(1, min(max_chunk, remaining // (GUIDE * workers)))
         sizes.append(size)
         remaining -= size
     return sizes

@@ -67,8 +67,11 @@ WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THRE
 #: defaults wake every process every 20 ms (the event-loop watchdog), sample each
 #: worker's stack every 10 ms (the profiler), poll memory every 100 ms and system
 #: metrics every 500 ms: measured idle, about 0.14 of a core on a 2-worker cluster --
-#: 7 % of a 2-core machine taken from the jobs.  These make it about 0.02.
+#: 7 % of a 2-core machine taken from the jobs.  These make it about 0.02.  Work
+#: stealing (the scheduler balancing every 100 ms) has nothing to do here: the
+#: scheduler queues the chunks and hands each worker the next as it frees up.
 LOCAL_CLUSTER_CONFIG = {
+    "distributed.scheduler.work-stealing": False,
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
     "distributed.worker.memory.monitor-interval": "1s",
@@ -216,24 +219,32 @@ def _run_chunks(client: Any, todo: Sequence[Job], out: str | None, workers: int,
     stamps = [[result_stamp(out, j.id) for j in c] if out is not None else None
               for c in chunks]
     token = uuid.uuid4().hex[:12]
-    futures = [client.submit(run_chunk, c, out, s, key=f"gforce-{token}-{i}", pure=False,
-                             priority=len(chunks) - i)
-               for i, (c, s) in enumerate(zip(chunks, stamps, strict=True))]
+    # one graph, its tasks run in the order given (largest chunks first)
+    futures = client.map(run_chunk, chunks, [out] * len(chunks), stamps, pure=False,
+                         key=[f"gforce-{token}-{i:06d}" for i in range(len(chunks))])
     by_key = {f.key: (c, s) for f, c, s in zip(futures, chunks, stamps, strict=True)}
-    for fut in as_completed(futures):
-        try:
-            done = fut.result()
-        except Exception as exc:  # noqa: BLE001 - a lost worker fails its unfinished jobs
-            chunk, stamp = by_key[fut.key]
-            done = []
-            for k, j in enumerate(chunk):
-                o = written_output(out, j.id, stamp[k]) if out is not None else None
-                done.append((o, True) if o is not None else (failed_output(
-                    j, f"the job did not come back from its worker: {exc}",
-                    type(exc).__name__), False))
+    # the results come with the futures (gathered on Dask's event loop, no round trip
+    # from this thread per chunk); a chunk that failed comes as its exception
+    for fut, done in as_completed(futures, with_results=True, raise_errors=False):
+        if isinstance(done, BaseException):  # a lost worker fails its unfinished jobs
+            done = _recovered(by_key[fut.key], out, done)
         fut.release()
         for o, written in done:
             finish(o, written)
+
+
+def _recovered(chunk: tuple[list[Job], list[Any] | None], out: str | None,
+               exc: BaseException) -> list[tuple[JobOutput, bool]]:
+    """A chunk that did not come back (``exc``): its jobs whose folders were written
+    during this batch as they are, the others failed."""
+    jobs, stamps = chunk
+    done = []
+    for k, j in enumerate(jobs):
+        o = written_output(out, j.id, stamps[k]) if out is not None and stamps else None
+        done.append((o, True) if o is not None else (failed_output(
+            j, f"the job did not come back from its worker: {exc}", type(exc).__name__),
+            False))
+    return done
 
 
 def _clean_partial(out_dir: str) -> None:
