@@ -54,7 +54,7 @@ def chunk_sizes(n: int, workers: int, max_chunk: int = MAX_CHUNK) -> list[int]:
     single jobs at the end.  Sums to ``n``.
 
     >>> chunk_sizes(7, 1, max_chunk=4)
-    [1, 1, 1, 1, 1, 1, 1]
+    [3, 2, 1, 1]
     >>> chunk_sizes(40, 1, max_chunk=4)
     [4, 4, 4, 4, 4, 4, 4, 4, 4, 2, 1, 1]
     """
