@@ -224,10 +224,12 @@ def _run_chunks(client: Any, todo: Sequence[Job], out: str | None, workers: int,
                          key=[f"gforce-{token}-{i:06d}" for i in range(len(chunks))])
     by_key = {f.key: (c, s) for f, c, s in zip(futures, chunks, stamps, strict=True)}
     # the results come with the futures (gathered on Dask's event loop, no round trip
-    # from this thread per chunk); a chunk that failed comes as its exception
+    # from this thread per chunk); a chunk that failed (its worker lost) comes as its
+    # error, a cancelled one as the CancelledError
     for fut, done in as_completed(futures, with_results=True, raise_errors=False):
-        if isinstance(done, BaseException):  # a lost worker fails its unfinished jobs
-            done = _recovered(by_key[fut.key], out, done)
+        if fut.status != "finished":
+            exc = done if isinstance(done, BaseException) else fut.exception()
+            done = _recovered(by_key[fut.key], out, exc)
         fut.release()
         for o, written in done:
             finish(o, written)
