@@ -17,6 +17,7 @@ from pathlib import Path
 import dask
 import psutil
 import pytest
+import tqdm
 
 from gforce.batch import run_batch
 from gforce.batch.chunks import (
@@ -89,14 +90,27 @@ def test_a_chunk_runs_its_jobs_in_order_and_a_failed_write_is_that_jobs_only(tmp
 
 
 @pytest.mark.slow
-def test_a_chunked_dask_batch_equals_serial(tmp_path):
-    jobs = _sweep(**{"analyses[1].wrench.t_final": 0.05, "outputs.plots": False})
+def test_a_chunked_dask_batch_equals_serial_and_shows_progress_per_job(tmp_path,
+                                                                       monkeypatch):
+    jobs = _sweep()
     plan = chunk_sizes(len(jobs), 1)
     assert len(jobs) == 20 and plan[0] == MAX_CHUNK and len(plan) < len(jobs)
     serial = run_batch(jobs, str(tmp_path / "serial"), serial=True, progress=False)
     seen: list[str] = []
-    dask_ = run_batch(jobs, str(tmp_path / "dask"), workers=1, progress=False,
-                      on_output=lambda o, folder: seen.append(o.job_id))
+    events: list[str] = []       # the bar's steps and the outputs handed back, in order
+    step = tqdm.tqdm.update
+
+    def update(bar, n=1):
+        events.append("bar")
+        return step(bar, n)
+
+    def on_output(o, folder):
+        events.append("out")
+        seen.append(o.job_id)
+
+    monkeypatch.setattr(tqdm.tqdm, "update", update)
+    dask_ = run_batch(jobs, str(tmp_path / "dask"), workers=1, progress=True,
+                      on_output=on_output)
     assert serial.ok and dask_.ok and dask_.engine == "dask" and dask_.ran == 20
     assert sorted(seen) == sorted(j.id for j in jobs)          # every job reported once
     a, b = _results(tmp_path / "serial"), _results(tmp_path / "dask")
@@ -104,7 +118,11 @@ def test_a_chunked_dask_batch_equals_serial(tmp_path):
     for jid in a:
         _same(_strip(a[jid]["analyses"]), _strip(b[jid]["analyses"]), jid)
         for name in a[jid]["files"]:
-            assert _csv(tmp_path / "dask" / jid / name) == _csv(tmp_path / "serial" / jid / name)
+            if name.endswith(".csv"):
+                assert _csv(tmp_path / "dask" / jid / name) == \
+                    _csv(tmp_path / "serial" / jid / name)
+    # the bar moved job by job while the first chunk ran, not only when it came back
+    assert events.count("bar") == 20 and events.index("out") >= 2, events
 
 
 @pytest.mark.slow

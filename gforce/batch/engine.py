@@ -14,7 +14,8 @@ batch goes on.  At the end ``summary.csv`` holds one row per job.
 On Dask the jobs go in guided chunks, several jobs per task
 (:mod:`~gforce.batch.chunks`): a task costs the engine some 15-20 ms of CPU, a
 chunk of up to 8 jobs shares that cost; each job's folder is still written the
-moment the job finishes, and progress advances as each chunk comes back.
+moment the job finishes.  Progress advances job by job on a local cluster (the
+engine watches the folders of the jobs in flight), chunk by chunk on a remote one.
 
 The output directory is checked writable before any job runs
 (:func:`~gforce.batch.outputs.prepare_output_dir`), and an unreachable scheduler
@@ -203,46 +204,74 @@ def warm_worker() -> None:
                        "warm-up", zero=True)
 
 
+#: how often (s) the engine looks for results: chunks come back, and on a local cluster
+#: the folders of the jobs in flight (the progress bar advances per job)
+POLL_S = 0.05
+#: how often (s) the folders of the jobs in flight are looked at
+PROGRESS_S = 0.25
+
+
 def _run_chunks(client: Any, todo: Sequence[Job], out: str | None, workers: int,
-                max_chunk: int, finish: Callable[[JobOutput, bool], None]) -> None:
+                max_chunk: int, finish: Callable[[JobOutput, bool], None],
+                advance: Callable[[str], None]) -> None:
     """Run ``todo`` on ``client`` in guided chunks, largest first; ``finish(output,
     written)`` for each job as its chunk comes back.  ``out`` is the output directory
     the workers write to (a local cluster), None for a remote one (the outputs come back
-    whole).  A chunk whose worker was lost for good fails only its jobs that had not
-    finished: the others' folders are there, written during this batch."""
+    whole).  On a local cluster ``advance(job_id)`` is called as each job's folder
+    appears, before its chunk is back.  A chunk whose worker was lost for good fails
+    only its jobs that had not finished: the others' folders are there, written during
+    this batch."""
     import uuid
 
     from dask.distributed import as_completed
 
     chunks = split_jobs(todo, workers, max_chunk)
     # each folder's identity now: a folder written later was written by this batch
-    stamps = [[result_stamp(out, j.id) for j in c] if out is not None else None
+    stamps = [[result_stamp(out, j.id) for j in c] if out is not None else [None] * len(c)
               for c in chunks]
     token = uuid.uuid4().hex[:12]
     # one graph, its tasks run in the order given (largest chunks first)
     futures = client.map(run_chunk, chunks, [out] * len(chunks), stamps, pure=False,
                          key=[f"gforce-{token}-{i:06d}" for i in range(len(chunks))])
-    by_key = {f.key: (c, s) for f, c, s in zip(futures, chunks, stamps, strict=True)}
+    index = {f.key: i for i, f in enumerate(futures)}
+    waiting = dict.fromkeys(range(len(chunks)))     # the chunks not back, in their order
+    noticed: set[str] = set()
     # the results come with the futures (gathered on Dask's event loop, no round trip
     # from this thread per chunk); a chunk that failed (its worker lost) comes as its
     # error, a cancelled one as the CancelledError
-    for fut, done in as_completed(futures, with_results=True, raise_errors=False):
-        if fut.status != "finished":
-            exc = done if isinstance(done, BaseException) else fut.exception()
-            done = _recovered(by_key[fut.key], out, exc)
-        fut.release()
-        for o, written in done:
-            finish(o, written)
+    ac = as_completed(futures, with_results=True, raise_errors=False)
+    looked = time.monotonic()
+    while not ac.is_empty():
+        ready = ac.next_batch(block=False)
+        if not ready:
+            if out is not None and time.monotonic() - looked >= PROGRESS_S:
+                # the chunks running are among the first not back (they run in order)
+                for i in list(waiting)[:2 * workers + 1]:
+                    for j, s in zip(chunks[i], stamps[i], strict=True):
+                        if j.id not in noticed and result_stamp(out, j.id) != s:
+                            noticed.add(j.id)
+                            advance(j.id)
+                looked = time.monotonic()
+            time.sleep(POLL_S)
+            continue
+        for fut, done in ready:
+            i = index[fut.key]
+            if fut.status != "finished":
+                exc = done if isinstance(done, BaseException) else fut.exception()
+                done = _recovered(chunks[i], stamps[i], out, exc)
+            fut.release()
+            del waiting[i]
+            for o, written in done:
+                finish(o, written)
 
 
-def _recovered(chunk: tuple[list[Job], list[Any] | None], out: str | None,
+def _recovered(jobs: list[Job], stamps: list[Any], out: str | None,
                exc: BaseException) -> list[tuple[JobOutput, bool]]:
     """A chunk that did not come back (``exc``): its jobs whose folders were written
     during this batch as they are, the others failed."""
-    jobs, stamps = chunk
     done = []
-    for k, j in enumerate(jobs):
-        o = written_output(out, j.id, stamps[k]) if out is not None and stamps else None
+    for j, s in zip(jobs, stamps, strict=True):
+        o = written_output(out, j.id, s) if out is not None else None
         done.append((o, True) if o is not None else (failed_output(
             j, f"the job did not come back from its worker: {exc}", type(exc).__name__),
             False))
@@ -288,6 +317,13 @@ def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
     failed = 0
     startup = shutdown = 0.0
 
+    counted: set[str] = set()
+
+    def advance(job_id: str) -> None:
+        if job_id not in counted:
+            counted.add(job_id)
+            bar.update(1)
+
     def finish(o: JobOutput, written: bool = False) -> None:
         nonlocal compute, job_cpu, failed
         folder = os.path.join(out, o.job_id) if written else write_output(out, o)
@@ -295,7 +331,7 @@ def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
         compute += float(timing.get("total_s") or 0.0)
         job_cpu += float(timing.get("cpu_s") or 0.0)
         failed += o.status != "ok"
-        bar.update(1)
+        advance(o.job_id)
         if failed:
             bar.set_postfix(failed=failed)
         if on_output is not None:
@@ -322,7 +358,7 @@ def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
                 local = cluster is not None
                 c0 = process_cpu() + _workers_cpu(client)
                 _run_chunks(client, todo, out if local else None, max(1, n_workers),
-                            max_chunk, finish)
+                            max_chunk, finish, advance)
                 cpu = process_cpu() + _workers_cpu(client) - c0
             finally:
                 t_close = time.perf_counter()
