@@ -237,3 +237,27 @@ def test_a_lost_worker_fails_only_its_unfinished_jobs(tmp_path):
     # a resumed batch recomputes the failed jobs only
     again = run_batch(jobs, str(out), resume=True, serial=True, progress=False)
     assert again.ran == len(failed) and again.skipped == 20 - len(failed) and again.ok
+
+
+@pytest.mark.slow
+def test_a_remote_cluster_sends_the_chunks_files_back_to_be_written_here(tmp_path):
+    from dask.distributed import LocalCluster
+
+    jobs = _sweep(**{"analyses[1].wrench.t_final": 0.05})
+    serial = run_batch(jobs, str(tmp_path / "serial"), serial=True, progress=False)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        # an address, as from --scheduler: this process writes what the workers send
+        remote = run_batch(jobs, str(tmp_path / "remote"), scheduler=cluster.scheduler_address,
+                           progress=False)
+    assert serial.ok and remote.ok and remote.engine == "dask" and remote.ran == 20
+    a, b = _results(tmp_path / "serial"), _results(tmp_path / "remote")
+    assert set(a) == set(b) == {j.id for j in jobs}
+    for jid in a:
+        _same(_strip(a[jid]["analyses"]), _strip(b[jid]["analyses"]), jid)
+        assert a[jid]["files"] == b[jid]["files"]
+        for name in a[jid]["files"]:
+            assert (tmp_path / "remote" / jid / name).is_file()
+            if name.endswith(".csv"):
+                assert _csv(tmp_path / "remote" / jid / name) == \
+                    _csv(tmp_path / "serial" / jid / name)
