@@ -10,7 +10,9 @@ back; also the ratio of the medians and the speed-up with start-up), the per-job
 time (median and p99, measured inside each job) and the engine's per-job overhead --
 wall time x workers minus the jobs' own compute time, per job: for the serial engine
 writing the job's folder and the summary, for Dask also scheduling, pickling, shipping
-the results back and the idle tail of the last jobs.
+the results back and the idle tail of the last jobs.  Dask runs the jobs in guided
+chunks (several jobs per task, single jobs at the end; ``gforce.batch.chunks``): the
+number of tasks is printed with the plan.
 
 Wall times on a shared machine follow its load; the engine's CPU time per job (this
 process's and the workers' processes' CPU while the jobs ran, minus the jobs' own CPU
@@ -33,6 +35,7 @@ import numpy as np
 
 from bench.harness import Timing
 from gforce.batch import run_batch
+from gforce.batch.chunks import chunk_sizes
 from gforce.spec import load_problem
 
 __all__ = ["main"]
@@ -43,9 +46,9 @@ TARGET_SPEEDUP = 1.6
 
 
 def _round(jobs, folder: Path, serial: bool, workers: int
-           ) -> tuple[float, float, float, list, float]:
+           ) -> tuple[float, float, float, list, float, int]:
     """``(wall s without the cluster's start-up and shut-down, those two s, summed job
-    compute s, per-job compute s, engine CPU s per job)`` of one batch."""
+    compute s, per-job compute s, engine CPU s per job, Dask tasks)`` of one batch."""
     shutil.rmtree(folder, ignore_errors=True)
     rep = run_batch(jobs, str(folder), serial=serial, workers=workers, progress=False)
     assert rep.ok and rep.ran == len(jobs), "the benchmark batch failed"
@@ -56,7 +59,7 @@ def _round(jobs, folder: Path, serial: bool, workers: int
         r = json.loads((folder / jid / "result.json").read_text())
         per_job.append(float(r["timing"]["total_s"]))
     return rep.wall_s - rep.startup_s - rep.shutdown_s, rep.startup_s + rep.shutdown_s, \
-        rep.compute_s, per_job, rep.engine_cpu_s / len(jobs)
+        rep.compute_s, per_job, rep.engine_cpu_s / len(jobs), rep.tasks
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -72,12 +75,12 @@ def main(argv: list[str] | None = None) -> None:
     try:
         for r in range(args.rounds):
             load0 = os.getloadavg()[0]
-            w, _, comp, pj, c = _round(jobs, tmp / "serial", True, 1)
+            w, _, comp, pj, c, _ = _round(jobs, tmp / "serial", True, 1)
             serial.append(w)
             oh_s.append((w - comp) / n)
             cpu_s.append(c)
             per_job += pj
-            w, st, comp, _, c = _round(jobs, tmp / "dask", False, args.workers)
+            w, st, comp, _, c, tasks = _round(jobs, tmp / "dask", False, args.workers)
             dask.append(w)
             startup.append(st)
             oh_d.append((w * args.workers - comp) / n)
@@ -109,6 +112,8 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{'engine overhead per job, dask':<36}{1e3 * np.median(oh_d):9.2f} ms")
     print(f"{'engine CPU per job, serial / dask':<36}{1e3 * np.median(cpu_s):9.2f} ms / "
           f"{1e3 * np.median(cpu_d):.2f} ms")
+    print(f"{'dask tasks (guided chunks)':<36}{tasks:9d}    for {n} jobs: "
+          f"{chunk_sizes(n, args.workers)}")
     print(f"{'load average, each round':<36}"
           + ", ".join(f"{a:.1f}->{b:.1f}" for a, b in loads) + f"  on {os.cpu_count()} cores")
     if speedup < TARGET_SPEEDUP:

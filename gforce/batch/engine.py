@@ -97,6 +97,7 @@ class BatchReport:
     engine spent besides (s) while the jobs ran -- this process's (scheduler, client,
     progress, writing) and, on a cluster, the workers' processes' (Dask's machinery,
     pickling, writing): unlike wall times, these hardly change with the machine's load.
+    ``tasks`` is the number of Dask tasks the jobs went in (their chunks; 0 serially).
     """
 
     out_dir: str
@@ -114,6 +115,7 @@ class BatchReport:
     job_ids: list[str] = field(default_factory=list)
     job_cpu_s: float = 0.0
     engine_cpu_s: float = 0.0
+    tasks: int = 0
 
     @property
     def ok(self) -> bool:
@@ -213,14 +215,14 @@ PROGRESS_S = 0.25
 
 def _run_chunks(client: Any, todo: Sequence[Job], out: str | None, workers: int,
                 max_chunk: int, finish: Callable[[JobOutput, bool], None],
-                advance: Callable[[str], None]) -> None:
+                advance: Callable[[str], None]) -> int:
     """Run ``todo`` on ``client`` in guided chunks, largest first; ``finish(output,
     written)`` for each job as its chunk comes back.  ``out`` is the output directory
     the workers write to (a local cluster), None for a remote one (the outputs come back
     whole).  On a local cluster ``advance(job_id)`` is called as each job's folder
     appears, before its chunk is back.  A chunk whose worker was lost for good fails
     only its jobs that had not finished: the others' folders are there, written during
-    this batch."""
+    this batch.  Returns the number of chunks."""
     import uuid
 
     from dask.distributed import as_completed
@@ -263,6 +265,7 @@ def _run_chunks(client: Any, todo: Sequence[Job], out: str | None, workers: int,
             del waiting[i]
             for o, written in done:
                 finish(o, written)
+    return len(chunks)
 
 
 def _recovered(jobs: list[Job], stamps: list[Any], out: str | None,
@@ -316,6 +319,7 @@ def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
     compute = job_cpu = 0.0
     failed = 0
     startup = shutdown = 0.0
+    tasks = 0
 
     counted: set[str] = set()
 
@@ -357,8 +361,8 @@ def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
                 # a remote cluster's workers send the files and this process writes them
                 local = cluster is not None
                 c0 = process_cpu() + _workers_cpu(client)
-                _run_chunks(client, todo, out if local else None, max(1, n_workers),
-                            max_chunk, finish, advance)
+                tasks = _run_chunks(client, todo, out if local else None,
+                                    max(1, n_workers), max_chunk, finish, advance)
                 cpu = process_cpu() + _workers_cpu(client) - c0
             finally:
                 t_close = time.perf_counter()
@@ -377,4 +381,4 @@ def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
     return BatchReport(out, len(unique), len(todo), skipped, failed_total, rows,
                        time.perf_counter() - t_start, compute, engine, n_workers, startup,
                        shutdown, list(unique), job_cpu,
-                       math.nan if math.isnan(cpu) else max(0.0, cpu - job_cpu))
+                       math.nan if math.isnan(cpu) else max(0.0, cpu - job_cpu), tasks)
