@@ -63,6 +63,12 @@ def test_a_bad_chunk_plan_names_its_argument(args, name):
         chunk_sizes(*args)
 
 
+def test_a_bad_max_chunk_is_said_before_any_job_runs(tmp_path):
+    with pytest.raises(ValidationError, match="max_chunk"):
+        run_batch(_sweep(), str(tmp_path / "o"), workers=1, progress=False, max_chunk=0)
+    assert not (tmp_path / "o").exists()
+
+
 def test_a_chunk_runs_its_jobs_in_order_and_a_failed_write_is_that_jobs_only(tmp_path):
     jobs = _sweep(**{"sweep.parameters[0].linspace": [0.1, 1.0, 2],
                      "sweep.parameters[1].linspace": [0.0, 18.0, 1],

@@ -25,6 +25,7 @@ fails within ``connect_timeout`` seconds (:class:`SchedulerUnreachable`).
 from __future__ import annotations
 
 import glob
+import itertools
 import logging
 import math
 import os
@@ -39,6 +40,7 @@ from ..errors import GforceError
 from ..spec import Job
 from .chunks import (
     MAX_CHUNK,
+    chunk_sizes,
     failed_output,
     result_stamp,
     run_chunk,
@@ -248,7 +250,7 @@ def _run_chunks(client: Any, todo: Sequence[Job], out: str | None, workers: int,
         if not ready:
             if out is not None and time.monotonic() - looked >= PROGRESS_S:
                 # the chunks running are among the first not back (they run in order)
-                for i in list(waiting)[:2 * workers + 1]:
+                for i in itertools.islice(waiting, 2 * workers + 1):
                     for j, s in zip(chunks[i], stamps[i], strict=True):
                         if j.id not in noticed and result_stamp(out, j.id) != s:
                             noticed.add(j.id)
@@ -305,6 +307,7 @@ def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
     chunks of at most ``max_chunk`` (:mod:`~gforce.batch.chunks`).
     """
     t_start = time.perf_counter()
+    chunk_sizes(0, 1, max_chunk)            # a bad max_chunk said before anything runs
     out = prepare_output_dir(out_dir)
     _clean_partial(out)
     unique: dict[str, Job] = {}
