@@ -3,7 +3,8 @@
 Modules: :mod:`.runner` (a job start to finish, failures recorded), :mod:`.analyses`
 (one function per analysis type), :mod:`.figures` (PNG plots and CSV tables as
 bytes), :mod:`.outputs` (atomic job folders, versions), :mod:`.engine` (local or
-remote Dask clusters, progress, resume) and :mod:`.summary` (the summary table).
+remote Dask clusters, progress, resume), :mod:`.chunks` (several jobs per Dask task)
+and :mod:`.summary` (the summary table).
 """
 
 from __future__ import annotations
