@@ -11,6 +11,12 @@ job whose successful ``result.json`` is already there (job ids are content
 hashes, so a changed job is a new job).  A failed job records its error and the
 batch goes on.  At the end ``summary.csv`` holds one row per job.
 
+On Dask the jobs go in guided chunks, several jobs per task
+(:mod:`~gforce.batch.chunks`): a task costs the engine some 15-20 ms of CPU, a
+chunk of up to 8 jobs shares that cost; each job's folder is still written the
+moment the job finishes.  Progress advances job by job on a local cluster (the
+engine watches the folders of the jobs in flight), chunk by chunk on a remote one.
+
 The output directory is checked writable before any job runs
 (:func:`~gforce.batch.outputs.prepare_output_dir`), and an unreachable scheduler
 fails within ``connect_timeout`` seconds (:class:`SchedulerUnreachable`).
@@ -19,6 +25,7 @@ fails within ``connect_timeout`` seconds (:class:`SchedulerUnreachable`).
 from __future__ import annotations
 
 import glob
+import itertools
 import logging
 import math
 import os
@@ -31,12 +38,20 @@ from typing import Any
 
 from ..errors import GforceError
 from ..spec import Job
+from .chunks import (
+    MAX_CHUNK,
+    chunk_sizes,
+    failed_output,
+    result_stamp,
+    run_chunk,
+    split_jobs,
+    written_output,
+)
 from .outputs import (
     JobOutput,
     is_finished,
     prepare_output_dir,
     read_result,
-    versions,
     write_atomic,
     write_output,
 )
@@ -44,7 +59,7 @@ from .runner import run_job
 from .summary import summary_csv, summary_row
 
 __all__ = ["BatchReport", "BatchError", "SchedulerUnreachable", "connect", "run_batch",
-           "run_and_write", "default_workers", "warm_worker", "process_cpu"]
+           "default_workers", "warm_worker", "process_cpu"]
 
 #: what each local worker process's environment gets (one BLAS thread: the workers are
 #: the parallelism)
@@ -55,8 +70,11 @@ WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THRE
 #: defaults wake every process every 20 ms (the event-loop watchdog), sample each
 #: worker's stack every 10 ms (the profiler), poll memory every 100 ms and system
 #: metrics every 500 ms: measured idle, about 0.14 of a core on a 2-worker cluster --
-#: 7 % of a 2-core machine taken from the jobs.  These make it about 0.02.
+#: 7 % of a 2-core machine taken from the jobs.  These make it about 0.02.  Work
+#: stealing (the scheduler balancing every 100 ms) has nothing to do here: the
+#: scheduler queues the chunks and hands each worker the next as it frees up.
 LOCAL_CLUSTER_CONFIG = {
+    "distributed.scheduler.work-stealing": False,
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
     "distributed.worker.memory.monitor-interval": "1s",
@@ -81,6 +99,7 @@ class BatchReport:
     engine spent besides (s) while the jobs ran -- this process's (scheduler, client,
     progress, writing) and, on a cluster, the workers' processes' (Dask's machinery,
     pickling, writing): unlike wall times, these hardly change with the machine's load.
+    ``tasks`` is the number of Dask tasks the jobs went in (their chunks; 0 serially).
     """
 
     out_dir: str
@@ -98,6 +117,7 @@ class BatchReport:
     job_ids: list[str] = field(default_factory=list)
     job_cpu_s: float = 0.0
     engine_cpu_s: float = 0.0
+    tasks: int = 0
 
     @property
     def ok(self) -> bool:
@@ -188,23 +208,79 @@ def warm_worker() -> None:
                        "warm-up", zero=True)
 
 
-def run_and_write(job: Job, out_dir: str) -> JobOutput:
-    """:func:`run_job` and :func:`write_output` in one go (a worker sharing the output
-    directory); returns the output without its files."""
-    o = run_job(job)
-    write_output(out_dir, o)
-    return JobOutput(o.job_id, o.status, o.result, {})
+#: how often (s) the engine looks for results: chunks come back, and on a local cluster
+#: the folders of the jobs in flight (the progress bar advances per job)
+POLL_S = 0.05
+#: how often (s) the folders of the jobs in flight are looked at
+PROGRESS_S = 0.25
 
 
-def _failed(job: Job, exc: BaseException) -> JobOutput:
-    result = {"status": "failed",
-              "job": {"id": job.id, "name": job.name, "index": job.index, "source": job.source,
-                      "overrides": job.overrides},
-              "error": {"analysis": None, "type": type(exc).__name__,
-                        "message": f"the job did not come back from its worker: {exc}"},
-              "metrics": {}, "analyses": [], "summary": [], "settings": job.data,
-              "versions": versions(), "files": [], "timing": {}}
-    return JobOutput(job.id, "failed", result)
+def _run_chunks(client: Any, todo: Sequence[Job], out: str | None, workers: int,
+                max_chunk: int, finish: Callable[[JobOutput, bool], None],
+                advance: Callable[[str], None]) -> int:
+    """Run ``todo`` on ``client`` in guided chunks, largest first; ``finish(output,
+    written)`` for each job as its chunk comes back.  ``out`` is the output directory
+    the workers write to (a local cluster), None for a remote one (the outputs come back
+    whole).  On a local cluster ``advance(job_id)`` is called as each job's folder
+    appears, before its chunk is back.  A chunk whose worker was lost for good fails
+    only its jobs that had not finished: the others' folders are there, written during
+    this batch.  Returns the number of chunks."""
+    import uuid
+
+    from dask.distributed import as_completed
+
+    chunks = split_jobs(todo, workers, max_chunk)
+    # each folder's identity now: a folder written later was written by this batch
+    stamps = [[result_stamp(out, j.id) for j in c] if out is not None else [None] * len(c)
+              for c in chunks]
+    token = uuid.uuid4().hex[:12]
+    # one graph, its tasks run in the order given (largest chunks first)
+    futures = client.map(run_chunk, chunks, [out] * len(chunks), stamps, pure=False,
+                         key=[f"gforce-{token}-{i:06d}" for i in range(len(chunks))])
+    index = {f.key: i for i, f in enumerate(futures)}
+    waiting = dict.fromkeys(range(len(chunks)))     # the chunks not back, in their order
+    noticed: set[str] = set()
+    # the results come with the futures (gathered on Dask's event loop, no round trip
+    # from this thread per chunk); a chunk that failed (its worker lost) comes as its
+    # error, a cancelled one as the CancelledError
+    ac = as_completed(futures, with_results=True, raise_errors=False)
+    looked = time.monotonic()
+    while not ac.is_empty():
+        ready = ac.next_batch(block=False)
+        if not ready:
+            if out is not None and time.monotonic() - looked >= PROGRESS_S:
+                # the chunks running are among the first not back (they run in order)
+                for i in itertools.islice(waiting, 2 * workers + 1):
+                    for j, s in zip(chunks[i], stamps[i], strict=True):
+                        if j.id not in noticed and result_stamp(out, j.id) != s:
+                            noticed.add(j.id)
+                            advance(j.id)
+                looked = time.monotonic()
+            time.sleep(POLL_S)
+            continue
+        for fut, done in ready:
+            i = index[fut.key]
+            if fut.status != "finished":
+                exc = done if isinstance(done, BaseException) else fut.exception()
+                done = _recovered(chunks[i], stamps[i], out, exc)
+            fut.release()
+            del waiting[i]
+            for o, written in done:
+                finish(o, written)
+    return len(chunks)
+
+
+def _recovered(jobs: list[Job], stamps: list[Any], out: str | None,
+               exc: BaseException) -> list[tuple[JobOutput, bool]]:
+    """A chunk that did not come back (``exc``): its jobs whose folders were written
+    during this batch as they are, the others failed."""
+    done = []
+    for j, s in zip(jobs, stamps, strict=True):
+        o = written_output(out, j.id, s) if out is not None else None
+        done.append((o, True) if o is not None else (failed_output(
+            j, f"the job did not come back from its worker: {exc}", type(exc).__name__),
+            False))
+    return done
 
 
 def _clean_partial(out_dir: str) -> None:
@@ -221,14 +297,17 @@ def _clean_partial(out_dir: str) -> None:
 def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
               scheduler: str | None = None, resume: bool = False, serial: bool = False,
               progress: bool = True, connect_timeout: float = 5.0,
-              on_output: Callable[[JobOutput, str], None] | None = None) -> BatchReport:
+              on_output: Callable[[JobOutput, str], None] | None = None,
+              max_chunk: int = MAX_CHUNK) -> BatchReport:
     """Run ``jobs`` (module docstring) and write their results under ``out_dir``.
 
     ``serial`` runs them in this process (no Dask); otherwise ``scheduler`` (an
     address) or a local cluster of ``workers`` processes.  ``on_output(output,
-    folder)`` is called after each job's folder is written.
+    folder)`` is called after each job's folder is written.  On Dask the jobs go in
+    chunks of at most ``max_chunk`` (:mod:`~gforce.batch.chunks`).
     """
     t_start = time.perf_counter()
+    chunk_sizes(0, 1, max_chunk)            # a bad max_chunk said before anything runs
     out = prepare_output_dir(out_dir)
     _clean_partial(out)
     unique: dict[str, Job] = {}
@@ -243,6 +322,14 @@ def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
     compute = job_cpu = 0.0
     failed = 0
     startup = shutdown = 0.0
+    tasks = 0
+
+    counted: set[str] = set()
+
+    def advance(job_id: str) -> None:
+        if job_id not in counted:
+            counted.add(job_id)
+            bar.update(1)
 
     def finish(o: JobOutput, written: bool = False) -> None:
         nonlocal compute, job_cpu, failed
@@ -251,7 +338,7 @@ def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
         compute += float(timing.get("total_s") or 0.0)
         job_cpu += float(timing.get("cpu_s") or 0.0)
         failed += o.status != "ok"
-        bar.update(1)
+        advance(o.job_id)
         if failed:
             bar.set_postfix(failed=failed)
         if on_output is not None:
@@ -271,25 +358,14 @@ def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
             startup = time.perf_counter() - t0
             engine = "dask"
             try:
-                from dask.distributed import as_completed
-
                 n_workers = len(client.scheduler_info().get("workers", {})) or (workers or 0)
                 # a local cluster shares this file system: its workers write their jobs'
                 # folders themselves (atomically) and send back the result document only;
                 # a remote cluster's workers send the files and this process writes them
                 local = cluster is not None
                 c0 = process_cpu() + _workers_cpu(client)
-                futures = client.map(run_and_write if local else run_job, todo,
-                                     *([[out] * len(todo)] if local else []),
-                                     key=[f"gforce-{j.id}" for j in todo], pure=False)
-                by_key = {f.key: j for f, j in zip(futures, todo, strict=True)}
-                for fut in as_completed(futures):
-                    try:
-                        o, written = fut.result(), local
-                    except Exception as exc:  # noqa: BLE001 - a lost worker fails that job
-                        o, written = _failed(by_key[fut.key], exc), False
-                    finish(o, written)
-                    fut.release()
+                tasks = _run_chunks(client, todo, out if local else None,
+                                    max(1, n_workers), max_chunk, finish, advance)
                 cpu = process_cpu() + _workers_cpu(client) - c0
             finally:
                 t_close = time.perf_counter()
@@ -308,4 +384,4 @@ def run_batch(jobs: Sequence[Job], out_dir: str, *, workers: int | None = None,
     return BatchReport(out, len(unique), len(todo), skipped, failed_total, rows,
                        time.perf_counter() - t_start, compute, engine, n_workers, startup,
                        shutdown, list(unique), job_cpu,
-                       math.nan if math.isnan(cpu) else max(0.0, cpu - job_cpu))
+                       math.nan if math.isnan(cpu) else max(0.0, cpu - job_cpu), tasks)
