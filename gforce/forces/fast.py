@@ -22,9 +22,32 @@ So an iteration costs ``O(k)`` small kernels plus one ``6 x 6`` (spatial) or
 ``min_max_normal`` factor their whole KKT system densely (cubic in ``k``; the
 per-contact elimination loses too much accuracy there, see ``fast_solver.c``).
 The source (``fast_solver.c``, package
-data) reads the problem's structure at run time: **one** library, compiled
+data, after the cone kernels of ``soc_kernels.c`` it shares with the codegen
+backend) reads the problem's structure at run time: **one** library, compiled
 once through :mod:`gforce._cbuild` and cached, serves every problem (no
 per-structure build).
+
+Two exact short cuts come before the interior point, each accepted only when
+its answer satisfies the problem's KKT conditions to the solver's tolerance:
+
+* **stage 0** (``P`` positive definite, no auxiliary variable): the minimiser
+  of the objective subject to ``G x = w`` alone -- one ``d x d`` Cholesky
+  factorisation of ``G P^-1 G^T`` and a refinement step -- is the optimum when
+  every cone row and limit holds it strictly inside (all cone multipliers
+  zero).  This is ``track``'s usual tick, a reference force well inside the
+  cones; reported with ``iterations == 1``;
+* **stage 1** (point contacts whose only constraint is the friction cone, a
+  warm start): Newton's method on the last tick's active set -- each active
+  cone's force on its boundary with the multiplier on the opposite ray,
+  inactive cones' multipliers zero, contacts at the apex held there -- from the
+  last solution, each contact's block eliminated down to a ``d x d`` system.
+  Accepted at a KKT point (active multipliers positive, inactive forces
+  strictly inside, the apex multipliers in the cone); a cone that left or
+  entered the set changes sides once.  ``min_norm``'s usual tick, in 2-3 steps.
+
+Anything else -- a changed active set, soft or planar contacts with active
+cones, limits that bind, ``max_margin`` / ``min_max_normal``, an infeasible
+tick -- takes the interior point, warm-started as before.
 
 Infeasibility is detected by the solver itself: the self-dual embedding ends
 with a Farkas certificate ``A^T z = 0, b^T z < 0, z in C*``, whose wrench
