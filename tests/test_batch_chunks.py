@@ -18,6 +18,7 @@ import dask
 import psutil
 import pytest
 import tqdm
+from test_batch import _csv, _results, _same, _strip
 
 from gforce.batch import run_batch
 from gforce.batch.chunks import (
@@ -29,7 +30,6 @@ from gforce.batch.chunks import (
 )
 from gforce.errors import ValidationError
 from gforce.spec import load_problem
-from tests.test_batch import _csv, _results, _same, _strip
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP = ROOT / "problems" / "friction_sweep.yaml"
