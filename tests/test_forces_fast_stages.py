@@ -95,24 +95,28 @@ def assert_optimal(p: ForceProblem, sol, ref) -> None:
     ("point", False, {"f_min": 0.05, "f_max": 20.0}), ("point", False, {"margin": 0.01}),
 ])
 def test_an_interior_optimum_takes_one_step_and_is_the_optimum(model, planar, opts):
-    """Track with a firm squeeze: most optima are strictly inside the cones; those are
-    answered by stage 0 (one step) and equal clarabel's, the others by the iterations."""
+    """Track with a firm squeeze: most optima are strictly inside the cones; those
+    that follow a tick whose optimum was inside too are answered by stage 0 (one step)
+    and equal clarabel's (after a tick with a cone on its boundary stage 1 is tried
+    first), the others by Newton's steps or the iterations."""
     rng = np.random.default_rng(1 + len(opts) + 7 * planar + 3 * (model == "soft"))
     interior = total = 0
     for _ in range(4):
         g = sphere_grasp(rng, 4 if not planar else 3, model, planar)
         p = ForceProblem.from_grasp(g, "track", squeeze=4.0, **opts)
         alloc = ForceAllocator(p, "fast")
+        was_inside = False
         for w in smooth_wrenches(rng, g, 40):
             sol = alloc.solve(g.G, w)
             ref = reference(p, g.G, w)
             assert_optimal(p, sol, ref)
             inside = bool(np.min(ref.cone_margins) > 1e-3)
-            if inside:
+            if inside and was_inside:
                 assert sol.iterations == 1, sol.iterations
                 np.testing.assert_allclose(sol.x, ref.x, rtol=0, atol=RTOL * (1 + np.max(
                     np.abs(ref.x))))
-            interior += inside
+                interior += 1
+            was_inside = bool(np.min(ref.cone_margins) > 1e-6)
             total += 1
     assert interior >= total // 4, (interior, total)     # the case is exercised
 

@@ -28,7 +28,9 @@ once through :mod:`gforce._cbuild` and cached, serves every problem (no
 per-structure build).
 
 Two exact short cuts come before the interior point, each accepted only when
-its answer satisfies the problem's KKT conditions to the solver's tolerance:
+its answer satisfies the problem's KKT conditions to the solver's tolerance
+(stage 1 is tried first -- it returns at once unless the last optimum held a
+cone on its boundary -- so a ``min_norm`` tick does not pay for stage 0):
 
 * **stage 0** (``P`` positive definite, no auxiliary variable): the minimiser
   of the objective subject to ``G x = w`` alone -- one ``d x d`` Cholesky

@@ -1389,7 +1389,7 @@ static int active_set_newton(const gf_dims *D, const gf_data *X, gf_work *W, con
             g[c] = zc[0] / sc[0];
         }
     }
-    if (nact == 0) return 0;                /* stage 0's case, already tried */
+    if (nact == 0) return 0;                /* no active cone: stage 0's case, tried next */
   for (attempt = 0;; ++attempt) {
     int changed = 0;
     ok = 0;
@@ -1613,8 +1613,11 @@ int gf_fast_solve(const int *st, const double *cst, const double *data, double *
         for (c = 0; c < nv; ++c) if (X.Pd[c] > pm) pm = X.Pd[c];
         reg = reg * (1.0 + pm);
     }
-    if (GF_STAGE0 && interior_optimum(&D, &X, &W, cst, b, out)) return 1;
+    /* the short cuts: the last tick's active set first when it held a cone (it returns
+     * at once when the last optimum had none, or there is no last optimum), then the
+     * equality-constrained optimum; a tick neither answers goes to the interior point */
     if (GF_STAGE0 && warm && active_set_newton(&D, &X, &W, cst, b, eps_feas, out)) return 1;
+    if (GF_STAGE0 && interior_optimum(&D, &X, &W, cst, b, out)) return 1;
 
     if (warm && W.prev[nv + p + 2 * mc] > 0.0) {
         /* the previous tick's solution, pushed back into the interior */
