@@ -20,7 +20,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from bench.harness import Timing, measure_sequence, print_table
+from bench.harness import Timing, machine_probe, measure_sequence, print_table
 from gforce import lie
 from gforce.chain import Chain, spatial_inertia
 from gforce.interop import SWAP, to_modern_robotics, to_pinocchio
@@ -61,6 +61,7 @@ def _rounds(ops: dict[str, tuple[Callable[[int], object], int]]) -> dict[str, Ti
 def main() -> None:
     import modern_robotics as mr
 
+    print(f"== {machine_probe()}")
     chain = build_arm()
     assert chain.engine == "compiled", "no C compiler and no cached chain kernel"
     ref = build_arm().set_engine("numpy")

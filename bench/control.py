@@ -58,7 +58,7 @@ import cvxpy as cp
 import modern_robotics as mr
 import numpy as np
 
-from bench.harness import Timing, measure_sequence, print_table
+from bench.harness import Timing, machine_probe, measure_sequence, print_table
 from gforce import lie
 from gforce.control import (
     CoordinatedController,
@@ -275,6 +275,7 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--peer-ticks", type=int, default=200)
     args = ap.parse_args()
+    print(f"== {machine_probe()}")
     system, traj, gains, states = setup(args.ticks)
     sys16, traj16, gains16, states16 = setup(args.ticks, HandObjectSystem.four_finger_hand())
     opts = dict(allocation="socp", squeeze=SQUEEZE, margin=MARGIN, torque_limit=TORQUE_LIMIT)

@@ -63,7 +63,7 @@ from pathlib import Path
 import cvxpy as cp
 import numpy as np
 
-from bench.harness import Timing, measure_sequence, print_table
+from bench.harness import Timing, machine_probe, measure_sequence, print_table
 from gforce.errors import GforceError
 from gforce.forces import ForceAllocator, ForceProblem, available_backends
 from gforce.grasp import Grasp
@@ -461,6 +461,7 @@ def fast_path(T: int, runs: int, ks: list[int], batch_ticks: int) -> None:
                   ("k=4 moving G min_norm", g4, "min_norm", True, 104)]
     if 16 in ks:
         cases += [("k=16 min_norm", random_grasp(16, seed=16), "min_norm", False, 116)]
+    print(f"\n== {machine_probe()}")
     print(f"\n== fast path: median / p99 over {runs} runs of {T} ticks each (each figure the "
           f"median of the runs' medians / p99s); code generated in {workdir}")
     peers_of: dict[tuple, tuple] = {}

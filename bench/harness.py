@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Timing", "measure", "measure_sequence", "print_table"]
+__all__ = ["Timing", "machine_probe", "measure", "measure_sequence", "print_table"]
 
 
 @dataclass(frozen=True)
@@ -50,6 +50,32 @@ def measure_sequence(name: str, fn: Callable[[int], object], n: int, warmup: int
         fn(i)
         t[i] = clock() - t0
     return Timing(name, float(np.median(t)), float(np.percentile(t, 99)), n)
+
+
+def machine_probe() -> str:
+    """How fast this machine is right now, for reading absolute figures: the median
+    of a bare ``ctypes`` call (``labs``), of a 12-element ``numpy`` dot product and of
+    a Python loop of 10^5 integer additions.  Shared or throttled hosts differ by
+    2-4x in all three at once; the speed-ups against peers measured in the same
+    run do not."""
+    import ctypes
+    import ctypes.util
+
+    libc = ctypes.CDLL(ctypes.util.find_library("c"))
+    labs = libc.labs
+    labs.restype, labs.argtypes = ctypes.c_long, [ctypes.c_long]
+    a = np.zeros(12)
+
+    def loop() -> None:
+        s = 0
+        for i in range(100_000):
+            s += i
+
+    t_c = measure("ctypes", lambda: labs(3), n=20000, warmup=100).median
+    t_np = measure("numpy", lambda: np.dot(a, a), n=20000, warmup=100).median
+    t_py = measure("loop", loop, n=30, warmup=2).median
+    return (f"machine probe: a ctypes call {t_c * 1e6:.2f} us, a numpy dot (12) "
+            f"{t_np * 1e6:.2f} us, 10^5 Python additions {t_py * 1e3:.2f} ms")
 
 
 def _us(s: float) -> str:
