@@ -444,6 +444,19 @@ def _runs_timing(name: str, fn, T: int, runs: int) -> tuple[Timing, list[Timing]
                   float(np.median([t.p99 for t in ts])), T * runs), ts
 
 
+def _interleaved_timing(label: str, contenders: list, T: int, runs: int
+                        ) -> dict[str, Timing]:
+    """:func:`_runs_timing` for several contenders, their runs interleaved (round r
+    times each contender once), so that a drift of the machine's speed hits all alike."""
+    per: dict[str, list[Timing]] = {cname: [] for cname, _ in contenders}
+    for _ in range(runs):
+        for cname, fn in contenders:
+            per[cname].append(timed(f"{label} {cname}", fn, T))
+    return {cname: Timing(f"{label} {cname}", float(np.median([t.median for t in ts])),
+                          float(np.median([t.p99 for t in ts])), T * runs)
+            for cname, ts in per.items()}
+
+
 def fast_path(T: int, runs: int, ks: list[int], batch_ticks: int) -> None:
     """The fast backend's rows: k = ks (track), the planar hand, k = 4 min_norm, k = 4
     with G new every tick (track and min_norm), and the batch throughput -- each against
@@ -463,11 +476,13 @@ def fast_path(T: int, runs: int, ks: list[int], batch_ticks: int) -> None:
         cases += [("k=16 min_norm", random_grasp(16, seed=16), "min_norm", False, 116)]
     print(f"\n== {machine_probe()}")
     print(f"\n== fast path: median / p99 over {runs} runs of {T} ticks each (each figure the "
-          f"median of the runs' medians / p99s); code generated in {workdir}")
+          f"median of the runs' medians / p99s; the contenders' runs interleaved); code "
+          f"generated in {workdir}")
     peers_of: dict[tuple, tuple] = {}
     results: dict[str, dict[str, Timing]] = {}
     agree: dict[str, float] = {}
-    for label, g, objective, moving, seed in cases:
+    rows = []
+    for label, g, objective, moving, seed in cases:     # every peer generated before timing
         problem = ForceProblem.from_grasp(g, objective, **({"squeeze": SQUEEZE}
                                                            if objective == "track" else {}))
         if moving:
@@ -481,16 +496,14 @@ def fast_path(T: int, runs: int, ks: list[int], batch_ticks: int) -> None:
             cg, note = peer_cvxpygen(g, objective, workdir, name)
             print(f"  {label}: CVXPYgen + QOCOGEN {note}")
             peers_of[key] = (cg, peer_dpp(g, objective))
-        cg, dpp = peers_of[key]
+        rows.append((label, problem, Gs, ws, *peers_of[key]))
+    for label, problem, Gs, ws, cg, dpp in rows:
         alloc = ForceAllocator(problem, "fast")
         contenders = [("fast", lambda i, a=alloc, G=Gs, W=ws: a.solve(G[i], W[i]))]
         if cg is not None:
             contenders.append(("cvxpygen+qocogen", lambda i, f=cg, G=Gs, W=ws: f(G[i], W[i])))
         contenders.append(("cvxpy DPP", lambda i, f=dpp, G=Gs, W=ws: f(G[i], W[i])))
-        res = {}
-        for cname, fn in contenders:
-            res[cname], _ = _runs_timing(f"{label} {cname}", fn, T, runs)
-        results[label] = res
+        results[label] = _interleaved_timing(label, contenders, T, runs)
         sol = alloc.solve(Gs[7], ws[7])
         assert sol.backend == "fast", sol.backend
         if cg is not None:
