@@ -178,3 +178,61 @@ def test_scaled_bands_the_fused_tick_leaves_to_the_ordinary_path():
             s, r = a.solve(g.G, wt), ordinary.solve(g.G, wt)
             assert not calls or calls[-1][1] is None
             assert np.allclose(s.x, r.x, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("limits", [False, True])
+def test_given_inputs_in_reused_buffers_are_each_ticks_own(limits):
+    """``x_ref``, ``J_h`` and ``tau0`` in the caller's buffers, overwritten every tick
+    (a controller's pattern): the fused tick answers -- copying and checking them in C
+    without torque limits, in Python with them -- and every solution's tick holds its
+    own tick's values, its ``x`` that of the ordinary path."""
+    g = _grasp(seed=5)
+    kw = {"squeeze": 1.5, **({"tau_min": -40.0, "tau_max": 40.0} if limits else {})}
+    g, p, a, ordinary, calls = _pair("track", **kw)
+    rng = np.random.default_rng(9)
+    Gp = np.linalg.pinv(g.G)
+    n, m = p.J_h.shape
+    J, tau0, xr = np.empty((n, m)), np.empty(m), np.empty(n)
+    sols, own = [], []
+    for wt in _wrenches(g, 10, seed=6):
+        J[:] = p.J_h + 0.05 * rng.normal(size=(n, m))
+        tau0[:] = 0.1 * rng.normal(size=m)
+        xr[:] = Gp @ wt + 0.2 * rng.normal(size=n)
+        s = a.solve(g.G, wt, J, xr, tau0)
+        assert calls[-1][1] is s, "the fused path did not answer the tick"
+        r = ordinary.solve(g.G, wt, J, xr, tau0)
+        assert np.allclose(s.x, r.x, rtol=0, atol=1e-9)
+        sols.append(s)
+        own.append((J.copy(), tau0.copy(), xr.copy()))
+    for s, (Jt, tt, xt) in zip(sols, own, strict=True):    # read after every tick ran
+        assert np.array_equal(s.tick.J_h, Jt) and not s.tick.J_h.flags.writeable
+        assert np.array_equal(s.tick.tau0, tt) and np.array_equal(s.tick.x_ref, xt)
+        assert s.residuals == pytest.approx(p.violations(s.x, s.tick), abs=1e-12)
+        assert s.check() is s
+
+
+@pytest.mark.parametrize("where", ["J_h", "tau0", "x_ref"])
+def test_a_non_finite_given_input_is_named_by_the_ordinary_path(where):
+    """A NaN or inf in a given ``J_h``, ``tau0`` or ``x_ref``: the fused tick declines
+    (C finds it before writing anything) and the allocator names the argument; the
+    next, finite tick is answered by the fused tick again, correctly."""
+    from gforce.errors import ValidationError
+
+    g, p, a, ordinary, calls = _pair("track", squeeze=1.5)
+    n, m = p.J_h.shape
+    wt = _wrenches(g, 1, seed=8)[0]
+    args = {"J_h": p.J_h.copy(), "tau0": np.zeros(m), "x_ref": np.linalg.pinv(g.G) @ wt}
+    a.solve(g.G, wt, **args)
+    ref = ordinary.solve(g.G, wt, **args).x
+    for bad in (np.nan, np.inf):
+        broken = {k: v.copy() for k, v in args.items()}
+        broken[where].flat[1] = bad
+        before = len(calls)
+        with pytest.raises(ValidationError, match=where):
+            a.solve(g.G, wt, **broken)
+        assert all(answer is None for _, answer in calls[before:])
+        s = a.solve(g.G, wt, **args)
+        assert calls[-1][1] is s
+        # the same optimum, to the solver's tolerance (a cold and a warm solve of it)
+        assert np.allclose(s.x, ref, rtol=0, atol=1e-6 * (1 + np.abs(ref).max()))
+        assert s.check() is s

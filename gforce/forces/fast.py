@@ -128,7 +128,7 @@ __all__ = ["ABI_VERSION", "BACKEND", "FastBackend", "FastStructure", "library",
            "library_available"]
 
 #: Version of the C interface (``gf_fast_abi``); part of the cache key.
-ABI_VERSION = 2
+ABI_VERSION = 3
 _C_FILE = "fast_solver.c"
 #: The second-order-cone kernels shared with the codegen backend (package data, prepended).
 SOC_KERNELS = "soc_kernels.c"
@@ -347,8 +347,10 @@ class FastStructure:
         self.g_rows = g_rows
         self.work = np.zeros(lib.fast_work_size(self.st.ctypes.data))
         self.out = np.zeros(nv + pe + 2 * self.mc + _INFO + d * d + d)
-        self.chk = np.zeros(8 + k + 2 * n + d)   # see gf_fast_tick_packed
-        self.settings = np.zeros(11)
+        m = p.m
+        self.chk = np.zeros(8 + k + 2 * n + d + m + n * m)   # see gf_fast_tick_packed
+        self.inp = np.zeros(2 * n + m + n * m)   # negw | x_ref | tau0 | J_h (idem)
+        self.settings = np.zeros(12)
 
 
 class FastBackend(Backend):
@@ -400,14 +402,14 @@ class FastBackend(Backend):
         self.structure = S = FastStructure(problem, lay, lib)
         tol = float(o["tol"])
         S.settings[:] = (o["max_iter"], tol, tol, tol, _EPS_INF, o["static_reg"], rf, 0.0, ws,
-                         0.0, 0.0)
+                         0.0, 0.0, problem.m)
         self._warm_opt = o["warm_start"]
         self._shift = float(ws)
         ptr = lambda a: a.ctypes.data  # noqa: E731
         self._ptrs = (ptr(S.st), ptr(S.cst), ptr(S.cc), ptr(S.data), ptr(S.work),
-                      ptr(S.settings), ptr(S.out), ptr(S.chk))
+                      ptr(S.settings), ptr(S.out), ptr(S.chk), ptr(S.inp))
         self._tick_fn = lib.fast_tick
-        self._packed = (ctypes.c_void_p * 8)(*self._ptrs)
+        self._packed = (ctypes.c_void_p * 9)(*self._ptrs)
         self._packed_fn = lib.fast_tick_packed
         self._packed_arg = ctypes.cast(self._packed, ctypes.c_void_p)
         self._solve_fn = lib.fast_solve
@@ -418,6 +420,10 @@ class FastBackend(Backend):
         self._N = S.E[d:] if S.p > d else None
         self._track = lay.objective == "track"
         self._negw = -problem.weights
+        S.inp[:n] = self._negw
+        # the fused tick's inputs copied in C (gf_fast_tick_packed): x_ref, tau0, J_h
+        self._x_in, self._t_in = S.inp[n:2 * n], S.inp[2 * n:2 * n + m]
+        self._J_in = S.inp[2 * n + m:].reshape(n, m)
         self._aux = S.nv > n
         self._info_at = S.nv + S.p + 2 * S.mc
         self._it_at = self._info_at + 1
@@ -453,7 +459,7 @@ class FastBackend(Backend):
         self._q = S.q[:n]
         self._xr_at = 8 + self._k
         # what a fused tick's lazy fields need besides its numbers (see _fused_field)
-        self._lazy_meta = (self._xr_at, n, problem.G_full_row_rank, self._track)
+        self._lazy_meta = (self._xr_at, n, problem.G_full_row_rank, self._track, d)
         self._flags = -1.0
         self._warm_set: bool | None = None   # the warm flag the settings hold (fused path)
         self._out = S.out
@@ -555,9 +561,11 @@ class FastBackend(Backend):
         for any tick it does not answer itself -- arguments other than float64 arrays
         of the right shapes, non-finite numbers, a structure with a range constraint,
         an infeasible or failed solve, a check that does not pass -- which the ordinary
-        path then checks, solves and explains.  A given ``J_h`` (n, m) and ``tau0``
-        (m,) are copied (``J_h`` only when it changed) and, with torque limits,
-        written into the torque rows.  ``check_tol`` is the allocator's relative
+        path then checks, solves and explains.  A given ``x_ref`` (n,), ``J_h`` (n, m)
+        and ``tau0`` (m,) are written into the structure's input buffer and checked
+        finite and copied into the tick's record in C (``F = 1``, no torque limits);
+        otherwise they are checked and copied here (``J_h`` only when it changed) and,
+        with torque limits, written into the torque rows.  ``check_tol`` is the allocator's relative
         tolerance: the check is ``check_tol (F + ||w||_inf)``.
 
         ``F`` (a power of two, N) is the force scale of the tick's band
@@ -586,8 +594,13 @@ class FastBackend(Backend):
         settings, chk, out = S.settings, S.chk, S.out
         packed_fn, packed_arg = self._packed_fn, self._packed_arg
         n, has_aux, it_at = self._n, self._aux, self._it_at
-        x_at = self._xr_at + self._n
+        xr_at = self._xr_at
+        x_at = xr_at + n
         x_end = x_at + n
+        t_at = x_end + self._d          # chk: ... x (n), w (d), tau0 (m), J_h (n m)
+        J_at = t_at + shape_t[0]
+        J_end = J_at + n * shape_t[0]
+        x_in, t_in, J_in = self._x_in, self._t_in, self._J_in
         problem, meta = self.problem, self._lazy_meta
         make = ForceSolution._make_lazy
         ndarray, f64, isfinite, multiply = np.ndarray, _F64, math.isfinite, np.multiply
@@ -608,29 +621,39 @@ class FastBackend(Backend):
                 Gc.setflags(write=False)
                 Gbuf[...] = Gc
                 self._G_copy, self._G_key = Gc, key
+            direct = F == 1.0 and not torque    # x_ref, tau0, J_h checked and copied in C
+            flags = 0
             if J_h is None:
                 J = J_default
             else:
                 if type(J_h) is not ndarray or J_h.dtype is not f64 or J_h.shape != shape_J:
                     return None
-                key = J_h.tobytes()
-                if key != self._J_key:
-                    v = J_h.reshape(-1)
-                    if not isfinite(v @ v):
-                        return None
-                    Jc = J_h.copy()
-                    Jc.setflags(write=False)
-                    self._J_copy, self._J_key = Jc, key
-                J = self._J_copy
+                if direct:
+                    J_in[...] = J_h
+                    flags = 8
+                else:
+                    key = J_h.tobytes()
+                    if key != self._J_key:
+                        v = J_h.reshape(-1)
+                        if not isfinite(v @ v):
+                            return None
+                        Jc = J_h.copy()
+                        Jc.setflags(write=False)
+                        self._J_copy, self._J_key = Jc, key
+                    J = self._J_copy
             if tau0 is None:
                 tau = zeros_m
             else:
                 if (type(tau0) is not ndarray or tau0.dtype is not f64
                         or tau0.shape != shape_t):
                     return None
-                tau = tau0.copy()
-                if not isfinite(tau @ tau):
-                    return None
+                if direct:
+                    t_in[...] = tau0
+                    flags += 4
+                else:
+                    tau = tau0.copy()
+                    if not isfinite(tau @ tau):
+                        return None
             if torque:
                 self._write_torque_rows(J, tau)
             wc = None          # F != 1: the tick's own w (R holds w / F)
@@ -639,23 +662,26 @@ class FastBackend(Backend):
             else:
                 wc = w.copy()
                 multiply(wc, 1.0 / F, out=wbuf)
-            flags = 0.0
             xr = None          # a given x_ref's copy (track's default reference comes from C)
             if track:
                 if x_ref is None:
                     if F != 1.0:
                         return None     # the default reference is formed at F = 1 only
-                    flags = 1.0
+                    flags += 1
                 else:
                     if (type(x_ref) is not ndarray or x_ref.dtype is not f64
                             or x_ref.shape != shape_x):
                         return None
-                    xr = x_ref.copy()
-                    if not isfinite(xr @ xr):
-                        return None
-                    multiply(negw, xr, out=qbuf)
-                    if F != 1.0:
-                        multiply(qbuf, 1.0 / F, out=qbuf)
+                    if direct:
+                        x_in[...] = x_ref
+                        flags += 2
+                    else:
+                        xr = x_ref.copy()
+                        if not isfinite(xr @ xr):
+                            return None
+                        multiply(negw, xr, out=qbuf)
+                        if F != 1.0:
+                            multiply(qbuf, 1.0 / F, out=qbuf)
             elif x_ref is not None:
                 return None
             warm = warm_opt and self._last_ok
@@ -676,6 +702,14 @@ class FastBackend(Backend):
             # one copy holds the tick's results: res, worst, tol, margins, xref, x, w (C
             # side); x is a view into it, the rest is read from it on first access
             R = chk.copy()
+            if flags > 1:       # the tick's given inputs, as C copied them into chk
+                if flags & 8:
+                    J = R[J_at:J_end].reshape(shape_J)
+                    J.flags.writeable = False
+                if flags & 4:
+                    tau = R[t_at:J_at]
+                if flags & 2:
+                    xr = R[xr_at:x_at]
             aux = out.item(n) if has_aux else None
             if F != 1.0:
                 R *= F              # x, residuals, tolerance, margins in N (w: wc)
@@ -710,7 +744,7 @@ class FastBackend(Backend):
         S.settings[7] = 1.0 if self._warm_opt else 0.0
         self._warm_set = None
         self._lib.fast_reset(self._ptrs[0], self._ptrs[4])
-        self._lib.fast_many(*self._ptrs, 1 if self._track else 0, T, G.ctypes.data, gstride,
+        self._lib.fast_many(*self._ptrs[:8], 1 if self._track else 0, T, G.ctypes.data, gstride,
                             W.ctypes.data, X.ctypes.data, stat.ctypes.data)
         self._last_ok = False
         self._G_key = None          # the loop overwrote the data buffer's G
@@ -739,8 +773,9 @@ def _fused_field(name: str, R: np.ndarray, meta: tuple, G: np.ndarray, J: np.nda
     """A lazy field of a fused tick's :class:`ForceSolution` (``_make_lazy``).
 
     ``R`` is the tick's copy of the C check's output: residuals (6), worst,
-    tolerance, cone margins (k), the reference x_ref (n), x (n), w (d);
-    ``meta`` = (offset of x_ref, n, G full row rank, track); ``G``, ``J``,
+    tolerance, cone margins (k), the reference x_ref (n), x (n), w (d), then the
+    given tau0 (m) and J_h (n m) when C copied them;
+    ``meta`` = (offset of x_ref, n, G full row rank, track, d); ``G``, ``J``,
     ``tau`` the tick's private arrays, ``xr`` a given x_ref's copy (None: track's
     default reference, in ``R``), ``w`` the tick's own ``w`` when it was scaled
     (None: in ``R``).
@@ -751,14 +786,15 @@ def _fused_field(name: str, R: np.ndarray, meta: tuple, G: np.ndarray, J: np.nda
                 "budget": r[5]}
     if name == "tolerance":
         return R.item(7)
-    a, n, frr, track = meta
+    a, n, frr, track, d = meta
     if name == "cone_margins":
         return R[8:a]
     if name == "tick":
         if track and xr is None:
             xr = R[a:a + n]
-        return TickData(G, R[a + 2 * n:] if w is None else w, J, None, xr, tau, None, frr,
-                        None)
+        if w is None:
+            w = R[a + 2 * n:a + 2 * n + d]
+        return TickData(G, w, J, None, xr, tau, None, frr, None)
     raise AttributeError(name)
 
 

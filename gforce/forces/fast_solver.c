@@ -38,7 +38,7 @@
 #include <stdio.h>
 #endif
 
-#define GF_FAST_ABI 2
+#define GF_FAST_ABI 3
 #define MAXD 8            /* largest contact dimension */
 #ifndef GF_REDUCED
 #define GF_REDUCED 1e3
@@ -1577,7 +1577,8 @@ static int active_set_newton(const gf_dims *D, const gf_data *X, gf_work *W, con
 /* settings: [0] max_iter, [1] eps_abs, [2] eps_rel, [3] eps_feas, [4] eps_inf,
  *           [5] static regularisation, [6] refinement steps, [7] warm start (0/1),
  *           [8] warm start's shift into the interior, relative to 1 + ||b||,
- *           [9], [10] (gf_fast_tick_packed) the tick's flags and the check's tolerance
+ *           [9], [10], [11] (gf_fast_tick_packed) the tick's flags, the check's
+ *           tolerance and m (J_h's columns)
  * info (out): [0] status, [1] iterations, [2] pobj, [3] dobj, [4] pres, [5] dres,
  *             [6] gap, [7] tau/kappa
  * out: x, aux (nv) | y (p) | z (mc) | s (mc) | info (8)
@@ -2036,37 +2037,52 @@ int gf_fast_tick(const int *st, const double *cst, const double *cc, double *dat
  * of G and w (7 if not), and worst residual <= settings[10] (1 + ||w||_inf), the
  * tolerance written to chk[7] (8 if the check fails); on success chk continues with
  * x (n) and w (d) after the reference: chk = res (6), worst, tol, margins (k), xref (n),
- * x (n), w (d). */
+ * x (n), w (d), tau0 (m), J_h (n m).
+ * a[8]: the tick's other inputs, inp = negw (n) | x_ref (n) | tau0 (m) | J_h (n m, row-major)
+ * with m = settings[11]; flags: 1 track's default reference (formed in C), 2 x_ref given
+ * in inp (q = negw x_ref, copied to chk's reference), 4 tau0 given, 8 J_h given (each
+ * copied to its place in chk, for the solution's own record); every given input is
+ * checked finite first (7 if not; nothing is written then). */
 int gf_fast_tick_packed(void **a) {
     const int *st = (const int *)a[0];
     double *data = (double *)a[3], *chk = (double *)a[7];
-    const double *settings = (const double *)a[5];
+    const double *settings = (const double *)a[5], *inp = (const double *)a[8];
     gf_dims D;
-    int i, status;
+    int i, status, flags = (int)settings[9], m = (int)settings[11];
     double wn = 0.0, fin = 0.0;
+    const double *xin, *tin, *Jin;
     dims_of(st, &D);
+    xin = inp + D.n; tin = xin + D.n; Jin = tin + m;
     for (i = 0; i < D.d * D.n; ++i) fin += data[i] * 0.0;
     for (i = 0; i < D.d; ++i) {
         double t = data[D.p * D.n + i];
         fin += t * 0.0;
         if (fabs(t) > wn) wn = fabs(t);
     }
+    if (flags & 2) for (i = 0; i < D.n; ++i) fin += xin[i] * 0.0;
+    if (flags & 4) for (i = 0; i < m; ++i) fin += tin[i] * 0.0;
+    if (flags & 8) for (i = 0; i < D.n * m; ++i) fin += Jin[i] * 0.0;
     if (fin != 0.0) return 7;           /* NaN: some entry was inf or nan */
+    if (flags & 2) {
+        double *q = data + D.p * D.n + D.p;
+        for (i = 0; i < D.n; ++i) q[i] = inp[i] * xin[i];
+    }
     status = gf_fast_tick(st, (const double *)a[1], (const double *)a[2], data,
-                          (double *)a[4], settings, (double *)a[6], chk, (int)settings[9]);
+                          (double *)a[4], settings, (double *)a[6], chk, flags & 1);
     if (status == 1 || status == 6) {
+        double *tail = chk + 8 + D.k + 2 * D.n + D.d;
         chk[7] = settings[10] * (1.0 + wn);
         if (!(chk[6] <= chk[7])) return 8;
         /* the tick's x and w after the reference (one copy from Python takes all) */
         memcpy(chk + 8 + D.k + D.n, a[6], sizeof(double) * D.n);
         memcpy(chk + 8 + D.k + 2 * D.n, data + D.p * D.n, sizeof(double) * D.d);
+        if (flags & 2) memcpy(chk + 8 + D.k, xin, sizeof(double) * D.n);
+        if (flags & 4) memcpy(tail, tin, sizeof(double) * m);
+        if (flags & 8) memcpy(tail + m, Jin, sizeof(double) * D.n * m);
     }
     return status;
 }
 
-/* nt ticks in a loop: G (d x n) from Gs + i * gstride (gstride 0: one G for all), w from
- * ws + i * d; x into xs + i * n; status, iterations and the check's worst residual per
- * tick into stat (3 per tick).  Warm starts follow settings[7]. */
 void gf_fast_many(const int *st, const double *cst, const double *cc, double *data,
                   double *work, const double *settings, double *out, double *chk,
                   int flags, int nt, const double *Gs, int gstride, const double *ws,
