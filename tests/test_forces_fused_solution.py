@@ -207,6 +207,8 @@ def test_given_inputs_in_reused_buffers_are_each_ticks_own(limits):
     for s, (Jt, tt, xt) in zip(sols, own, strict=True):    # read after every tick ran
         assert np.array_equal(s.tick.J_h, Jt) and not s.tick.J_h.flags.writeable
         assert np.array_equal(s.tick.tau0, tt) and np.array_equal(s.tick.x_ref, xt)
+        # J_h^T x + tau0 (formed in C without limits), first read after every tick ran
+        assert np.allclose(s.tau, Jt.T @ s.x + tt, rtol=0, atol=1e-12)
         assert s.residuals == pytest.approx(p.violations(s.x, s.tick), abs=1e-12)
         assert s.check() is s
 

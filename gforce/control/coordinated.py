@@ -695,6 +695,8 @@ class CoordinatedController:
             tau = tau_ref.copy()
         elif solution is not None and x is solution.x and tau_ref is not None:
             tau = tau_ref                            # the screened allocation's own
+        elif solution is not None and x is solution.x:
+            tau = solution.tau.copy()                # tau0 + J_h^T x, of the solved tick
         else:
             tau = J.T @ x
             tau += tau0
@@ -712,9 +714,8 @@ class CoordinatedController:
             sol = self._relaxed.solve(G, w, J, x_ref, tau0)
         except (InfeasibleWrench, SolverError):
             return None, None            # the full problem decides (and raises its own error)
-        tau = J.T @ sol.x
-        tau += tau0
-        if bool(np.all(np.abs(tau) <= self._limits)):
+        tau = sol.tau.copy()             # tau0 + J_h^T x (the fast backend's: formed in C)
+        if (np.abs(tau) <= self._limits).all():
             return sol, tau
         return None, None
 

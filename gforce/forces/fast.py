@@ -348,7 +348,7 @@ class FastStructure:
         self.work = np.zeros(lib.fast_work_size(self.st.ctypes.data))
         self.out = np.zeros(nv + pe + 2 * self.mc + _INFO + d * d + d)
         m = p.m
-        self.chk = np.zeros(8 + k + 2 * n + d + m + n * m)   # see gf_fast_tick_packed
+        self.chk = np.zeros(8 + k + 2 * n + d + 2 * m + n * m)   # see gf_fast_tick_packed
         self.inp = np.zeros(2 * n + m + n * m)   # negw | x_ref | tau0 | J_h (idem)
         self.settings = np.zeros(12)
 
@@ -600,6 +600,7 @@ class FastBackend(Backend):
         t_at = x_end + self._d          # chk: ... x (n), w (d), tau0 (m), J_h (n m)
         J_at = t_at + shape_t[0]
         J_end = J_at + n * shape_t[0]
+        tq_end = J_end + shape_t[0]     # ... tau = J_h^T x + tau0 (m), with J_h given
         x_in, t_in, J_in = self._x_in, self._t_in, self._J_in
         problem, meta = self.problem, self._lazy_meta
         make = ForceSolution._make_lazy
@@ -702,10 +703,12 @@ class FastBackend(Backend):
             # one copy holds the tick's results: res, worst, tol, margins, xref, x, w (C
             # side); x is a view into it, the rest is read from it on first access
             R = chk.copy()
+            tq = None
             if flags > 1:       # the tick's given inputs, as C copied them into chk
                 if flags & 8:
                     J = R[J_at:J_end].reshape(shape_J)
                     J.flags.writeable = False
+                    tq = R[J_end:tq_end]
                 if flags & 4:
                     tau = R[t_at:J_at]
                 if flags & 2:
@@ -717,7 +720,7 @@ class FastBackend(Backend):
                     aux *= F
             return make(R[x_at:x_end], (
                 _fused_field, int(out.item(it_at)), t1 - t0, clock() - t_start, "fast",
-                status_of[code], aux, problem, R, meta, self._G_copy, J, tau, xr, wc))
+                status_of[code], aux, problem, R, meta, self._G_copy, J, tau, xr, wc, tq))
 
         fused_solve.__doc__ = FastBackend.fused_solve.__doc__
         return fused_solve
@@ -769,7 +772,8 @@ class FastBackend(Backend):
 
 
 def _fused_field(name: str, R: np.ndarray, meta: tuple, G: np.ndarray, J: np.ndarray,
-                 tau: np.ndarray, xr: np.ndarray | None, w: np.ndarray | None) -> Any:
+                 tau: np.ndarray, xr: np.ndarray | None, w: np.ndarray | None,
+                 tq: np.ndarray | None = None) -> Any:
     """A lazy field of a fused tick's :class:`ForceSolution` (``_make_lazy``).
 
     ``R`` is the tick's copy of the C check's output: residuals (6), worst,
@@ -778,8 +782,11 @@ def _fused_field(name: str, R: np.ndarray, meta: tuple, G: np.ndarray, J: np.nda
     ``meta`` = (offset of x_ref, n, G full row rank, track, d); ``G``, ``J``,
     ``tau`` the tick's private arrays, ``xr`` a given x_ref's copy (None: track's
     default reference, in ``R``), ``w`` the tick's own ``w`` when it was scaled
-    (None: in ``R``).
+    (None: in ``R``), ``tq`` the torques ``J_h^T x + tau0`` C formed (None: not
+    formed, the solution computes them; field ``"tau"``).
     """
+    if name == "tau":
+        return None if tq is None else tq.copy()
     if name == "residuals":
         r = R[:6].tolist()
         return {"wrench": r[0], "range": r[1], "cone": r[2], "normal": r[3], "torque": r[4],

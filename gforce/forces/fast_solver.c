@@ -2037,7 +2037,7 @@ int gf_fast_tick(const int *st, const double *cst, const double *cc, double *dat
  * of G and w (7 if not), and worst residual <= settings[10] (1 + ||w||_inf), the
  * tolerance written to chk[7] (8 if the check fails); on success chk continues with
  * x (n) and w (d) after the reference: chk = res (6), worst, tol, margins (k), xref (n),
- * x (n), w (d), tau0 (m), J_h (n m).
+ * x (n), w (d), tau0 (m), J_h (n m), tau = J_h^T x + tau0 (m; with J_h given).
  * a[8]: the tick's other inputs, inp = negw (n) | x_ref (n) | tau0 (m) | J_h (n m, row-major)
  * with m = settings[11]; flags: 1 track's default reference (formed in C), 2 x_ref given
  * in inp (q = negw x_ref, copied to chk's reference), 4 tau0 given, 8 J_h given (each
@@ -2078,7 +2078,18 @@ int gf_fast_tick_packed(void **a) {
         memcpy(chk + 8 + D.k + 2 * D.n, data + D.p * D.n, sizeof(double) * D.d);
         if (flags & 2) memcpy(chk + 8 + D.k, xin, sizeof(double) * D.n);
         if (flags & 4) memcpy(tail, tin, sizeof(double) * m);
-        if (flags & 8) memcpy(tail + m, Jin, sizeof(double) * D.n * m);
+        if (flags & 8) {
+            /* and the joint torques that hold the forces, tau = J_h^T x + tau0 */
+            const double *x = (const double *)a[6];
+            double *tq = tail + m + D.n * m;
+            int j;
+            memcpy(tail + m, Jin, sizeof(double) * D.n * m);
+            for (j = 0; j < m; ++j) tq[j] = (flags & 4) ? tin[j] : 0.0;
+            for (i = 0; i < D.n; ++i) {
+                const double *Ji = Jin + (long)i * m, xi = x[i];
+                for (j = 0; j < m; ++j) tq[j] += Ji[j] * xi;
+            }
+        }
     }
     return status;
 }

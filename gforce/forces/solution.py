@@ -153,7 +153,14 @@ class ForceSolution:
 
     @cached_property
     def tau(self) -> np.ndarray:
-        """``J_h^T x + tau0`` (m,), the joint torques that hold the forces, N m (Remark 3.2)."""
+        """``J_h^T x + tau0`` (m,), the joint torques that hold the forces, N m (Remark 3.2).
+
+        Computed on first access (a fused tick's were formed in C at the solve)."""
+        record = self.__dict__.get("_lazy")
+        if record is not None:
+            tau = record[0]("tau", *record[_ARGS_AT:])
+            if tau is not None:
+                return tau
         return self.tick.J_h.T @ self.x + self.tick.tau0
 
     @property
