@@ -437,11 +437,16 @@ def robustness(T: int, ks: list[int], backends: list[str], objectives: list[str]
 # ---------------------------------------------------------------------------
 # the fast path: the fast backend against CVXPY DPP and CVXPYgen + QOCOGEN, several runs
 # ---------------------------------------------------------------------------
+def _summary(name: str, ts: list[Timing]) -> Timing:
+    """The median of several runs' medians and of their p99s."""
+    return Timing(name, float(np.median([t.median for t in ts])),
+                  float(np.median([t.p99 for t in ts])), sum(t.n for t in ts))
+
+
 def _runs_timing(name: str, fn, T: int, runs: int) -> tuple[Timing, list[Timing]]:
     """Median over ``runs`` of the per-run medians and p99s (each run: ``timed``)."""
     ts = [timed(name, fn, T) for _ in range(runs)]
-    return Timing(name, float(np.median([t.median for t in ts])),
-                  float(np.median([t.p99 for t in ts])), T * runs), ts
+    return _summary(name, ts), ts
 
 
 def _interleaved_timing(label: str, contenders: list, T: int, runs: int
@@ -452,9 +457,7 @@ def _interleaved_timing(label: str, contenders: list, T: int, runs: int
     for _ in range(runs):
         for cname, fn in contenders:
             per[cname].append(timed(f"{label} {cname}", fn, T))
-    return {cname: Timing(f"{label} {cname}", float(np.median([t.median for t in ts])),
-                          float(np.median([t.p99 for t in ts])), T * runs)
-            for cname, ts in per.items()}
+    return {cname: _summary(f"{label} {cname}", ts) for cname, ts in per.items()}
 
 
 def fast_path(T: int, runs: int, ks: list[int], batch_ticks: int) -> None:

@@ -92,7 +92,8 @@ def test_a_chunk_runs_its_jobs_in_order_and_a_failed_write_is_that_jobs_only(tmp
     assert "could not write its folder" in bad[0][0].result["error"]["message"]
     # a remote worker's chunk brings the files back
     remote = run_chunk(jobs, None)
-    assert all(not w and "result.json" not in o.files for o, w in remote)
+    assert all(not w and o.status == "ok" and o.files
+               and set(o.files) == set(o.result["files"]) for o, w in remote)
 
 
 @pytest.mark.slow

@@ -115,6 +115,9 @@ def test_direct_path_reads_blocks_off_the_head_and_checks_the_rest(monkeypatch):
     by an entry whose square underflows) sends the stack through the checked path, with
     the NumPy path's answer."""
     _kernel_or_skip()
+    stacked = []                  # the checked path's calls (the direct path makes none)
+    real_stack = batched._stack
+    monkeypatch.setattr(batched, "_stack", lambda *a: stacked.append(1) or real_stack(*a))
     rng = np.random.default_rng(33)
     N = batched._HEAD + 21
     grasps, Gs, J = _stack(rng, N, False, 3)
@@ -122,7 +125,9 @@ def test_direct_path_reads_blocks_off_the_head_and_checks_the_rest(monkeypatch):
     for value in (0.7, 1e-200):
         Jc = J.copy()
         Jc[N - 2, 0, 5] = value                       # fingers 1 and 2 of grasp N - 2
+        stacked.clear()
         got = performance_measure_batch(Gs, Jc, wt, tt)
+        assert stacked, "a coupled grasp must send the stack through the checked path"
         ref = _numpy_path(monkeypatch, Gs, Jc, wt, tt)
         for a, b in zip(got, ref, strict=True):
             np.testing.assert_allclose(a, b, rtol=1e-12)
@@ -130,15 +135,19 @@ def test_direct_path_reads_blocks_off_the_head_and_checks_the_rest(monkeypatch):
         assert got[0][N - 2] == pytest.approx(pm.mu_t, rel=1e-10)
         assert got[1][N - 2] == pytest.approx(pm.mu_w_lower, rel=1e-10)
     # mu_w_batch and mu_t_batch take the direct path too, with the same answers
+    stacked.clear()
     got = performance_measure_batch(Gs, J, wt, tt)
     np.testing.assert_allclose(mu_t_batch(Gs, J, tt), got[0], rtol=1e-12)
     np.testing.assert_allclose(mu_w_batch(Gs, J, wt), got[1], rtol=1e-12)
+    assert not stacked, "a clean contiguous stack must take the direct path"
     # non-contiguous, float32 and list input: the checked path, the same answers
     J32 = J.astype(np.float32)
     want32 = performance_measure_batch(Gs, J32.astype(float), wt, tt)
     for Gx, Jx, want in ((np.asfortranarray(Gs), J, got), (Gs, J32, want32),
                          (Gs.tolist(), J[:, ::-1][:, ::-1], got)):
+        stacked.clear()
         res = performance_measure_batch(Gx, Jx, wt, tt)
+        assert stacked, "this input must take the checked path"
         for a, b in zip(res, want, strict=True):
             np.testing.assert_allclose(a, b, rtol=1e-12)
 

@@ -702,7 +702,8 @@ class FastBackend(Backend):
             self._last_ok = code == 1
             # one copy holds the tick's results: res, worst, tol, margins, xref, x, w (C
             # side); x is a view into it, the rest is read from it on first access
-            R = chk.copy()
+            # (only as far as the inputs C copied: the J_h and tau tail is n m + 2 m long)
+            R = chk[:tq_end if flags & 8 else (J_at if flags & 4 else t_at)].copy()
             tq = None
             if flags > 1:       # the tick's given inputs, as C copied them into chk
                 if flags & 8:
@@ -786,7 +787,7 @@ def _fused_field(name: str, R: np.ndarray, meta: tuple, G: np.ndarray, J: np.nda
     formed, the solution computes them; field ``"tau"``).
     """
     if name == "tau":
-        return None if tq is None else tq.copy()
+        return tq           # R is the solution's own: its slice needs no copy
     if name == "residuals":
         r = R[:6].tolist()
         return {"wrench": r[0], "range": r[1], "cone": r[2], "normal": r[3], "torque": r[4],
