@@ -144,3 +144,21 @@ def test_without_the_kernel_the_numpy_path_answers(monkeypatch):
     ref = performance_measure_batch(Gs, J, wt, tt)
     for a, b in zip(got, ref, strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-12)
+
+
+@pytest.mark.parametrize("G_shape, J_shape", [((0, 6, 12), (0, 12, 12)), ((3, 6, 0), (3, 0, 12)),
+                                              ((3, 6, 12), (3, 12, 0)), ((0, 6, 12), None)])
+def test_empty_stacks_are_named_shape_errors(G_shape, J_shape):
+    """No grasp, no contact component or no joint: a ShapeError naming G or J_h, from
+    every batched measure (not numpy's reshape error)."""
+    from gforce.errors import ShapeError
+
+    rng = np.random.default_rng(5)
+    wt, tt = random_task(rng, 6), random_task(rng, 6, space="twist")
+    G = rng.normal(size=G_shape)
+    J = None if J_shape is None else rng.normal(size=J_shape)
+    name = "J_h" if G_shape[0] and G_shape[2] else "G"
+    for call in (lambda: mu_w_batch(G, J, wt), lambda: mu_t_batch(G, J, tt),
+                 lambda: performance_measure_batch(G, J, wt, tt)):
+        with pytest.raises(ShapeError, match=name):
+            call()

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from .._validate import as_array, as_float_array
+from ..errors import ShapeError
 from . import _closed_kernel
 from .closed_forms import _measure_in_image, _nonzero_sigma_max
 from .ellipsoids import TaskEllipsoid, _check_space
@@ -49,9 +50,14 @@ def _stack(G: Any, J_h: Any, d: int) -> tuple[np.ndarray, np.ndarray | None, Blo
     """The checked stacks ``G`` (N, d, n) and ``J_h`` (N, n, m) (or None) and the finger
     blocks of ``J_h`` (:func:`_finger_blocks`), with two passes over the data."""
     Gs, _ = _fast_array(G, "G", (None, d, None))
+    if 0 in Gs.shape:
+        raise ShapeError("G", f"expected a stack (N, {d}, n) of at least one grasp with "
+                              f"n >= 1 contact components, got shape {Gs.shape}")
     if J_h is None:
         return Gs, None, None
     Js, pat = _fast_array(J_h, "J_h", (Gs.shape[0], Gs.shape[2], None), pattern=True)
+    if Js.shape[2] == 0:
+        raise ShapeError("J_h", f"expected (N, n, m) with m >= 1 joints, got shape {Js.shape}")
     return Gs, Js, _finger_blocks(Js, pat)
 
 
