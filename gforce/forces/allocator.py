@@ -27,7 +27,6 @@ unknown force-allocation backend 'nope'; registered: clarabel, cvxpy, qp, codege
 from __future__ import annotations
 
 import importlib
-import math
 import time
 from typing import Any
 
@@ -38,16 +37,11 @@ from ..errors import BackendUnavailable, GforceError, SolverError, UnknownBacken
 from .backend import FAILED, INFEASIBLE, Backend
 from .certificate import find_certificate, infeasible_wrench
 from .problem import _F64, ForceProblem
-from .scaling import _BANDS, BAND_BITS, Scaling
+from .scaling import Scaling
 from .solution import ForceSolution
 
 __all__ = ["AUTO", "BACKENDS", "ForceAllocator", "available_backends",
            "backend_class", "allocate", "default_backend"]
-
-_BAND0_TOP = float(2 ** BAND_BITS)   # band 0 of the scaling: magnitudes [1, 256) N
-#: magnitudes of the fused tick of a homogeneous problem outside band 0: bands -2..2
-#: (F = 2^-16 .. 2^16 N), where w / F cannot underflow but for |w_i| < 2^-1006 N
-_FUSED_LO, _FUSED_HI = 2.0 ** (-2 * BAND_BITS), 2.0 ** (3 * BAND_BITS)
 
 #: Registered backends: name -> module (each module's ``BACKEND`` is the class).
 BACKENDS: dict[str, str] = {
@@ -173,19 +167,16 @@ class ForceAllocator:
         self._warm = False
         self.ticks = 0
         # a backend's one-call tick (checks, solve and check together), tried first on
-        # ticks that need no scaling: unit geometry (L = 1) and a magnitude in band 0
-        # (F = 1: |w|, |x_ref| and the floor within [1, 256) N, or all zero)
-        fused = getattr(self.backend, "fused_solve", None)
-        self._fused = fused if (sc.unit_geometry and j0 == 0) else None
-        self._fused_track = sc.track
-        self._fused_floor = sc.floor
-        # track without x_ref: the default reference G^+ w + x_o^d, at least |x_o^d|
-        sq = np.asarray(problem.squeeze, dtype=float) if sc.track else np.zeros(0)
-        self._fused_floor_ref = max(sc.floor, float(np.max(np.abs(sq), initial=0.0)))
-        self._fused_shape = (problem.d,)      # w: a float64 array of this shape
-        # a homogeneous problem takes the fused tick in the bands next to band 0 too (one
-        # backend for every F; track's default reference is formed in C at F = 1 only)
-        self._fused_scaled = sc.homogeneous
+        # unit geometry (L = 1): it answers ticks in band 0 (F = 1: |w|, |x_ref| and the
+        # floor within [1, 256) N, or all zero) and, for a homogeneous problem (one
+        # backend for every F), the bands next to it; track without x_ref: the default
+        # reference G^+ w + x_o^d, at least |x_o^d|
+        fused_tick = getattr(self.backend, "fused_tick", None)
+        self._fused = None
+        if fused_tick is not None and sc.unit_geometry and j0 == 0:
+            sq = np.asarray(problem.squeeze, dtype=float) if sc.track else np.zeros(0)
+            floor_ref = max(sc.floor, float(np.max(np.abs(sq), initial=0.0)))
+            self._fused = fused_tick(self.tol, sc.floor, floor_ref, sc.homogeneous)
 
     @property
     def edges(self) -> int | None:
@@ -220,34 +211,8 @@ class ForceAllocator:
         ``check_tol`` of the tick's own scale.
         """
         fused = self._fused
-        if (fused is not None and type(w) is np.ndarray and w.dtype is _F64
-                and w.shape == self._fused_shape):
-            # the magnitude as Scaling.prepare finds it: the inf-norm of w (and a given
-            # x_ref) over Python floats, sorted (faster than numpy's reductions, or max plus
-            # min, on a few dozen numbers), at least the floor (track's default reference:
-            # at least |x_o^d|); a NaN, which sorting may pass over, is caught in C and the
-            # tick goes to the ordinary path (that names it)
-            vals = w.tolist()
-            floor = self._fused_floor
-            default_ref = False
-            if self._fused_track:
-                if type(x_ref) is np.ndarray and x_ref.dtype is _F64 and x_ref.size:
-                    vals += x_ref.tolist() if x_ref.ndim == 1 else x_ref.ravel().tolist()
-                elif x_ref is None:
-                    default_ref = True
-                    floor = self._fused_floor_ref
-            vals.sort()
-            hi, lo = vals[-1], -vals[0]
-            a = hi if hi > lo else lo
-            if floor > a:
-                a = floor
-            if a == 0.0 or 1.0 <= a < _BAND0_TOP:
-                sol = fused(G, w, J_h, x_ref, tau0, self.tol)
-            elif self._fused_scaled and not default_ref and _FUSED_LO <= a < _FUSED_HI:
-                # a homogeneous problem in another band: the same backend, w and x_ref / F
-                sol = fused(G, w, J_h, x_ref, tau0, self.tol, _BANDS[math.frexp(a)[1]][1])
-            else:
-                sol = None
+        if fused is not None:
+            sol = fused(G, w, J_h, x_ref, tau0)
             if sol is not None:
                 self._warm = True
                 self.ticks += 1

@@ -57,14 +57,17 @@ part the allocator turns into a checked :class:`~gforce.errors.InfeasibleWrench`
 (:mod:`gforce.forces.certificate`).  There is **no fallback** to another
 backend: a tick without a verdict raises :class:`~gforce.errors.SolverError`.
 
-Per tick the allocator calls :meth:`FastBackend.fused_solve` first: input
-checks, the default ``track`` reference ``G^+ w + x_o^d``, the solve and the
+Per tick the allocator calls its one-call tick first (:meth:`FastBackend.fused_tick`):
+input checks, the default ``track`` reference ``G^+ w + x_o^d``, the solve and the
 allocator's residual check (wrench, range, cone margins, limits, with the
-allocator's tolerance) all happen in one C call; Python only copies ``G`` and
-``w`` (and a given ``J_h``, ``tau0``: the torque-limit rows) into preallocated
-buffers and builds the :class:`ForceSolution` around one copy of the C check's
-output (``x`` a view into it; margins, residuals, tolerance and the tick's data
-read from it on first access).  Ticks in band 0 of the scaling take this path,
+allocator's tolerance) all happen in one C call.  Around it, the argument checks,
+the tick's force band, the copies of ``G``, ``w``, ``J_h``, ``tau0``, ``x_ref`` into
+preallocated buffers (and ``J_h``, ``tau0`` into the torque-limit rows) and the
+:class:`ForceSolution` -- built around one copy of the C check's output, ``x`` a view
+into it, margins, residuals, tolerance and the tick's data read from it on first
+access -- run in a small CPython extension (``fast_tick.c``, compiled and cached like
+the solver), or, where that cannot be built, in Python with the same answers
+(:meth:`FastBackend.fused_solve`).  Ticks in band 0 of the scaling take this path,
 and for a homogeneous problem (no absolute constants) those in the bands next
 to it too (``w / F`` solved, the answer reported in N).  Any tick it does not answer
 (other argument types, a range constraint, an infeasible or failed tick)
@@ -84,7 +87,8 @@ Options: ``tol`` (gap and feasibility tolerance, relative, default 1e-11),
 ``max_iter`` (60), ``warm_start`` (True), ``warm_shift`` (1e-4, relative to
 ``1 + ||b||``), ``refine`` (at most this many iterative-refinement steps per
 solve, 4), ``static_reg`` (1e-8, relative), ``cache_dir`` (path),
-``compile_timeout`` (s).
+``compile_timeout`` (s), ``tick_extension`` (True: the one-call tick in a CPython
+extension where it builds, see :meth:`FastBackend.fused_tick`; False: from Python).
 
 Statuses: ``"solved"``; ``"solved_reduced"`` when the iterations stalled (an
 iteration limit, or no further progress in floating point) with the best
@@ -108,8 +112,12 @@ from __future__ import annotations
 
 import ctypes
 import functools
+import importlib.machinery
+import importlib.util
 import math
 import os
+import sys
+import sysconfig
 import time
 import warnings
 from importlib import resources
@@ -122,6 +130,7 @@ from ..cones import ContactModel
 from ..errors import BackendError, ValidationError
 from .backend import FAILED, INFEASIBLE, OPTIMAL, Backend, RawResult
 from .problem import _F64, TickData
+from .scaling import _BANDS, BAND_BITS
 from .solution import ForceSolution
 
 __all__ = ["ABI_VERSION", "BACKEND", "FastBackend", "FastStructure", "library",
@@ -147,6 +156,15 @@ _MODEL_CODE = {ContactModel.FRICTIONLESS: 0, ContactModel.PLANAR_FRICTIONLESS: 0
 #: allocator verifies every certificate independently before it raises).
 _EPS_INF = 1e-7
 _P = ctypes.c_void_p
+#: The fused tick's band 0: magnitudes in [1, 2^8) N, F = 1 (the extension's constant too).
+_BAND0_TOP = float(2 ** BAND_BITS)
+#: magnitudes of the fused tick of a homogeneous problem outside band 0: bands -2..2
+#: (F = 2^-16 .. 2^16 N), where w / F cannot underflow but for |w_i| < 2^-1006 N
+_FUSED_LO, _FUSED_HI = 2.0 ** (-2 * BAND_BITS), 2.0 ** (3 * BAND_BITS)
+#: The one-call tick's CPython extension (package data) and its interface version.
+_TICK_C_FILE = "fast_tick.c"
+_TICK_ABI = 1
+_TICK_MODULE = "_gforce_fast_tick"
 
 
 @functools.cache
@@ -222,6 +240,54 @@ def library_available() -> bool:
 
 
 _UNAVAILABLE_WARNED = False
+
+
+def _tick_module(cache_dir: str | os.PathLike | None = None,
+                 timeout: float = _cbuild.DEFAULT_TIMEOUT) -> Any:
+    """The one-call tick's extension module, built once per cache (keyed by the Python
+    and NumPy it is built against), or None where it cannot be built or loaded -- no
+    compiler, no Python headers -- which a :class:`RuntimeWarning` says once per process
+    (the fast backend then runs its tick from Python, with the same answers)."""
+    global _TICK, _TICK_WARNED
+    if _TICK is not None:
+        return _TICK
+    try:
+        _TICK = _build_tick_module(cache_dir, timeout)
+    except (BackendError, ImportError, OSError) as exc:
+        if not _TICK_WARNED:
+            _TICK_WARNED = True
+            warnings.warn(f"the fast backend's one-call tick extension is unavailable ({exc}"
+                          f"); its ticks run from Python (same answers, a few us slower)",
+                          RuntimeWarning, stacklevel=3)
+        return None
+    return _TICK
+
+
+def _build_tick_module(cache_dir: str | os.PathLike | None, timeout: float) -> Any:
+    """Compile (or load from the cache) and import ``fast_tick.c``."""
+    def check(lib: ctypes.CDLL) -> None:
+        lib.gf_tick_abi.restype = ctypes.c_int
+        if lib.gf_tick_abi() != _TICK_ABI:
+            raise OSError(f"the extension has ABI {lib.gf_tick_abi()}, expected {_TICK_ABI}")
+
+    text = resources.files(__package__).joinpath(_TICK_C_FILE).read_text(encoding="utf-8")
+    # the key: the interpreter and NumPy the extension is compiled against
+    source = (f"/* built for Python {sys.version.split()[0]} ({sys.implementation.cache_tag}"
+              f"), NumPy {np.__version__} */\n" + text)
+    includes = (f"-I{sysconfig.get_paths()['include']}", f"-I{np.get_include()}")
+    _, build = _cbuild.build_library(
+        source, component="fast_tick", lib_name=_TICK_MODULE + ".so", abi=_TICK_ABI,
+        flags=(*_cbuild.DEFAULT_FLAGS, *includes), libs=(), cache_dir=cache_dir, check=check,
+        timeout=timeout)
+    loader = importlib.machinery.ExtensionFileLoader(_TICK_MODULE, str(build.library))
+    spec = importlib.util.spec_from_loader(_TICK_MODULE, loader)
+    mod = importlib.util.module_from_spec(spec)
+    loader.exec_module(mod)
+    return mod
+
+
+_TICK: Any = None
+_TICK_WARNED = False
 
 
 class FastStructure:
@@ -350,7 +416,9 @@ class FastStructure:
         m = p.m
         self.chk = np.zeros(8 + k + 2 * n + d + 2 * m + n * m)   # see gf_fast_tick_packed
         self.inp = np.zeros(2 * n + m + n * m)   # negw | x_ref | tau0 | J_h (idem)
-        self.settings = np.zeros(12)
+        # [12]: the owner of the G in the data buffer (1 the extension's tick, 2 the
+        # Python tick, 0 neither), [13]: whether the last solve ended solved (the warm start)
+        self.settings = np.zeros(14)
 
 
 class FastBackend(Backend):
@@ -370,7 +438,7 @@ class FastBackend(Backend):
     exact = True
     defaults = {"tol": 1e-11, "max_iter": 60, "warm_start": True, "warm_shift": 1e-4,
                 "refine": 4, "static_reg": 1e-8, "cache_dir": None,
-                "compile_timeout": _cbuild.DEFAULT_TIMEOUT}
+                "compile_timeout": _cbuild.DEFAULT_TIMEOUT, "tick_extension": True}
 
     @classmethod
     def available(cls) -> None:
@@ -383,7 +451,7 @@ class FastBackend(Backend):
     def __init__(self, problem: Any, **options: Any) -> None:
         super().__init__(problem, **options)
         o = self.options
-        for name in ("warm_start",):
+        for name in ("warm_start", "tick_extension"):
             if not isinstance(o[name], bool):
                 raise ValidationError(name, f"must be True or False, got {o[name]!r}",
                                       value=o[name])
@@ -402,7 +470,7 @@ class FastBackend(Backend):
         self.structure = S = FastStructure(problem, lay, lib)
         tol = float(o["tol"])
         S.settings[:] = (o["max_iter"], tol, tol, tol, _EPS_INF, o["static_reg"], rf, 0.0, ws,
-                         0.0, 0.0, problem.m)
+                         0.0, 0.0, problem.m, 0.0, 0.0)
         self._warm_opt = o["warm_start"]
         self._shift = float(ws)
         ptr = lambda a: a.ctypes.data  # noqa: E731
@@ -437,7 +505,6 @@ class FastBackend(Backend):
             rows = [gpos[r] for r in range(lay._tmin_rows.start, lay._tmin_rows.stop)]
             self._jm = (slice(rows[0], rows[-1] + 1), problem.tau_min.copy())
         self._scale = 1.0
-        self._last_ok = False
         # the fused per-tick path: the problem's own G^+ is formed in C when G G^T is
         # positive definite; a given J_h and tau0 are checked here and written into the
         # torque rows; no range constraint (its basis of N(J_h^T) is the ordinary path's)
@@ -451,19 +518,12 @@ class FastBackend(Backend):
         self._G_key: bytes | None = None
         self._G_copy: np.ndarray | None = None
         self._J_default = problem.J_h
-        self._J_key: bytes | None = None
-        self._J_copy: np.ndarray | None = None
-        self._J_in_buffer: np.ndarray | None = None   # the J_h the torque rows hold
         self._shape_J, self._shape_t = (n, m), (m,)
         self._shape_G, self._shape_w, self._shape_x = (d, n), (d,), (n,)
-        self._q = S.q[:n]
         self._xr_at = 8 + self._k
         # what a fused tick's lazy fields need besides its numbers (see _fused_field)
         self._lazy_meta = (self._xr_at, n, problem.G_full_row_rank, self._track, d)
-        self._flags = -1.0
-        self._warm_set: bool | None = None   # the warm flag the settings hold (fused path)
         self._out = S.out
-        self._tol = None
         self._zeros_m = np.zeros(m)
         self._check_mapping()
         self._fused_fn = self.fused_solve = self._fused_closure()
@@ -488,19 +548,16 @@ class FastBackend(Backend):
             np.multiply(self._negw, tick.x_ref, out=S.q[:self._n])
 
     def _write_torque_rows(self, J: np.ndarray, tau0: np.ndarray) -> None:
-        """The torque-limit rows' numbers: ``+-J_h^T`` (when ``J`` changed) and the bounds."""
+        """The torque-limit rows' numbers: ``+-J_h^T`` and the bounds less ``tau0``."""
         S = self.structure
         if self._jp is not None:
             rows, tmax = self._jp
-            if J is not self._J_in_buffer:
-                S.Ug[rows] = J.T
+            S.Ug[rows] = J.T
             np.subtract(tmax, tau0, out=S.hg[rows])
         if self._jm is not None:
             rows, tmin = self._jm
-            if J is not self._J_in_buffer:
-                np.negative(J.T, out=S.Ug[rows])
+            np.negative(J.T, out=S.Ug[rows])
             np.subtract(tau0, tmin, out=S.hg[rows])
-        self._J_in_buffer = J
 
     def _check_mapping(self) -> None:
         """Check, once, that :meth:`_write` reproduces the layout's own ``fill_dense``."""
@@ -531,10 +588,9 @@ class FastBackend(Backend):
         """Solve one tick (never raises for infeasibility; see the backend protocol)."""
         S = self.structure
         self._write(tick)
-        self._G_key = None          # the fused path's G (and J_h) are no longer in the buffer
-        self._J_in_buffer = None
-        S.settings[7] = 1.0 if (warm_start and self._warm_opt and self._last_ok) else 0.0
-        self._warm_set = None       # the fused path rewrites its warm flag
+        settings = S.settings
+        settings[12] = 0.0          # the fused ticks' G is no longer in the buffer
+        settings[7] = 1.0 if (warm_start and self._warm_opt and settings[13]) else 0.0
         t0 = time.perf_counter()
         code = self._solve_fn(*self._ptrs[:2], self._ptrs[3], self._ptrs[4], self._ptrs[5],
                               self._ptrs[6])
@@ -542,7 +598,7 @@ class FastBackend(Backend):
         out = S.out
         it = int(out[self._info_at + 1])
         n = self._n
-        self._last_ok = code == 1
+        settings[13] = 1.0 if code == 1 else 0.0
         if code in _SOLVED:
             return RawResult(OPTIMAL, out[:n].copy(), float(out[n]) if self._aux else None,
                              _STATUS[code], it, elapsed)
@@ -552,21 +608,105 @@ class FastBackend(Backend):
                              solve_time=elapsed, **self._farkas(tick))
         return RawResult(FAILED, solver_status=status, iterations=it, solve_time=elapsed)
 
+    def fused_tick(self, check_tol: float, floor: float, floor_ref: float,
+                   homogeneous: bool) -> Any:
+        """The allocator's one-call tick: ``tick(G, w, J_h, x_ref, tau0)``, a checked
+        :class:`ForceSolution` or None (:meth:`ForceAllocator.solve
+        <gforce.forces.allocator.ForceAllocator.solve>` then takes its ordinary path).
+
+        It finds the tick's force band as :meth:`Scaling.prepare
+        <gforce.forces.scaling.Scaling.prepare>` does -- the inf-norm of ``w`` (and a
+        given ``x_ref``), at least ``floor`` (``floor_ref`` for ``track``'s default
+        reference) -- and answers ticks in band 0 (magnitudes in [1, 256) N, or 0), and
+        for a ``homogeneous`` problem those in the bands next to it, by
+        :meth:`fused_solve`; others return None.  ``check_tol`` is the allocator's
+        relative tolerance.  With option ``tick_extension`` (default True) the whole tick
+        runs in a CPython extension (``fast_tick.c``, built and cached like the solver;
+        where it cannot be built a :class:`RuntimeWarning` says so once and this
+        Python function runs instead, with the same answers).  None if the problem has
+        a range constraint (no fused tick).
+        """
+        if not self._fused_ok:
+            return None
+        scaled = bool(homogeneous) and self._scalable
+        if self.options["tick_extension"]:
+            mod = _tick_module(self.options["cache_dir"], self.options["compile_timeout"])
+            if mod is not None:
+                return self._tick_object(mod, check_tol, floor, floor_ref, scaled).tick
+        return self._python_tick(check_tol, floor, floor_ref, scaled)
+
+    def _tick_object(self, mod: Any, check_tol: float, floor: float, floor_ref: float,
+                     scaled: bool) -> Any:
+        """The extension's ``Tick`` over this backend's buffers and constants."""
+        S, p = self.structure, self.problem
+        J_default = self._J_default
+        jp = -1 if self._jp is None else self._jp[0].start
+        jm = -1 if self._jm is None else self._jm[0].start
+        arrays = (S.settings, S.chk, S.out, self._G, self._w, self._x_in, self._t_in,
+                  S.inp[2 * self._n + p.m:], S.Ug, S.hg,
+                  None if self._jp is None else self._jp[1],
+                  None if self._jm is None else self._jm[1],
+                  np.ascontiguousarray(J_default, dtype=float))
+        ints = (self._n, self._d, p.m, self._k, int(self._aux), self._it_at, self._xr_at,
+                int(self._track), int(self._warm_opt), int(scaled), jp, jm)
+        doubles = (float(check_tol), float(floor), float(floor_ref), _FUSED_LO, _FUSED_HI)
+        status = tuple(_STATUS.get(code, "unknown") for code in range(9))
+        objects = (ForceSolution, _fused_field, p, self._lazy_meta, J_default, self._zeros_m,
+                   status, "fast")
+        fn = ctypes.cast(self._packed_fn, ctypes.c_void_p).value
+        return mod.Tick(fn, self._packed_arg.value, (self._packed, self._lib), arrays, ints,
+                        doubles, objects)
+
+    def _python_tick(self, check_tol: float, floor0: float, floor_ref: float,
+                     scaled: bool) -> Any:
+        """:meth:`fused_tick` in Python: the band of the tick's magnitude, then
+        :meth:`fused_solve`."""
+        fused, track, shape = self._fused_fn, self._track, self._shape_w
+        ndarray, f64, frexp, bands = np.ndarray, _F64, math.frexp, _BANDS
+
+        def tick(G: Any, w: Any, J_h: Any, x_ref: Any, tau0: Any) -> ForceSolution | None:
+            if type(w) is not ndarray or w.dtype is not f64 or w.shape != shape:
+                return None
+            # the inf-norm of w (and a given x_ref) over Python floats, sorted (faster than
+            # numpy's reductions on a few dozen numbers); a NaN, which sorting may pass
+            # over, is caught in C and the tick goes to the ordinary path (that names it)
+            vals = w.tolist()
+            floor = floor0
+            default_ref = False
+            if track:
+                if type(x_ref) is ndarray and x_ref.dtype is f64 and x_ref.size:
+                    vals += x_ref.tolist() if x_ref.ndim == 1 else x_ref.ravel().tolist()
+                elif x_ref is None:
+                    default_ref = True
+                    floor = floor_ref
+            vals.sort()
+            hi, lo = vals[-1], -vals[0]
+            a = hi if hi > lo else lo
+            if floor > a:
+                a = floor
+            if a == 0.0 or 1.0 <= a < _BAND0_TOP:
+                return fused(G, w, J_h, x_ref, tau0, check_tol)
+            if scaled and not default_ref and _FUSED_LO <= a < _FUSED_HI:
+                # a homogeneous problem in another band: the same backend, w and x_ref / F
+                return fused(G, w, J_h, x_ref, tau0, check_tol, bands[frexp(a)[1]][1])
+            return None
+
+        return tick
+
     def fused_solve(self, G: Any, w: Any, J_h: Any, x_ref: Any, tau0: Any, check_tol: float,
                     F: float = 1.0) -> ForceSolution | None:
         """One tick in one C call: checks, default reference, solve and the allocator's check.
 
-        Called by :meth:`ForceAllocator.solve <gforce.forces.allocator.ForceAllocator.solve>`
-        before its ordinary path.  Returns the checked :class:`ForceSolution`, or None
-        for any tick it does not answer itself -- arguments other than float64 arrays
-        of the right shapes, non-finite numbers, a structure with a range constraint,
-        an infeasible or failed solve, a check that does not pass -- which the ordinary
-        path then checks, solves and explains.  A given ``x_ref`` (n,), ``J_h`` (n, m)
-        and ``tau0`` (m,) are written into the structure's input buffer and checked
-        finite and copied into the tick's record in C (``F = 1``, no torque limits);
-        otherwise they are checked and copied here (``J_h`` only when it changed) and,
-        with torque limits, written into the torque rows.  ``check_tol`` is the allocator's relative
-        tolerance: the check is ``check_tol (F + ||w||_inf)``.
+        The Python half of :meth:`fused_tick` (which chooses ``F``).  Returns the checked
+        :class:`ForceSolution`, or None for any tick it does not answer itself --
+        arguments other than float64 arrays of the right shapes, non-finite numbers, a
+        structure with a range constraint, an infeasible or failed solve, a check that
+        does not pass -- which the ordinary path then checks, solves and explains.  At
+        ``F = 1`` a given ``x_ref`` (n,), ``J_h`` (n, m) and ``tau0`` (m,) are written
+        into the structure's input buffer, checked finite and copied into the tick's
+        record in C (and with torque limits, written into the torque rows here);
+        ``check_tol`` is the allocator's relative tolerance: the check is
+        ``check_tol (F + ||w||_inf)``.
 
         ``F`` (a power of two, N) is the force scale of the tick's band
         (:mod:`~gforce.forces.scaling`), 1 in band 0; another ``F`` is taken by a
@@ -581,14 +721,14 @@ class FastBackend(Backend):
     def _fused_closure(self) -> Any:
         """:meth:`fused_solve` as a closure over the structure's constants (buffers,
         shapes, entry point: read as cell variables, not attributes, per tick); the
-        state shared with :meth:`solve` and :meth:`solve_many` (``G`` and ``J_h`` in
-        the buffer, the warm flag) stays on ``self``."""
+        state shared with :meth:`solve`, :meth:`solve_many` and the extension's tick
+        (the owner of the buffer's ``G``, the warm flag) is in the settings buffer."""
         S = self.structure
         fused_ok, scalable, track, warm_opt = (self._fused_ok, self._scalable, self._track,
                                                self._warm_opt)
         shape_G, shape_w, shape_x = self._shape_G, self._shape_w, self._shape_x
         shape_J, shape_t = self._shape_J, self._shape_t
-        Gbuf, wbuf, qbuf, negw = self._G, self._w, self._q, self._negw
+        Gbuf, wbuf = self._G, self._w
         J_default, zeros_m = self._J_default, self._zeros_m
         torque = self._jp is not None or self._jm is not None
         settings, chk, out = S.settings, S.chk, S.out
@@ -607,6 +747,7 @@ class FastBackend(Backend):
         ndarray, f64, isfinite, multiply = np.ndarray, _F64, math.isfinite, np.multiply
         clock = time.perf_counter
         status_of = _STATUS
+        owner = 2.0                     # settings[12]: this closure's G is in the buffer
 
         def fused_solve(G: Any, w: Any, J_h: Any, x_ref: Any, tau0: Any, check_tol: float,
                         F: float = 1.0) -> ForceSolution | None:
@@ -617,56 +758,53 @@ class FastBackend(Backend):
                 return None
             t_start = clock()
             key = G.tobytes()
-            if key != self._G_key:          # finiteness is checked in C, every tick
+            if key != self._G_key or settings[12] != owner:   # finiteness: checked in C
                 Gc = G.copy()
                 Gc.setflags(write=False)
                 Gbuf[...] = Gc
                 self._G_copy, self._G_key = Gc, key
-            direct = F == 1.0 and not torque    # x_ref, tau0, J_h checked and copied in C
+                settings[12] = owner
+            direct = F == 1.0           # x_ref, tau0, J_h checked and copied in C
             flags = 0
-            if J_h is None:
-                J = J_default
-            else:
+            J = J_default
+            if J_h is not None:
                 if type(J_h) is not ndarray or J_h.dtype is not f64 or J_h.shape != shape_J:
                     return None
                 if direct:
                     J_in[...] = J_h
+                    J = J_in
                     flags = 8
                 else:
-                    key = J_h.tobytes()
-                    if key != self._J_key:
-                        v = J_h.reshape(-1)
-                        if not isfinite(v @ v):
-                            return None
-                        Jc = J_h.copy()
-                        Jc.setflags(write=False)
-                        self._J_copy, self._J_key = Jc, key
-                    J = self._J_copy
-            if tau0 is None:
-                tau = zeros_m
-            else:
+                    v = J_h.reshape(-1)
+                    if not isfinite(v @ v):
+                        return None
+                    J = J_h.copy()
+                    J.setflags(write=False)
+            tau = zeros_m
+            if tau0 is not None:
                 if (type(tau0) is not ndarray or tau0.dtype is not f64
                         or tau0.shape != shape_t):
                     return None
                 if direct:
                     t_in[...] = tau0
+                    tau = t_in
                     flags += 4
                 else:
                     tau = tau0.copy()
                     if not isfinite(tau @ tau):
                         return None
-            if torque:
+            if torque:                  # (F = 1: limits make a problem not homogeneous)
                 self._write_torque_rows(J, tau)
             wc = None          # F != 1: the tick's own w (R holds w / F)
-            if F == 1.0:
+            if direct:
                 wbuf[...] = w
             else:
                 wc = w.copy()
                 multiply(wc, 1.0 / F, out=wbuf)
-            xr = None          # a given x_ref's copy (track's default reference comes from C)
+            xr = None          # F != 1: a given x_ref's own copy (R holds x_ref / F)
             if track:
                 if x_ref is None:
-                    if F != 1.0:
+                    if not direct:
                         return None     # the default reference is formed at F = 1 only
                     flags += 1
                 else:
@@ -675,47 +813,41 @@ class FastBackend(Backend):
                         return None
                     if direct:
                         x_in[...] = x_ref
-                        flags += 2
                     else:
                         xr = x_ref.copy()
                         if not isfinite(xr @ xr):
                             return None
-                        multiply(negw, xr, out=qbuf)
-                        if F != 1.0:
-                            multiply(qbuf, 1.0 / F, out=qbuf)
+                        multiply(xr, 1.0 / F, out=x_in)
+                    flags += 2
             elif x_ref is not None:
                 return None
-            warm = warm_opt and self._last_ok
-            if flags != self._flags or check_tol != self._tol or warm is not self._warm_set:
-                settings[9] = self._flags = flags
-                settings[10] = self._tol = check_tol
-                settings[7] = 1.0 if warm else 0.0
-                self._warm_set = warm
+            settings[7] = 1.0 if (warm_opt and settings[13]) else 0.0
+            settings[9] = flags
+            settings[10] = check_tol
             t0 = clock()
             code = packed_fn(packed_arg)
             t1 = clock()
             if code != 1 and code != 6:
-                self._last_ok = False
+                settings[13] = 0.0
                 if code == 7:
-                    self._G_key = None      # not finite: the ordinary path names the argument
+                    settings[12] = 0.0  # not finite: the ordinary path names the argument
                 return None
-            self._last_ok = code == 1
+            settings[13] = 1.0 if code == 1 else 0.0
             # one copy holds the tick's results: res, worst, tol, margins, xref, x, w (C
             # side); x is a view into it, the rest is read from it on first access
             # (only as far as the inputs C copied: the J_h and tau tail is n m + 2 m long)
             R = chk[:tq_end if flags & 8 else (J_at if flags & 4 else t_at)].copy()
             tq = None
-            if flags > 1:       # the tick's given inputs, as C copied them into chk
-                if flags & 8:
-                    J = R[J_at:J_end].reshape(shape_J)
-                    J.flags.writeable = False
-                    tq = R[J_end:tq_end]
-                if flags & 4:
-                    tau = R[t_at:J_at]
-                if flags & 2:
-                    xr = R[xr_at:x_at]
+            if flags & 8:       # the tick's given inputs, as C copied them into chk
+                J = R[J_at:J_end].reshape(shape_J)
+                J.flags.writeable = False
+                tq = R[J_end:tq_end]
+            if flags & 4:
+                tau = R[t_at:J_at]
+            if flags & 2 and direct:
+                xr = R[xr_at:x_at]
             aux = out.item(n) if has_aux else None
-            if F != 1.0:
+            if not direct:
                 R *= F              # x, residuals, tolerance, margins in N (w: wc)
                 if aux is not None:
                     aux *= F
@@ -746,12 +878,11 @@ class FastBackend(Backend):
         stat = np.empty((T, 3))
         gstride = self._d * self._n if G.ndim == 3 else 0
         S.settings[7] = 1.0 if self._warm_opt else 0.0
-        self._warm_set = None
         self._lib.fast_reset(self._ptrs[0], self._ptrs[4])
         self._lib.fast_many(*self._ptrs[:8], 1 if self._track else 0, T, G.ctypes.data, gstride,
                             W.ctypes.data, X.ctypes.data, stat.ctypes.data)
-        self._last_ok = False
-        self._G_key = None          # the loop overwrote the data buffer's G
+        S.settings[13] = 0.0
+        S.settings[12] = 0.0        # the loop overwrote the data buffer's G
         code = stat[:, 0].astype(int)
         tol = check_tol * (1.0 + np.abs(W).max(axis=1))
         bad = ~np.isin(code, _SOLVED) | ~(stat[:, 2] <= tol)

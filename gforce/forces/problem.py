@@ -503,11 +503,13 @@ class ForceProblem:
                                range(offsets[i], offsets[i + 1])
                                if not (c.model is ContactModel.SOFT_FINGER
                                        and j == offsets[i] + 3)], dtype=int)
+        J_def = J0.copy()
+        J_def.setflags(write=False)      # every tick without J_h shares it (read-only)
         return cls(cones=cones, planar=planar, d=d, n=n, m=m, objective=objective,
                    edges=edges, weights=W, squeeze=xo,
                    f_min=fmin, f_max=fmax, tau_min=tmin, tau_max=tmax, safety=safety,
                    margin=margin, budget=budget, regularization=regularization,
-                   range_rank=range_rank, J_h=J0.copy(), G_rank=g_rank,
+                   range_rank=range_rank, J_h=J_def, G_rank=g_rank,
                    lever_arm=lever_arm(G0, planar, force_cols))
 
     # -- structure ----------------------------------------------------------
