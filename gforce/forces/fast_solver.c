@@ -39,6 +39,12 @@
 #endif
 
 #define GF_FAST_ABI 3
+/* inlined into its callers (stage 1's kernel, specialised to constant sizes) */
+#if defined(__GNUC__)
+#define GF_INLINE static inline __attribute__((always_inline))
+#else
+#define GF_INLINE static inline
+#endif
 #define MAXD 8            /* largest contact dimension */
 #ifndef GF_REDUCED
 #define GF_REDUCED 1e3
@@ -1132,7 +1138,7 @@ static void kkt_solve(const gf_dims *D, const gf_data *X, gf_work *W, int ident,
 
 /* M (p x p, lower triangle read) := its Cholesky factor L in place; 0 unless every pivot
  * exceeds rel (1 + |M_ii|) (numerically positive definite) */
-static int chol_factor(double *M, int p, double rel) {
+GF_INLINE int chol_factor(double *M, int p, double rel) {
     int i, j, l;
     for (i = 0; i < p; ++i)
         for (j = 0; j <= i; ++j) {
@@ -1149,7 +1155,7 @@ static int chol_factor(double *M, int p, double rel) {
 }
 
 /* y := (L L')^-1 y */
-static void chol_solve(const double *L, int p, double *y) {
+GF_INLINE void chol_solve(const double *L, int p, double *y) {
     int i, l;
     for (i = 0; i < p; ++i) {
         double t = y[i];
@@ -1292,44 +1298,44 @@ static int interior_optimum(const gf_dims *D, const gf_data *X, gf_work *W, cons
  * are a smooth square system in (x, y, g), solved by Newton's method from the last
  * tick's solution.  A contact the last optimum left at its cone's apex (no force,
  * s_c = 0, z_c inside the cone) keeps x_c = A_c^-1 h_c, its z_c following from the
- * stationarity rows (accepted if in the cone).  Each contact's (dx_c, dg_c) block is eliminated (a 4 x 4 or a
- * diagonal 3 x 3 solve), leaving a p x p system in dy.  The answer is accepted only if it
+ * stationarity rows (accepted if in the cone).  Each contact's (dx_c, dg_c) block is eliminated (through its 4 x 4
+ * inverse by cofactors, or a diagonal), leaving a p x p system in dy.  The answer is accepted only if it
  * is an optimum: the residuals within the solver's tolerance, every active cone's g_c > 0
  * and s_c0 > 0, every inactive cone holding s_c strictly inside -- the KKT conditions of
  * the problem (z in K*, s in K, s'z = 0).  Otherwise the interior point runs.  Returns 1
  * and writes out (as a solve) if accepted. */
 
-/* x := K^-1 x for a 4 x 4 matrix K by Gaussian elimination with partial pivoting;
- * K (row-major) is overwritten by its factors, every column of X (4 x m, row-major)
- * solved; 0 if singular */
-static int solve4(double *K, double *X, int m) {
-    int l, r, c, piv[4];
-    for (l = 0; l < 4; ++l) {
-        int pr = l;
-        double big = fabs(K[l * 4 + l]);
-        for (r = l + 1; r < 4; ++r)
-            if (fabs(K[r * 4 + l]) > big) { big = fabs(K[r * 4 + l]); pr = r; }
-        if (!(big > 1e-300)) return 0;
-        piv[l] = pr;
-        if (pr != l) {
-            for (c = 0; c < 4; ++c) { double t = K[l * 4 + c]; K[l * 4 + c] = K[pr * 4 + c]; K[pr * 4 + c] = t; }
-            for (c = 0; c < m; ++c) { double t = X[l * m + c]; X[l * m + c] = X[pr * m + c]; X[pr * m + c] = t; }
-        }
-        for (r = l + 1; r < 4; ++r) {
-            double f = K[r * 4 + l] / K[l * 4 + l];
-            K[r * 4 + l] = f;
-            for (c = l + 1; c < 4; ++c) K[r * 4 + c] -= f * K[l * 4 + c];
-            for (c = 0; c < m; ++c) X[r * m + c] -= f * X[l * m + c];
-        }
-    }
-    for (l = 3; l >= 0; --l)
-        for (c = 0; c < m; ++c) {
-            double t = X[l * m + c];
-            for (r = l + 1; r < 4; ++r) t -= K[l * 4 + r] * X[r * m + c];
-            X[l * m + c] = t / K[l * 4 + l];
-        }
-    (void)piv;
-    return 1;
+/* Ki := K^-1 for a 4 x 4 matrix K (row-major) by its cofactors (2 x 2 minors of the
+ * first two and the last two rows); 0 if K is singular or the inverse not finite */
+static int inverse4(const double *k, double *Ki) {
+    double s0 = k[0] * k[5] - k[4] * k[1], s1 = k[0] * k[6] - k[4] * k[2];
+    double s2 = k[0] * k[7] - k[4] * k[3], s3 = k[1] * k[6] - k[5] * k[2];
+    double s4 = k[1] * k[7] - k[5] * k[3], s5 = k[2] * k[7] - k[6] * k[3];
+    double c5 = k[10] * k[15] - k[14] * k[11], c4 = k[9] * k[15] - k[13] * k[11];
+    double c3 = k[9] * k[14] - k[13] * k[10], c2 = k[8] * k[15] - k[12] * k[11];
+    double c1 = k[8] * k[14] - k[12] * k[10], c0 = k[8] * k[13] - k[12] * k[9];
+    double det = s0 * c5 - s1 * c4 + s2 * c3 + s3 * c2 - s4 * c1 + s5 * c0, id, chk = 0.0;
+    int r;
+    if (!(fabs(det) > 1e-300)) return 0;
+    id = 1.0 / det;
+    Ki[0] = (k[5] * c5 - k[6] * c4 + k[7] * c3) * id;
+    Ki[1] = (-k[1] * c5 + k[2] * c4 - k[3] * c3) * id;
+    Ki[2] = (k[13] * s5 - k[14] * s4 + k[15] * s3) * id;
+    Ki[3] = (-k[9] * s5 + k[10] * s4 - k[11] * s3) * id;
+    Ki[4] = (-k[4] * c5 + k[6] * c2 - k[7] * c1) * id;
+    Ki[5] = (k[0] * c5 - k[2] * c2 + k[3] * c1) * id;
+    Ki[6] = (-k[12] * s5 + k[14] * s2 - k[15] * s1) * id;
+    Ki[7] = (k[8] * s5 - k[10] * s2 + k[11] * s1) * id;
+    Ki[8] = (k[4] * c4 - k[5] * c2 + k[7] * c0) * id;
+    Ki[9] = (-k[0] * c4 + k[1] * c2 - k[3] * c0) * id;
+    Ki[10] = (k[12] * s4 - k[13] * s2 + k[15] * s0) * id;
+    Ki[11] = (-k[8] * s4 + k[9] * s2 - k[11] * s0) * id;
+    Ki[12] = (-k[4] * c3 + k[5] * c1 - k[6] * c0) * id;
+    Ki[13] = (k[0] * c3 - k[1] * c1 + k[2] * c0) * id;
+    Ki[14] = (-k[12] * s3 + k[13] * s1 - k[14] * s0) * id;
+    Ki[15] = (k[8] * s3 - k[9] * s1 + k[10] * s0) * id;
+    for (r = 0; r < 16; ++r) chk += Ki[r] * 0.0;
+    return chk == 0.0;
 }
 
 #define GF_STAGE1_ITERS 6
@@ -1359,15 +1365,15 @@ static int solve3(const double *M, int trans, const double *r, double *x) {
     return 1;
 }
 
-static int active_set_newton(const gf_dims *D, const gf_data *X, gf_work *W, const double *cst,
-                             const double *b, double eps, double *out) {
-    const int n = D->n, p = D->p, K = D->k, nv = D->nv, mc = D->mc;
+GF_INLINE int newton_body(const gf_dims *D, const gf_data *X, gf_work *W, const double *cst,
+                          const double *b, double eps, double *out, const int p, const int K) {
+    const int n = 3 * K, nv = D->nv, mc = D->mc;
     double *x = W->x1, *y = W->x2, *g = W->t4, *sl = W->t1, *rx = W->rx, *ry = W->t2;
     double *Sm = W->S, *dy = W->u, *act = W->t3, *KX = W->Kc;
     const double *pv = W->prev;
     double nb = nrminf(b, p + mc), nq = nrminf(X->q, nv);
     int it, c, i, j, r, ok = 0, nact = 0, attempt, steps = 0;
-    double last = HUGE_VAL;
+    double last = HUGE_VAL, rr4[4];
     if (!D->u3 || !(pv[nv + p + 2 * mc] > 0.0)) return 0;
     /* the last solution and its active set */
     memcpy(x, pv, sizeof(double) * n);
@@ -1397,7 +1403,19 @@ static int active_set_newton(const gf_dims *D, const gf_data *X, gf_work *W, con
     for (it = 0; it <= GF_STAGE1_ITERS; ++it) {
         double dres, pres, crs = 0.0, sd, sp, pxn = 0.0, merit;
         /* residuals */
-        amul_u3(D, X, cst, x, W->rz);
+        for (i = 0; i < p; ++i) {       /* rz = A x: E x, then each contact's cone rows */
+            const double *ei = X->E + i * n;
+            double t = 0.0;
+            for (c = 0; c < n; ++c) t += ei[c] * x[c];
+            W->rz[i] = t;
+        }
+        for (c = 0; c < K; ++c) {
+            const double *a = cst + 12 * c, *xc = x + 3 * c;
+            double *o = W->rz + p + 3 * c;
+            o[0] = a[0] * xc[0] + a[1] * xc[1] + a[2] * xc[2];
+            o[1] = a[3] * xc[0] + a[4] * xc[1] + a[5] * xc[2];
+            o[2] = a[6] * xc[0] + a[7] * xc[1] + a[8] * xc[2];
+        }
         for (i = 0; i < mc; ++i) sl[i] = b[p + i] - W->rz[p + i];
         for (i = 0; i < p; ++i) ry[i] = W->rz[i] - b[i];
         for (c = 0; c < n; ++c) {
@@ -1447,53 +1465,63 @@ static int active_set_newton(const gf_dims *D, const gf_data *X, gf_work *W, con
         for (i = 0; i < p; ++i) dy[i] = ry[i];
         for (c = 0; c < K; ++c) {
             const double *a = cst + 12 * c, *s3 = sl + 3 * c;
-            double *Kc = KX + 16 * c, *Xc = KX + 16 * K + 4 * (p + 1) * c;
-            const int m = p + 1;    /* columns: E_c' (p), then the residual */
+            double *Ki = KX + 16 * c, *v = KX + 16 * K + 4 * (p + 1) * c, *T = v + 4;
             if (act[c] == 2.0) continue;    /* at the apex: dx_c = 0 */
-            for (r = 0; r < 16; ++r) Kc[r] = 0.0;
-            for (r = 0; r < 3; ++r) Kc[r * 4 + r] = X->Pd[3 * c + r];
             if (act[c] == 1.0) {
                 /* H_c = P_c - g_c A_c'J A_c, gvec = A_c' J s_c, phi_c = 1/2 (|s1|^2 - s0^2) */
-                double gc = g[c], ph;
+                double Kc[16], gc = g[c];
                 for (i = 0; i < 3; ++i) {
                     for (j = 0; j < 3; ++j)
-                        Kc[i * 4 + j] -= gc * (a[i] * a[j] - a[3 + i] * a[3 + j] - a[6 + i] * a[6 + j]);
+                        Kc[i * 4 + j] = (i == j ? X->Pd[3 * c + i] : 0.0)
+                            - gc * (a[i] * a[j] - a[3 + i] * a[3 + j] - a[6 + i] * a[6 + j]);
                     Kc[i * 4 + 3] = Kc[3 * 4 + i] = a[i] * s3[0] - a[3 + i] * s3[1] - a[6 + i] * s3[2];
                 }
-                ph = 0.5 * (s3[1] * s3[1] + s3[2] * s3[2] - s3[0] * s3[0]);
-                Xc[3 * m + p] = ph;
+                Kc[15] = 0.0;
+                if (!inverse4(Kc, Ki)) DECLINE(2);
+                rr4[3] = 0.5 * (s3[1] * s3[1] + s3[2] * s3[2] - s3[0] * s3[0]);
             } else {
-                Kc[15] = 1.0;               /* dg_c = 0 */
-                Xc[3 * m + p] = 0.0;
+                /* inactive: K_c = diag(P_c, 1) (dg_c = 0) */
+                for (r = 0; r < 16; ++r) Ki[r] = 0.0;
+                for (r = 0; r < 3; ++r) {
+                    double pr = X->Pd[3 * c + r];
+                    if (!(pr > 0.0)) DECLINE(2);
+                    Ki[r * 5] = 1.0 / pr;
+                }
+                rr4[3] = 0.0;
             }
-            for (r = 0; r < 3; ++r) {
-                for (j = 0; j < p; ++j) Xc[r * m + j] = X->E[j * n + 3 * c + r];
-                Xc[r * m + p] = rx[3 * c + r];
+            rr4[0] = rx[3 * c]; rr4[1] = rx[3 * c + 1]; rr4[2] = rx[3 * c + 2];
+            /* v = K_c^-1 (r_c; phi_c), T = [K_c^-1]_xx E_c' (3 x p) */
+            for (r = 0; r < 4; ++r)
+                v[r] = Ki[r * 4] * rr4[0] + Ki[r * 4 + 1] * rr4[1] + Ki[r * 4 + 2] * rr4[2]
+                       + Ki[r * 4 + 3] * rr4[3];
+            for (j = 0; j < p; ++j) {
+                const double *e = X->E + j * n + 3 * c;
+                for (r = 0; r < 3; ++r)
+                    T[r * p + j] = Ki[r * 4] * e[0] + Ki[r * 4 + 1] * e[1] + Ki[r * 4 + 2] * e[2];
             }
-            for (j = 0; j < p; ++j) Xc[3 * m + j] = 0.0;
-            if (!solve4(Kc, Xc, m)) DECLINE(2);
-            /* S += E_c [K^-1 E_c']_x ; rhs += E_c [K^-1 r_c]_x */
+            /* S += E_c [K^-1]_xx E_c' ; rhs -= E_c [K^-1 r_c]_x */
             for (i = 0; i < p; ++i) {
                 double e0 = X->E[i * n + 3 * c], e1 = X->E[i * n + 3 * c + 1], e2 = X->E[i * n + 3 * c + 2];
                 for (j = 0; j <= i; ++j)
-                    Sm[i * p + j] += e0 * Xc[j] + e1 * Xc[m + j] + e2 * Xc[2 * m + j];
-                dy[i] -= e0 * Xc[p] + e1 * Xc[m + p] + e2 * Xc[2 * m + p];
+                    Sm[i * p + j] += e0 * T[j] + e1 * T[p + j] + e2 * T[2 * p + j];
+                dy[i] -= e0 * v[0] + e1 * v[1] + e2 * v[2];
             }
         }
         /* Cholesky of S (positive definite at a nondegenerate optimum) and dy */
         if (!chol_factor(Sm, p, 1e-14)) DECLINE(3);
         chol_solve(Sm, p, dy);
-        /* [dx_c; dg_c] = -K_c^-1 (r_c + [E_c'dy; 0]) = -(Xc[:, p] + Xc[:, :p] dy) */
+        /* [dx_c; dg_c] = -K_c^-1 (r_c + [E_c'dy; 0]) = -(v + K_c^-1 [u; 0]), u = E_c'dy */
         for (c = 0; c < K; ++c) {
-            const double *Xc = KX + 16 * K + 4 * (p + 1) * c;
-            const int m = p + 1;
+            const double *Ki = KX + 16 * c, *v = KX + 16 * K + 4 * (p + 1) * c;
+            double u0 = 0.0, u1 = 0.0, u2 = 0.0;
             if (act[c] == 2.0) continue;
-            for (r = 0; r < 4; ++r) {
-                double t = Xc[r * m + p];
-                for (j = 0; j < p; ++j) t += Xc[r * m + j] * dy[j];
-                if (r < 3) x[3 * c + r] -= t;
-                else if (act[c] == 1.0) g[c] -= t;
+            for (j = 0; j < p; ++j) {
+                const double *e = X->E + j * n + 3 * c;
+                u0 += e[0] * dy[j]; u1 += e[1] * dy[j]; u2 += e[2] * dy[j];
             }
+            for (r = 0; r < 3; ++r)
+                x[3 * c + r] -= v[r] + Ki[r * 4] * u0 + Ki[r * 4 + 1] * u1 + Ki[r * 4 + 2] * u2;
+            if (act[c] == 1.0) g[c] -= v[3] + Ki[12] * u0 + Ki[13] * u1 + Ki[14] * u2;
         }
         for (i = 0; i < p; ++i) y[i] += dy[i];
         ++steps;
@@ -1570,6 +1598,18 @@ static int active_set_newton(const gf_dims *D, const gf_data *X, gf_work *W, con
     ++gf_stage_stats[0];
 #endif
     return 1;
+}
+
+/* stage 1 at the sizes of the usual spatial grasps compiled with constant bounds (the
+ * loops unrolled), any other size generically */
+static int active_set_newton(const gf_dims *D, const gf_data *X, gf_work *W, const double *cst,
+                             const double *b, double eps, double *out) {
+    if (D->p == 6) {
+        if (D->k == 4) return newton_body(D, X, W, cst, b, eps, out, 6, 4);
+        if (D->k == 3) return newton_body(D, X, W, cst, b, eps, out, 6, 3);
+        return newton_body(D, X, W, cst, b, eps, out, 6, D->k);
+    }
+    return newton_body(D, X, W, cst, b, eps, out, D->p, D->k);
 }
 
 /* ---- the solve -------------------------------------------------------------------- */
