@@ -61,6 +61,7 @@ import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -218,6 +219,13 @@ def compiler_version(cmd: Sequence[str]) -> str:
 
 
 # -- cache ------------------------------------------------------------------------------
+
+def package_source(package: str, *files: str) -> str:
+    """The C source made of ``files`` (package data of ``package``), joined in order: a
+    component's shared kernels, then its own source."""
+    root = resources.files(package)
+    return "".join(root.joinpath(f).read_text(encoding="utf-8") for f in files)
+
 
 def cache_root(component: str, cache_dir: str | os.PathLike | None = None) -> Path:
     """Directory that holds one sub-directory per compiled library of ``component``.

@@ -86,7 +86,6 @@ import logging
 import os
 import time
 import warnings
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -129,9 +128,7 @@ _C_FILE = "codegen_solver.c"
 @functools.cache
 def _c_body() -> str:
     """The shared cone kernels (:data:`gforce.forces.fast.SOC_KERNELS`), then the solver."""
-    files = resources.files(__package__)
-    return "".join(files.joinpath(f).read_text(encoding="utf-8")
-                   for f in ("soc_kernels.c", _C_FILE))
+    return _cbuild.package_source(__package__, "soc_kernels.c", _C_FILE)
 
 
 def c_source(n: int, n_eq: int, blocks: tuple[tuple[str, int], ...]) -> str:

@@ -120,7 +120,6 @@ import sys
 import sysconfig
 import time
 import warnings
-from importlib import resources
 from typing import Any
 
 import numpy as np
@@ -170,8 +169,7 @@ _TICK_MODULE = "_gforce_fast_tick"
 @functools.cache
 def _source() -> str:
     """The solver's C source: the shared cone kernels, then ``fast_solver.c``."""
-    files = resources.files(__package__)
-    return "".join(files.joinpath(f).read_text(encoding="utf-8") for f in (SOC_KERNELS, _C_FILE))
+    return _cbuild.package_source(__package__, SOC_KERNELS, _C_FILE)
 
 
 class _Lib:
@@ -270,7 +268,7 @@ def _build_tick_module(cache_dir: str | os.PathLike | None, timeout: float) -> A
         if lib.gf_tick_abi() != _TICK_ABI:
             raise OSError(f"the extension has ABI {lib.gf_tick_abi()}, expected {_TICK_ABI}")
 
-    text = resources.files(__package__).joinpath(_TICK_C_FILE).read_text(encoding="utf-8")
+    text = _cbuild.package_source(__package__, _TICK_C_FILE)
     # the key: the interpreter and NumPy the extension is compiled against
     source = (f"/* built for Python {sys.version.split()[0]} ({sys.implementation.cache_tag}"
               f"), NumPy {np.__version__} */\n" + text)
