@@ -192,3 +192,28 @@ def test_the_option_is_checked():
     g = _grasp(6)
     with pytest.raises(ValidationError, match="tick_extension"):
         ForceAllocator(_problem("track", g), "fast", tick_extension="yes")
+
+
+@pytest.mark.parametrize("extension", [True, False])
+@pytest.mark.parametrize("name", ["min_norm", "track", "max_margin"])
+def test_reset_warm_start_makes_the_next_tick_a_first_tick(name, extension):
+    """After ``reset_warm_start`` the next tick is solved as by a new allocator: the same
+    iterations and the same x, bit for bit (the fast backend's last active set and
+    interior-point warm start are forgotten too)."""
+    g = _grasp(7)
+    p = _problem(name, g)
+    X = np.tile([0.2, -0.1, 3.0], 4)
+    a = ForceAllocator(p, "fast", tick_extension=extension)
+    for t in range(5):
+        a.solve(g.G, g.G @ (X * (1 + 0.05 * t)))
+    w = g.G @ (X * 1.3)
+    warm = ForceAllocator(p, "fast", tick_extension=extension)
+    for t in range(5):
+        warm.solve(g.G, g.G @ (X * (1 + 0.05 * t)))
+    a.reset_warm_start()
+    first, fresh, kept = a.solve(g.G, w), ForceAllocator(p, "fast").solve(g.G, w), \
+        warm.solve(g.G, w)
+    assert first.iterations == fresh.iterations and np.array_equal(first.x, fresh.x)
+    if name != "track":                           # (track's tick: stage 0, 1 iteration)
+        assert kept.iterations < fresh.iterations     # not reset: the warm start is used
+    ForceAllocator(p, "clarabel").reset_warm_start()      # every backend takes the call

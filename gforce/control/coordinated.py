@@ -439,7 +439,7 @@ class CoordinatedController:
         self.rolling_terms = None
         for alloc in (self.allocator, self._relaxed):
             if alloc is not None:
-                alloc._warm = False
+                alloc.reset_warm_start()
 
     @property
     def last(self) -> ControlTick | None:

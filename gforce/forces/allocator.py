@@ -283,6 +283,15 @@ class ForceAllocator:
         self.ticks += 1
         return sol
 
+    def reset_warm_start(self) -> None:
+        """Forget the last tick: the next solve starts cold, as the first one did (every
+        backend's own warm start too, e.g. the ``fast`` backend's last active set)."""
+        self._warm = False
+        for b in {id(b): b for b in (self.backend, *self._backends.values())}.values():
+            reset = getattr(b, "reset_warm_start", None)
+            if reset is not None:
+                reset()
+
     def solve_many(self, G: Any, W: Any) -> Any:
         """Solve ``T`` ticks at once: ``G`` (d, n) or (T, d, n), ``W`` (T, d).
 

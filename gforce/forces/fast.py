@@ -856,6 +856,11 @@ class FastBackend(Backend):
         fused_solve.__doc__ = FastBackend.fused_solve.__doc__
         return fused_solve
 
+    def reset_warm_start(self) -> None:
+        """Forget the last solution: the next tick (any path) starts cold."""
+        self.structure.settings[13] = 0.0
+        self._lib.fast_reset(self._ptrs[0], self._ptrs[4])
+
     def solve_many(self, G: np.ndarray, W: np.ndarray, check_tol: float
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Solve a batch of ticks in one C loop (checked arrays, see
