@@ -145,6 +145,37 @@ def test_active_set_newton_follows_a_smooth_trajectory(k):
                                                          np.median(it_cold))
 
 
+@pytest.mark.parametrize("k", [4, 8])
+def test_the_predictor_saves_a_step_and_never_misleads(k):
+    """On a smooth path stage 1 starts from the extrapolation of the last two solutions:
+    most ticks take 2 Newton steps (3 from the last solution alone).  A tick that breaks
+    the pattern -- a jump back along the path, a tick through the ordinary path between
+    fused ones, a warm-start reset -- still gets the optimum (cold solver and clarabel)."""
+    rng = np.random.default_rng(40 + k)
+    g = sphere_grasp(rng, k)
+    p = ForceProblem.from_grasp(g, "min_norm")
+    W = smooth_wrenches(rng, g, 300)
+    warm = ForceAllocator(p, "fast")
+    cold = ForceAllocator(p, "fast", warm_start=False)
+    its = []
+    for i, w in enumerate(W):
+        if i in (100, 101, 150):
+            w = W[i - 60]                          # jumps back: the extrapolation is wrong
+        if i == 200:
+            a = warm.solve(g.G.tolist(), w.tolist())   # the ordinary path rewrites prev
+        else:
+            if i == 250:
+                warm.reset_warm_start()
+            a = warm.solve(g.G, w)
+        b = cold.solve(g.G, w)
+        fa, fb = minimised(p, a.x, a.tick), minimised(p, b.x, b.tick)
+        assert abs(fa - fb) <= 1e-9 * (1 + abs(fb)), (i, fa, fb)
+        if i % 25 == 0 or i in (100, 101, 102, 150, 151, 200, 201, 250, 251):
+            assert_optimal(p, a, reference(p, g.G, w))
+        its.append(a.iterations)
+    assert np.median(its) <= 2, np.bincount(its)
+
+
 def cap_grasp(rng: np.random.Generator, k: int) -> Grasp:
     """k point contacts on the sphere's upper cap (z > 0.6): not force closure, so some
     wrenches cannot be held with friction cones alone."""

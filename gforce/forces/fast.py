@@ -42,10 +42,12 @@ cone on its boundary -- so a ``min_norm`` tick does not pay for stage 0):
   warm start): Newton's method on the last tick's active set -- each active
   cone's force on its boundary with the multiplier on the opposite ray,
   inactive cones' multipliers zero, contacts at the apex held there -- from the
-  last solution, each contact's block eliminated down to a ``d x d`` system.
+  last solution (or, after a tick that kept its active set, from the linear
+  extrapolation of the last two: on a smooth path one step closer), each
+  contact's block eliminated down to a ``d x d`` system.
   Accepted at a KKT point (active multipliers positive, inactive forces
   strictly inside, the apex multipliers in the cone); a cone that left or
-  entered the set changes sides once.  ``min_norm``'s usual tick, in 2-3 steps.
+  entered the set changes sides once.  ``min_norm``'s usual tick, in 2 steps.
 
 Anything else -- a changed active set, soft or planar contacts with active
 cones, limits that bind, ``max_margin`` / ``min_max_normal``, an infeasible

@@ -159,6 +159,7 @@ typedef struct {
     double *bv, *by, *bzz, *bss;    /* best iterate */
     double *prev;                   /* warm start: v, y, z, s of the last solve */
     double *Kc;                     /* stage 1: per contact 4 x 4 blocks and solves */
+    double *p2;                     /* stage 1's predictor: the solution before prev */
 } gf_work;
 
 static int work_of(const gf_dims *D, double *w, gf_work *W) {
@@ -190,7 +191,8 @@ static int work_of(const gf_dims *D, double *w, gf_work *W) {
     TAKE(q1, nv + mz); TAKE(q2, mz); TAKE(q3, mz);
     TAKE(bv, nv); TAKE(by, p); TAKE(bzz, mc); TAKE(bss, mc);
     TAKE(prev, nv + p + 2 * mc + 2);
-    TAKE(Kc, D->u3 ? 16 * D->k + 4 * (p + 1) * D->k : 0);
+    TAKE(Kc, D->u3 ? 16 * D->k + 4 * (p + 1) * D->k + 3 * D->k * p : 0);   /* + E' */
+    TAKE(p2, D->u3 ? 2 * n + p + D->k + 1 : 0);
 #undef TAKE
     return (int)(o - w);
 }
@@ -1296,7 +1298,9 @@ static int interior_optimum(const gf_dims *D, const gf_data *X, gf_work *W, cons
  * the KKT conditions
  *   P x + q + E'y + sum_c g_c A_c' J s_c = 0,   E x = bE,   phi_c = 0 (c active)
  * are a smooth square system in (x, y, g), solved by Newton's method from the last
- * tick's solution.  A contact the last optimum left at its cone's apex (no force,
+ * tick's solution -- or, when the last tick kept its active set throughout, from the linear
+ * extrapolation of the last two solutions (a smooth path: one step closer; if Newton does
+ * not converge from there it starts again from the last solution).  A contact the last optimum left at its cone's apex (no force,
  * s_c = 0, z_c inside the cone) keeps x_c = A_c^-1 h_c, its z_c following from the
  * stationarity rows (accepted if in the cone).  Each contact's (dx_c, dg_c) block is eliminated (through its 4 x 4
  * inverse by cofactors, or a diagonal), leaving a p x p system in dy.  The answer is accepted only if it
@@ -1370,11 +1374,20 @@ GF_INLINE int newton_body(const gf_dims *D, const gf_data *X, gf_work *W, const 
     const int n = 3 * K, nv = D->nv, mc = D->mc;
     double *x = W->x1, *y = W->x2, *g = W->t4, *sl = W->t1, *rx = W->rx, *ry = W->t2;
     double *Sm = W->S, *dy = W->u, *act = W->t3, *KX = W->Kc;
+    double *Et = KX + 16 * K + 4 * (p + 1) * K;     /* E' (n x p): contact c's rows 3c.. */
     const double *pv = W->prev;
     double nb = nrminf(b, p + mc), nq = nrminf(X->q, nv);
-    int it, c, i, j, r, ok = 0, nact = 0, attempt, steps = 0;
+    /* p2 = x_{t-2} (n) | y_{t-2} (p) | g_{t-2} (K) | x_{t-1} (n) | valid: the two solutions
+     * before this tick, saved when the last tick kept its active set throughout */
+    double *x2 = W->p2, *y2 = x2 + n, *g2 = y2 + p, *xs = g2 + K;
+    int it, c, i, j, r, ok = 0, nact, attempt, steps = 0, moved = 0, built = 0;
+    int predict = xs[n] == 1.0;
     double last = HUGE_VAL, rr4[4];
     if (!D->u3 || !(pv[nv + p + 2 * mc] > 0.0)) return 0;
+    if (predict && memcmp(xs, pv, sizeof(double) * n) != 0) predict = 0;   /* prev rewritten */
+    xs[n] = 0.0;
+  start:
+    nact = 0;
     /* the last solution and its active set */
     memcpy(x, pv, sizeof(double) * n);
     memcpy(y, pv + nv, sizeof(double) * p);
@@ -1396,6 +1409,23 @@ GF_INLINE int newton_body(const gf_dims *D, const gf_data *X, gf_work *W, const 
         }
     }
     if (nact == 0) return 0;                /* no active cone: stage 0's case, tried next */
+    if (!built) {
+        for (i = 0; i < p; ++i)
+            for (c = 0; c < n; ++c) Et[c * p + i] = X->E[i * n + c];
+        built = 1;
+    }
+    for (c = 0; predict && c < K; ++c)
+        if ((act[c] == 1.0) != (g2[c] > 0.0)) predict = 0;     /* another active set */
+    if (predict) {
+        /* a smooth sequence of ticks: start from the linear extrapolation of the last two
+         * solutions (x, y, g), one Newton step closer than the last solution alone */
+        for (c = 0; c < K; ++c) {
+            if (act[c] == 2.0) continue;
+            for (r = 3 * c; r < 3 * c + 3; ++r) x[r] += x[r] - x2[r];
+            if (act[c] == 1.0 && g[c] + (g[c] - g2[c]) > 0.0) g[c] += g[c] - g2[c];
+        }
+        for (i = 0; i < p; ++i) y[i] += y[i] - y2[i];
+    }
   for (attempt = 0;; ++attempt) {
     int changed = 0;
     ok = 0;
@@ -1403,11 +1433,10 @@ GF_INLINE int newton_body(const gf_dims *D, const gf_data *X, gf_work *W, const 
     for (it = 0; it <= GF_STAGE1_ITERS; ++it) {
         double dres, pres, crs = 0.0, sd, sp, pxn = 0.0, merit;
         /* residuals */
-        for (i = 0; i < p; ++i) {       /* rz = A x: E x, then each contact's cone rows */
-            const double *ei = X->E + i * n;
-            double t = 0.0;
-            for (c = 0; c < n; ++c) t += ei[c] * x[c];
-            W->rz[i] = t;
+        for (i = 0; i < p; ++i) W->rz[i] = 0.0;     /* rz = A x: E x, then the cone rows */
+        for (c = 0; c < n; ++c) {
+            const double *ec = Et + c * p, xc = x[c];
+            for (i = 0; i < p; ++i) W->rz[i] += ec[i] * xc;
         }
         for (c = 0; c < K; ++c) {
             const double *a = cst + 12 * c, *xc = x + 3 * c;
@@ -1419,12 +1448,12 @@ GF_INLINE int newton_body(const gf_dims *D, const gf_data *X, gf_work *W, const 
         for (i = 0; i < mc; ++i) sl[i] = b[p + i] - W->rz[p + i];
         for (i = 0; i < p; ++i) ry[i] = W->rz[i] - b[i];
         for (c = 0; c < n; ++c) {
-            rx[c] = X->Pd[c] * x[c] + X->q[c];
-            if (fabs(X->Pd[c] * x[c]) > pxn) pxn = fabs(X->Pd[c] * x[c]);
-        }
-        for (i = 0; i < p; ++i) {
-            const double *ei = X->E + i * n;
-            for (c = 0; c < n; ++c) rx[c] += ei[c] * y[i];
+            const double *ec = Et + c * p;
+            double t = X->Pd[c] * x[c];
+            if (fabs(t) > pxn) pxn = fabs(t);
+            t += X->q[c];
+            for (i = 0; i < p; ++i) t += ec[i] * y[i];
+            rx[c] = t;
         }
         for (c = 0; c < K; ++c) {
             const double *a = cst + 12 * c, *s3 = sl + 3 * c;
@@ -1494,17 +1523,19 @@ GF_INLINE int newton_body(const gf_dims *D, const gf_data *X, gf_work *W, const 
             for (r = 0; r < 4; ++r)
                 v[r] = Ki[r * 4] * rr4[0] + Ki[r * 4 + 1] * rr4[1] + Ki[r * 4 + 2] * rr4[2]
                        + Ki[r * 4 + 3] * rr4[3];
-            for (j = 0; j < p; ++j) {
-                const double *e = X->E + j * n + 3 * c;
-                for (r = 0; r < 3; ++r)
-                    T[r * p + j] = Ki[r * 4] * e[0] + Ki[r * 4 + 1] * e[1] + Ki[r * 4 + 2] * e[2];
-            }
-            /* S += E_c [K^-1]_xx E_c' ; rhs -= E_c [K^-1 r_c]_x */
-            for (i = 0; i < p; ++i) {
-                double e0 = X->E[i * n + 3 * c], e1 = X->E[i * n + 3 * c + 1], e2 = X->E[i * n + 3 * c + 2];
-                for (j = 0; j <= i; ++j)
-                    Sm[i * p + j] += e0 * T[j] + e1 * T[p + j] + e2 * T[2 * p + j];
-                dy[i] -= e0 * v[0] + e1 * v[1] + e2 * v[2];
+            {
+                const double *e0 = Et + 3 * c * p, *e1 = e0 + p, *e2 = e1 + p;
+                for (r = 0; r < 3; ++r) {
+                    double k0 = Ki[r * 4], k1 = Ki[r * 4 + 1], k2 = Ki[r * 4 + 2];
+                    for (j = 0; j < p; ++j) T[r * p + j] = k0 * e0[j] + k1 * e1[j] + k2 * e2[j];
+                }
+                /* S += E_c [K^-1]_xx E_c' ; rhs -= E_c [K^-1 r_c]_x */
+                for (i = 0; i < p; ++i) {
+                    double a0 = e0[i], a1 = e1[i], a2 = e2[i];
+                    for (j = 0; j <= i; ++j)
+                        Sm[i * p + j] += a0 * T[j] + a1 * T[p + j] + a2 * T[2 * p + j];
+                    dy[i] -= a0 * v[0] + a1 * v[1] + a2 * v[2];
+                }
             }
         }
         /* Cholesky of S (positive definite at a nondegenerate optimum) and dy */
@@ -1515,9 +1546,11 @@ GF_INLINE int newton_body(const gf_dims *D, const gf_data *X, gf_work *W, const 
             const double *Ki = KX + 16 * c, *v = KX + 16 * K + 4 * (p + 1) * c;
             double u0 = 0.0, u1 = 0.0, u2 = 0.0;
             if (act[c] == 2.0) continue;
-            for (j = 0; j < p; ++j) {
-                const double *e = X->E + j * n + 3 * c;
-                u0 += e[0] * dy[j]; u1 += e[1] * dy[j]; u2 += e[2] * dy[j];
+            {
+                const double *e0 = Et + 3 * c * p, *e1 = e0 + p, *e2 = e1 + p;
+                for (j = 0; j < p; ++j) {
+                    u0 += e0[j] * dy[j]; u1 += e1[j] * dy[j]; u2 += e2[j] * dy[j];
+                }
             }
             for (r = 0; r < 3; ++r)
                 x[3 * c + r] -= v[r] + Ki[r * 4] * u0 + Ki[r * 4 + 1] * u1 + Ki[r * 4 + 2] * u2;
@@ -1526,7 +1559,13 @@ GF_INLINE int newton_body(const gf_dims *D, const gf_data *X, gf_work *W, const 
         for (i = 0; i < p; ++i) y[i] += dy[i];
         ++steps;
     }
-    if (!ok) DECLINE(4);
+    if (!ok) {
+        if (predict) {          /* the extrapolation misled Newton: from the last solution */
+            predict = 0;
+            goto start;
+        }
+        DECLINE(4);
+    }
     /* an optimum: active cones z = g J s in K (g > 0, s0 > 0), inactive ones strictly
      * inside.  Once, a cone that left the set (g <= 0) or entered it (s outside) changes
      * sides and Newton goes on from here. */
@@ -1558,7 +1597,19 @@ GF_INLINE int newton_body(const gf_dims *D, const gf_data *X, gf_work *W, const 
         }
     }
     if (!changed) break;
+    moved = 1;
   }
+    if (!moved) {
+        /* the active set held: remember the last solution for the next tick's predictor */
+        for (c = 0; c < K; ++c) {
+            const double *zc = pv + nv + p + 3 * c, *sc = pv + nv + p + mc + 3 * c;
+            g2[c] = act[c] == 1.0 ? zc[0] / sc[0] : 0.0;
+        }
+        memcpy(x2, pv, sizeof(double) * n);
+        memcpy(y2, pv + nv, sizeof(double) * p);
+        memcpy(xs, x, sizeof(double) * n);
+        xs[n] = 1.0;
+    }
     {
         double vpv = 0.0, qv = 0.0, bz = 0.0, *info = out + nv + p + 2 * mc;
         for (c = 0; c < n; ++c) {
