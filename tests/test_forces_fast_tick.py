@@ -168,7 +168,10 @@ def test_the_buffer_state_is_shared_with_the_ordinary_path_and_the_batch():
 
 def test_a_build_failure_warns_once_and_ticks_from_python(monkeypatch):
     """No Python headers (any build failure): one RuntimeWarning, then the Python tick."""
+    tries = []
+
     def broken(*args):
+        tries.append(args)
         raise BuildError("fast_tick: Python.h: No such file or directory")
 
     monkeypatch.setattr(fast, "_TICK", None)
@@ -182,6 +185,7 @@ def test_a_build_failure_warns_once_and_ticks_from_python(monkeypatch):
         b = ForceAllocator(p, "fast")
     msgs = [str(c.message) for c in caught if issubclass(c.category, RuntimeWarning)]
     assert len(msgs) == 1 and "Python.h" in msgs[0] and "from Python" in msgs[0]
+    assert len(tries) == 1                  # not compiled again for the second allocator
     w = g.G @ np.tile([0.1, 0.2, 3.0], 4)
     s = a.solve(g.G, w)
     assert "_lazy" in s.__dict__ and s.wrench_residual <= 1e-9

@@ -249,16 +249,15 @@ def _tick_module(cache_dir: str | os.PathLike | None = None,
     compiler, no Python headers -- which a :class:`RuntimeWarning` says once per process
     (the fast backend then runs its tick from Python, with the same answers)."""
     global _TICK, _TICK_WARNED
-    if _TICK is not None:
-        return _TICK
+    if _TICK is not None or _TICK_WARNED:
+        return _TICK            # built, or failed once in this process (not tried again)
     try:
         _TICK = _build_tick_module(cache_dir, timeout)
-    except (BackendError, ImportError, OSError) as exc:
-        if not _TICK_WARNED:
-            _TICK_WARNED = True
-            warnings.warn(f"the fast backend's one-call tick extension is unavailable ({exc}"
-                          f"); its ticks run from Python (same answers, a few us slower)",
-                          RuntimeWarning, stacklevel=3)
+    except (BackendError, ImportError, OSError, RuntimeError) as exc:
+        _TICK_WARNED = True
+        warnings.warn(f"the fast backend's one-call tick extension is unavailable ({exc}); "
+                      f"its ticks run from Python (same answers, a few us slower)",
+                      RuntimeWarning, stacklevel=3)
         return None
     return _TICK
 
