@@ -121,24 +121,33 @@ def test_an_interior_optimum_takes_one_step_and_is_the_optimum(model, planar, op
     assert interior >= total // 4, (interior, total)     # the case is exercised
 
 
+def min_norm_path(seed: int, k: int, T: int):
+    """A min_norm problem on a random k-contact grasp, a smooth path of T wrenches, and a
+    warm fast allocator beside a cold one."""
+    rng = np.random.default_rng(seed)
+    g = sphere_grasp(rng, k)
+    p = ForceProblem.from_grasp(g, "min_norm")
+    W = smooth_wrenches(rng, g, T)
+    return g, p, W, ForceAllocator(p, "fast"), ForceAllocator(p, "fast", warm_start=False)
+
+
+def assert_same_objective(p: ForceProblem, a, b, i: int) -> None:
+    fa, fb = minimised(p, a.x, a.tick), minimised(p, b.x, b.tick)
+    assert abs(fa - fb) <= 1e-9 * (1 + abs(fb)), (i, fa, fb)
+
+
 @pytest.mark.parametrize("k", [3, 4, 6])
 def test_active_set_newton_follows_a_smooth_trajectory(k):
     """min_norm holds most contacts on their cones' boundary: tick after tick the warm
     solver answers in a few Newton steps what the cold interior point needs many
     iterations for, with the same optimum (and clarabel's)."""
-    rng = np.random.default_rng(20 + k)
-    g = sphere_grasp(rng, k)
-    p = ForceProblem.from_grasp(g, "min_norm")
-    W = smooth_wrenches(rng, g, 200)
-    warm = ForceAllocator(p, "fast")
-    cold = ForceAllocator(p, "fast", warm_start=False)
+    g, p, W, warm, cold = min_norm_path(20 + k, k, 200)
     it_warm, it_cold = [], []
     for i, w in enumerate(W):
         a, b = warm.solve(g.G, w), cold.solve(g.G, w)
         it_warm.append(a.iterations)
         it_cold.append(b.iterations)
-        fa, fb = minimised(p, a.x, a.tick), minimised(p, b.x, b.tick)
-        assert abs(fa - fb) <= 1e-9 * (1 + abs(fb)), (i, fa, fb)
+        assert_same_objective(p, a, b, i)
         if i % 10 == 0:
             assert_optimal(p, a, reference(p, g.G, w))
     assert np.median(it_warm) <= 3 < np.median(it_cold), (np.median(it_warm),
@@ -151,12 +160,7 @@ def test_the_predictor_saves_a_step_and_never_misleads(k):
     most ticks take 2 Newton steps (3 from the last solution alone).  A tick that breaks
     the pattern -- a jump back along the path, a tick through the ordinary path between
     fused ones, a warm-start reset -- still gets the optimum (cold solver and clarabel)."""
-    rng = np.random.default_rng(40 + k)
-    g = sphere_grasp(rng, k)
-    p = ForceProblem.from_grasp(g, "min_norm")
-    W = smooth_wrenches(rng, g, 300)
-    warm = ForceAllocator(p, "fast")
-    cold = ForceAllocator(p, "fast", warm_start=False)
+    g, p, W, warm, cold = min_norm_path(40 + k, k, 300)
     its = []
     for i, w in enumerate(W):
         if i in (100, 101, 150):
@@ -167,9 +171,7 @@ def test_the_predictor_saves_a_step_and_never_misleads(k):
             if i == 250:
                 warm.reset_warm_start()
             a = warm.solve(g.G, w)
-        b = cold.solve(g.G, w)
-        fa, fb = minimised(p, a.x, a.tick), minimised(p, b.x, b.tick)
-        assert abs(fa - fb) <= 1e-9 * (1 + abs(fb)), (i, fa, fb)
+        assert_same_objective(p, a, cold.solve(g.G, w), i)
         if i % 25 == 0 or i in (100, 101, 102, 150, 151, 200, 201, 250, 251):
             assert_optimal(p, a, reference(p, g.G, w))
         its.append(a.iterations)
