@@ -1342,6 +1342,39 @@ static int inverse4(const double *k, double *Ki) {
     return chk == 0.0;
 }
 
+/* max(a, b) of numbers that are not NaN (fmax is a library call without -ffast-math) */
+GF_INLINE double gmax(double a, double b) { return a > b ? a : b; }
+
+/* Ki := K^-1 for K = [H g; g' 0] (row-major 4 x 4, H symmetric 3 x 3) by blocks:
+ * u = H^-1 g, s = g'u, K^-1 = [H^-1 - u u'/s, u/s; u'/s, -1/s]; where H or s is nearly
+ * singular, by inverse4 (0 if K is singular) */
+static int kkt_inverse4(const double *k, double *Ki) {
+    double h00 = k[0], h01 = k[1], h02 = k[2], h11 = k[5], h12 = k[6], h22 = k[10];
+    double g0 = k[3], g1 = k[7], g2 = k[11];
+    double c00 = h11 * h22 - h12 * h12, c01 = h02 * h12 - h01 * h22, c02 = h01 * h12 - h02 * h11;
+    double c11 = h00 * h22 - h02 * h02, c12 = h01 * h02 - h00 * h12, c22 = h00 * h11 - h01 * h01;
+    double det = h00 * c00 + h01 * c01 + h02 * c02, hm, id, u0, u1, u2, sg, is;
+    hm = gmax(gmax(gmax(fabs(h00), fabs(h11)), gmax(fabs(h22), fabs(h01))),
+              gmax(fabs(h02), fabs(h12)));
+    if (!(fabs(det) > 1e-10 * hm * hm * hm)) return inverse4(k, Ki);
+    id = 1.0 / det;
+    c00 *= id; c01 *= id; c02 *= id; c11 *= id; c12 *= id; c22 *= id;
+    u0 = c00 * g0 + c01 * g1 + c02 * g2;
+    u1 = c01 * g0 + c11 * g1 + c12 * g2;
+    u2 = c02 * g0 + c12 * g1 + c22 * g2;
+    sg = g0 * u0 + g1 * u1 + g2 * u2;
+    if (!(fabs(sg) > 1e-10 * (fabs(g0 * u0) + fabs(g1 * u1) + fabs(g2 * u2))))
+        return inverse4(k, Ki);
+    is = 1.0 / sg;
+    Ki[0] = c00 - u0 * u0 * is; Ki[1] = Ki[4] = c01 - u0 * u1 * is;
+    Ki[2] = Ki[8] = c02 - u0 * u2 * is; Ki[5] = c11 - u1 * u1 * is;
+    Ki[6] = Ki[9] = c12 - u1 * u2 * is; Ki[10] = c22 - u2 * u2 * is;
+    Ki[3] = Ki[12] = u0 * is; Ki[7] = Ki[13] = u1 * is; Ki[11] = Ki[14] = u2 * is;
+    Ki[15] = -is;
+    return isfinite(Ki[0] + Ki[5] + Ki[10] + Ki[15] + Ki[1] + Ki[2] + Ki[6] + Ki[3] + Ki[7]
+                    + Ki[11]);
+}
+
 #define GF_STAGE1_ITERS 6
 /* -DGF_STAGE_STATS counts why stage 1 declined (gf_stage_stats[reason]; [0] accepted) */
 #ifdef GF_STAGE_STATS
@@ -1474,7 +1507,7 @@ GF_INLINE int newton_body(const gf_dims *D, const gf_data *X, gf_work *W, const 
             }
         pres = nrminf(ry, p);
         sp = 1.0 > nb ? 1.0 : nb;
-        sd = fmax(1.0, fmax(nq, pxn));
+        sd = gmax(1.0, gmax(nq, pxn));
         {
             double sn = 1.0 + nrminf(sl, mc);
             if (dres <= eps * sd && pres <= eps * sp && crs <= eps * sn) {
@@ -1506,7 +1539,7 @@ GF_INLINE int newton_body(const gf_dims *D, const gf_data *X, gf_work *W, const 
                     Kc[i * 4 + 3] = Kc[3 * 4 + i] = a[i] * s3[0] - a[3 + i] * s3[1] - a[6 + i] * s3[2];
                 }
                 Kc[15] = 0.0;
-                if (!inverse4(Kc, Ki)) DECLINE(2);
+                if (!kkt_inverse4(Kc, Ki)) DECLINE(2);
                 rr4[3] = 0.5 * (s3[1] * s3[1] + s3[2] * s3[2] - s3[0] * s3[0]);
             } else {
                 /* inactive: K_c = diag(P_c, 1) (dg_c = 0) */
