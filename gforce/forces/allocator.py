@@ -287,7 +287,7 @@ class ForceAllocator:
         """Forget the last tick: the next solve starts cold, as the first one did (every
         backend's own warm start too, e.g. the ``fast`` backend's last active set)."""
         self._warm = False
-        for b in {id(b): b for b in (self.backend, *self._backends.values())}.values():
+        for b in self._backends.values():      # (self.backend among them)
             reset = getattr(b, "reset_warm_start", None)
             if reset is not None:
                 reset()

@@ -131,7 +131,7 @@ from ..cones import ContactModel
 from ..errors import BackendError, ValidationError
 from .backend import FAILED, INFEASIBLE, OPTIMAL, Backend, RawResult
 from .problem import _F64, TickData
-from .scaling import _BANDS, BAND_BITS
+from .scaling import _BAND0_TOP, _BANDS, BAND_BITS
 from .solution import ForceSolution
 
 __all__ = ["ABI_VERSION", "BACKEND", "FastBackend", "FastStructure", "library",
@@ -157,14 +157,12 @@ _MODEL_CODE = {ContactModel.FRICTIONLESS: 0, ContactModel.PLANAR_FRICTIONLESS: 0
 #: allocator verifies every certificate independently before it raises).
 _EPS_INF = 1e-7
 _P = ctypes.c_void_p
-#: The fused tick's band 0: magnitudes in [1, 2^8) N, F = 1 (the extension's constant too).
-_BAND0_TOP = float(2 ** BAND_BITS)
 #: magnitudes of the fused tick of a homogeneous problem outside band 0: bands -2..2
 #: (F = 2^-16 .. 2^16 N), where w / F cannot underflow but for |w_i| < 2^-1006 N
 _FUSED_LO, _FUSED_HI = 2.0 ** (-2 * BAND_BITS), 2.0 ** (3 * BAND_BITS)
 #: The one-call tick's CPython extension (package data) and its interface version.
 _TICK_C_FILE = "fast_tick.c"
-_TICK_ABI = 1
+_TICK_ABI = 2
 _TICK_MODULE = "_gforce_fast_tick"
 
 
@@ -475,7 +473,6 @@ class FastBackend(Backend):
         ptr = lambda a: a.ctypes.data  # noqa: E731
         self._ptrs = (ptr(S.st), ptr(S.cst), ptr(S.cc), ptr(S.data), ptr(S.work),
                       ptr(S.settings), ptr(S.out), ptr(S.chk), ptr(S.inp))
-        self._tick_fn = lib.fast_tick
         self._packed = (ctypes.c_void_p * 9)(*self._ptrs)
         self._packed_fn = lib.fast_tick_packed
         self._packed_arg = ctypes.cast(self._packed, ctypes.c_void_p)
@@ -503,7 +500,6 @@ class FastBackend(Backend):
         if problem.tau_min is not None:
             rows = [gpos[r] for r in range(lay._tmin_rows.start, lay._tmin_rows.stop)]
             self._jm = (slice(rows[0], rows[-1] + 1), problem.tau_min.copy())
-        self._scale = 1.0
         # the fused per-tick path: the problem's own G^+ is formed in C when G G^T is
         # positive definite; a given J_h and tau0 are checked here and written into the
         # torque rows; no range constraint (its basis of N(J_h^T) is the ordinary path's)
@@ -522,7 +518,6 @@ class FastBackend(Backend):
         self._xr_at = 8 + self._k
         # what a fused tick's lazy fields need besides its numbers (see _fused_field)
         self._lazy_meta = (self._xr_at, n, problem.G_full_row_rank, self._track, d)
-        self._out = S.out
         self._zeros_m = np.zeros(m)
         self._check_mapping()
         self._fused_fn = self.fused_solve = self._fused_closure()
@@ -647,8 +642,10 @@ class FastBackend(Backend):
                   None if self._jm is None else self._jm[1],
                   np.ascontiguousarray(J_default, dtype=float))
         ints = (self._n, self._d, p.m, self._k, int(self._aux), self._it_at, self._xr_at,
-                int(self._track), int(self._warm_opt), int(scaled), jp, jm)
-        doubles = (float(check_tol), float(floor), float(floor_ref), _FUSED_LO, _FUSED_HI)
+                int(self._track), int(self._warm_opt), int(scaled), jp, jm, BAND_BITS)
+        # the scaling's bands: band 0 is [1, _BAND0_TOP) N, band j has F = 2^(BAND_BITS j)
+        doubles = (float(check_tol), float(floor), float(floor_ref), _FUSED_LO, _FUSED_HI,
+                   _BAND0_TOP)
         status = tuple(_STATUS.get(code, "unknown") for code in range(9))
         objects = (ForceSolution, _fused_field, p, self._lazy_meta, J_default, self._zeros_m,
                    status, "fast")

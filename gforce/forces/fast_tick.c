@@ -21,7 +21,7 @@
 #include <string.h>
 #include <time.h>
 
-#define GF_TICK_ABI 1
+#define GF_TICK_ABI 2
 #define GF_OWNER_TICK 1.0
 
 typedef int (*packed_fn)(void **);
@@ -33,8 +33,8 @@ typedef struct {
     PyObject *keep;            /* every object whose memory or value is used below */
     double *settings, *chk, *out, *gbuf, *wbuf, *x_in, *t_in, *j_in, *ug, *hg;
     const double *tmax, *tmin, *j_default;
-    int n, d, m, k, has_aux, it_at, xr_at, track, warm_opt, scalable, jp, jm;
-    double tol, floor_, floor_ref, lo, hi;
+    int n, d, m, k, has_aux, it_at, xr_at, track, warm_opt, scalable, jp, jm, bits;
+    double tol, floor_, floor_ref, lo, hi, top;
     PyObject *cls, *field, *problem, *meta, *J_default, *zeros_m, *status, *name;
     PyObject *g_copy;          /* owned: the read-only copy of the G in the buffer */
 } TickObject;
@@ -132,11 +132,11 @@ static PyObject *Tick_tick(TickObject *self, PyObject *const *args, Py_ssize_t n
     } else if (x_ref != Py_None) goto done;
     if (fin != 0.0) goto done;            /* inf or NaN: the ordinary path names it */
     if (fl > a) a = fl;
-    if (!(a == 0.0 || (1.0 <= a && a < 256.0))) {
+    if (!(a == 0.0 || (1.0 <= a && a < self->top))) {
         int e;
         if (!self->scalable || default_ref || !(self->lo <= a && a < self->hi)) goto done;
-        frexp(a, &e);                     /* band j = floor((e - 1) / 8), F = 2^(8 j) */
-        F = ldexp(1.0, 8 * (int)floor((e - 1) / 8.0));
+        frexp(a, &e);                     /* band j = floor((e - 1) / bits), F = 2^(bits j) */
+        F = ldexp(1.0, self->bits * (int)floor((e - 1) / (double)self->bits));
         inv = 1.0 / F;
     }
     if (J_h != Py_None && (Jp = input(J_h, 2, n, m, &tJ)) == NULL) goto done;
@@ -293,8 +293,9 @@ static int Tick_init(TickObject *self, PyObject *args, PyObject *kw) {
                        (double **)&self->j_default};
     int *iv[] = {&self->n, &self->d, &self->m, &self->k, &self->has_aux, &self->it_at,
                  &self->xr_at, &self->track, &self->warm_opt, &self->scalable, &self->jp,
-                 &self->jm};
-    double *dv[] = {&self->tol, &self->floor_, &self->floor_ref, &self->lo, &self->hi};
+                 &self->jm, &self->bits};
+    double *dv[] = {&self->tol, &self->floor_, &self->floor_ref, &self->lo, &self->hi,
+                    &self->top};
     PyObject **ov[] = {&self->cls, &self->field, &self->problem, &self->meta,
                        &self->J_default, &self->zeros_m, &self->status, &self->name};
     Py_ssize_t i;
@@ -306,8 +307,8 @@ static int Tick_init(TickObject *self, PyObject *args, PyObject *kw) {
                           &PyTuple_Type, &ints, &PyTuple_Type, &doubles, &PyTuple_Type,
                           &objects))
         return -1;
-    if (PyTuple_GET_SIZE(arrays) != 13 || PyTuple_GET_SIZE(ints) != 12
-        || PyTuple_GET_SIZE(doubles) != 5 || PyTuple_GET_SIZE(objects) != 8) {
+    if (PyTuple_GET_SIZE(arrays) != 13 || PyTuple_GET_SIZE(ints) != 13
+        || PyTuple_GET_SIZE(doubles) != 6 || PyTuple_GET_SIZE(objects) != 8) {
         PyErr_SetString(PyExc_ValueError, "Tick: wrong number of constants");
         return -1;
     }
@@ -322,12 +323,12 @@ static int Tick_init(TickObject *self, PyObject *args, PyObject *kw) {
         }
         *ptrs[i] = PyArray_DATA((PyArrayObject *)o);
     }
-    for (i = 0; i < 12; ++i) {
+    for (i = 0; i < 13; ++i) {
         long v = PyLong_AsLong(PyTuple_GET_ITEM(ints, i));
         if (v == -1 && PyErr_Occurred()) return -1;
         *iv[i] = (int)v;
     }
-    for (i = 0; i < 5; ++i) {
+    for (i = 0; i < 6; ++i) {
         double v = PyFloat_AsDouble(PyTuple_GET_ITEM(doubles, i));
         if (v == -1.0 && PyErr_Occurred()) return -1;
         *dv[i] = v;
